@@ -1,0 +1,1 @@
+//! The learner's crate: one binary per exercise in `src/bin/`.

@@ -1,0 +1,351 @@
+//! Proximal Policy Optimization (PPO-Clip), Schulman et al. 2017.
+//!
+//! Each epoch collects `steps_per_epoch` steps with the current policy, then
+//!
+//! $$ \theta_{k+1} = \arg\max_\theta \; \mathbb{E}_{s,a \sim \pi_{\theta_k}}
+//!    \left[ \min\left( r_\theta A^{\pi_{\theta_k}}(s,a),\;
+//!    \operatorname{clip}(r_\theta, 1-\epsilon, 1+\epsilon) A^{\pi_{\theta_k}}(s,a) \right) \right],
+//!    \quad r_\theta = \frac{\pi_\theta(a|s)}{\pi_{\theta_k}(a|s)} $$
+//!
+//! by up to `train_pi_iters` Adam steps, stopping early once the approximate KL between the new and
+//! old policy exceeds 1.5 x `target_kl`; then it fits V by regression on the rewards-to-go.
+//! Advantages are GAE-lambda estimates (Schulman et al. 2016).
+
+use std::time::Instant;
+
+use anyhow::Result;
+use candle_core::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+use super::{check_obs_space, discount_cumsum, obs_row, save_model, to_action, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions, RunSummary};
+use crate::env::Space;
+use crate::nn::{self, Actor, Activation, Adam, MlpActorCritic, MlpCritic};
+
+/// Hyperparameters, with Spinning Up's defaults.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PpoConfig {
+    pub ac_kwargs: AcKwargs,
+    pub seed: u64,
+    pub steps_per_epoch: usize,
+    pub epochs: usize,
+    pub gamma: f32,
+    pub clip_ratio: f32,
+    pub pi_lr: f64,
+    pub vf_lr: f64,
+    pub train_pi_iters: usize,
+    pub train_v_iters: usize,
+    pub lam: f32,
+    pub max_ep_len: usize,
+    pub target_kl: f32,
+    pub save_freq: usize,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            ac_kwargs: AcKwargs { hidden_sizes: vec![64, 64], activation: Activation::Tanh },
+            seed: 0,
+            steps_per_epoch: 4000,
+            epochs: 50,
+            gamma: 0.99,
+            clip_ratio: 0.2,
+            pi_lr: 3e-4,
+            vf_lr: 1e-3,
+            train_pi_iters: 80,
+            train_v_iters: 80,
+            lam: 0.97,
+            max_ep_len: 1000,
+            target_kl: 0.01,
+            save_freq: 10,
+        }
+    }
+}
+
+/// Storage for one epoch of experience, with GAE-lambda advantages.
+pub struct PpoBuffer {
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    rew: Vec<f32>,
+    val: Vec<f32>,
+    logp: Vec<f32>,
+    adv: Vec<f32>,
+    ret: Vec<f32>,
+    obs_dim: usize,
+    act_dim: usize,
+    gamma: f32,
+    lam: f32,
+    path_start: usize,
+}
+
+/// One epoch's batch as tensors.
+pub struct PpoBatch {
+    pub obs: Tensor,
+    pub act: Tensor,
+    pub ret: Tensor,
+    pub adv: Tensor,
+    pub logp_old: Tensor,
+}
+
+impl PpoBuffer {
+    pub fn new(obs_dim: usize, act_dim: usize, size: usize, gamma: f32, lam: f32) -> PpoBuffer {
+        PpoBuffer {
+            obs: Vec::with_capacity(size * obs_dim),
+            act: Vec::with_capacity(size * act_dim),
+            rew: Vec::with_capacity(size),
+            val: Vec::with_capacity(size),
+            logp: Vec::with_capacity(size),
+            adv: Vec::with_capacity(size),
+            ret: Vec::with_capacity(size),
+            obs_dim,
+            act_dim,
+            gamma,
+            lam,
+            path_start: 0,
+        }
+    }
+
+    pub fn store(&mut self, obs: &[f32], act: &[f32], rew: f32, val: f32, logp: f32) {
+        self.obs.extend_from_slice(obs);
+        self.act.extend_from_slice(act);
+        self.rew.push(rew);
+        self.val.push(val);
+        self.logp.push(logp);
+    }
+
+    /// Close the current trajectory. `last_val` is V(s_T) when it was cut off (time limit or end
+    /// of epoch) and 0 when it terminated. Computes
+    /// delta_t = r_t + gamma V(s_{t+1}) - V(s_t),  A_t = sum_l (gamma lam)^l delta_{t+l},
+    /// and the rewards-to-go R_t = sum_l gamma^l r_{t+l} (with last_val appended), V's targets.
+    pub fn finish_path(&mut self, last_val: f32) {
+        let rews: Vec<f32> = self.rew[self.path_start..].iter().copied().chain([last_val]).collect();
+        let vals: Vec<f32> = self.val[self.path_start..].iter().copied().chain([last_val]).collect();
+        let deltas: Vec<f32> = (0..rews.len() - 1).map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t]).collect();
+        self.adv.extend(discount_cumsum(&deltas, self.gamma * self.lam));
+        let rtg = discount_cumsum(&rews, self.gamma);
+        self.ret.extend_from_slice(&rtg[..rtg.len() - 1]);
+        self.path_start = self.rew.len();
+    }
+
+    pub fn len(&self) -> usize {
+        self.rew.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rew.is_empty()
+    }
+
+    /// The batch, with advantages normalised to mean 0 and std 1; empties the buffer.
+    pub fn get(&mut self) -> Result<PpoBatch> {
+        let n = self.len();
+        let (mean, std, _, _) = crate::logx::stats(&self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>());
+        let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
+        let dev = &Device::Cpu;
+        let act = if self.act_dim == 1 { Tensor::from_slice(&self.act, n, dev)? } else { Tensor::from_slice(&self.act, (n, self.act_dim), dev)? };
+        let batch = PpoBatch {
+            obs: Tensor::from_slice(&self.obs, (n, self.obs_dim), dev)?,
+            act,
+            ret: Tensor::from_slice(&self.ret, n, dev)?,
+            adv: Tensor::from_vec(adv, n, dev)?,
+            logp_old: Tensor::from_slice(&self.logp, n, dev)?,
+        };
+        for v in [&mut self.obs, &mut self.act, &mut self.rew, &mut self.val, &mut self.logp, &mut self.adv, &mut self.ret] {
+            v.clear();
+        }
+        self.path_start = 0;
+        Ok(batch)
+    }
+}
+
+/// Builds the policy network; lets exercise 1.2 plug in the learner's actor.
+pub type ActorFn = dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn Actor>>;
+
+/// Diagnostics of one policy loss evaluation.
+pub struct PiInfo {
+    pub kl: f32,
+    pub ent: f32,
+    pub clipfrac: f32,
+}
+
+/// L^CLIP: -mean(min(r A, clip(r, 1-eps, 1+eps) A)), with approximate KL, entropy and clip fraction.
+pub fn compute_loss_pi(pi: &dyn Actor, data: &PpoBatch, clip_ratio: f32) -> Result<(Tensor, PiInfo)> {
+    let dist = pi.distribution(&data.obs)?;
+    let logp = dist.log_prob(&data.act)?;
+    let ratio = (&logp - &data.logp_old)?.exp()?;
+    let clip_adv = (ratio.clamp(1.0 - clip_ratio, 1.0 + clip_ratio)? * &data.adv)?;
+    let loss_pi = (ratio.mul(&data.adv)?.minimum(&clip_adv)?).mean_all()?.neg()?;
+
+    let approx_kl = (&data.logp_old - &logp)?.mean_all()?.to_scalar::<f32>()?;
+    let ent = dist.entropy()?.mean_all()?.to_scalar::<f32>()?;
+    let clipped = (ratio.gt(1.0 + clip_ratio)?.to_dtype(candle_core::DType::F32)? + ratio.lt(1.0 - clip_ratio)?.to_dtype(candle_core::DType::F32)?)?;
+    let clipfrac = clipped.mean_all()?.to_scalar::<f32>()?;
+    Ok((loss_pi, PiInfo { kl: approx_kl, ent, clipfrac }))
+}
+
+/// Mean squared error of V against the rewards-to-go.
+pub fn compute_loss_v(v: &MlpCritic, data: &PpoBatch) -> Result<Tensor> {
+    Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
+}
+
+/// PPO with Spinning Up's MLP actor-critic.
+pub fn ppo(env_fn: &EnvFn, cfg: &PpoConfig, opts: RunOptions) -> Result<RunSummary> {
+    ppo_with_actor(env_fn, cfg, opts, None)
+}
+
+/// PPO whose policy network is built by `actor_fn` (the critic is always an MLP).
+pub fn ppo_with_actor(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: Option<&ActorFn>) -> Result<RunSummary> {
+    // Logger.
+    let mut logger = opts.logger()?;
+    logger.save_config(&serde_json::to_value(cfg)?)?;
+
+    // Random seeds.
+    nn::single_threaded();
+    let mut rng = nn::seeded_rng(cfg.seed);
+
+    // Environment.
+    let mut env = env_fn()?;
+    let obs_space = env.observation_space().clone();
+    let act_space = env.action_space().clone();
+    let obs_dim = check_obs_space(&obs_space, "ppo")?;
+    let act_dim = act_space.flat_dim();
+
+    // Actor-critic.
+    let ac = match actor_fn {
+        None => MlpActorCritic::new(&obs_space, &act_space, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?,
+        Some(f) => MlpActorCritic {
+            pi: f(&obs_space, &act_space, &cfg.ac_kwargs, &mut rng)?,
+            v: MlpCritic::new(obs_dim, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?,
+        },
+    };
+    let n_pi = ac.pi.params().numel();
+    let n_v = ac.v.params.numel();
+    if logger.verbose {
+        println!("\nNumber of parameters: \t pi: {n_pi}, \t v: {n_v}\n");
+    }
+
+    // Experience buffer.
+    let local_steps = cfg.steps_per_epoch;
+    let mut buf = PpoBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
+
+    // Optimizers.
+    let mut pi_optimizer = Adam::new(ac.pi.params(), cfg.pi_lr);
+    let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
+
+    // Saving.
+    let info = ModelInfo { algo: "ppo".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+
+    // The update: policy steps with early stopping on KL, then value steps.
+    let update = |buf: &mut PpoBuffer, pi_opt: &mut Adam, vf_opt: &mut Adam, logger: &mut crate::logx::EpochLogger| -> Result<()> {
+        let data = buf.get()?;
+        let (pi_l_old, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data, cfg.clip_ratio)?;
+        let pi_l_old = pi_l_old.to_scalar::<f32>()?;
+        let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+
+        let mut stop_iter = cfg.train_pi_iters.saturating_sub(1);
+        let mut last = (pi_l_old, PiInfo { kl: 0.0, ent: pi_info_old.ent, clipfrac: 0.0 });
+        for i in 0..cfg.train_pi_iters {
+            let (loss_pi, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data, cfg.clip_ratio)?;
+            let kl = pi_info.kl;
+            last = (loss_pi.to_scalar::<f32>()?, pi_info);
+            if kl > 1.5 * cfg.target_kl {
+                if logger.verbose {
+                    println!("Early stopping at step {i} due to reaching max kl.");
+                }
+                stop_iter = i;
+                break;
+            }
+            let grads = loss_pi.backward()?;
+            pi_opt.step(ac.pi.params(), &ac.pi.params().flat_grad(&grads)?)?;
+        }
+        logger.log_value("StopIter", stop_iter as f64);
+
+        let mut loss_v_last = v_l_old;
+        for _ in 0..cfg.train_v_iters {
+            let loss_v = compute_loss_v(&ac.v, &data)?;
+            loss_v_last = loss_v.to_scalar::<f32>()?;
+            let grads = loss_v.backward()?;
+            vf_opt.step(&ac.v.params, &ac.v.params.flat_grad(&grads)?)?;
+        }
+
+        let (loss_pi_new, info) = last;
+        logger.log_value("LossPi", pi_l_old as f64);
+        logger.log_value("LossV", v_l_old as f64);
+        logger.log_value("KL", info.kl as f64);
+        logger.log_value("Entropy", pi_info_old.ent as f64);
+        logger.log_value("ClipFrac", info.clipfrac as f64);
+        logger.log_value("DeltaLossPi", (loss_pi_new - pi_l_old) as f64);
+        logger.log_value("DeltaLossV", (loss_v_last - v_l_old) as f64);
+        Ok(())
+    };
+
+    // Main loop: collect experience in env and update/log each epoch.
+    let start_time = Instant::now();
+    let mut o = env.reset(Some(cfg.seed))?;
+    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+    for epoch in 0..cfg.epochs {
+        let mut bar = ProgressBar::new(local_steps, logger.verbose);
+        for t in 0..local_steps {
+            let step = ac.step(&o, &mut rng)?;
+            let s = env.step(&to_action(&act_space, &step.a))?;
+            ep_ret += s.reward;
+            ep_len += 1;
+
+            buf.store(&o, &step.a, s.reward as f32, step.v, step.logp);
+            logger.store("VVals", &[step.v as f64]);
+            o = s.obs;
+
+            let timeout = ep_len == cfg.max_ep_len || s.truncated;
+            let terminal = s.terminated || timeout;
+            let epoch_ended = t == local_steps - 1;
+            if terminal || epoch_ended {
+                if epoch_ended && !terminal && logger.verbose {
+                    println!("Warning: trajectory cut off by epoch at {ep_len} steps.");
+                }
+                // Bootstrap with V(s_T) unless the episode really ended.
+                let last_val = if s.terminated { 0.0 } else { ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0] };
+                buf.finish_path(last_val);
+                if terminal {
+                    logger.store("EpRet", &[ep_ret]);
+                    logger.store("EpLen", &[ep_len as f64]);
+                }
+                o = env.reset(None)?;
+                ep_ret = 0.0;
+                ep_len = 0;
+            }
+            bar.set(t + 1, &format!("epoch {}", epoch + 1));
+        }
+
+        // Save the model.
+        if (epoch + 1) % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs - 1 {
+            save_model(&logger, &ac.params(), &ModelInfo { epoch, ..info.clone() }, None)?;
+        }
+
+        // PPO update.
+        update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
+
+        // Log info about the epoch.
+        logger.log_value("Epoch", epoch as f64);
+        logger.log_tabular("EpRet", true, false);
+        logger.log_tabular("EpLen", false, true);
+        logger.log_tabular("VVals", true, false);
+        logger.log_value("TotalEnvInteracts", ((epoch + 1) * cfg.steps_per_epoch) as f64);
+        logger.log_value("Time", start_time.elapsed().as_secs_f64());
+        order_columns(&mut logger);
+        logger.dump_tabular()?;
+        if opts.stop_requested() {
+            break;
+        }
+    }
+    Ok(RunSummary { rows: logger.rows.clone() })
+}
+
+/// Spinning Up's column order for PPO's progress.txt.
+pub const COLUMNS: &[&str] = &[
+    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "EpLen", "AverageVVals", "StdVVals", "MaxVVals",
+    "MinVVals", "TotalEnvInteracts", "LossPi", "LossV", "DeltaLossPi", "DeltaLossV", "Entropy", "KL", "ClipFrac",
+    "StopIter", "Time",
+];
+
+fn order_columns(logger: &mut crate::logx::EpochLogger) {
+    logger.set_column_order(COLUMNS);
+}

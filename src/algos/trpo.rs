@@ -1,0 +1,495 @@
+//! Trust Region Policy Optimization (TRPO), Schulman et al. 2015, and the Natural Policy
+//! Gradient (NPG, Kakade 2002) with `--algo npg`.
+//!
+//! The policy step maximises the surrogate advantage subject to a KL trust region:
+//!
+//! $$ \theta_{k+1} = \arg\max_\theta \; \mathcal{L}(\theta_k, \theta) \quad \text{s.t.}
+//!    \quad \bar{D}_{KL}(\theta \| \theta_k) \le \delta $$
+//!
+//! Linearising the objective (gradient g) and taking the KL to second order (Hessian H, the
+//! Fisher information) gives the natural-gradient step
+//!
+//! $$ \theta_{k+1} = \theta_k + \alpha^j \sqrt{\frac{2\delta}{x^T H x}}\, x, \qquad x \approx H^{-1} g $$
+//!
+//! with x from `cg_iters` steps of conjugate gradient (which only needs products Hv), and the
+//! smallest j in 0..backtrack_iters that satisfies the KL constraint and improves the surrogate
+//! (backtracking line search, alpha = `backtrack_coeff`). NPG takes the step with j = 0 directly.
+//!
+//! candle has no second derivatives, so Hv is computed by central differences of the KL gradient:
+//! Hv = (grad KL(theta + eps v) - grad KL(theta - eps v)) / (2 eps), exact to O(eps^2). A test
+//! checks it against the dense Fisher matrix of a tiny network.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use candle_core::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+use super::{check_obs_space, discount_cumsum, obs_row, save_model, to_action, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions, RunSummary};
+use crate::nn::{self, Actor, Activation, Adam, DistParams, MlpActorCritic, MlpCritic};
+
+/// `trpo` (with the line search) or `npg` (without).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum TrpoAlgo {
+    Trpo,
+    Npg,
+}
+
+/// Hyperparameters, with Spinning Up's defaults.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrpoConfig {
+    pub ac_kwargs: AcKwargs,
+    pub seed: u64,
+    pub steps_per_epoch: usize,
+    pub epochs: usize,
+    pub gamma: f32,
+    pub delta: f32,
+    pub vf_lr: f64,
+    pub train_v_iters: usize,
+    pub damping_coeff: f32,
+    pub cg_iters: usize,
+    pub backtrack_iters: usize,
+    pub backtrack_coeff: f32,
+    pub lam: f32,
+    pub max_ep_len: usize,
+    pub save_freq: usize,
+    pub algo: TrpoAlgo,
+}
+
+impl Default for TrpoConfig {
+    fn default() -> Self {
+        TrpoConfig {
+            ac_kwargs: AcKwargs { hidden_sizes: vec![64, 64], activation: Activation::Tanh },
+            seed: 0,
+            steps_per_epoch: 4000,
+            epochs: 50,
+            gamma: 0.99,
+            delta: 0.01,
+            vf_lr: 1e-3,
+            train_v_iters: 80,
+            damping_coeff: 0.1,
+            cg_iters: 10,
+            backtrack_iters: 10,
+            backtrack_coeff: 0.8,
+            lam: 0.97,
+            max_ep_len: 1000,
+            save_freq: 10,
+            algo: TrpoAlgo::Trpo,
+        }
+    }
+}
+
+/// Storage for one epoch of experience, with GAE-lambda advantages.
+pub struct TrpoBuffer {
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    rew: Vec<f32>,
+    val: Vec<f32>,
+    logp: Vec<f32>,
+    adv: Vec<f32>,
+    ret: Vec<f32>,
+    obs_dim: usize,
+    act_dim: usize,
+    gamma: f32,
+    lam: f32,
+    path_start: usize,
+}
+
+/// One epoch's batch as tensors.
+pub struct TrpoBatch {
+    pub obs: Tensor,
+    pub act: Tensor,
+    pub ret: Tensor,
+    pub adv: Tensor,
+    pub logp_old: Tensor,
+}
+
+impl TrpoBuffer {
+    pub fn new(obs_dim: usize, act_dim: usize, size: usize, gamma: f32, lam: f32) -> TrpoBuffer {
+        TrpoBuffer {
+            obs: Vec::with_capacity(size * obs_dim),
+            act: Vec::with_capacity(size * act_dim),
+            rew: Vec::with_capacity(size),
+            val: Vec::with_capacity(size),
+            logp: Vec::with_capacity(size),
+            adv: Vec::with_capacity(size),
+            ret: Vec::with_capacity(size),
+            obs_dim,
+            act_dim,
+            gamma,
+            lam,
+            path_start: 0,
+        }
+    }
+
+    pub fn store(&mut self, obs: &[f32], act: &[f32], rew: f32, val: f32, logp: f32) {
+        self.obs.extend_from_slice(obs);
+        self.act.extend_from_slice(act);
+        self.rew.push(rew);
+        self.val.push(val);
+        self.logp.push(logp);
+    }
+
+    /// Close the current trajectory. `last_val` is V(s_T) when it was cut off (time limit or end
+    /// of epoch) and 0 when it terminated. Computes
+    /// delta_t = r_t + gamma V(s_{t+1}) - V(s_t),  A_t = sum_l (gamma lam)^l delta_{t+l},
+    /// and the rewards-to-go R_t = sum_l gamma^l r_{t+l} (with last_val appended), V's targets.
+    pub fn finish_path(&mut self, last_val: f32) {
+        let rews: Vec<f32> = self.rew[self.path_start..].iter().copied().chain([last_val]).collect();
+        let vals: Vec<f32> = self.val[self.path_start..].iter().copied().chain([last_val]).collect();
+        let deltas: Vec<f32> = (0..rews.len() - 1).map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t]).collect();
+        self.adv.extend(discount_cumsum(&deltas, self.gamma * self.lam));
+        let rtg = discount_cumsum(&rews, self.gamma);
+        self.ret.extend_from_slice(&rtg[..rtg.len() - 1]);
+        self.path_start = self.rew.len();
+    }
+
+    pub fn len(&self) -> usize {
+        self.rew.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rew.is_empty()
+    }
+
+    /// The batch, with advantages normalised to mean 0 and std 1; empties the buffer.
+    pub fn get(&mut self) -> Result<TrpoBatch> {
+        let n = self.len();
+        let (mean, std, _, _) = crate::logx::stats(&self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>());
+        let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
+        let dev = &Device::Cpu;
+        let act = if self.act_dim == 1 { Tensor::from_slice(&self.act, n, dev)? } else { Tensor::from_slice(&self.act, (n, self.act_dim), dev)? };
+        let batch = TrpoBatch {
+            obs: Tensor::from_slice(&self.obs, (n, self.obs_dim), dev)?,
+            act,
+            ret: Tensor::from_slice(&self.ret, n, dev)?,
+            adv: Tensor::from_vec(adv, n, dev)?,
+            logp_old: Tensor::from_slice(&self.logp, n, dev)?,
+        };
+        for v in [&mut self.obs, &mut self.act, &mut self.rew, &mut self.val, &mut self.logp, &mut self.adv, &mut self.ret] {
+            v.clear();
+        }
+        self.path_start = 0;
+        Ok(batch)
+    }
+}
+
+/// The surrogate loss -mean(ratio * adv), ratio = pi_theta(a|s) / pi_old(a|s).
+pub fn compute_loss_pi(pi: &dyn Actor, data: &TrpoBatch) -> Result<Tensor> {
+    let logp = pi.distribution(&data.obs)?.log_prob(&data.act)?;
+    let ratio = (&logp - &data.logp_old)?.exp()?;
+    Ok((ratio * &data.adv)?.mean_all()?.neg()?)
+}
+
+/// Mean KL(pi_old || pi_theta) over the batch, analytically.
+pub fn compute_kl(pi: &dyn Actor, obs: &Tensor, old: &DistParams) -> Result<Tensor> {
+    let new = pi
+        .distribution(obs)?
+        .params()
+        .ok_or_else(|| anyhow::anyhow!("trpo needs a policy distribution with an analytic KL (categorical or diagonal Gaussian)"))?;
+    Ok(nn::kl(old, &new)?.mean_all()?)
+}
+
+/// The detached parameters of pi_old on the batch.
+pub fn old_distribution(pi: &dyn Actor, obs: &Tensor) -> Result<DistParams> {
+    let p = pi.distribution(obs)?.params().ok_or_else(|| anyhow::anyhow!("trpo needs an analytic KL"))?;
+    Ok(match p {
+        DistParams::Categorical { logp_all } => DistParams::Categorical { logp_all: logp_all.detach() },
+        DistParams::Gaussian { mu, log_std } => DistParams::Gaussian { mu: mu.detach(), log_std: log_std.detach() },
+    })
+}
+
+/// The gradient of the mean KL at the policy's parameters theta + shift.
+fn kl_grad_at(pi: &dyn Actor, obs: &Tensor, old: &DistParams, theta: &[f32], shift: &[f32], eps: f32) -> Result<Vec<f32>> {
+    let moved: Vec<f32> = theta.iter().zip(shift).map(|(t, s)| t + eps * s).collect();
+    pi.params().set_flat(&moved)?;
+    let grads = compute_kl(pi, obs, old)?.backward()?;
+    Ok(pi.params().flat_grad(&grads)?)
+}
+
+/// Hessian-vector product of the mean KL at theta (where the policy must currently be), plus
+/// damping: (H + damping I) v. Leaves the parameters at theta.
+pub fn hessian_vector_product(pi: &dyn Actor, obs: &Tensor, old: &DistParams, v: &[f32], damping: f32) -> Result<Vec<f32>> {
+    let theta = pi.params().flat()?;
+    let norm = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    if norm == 0.0 {
+        return Ok(vec![0.0; v.len()]);
+    }
+    // A step of length 1e-2 in parameter space keeps the O(eps^2) error and f32 round-off small.
+    let eps = 1e-2 / norm;
+    let gp = kl_grad_at(pi, obs, old, &theta, v, eps)?;
+    let gm = kl_grad_at(pi, obs, old, &theta, v, -eps)?;
+    pi.params().set_flat(&theta)?;
+    Ok(gp.iter().zip(&gm).zip(v).map(|((p, m), vi)| (p - m) / (2.0 * eps) + damping * vi).collect())
+}
+
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Conjugate gradient: approximately solve A x = b with `iters` steps, using only products A v.
+pub fn conjugate_gradient(mut a_times: impl FnMut(&[f32]) -> Result<Vec<f32>>, b: &[f32], iters: usize) -> Result<Vec<f32>> {
+    let mut x = vec![0f32; b.len()];
+    let mut r = b.to_vec(); // residual b - A x, with x = 0
+    let mut p = b.to_vec();
+    let mut r_dot_old = dot(&r, &r);
+    for _ in 0..iters {
+        if r_dot_old < 1e-20 {
+            break;
+        }
+        let z = a_times(&p)?;
+        let alpha = r_dot_old / (dot(&p, &z) + 1e-8);
+        for i in 0..x.len() {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * z[i];
+        }
+        let r_dot_new = dot(&r, &r);
+        let beta = r_dot_new / r_dot_old;
+        for i in 0..p.len() {
+            p[i] = r[i] + beta * p[i];
+        }
+        r_dot_old = r_dot_new;
+    }
+    Ok(x)
+}
+
+/// Mean squared error of V against the rewards-to-go.
+pub fn compute_loss_v(v: &MlpCritic, data: &TrpoBatch) -> Result<Tensor> {
+    Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
+}
+
+/// TRPO (or NPG) with Spinning Up's MLP actor-critic.
+pub fn trpo(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions) -> Result<RunSummary> {
+    // Logger.
+    let mut logger = opts.logger()?;
+    logger.save_config(&serde_json::to_value(cfg)?)?;
+
+    // Random seeds.
+    nn::single_threaded();
+    let mut rng = nn::seeded_rng(cfg.seed);
+
+    // Environment.
+    let mut env = env_fn()?;
+    let obs_space = env.observation_space().clone();
+    let act_space = env.action_space().clone();
+    let obs_dim = check_obs_space(&obs_space, "trpo")?;
+    let act_dim = act_space.flat_dim();
+
+    // Actor-critic.
+    let ac = MlpActorCritic::new(&obs_space, &act_space, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?;
+    if logger.verbose {
+        println!("\nNumber of parameters: \t pi: {}, \t v: {}\n", ac.pi.params().numel(), ac.v.params.numel());
+    }
+
+    // Experience buffer.
+    let local_steps = cfg.steps_per_epoch;
+    let mut buf = TrpoBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
+
+    // Optimizer (the value function only: the policy step is computed by hand).
+    let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
+
+    // Saving.
+    let info = ModelInfo { algo: "trpo".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+
+    // The update: natural gradient step with line search, then value-function regression.
+    let update = |buf: &mut TrpoBuffer, vf_opt: &mut Adam, logger: &mut crate::logx::EpochLogger| -> Result<()> {
+        let data = buf.get()?;
+        let pi = ac.pi.as_ref();
+        let old = old_distribution(pi, &data.obs)?;
+
+        // g = gradient of the surrogate loss at theta_k.
+        let loss_pi = compute_loss_pi(pi, &data)?;
+        let pi_l_old = loss_pi.to_scalar::<f32>()?;
+        let g = pi.params().flat_grad(&loss_pi.backward()?)?;
+        let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+
+        // x = H^{-1} g by conjugate gradient; the full step has KL about delta.
+        let x = conjugate_gradient(|v| hessian_vector_product(pi, &data.obs, &old, v, cfg.damping_coeff), &g, cfg.cg_iters)?;
+        let x_hx = dot(&x, &hessian_vector_product(pi, &data.obs, &old, &x, cfg.damping_coeff)?);
+        let alpha = (2.0 * cfg.delta / (x_hx + 1e-8)).sqrt();
+        let theta_old = pi.params().flat()?;
+
+        // theta = theta_old - alpha * coeff^j * x (the loss is the negative surrogate).
+        let set_and_eval = |step: f32| -> Result<(f32, f32)> {
+            let theta: Vec<f32> = theta_old.iter().zip(&x).map(|(t, xi)| t - alpha * xi * step).collect();
+            pi.params().set_flat(&theta)?;
+            let kl = compute_kl(pi, &data.obs, &old)?.to_scalar::<f32>()?;
+            let l = compute_loss_pi(pi, &data)?.to_scalar::<f32>()?;
+            Ok((kl, l))
+        };
+
+        let (kl, pi_l_new, backtrack_iters) = match cfg.algo {
+            TrpoAlgo::Npg => {
+                let (kl, l) = set_and_eval(1.0)?;
+                (kl, l, 0)
+            }
+            TrpoAlgo::Trpo => {
+                let mut result = None;
+                for j in 0..cfg.backtrack_iters {
+                    let (kl, l) = set_and_eval(cfg.backtrack_coeff.powi(j as i32))?;
+                    if kl <= cfg.delta && l <= pi_l_old {
+                        if logger.verbose {
+                            println!("Accepting new params at step {j} of line search.");
+                        }
+                        result = Some((kl, l, j));
+                        break;
+                    }
+                }
+                match result {
+                    Some(r) => r,
+                    None => {
+                        if logger.verbose {
+                            println!("Line search failed! Keeping old params.");
+                        }
+                        let (kl, l) = set_and_eval(0.0)?;
+                        (kl, l, cfg.backtrack_iters.saturating_sub(1))
+                    }
+                }
+            }
+        };
+
+        let mut loss_v_last = v_l_old;
+        for _ in 0..cfg.train_v_iters {
+            let loss_v = compute_loss_v(&ac.v, &data)?;
+            loss_v_last = loss_v.to_scalar::<f32>()?;
+            let grads = loss_v.backward()?;
+            vf_opt.step(&ac.v.params, &ac.v.params.flat_grad(&grads)?)?;
+        }
+
+        logger.log_value("LossPi", pi_l_old as f64);
+        logger.log_value("LossV", v_l_old as f64);
+        logger.log_value("KL", kl as f64);
+        logger.log_value("DeltaLossPi", (pi_l_new - pi_l_old) as f64);
+        logger.log_value("DeltaLossV", (loss_v_last - v_l_old) as f64);
+        logger.log_value("BacktrackIters", backtrack_iters as f64);
+        Ok(())
+    };
+
+    // Main loop: collect experience in env and update/log each epoch.
+    let start_time = Instant::now();
+    let mut o = env.reset(Some(cfg.seed))?;
+    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+    for epoch in 0..cfg.epochs {
+        let mut bar = ProgressBar::new(local_steps, logger.verbose);
+        for t in 0..local_steps {
+            let step = ac.step(&o, &mut rng)?;
+            let s = env.step(&to_action(&act_space, &step.a))?;
+            ep_ret += s.reward;
+            ep_len += 1;
+
+            buf.store(&o, &step.a, s.reward as f32, step.v, step.logp);
+            logger.store("VVals", &[step.v as f64]);
+            o = s.obs;
+
+            let timeout = ep_len == cfg.max_ep_len || s.truncated;
+            let terminal = s.terminated || timeout;
+            let epoch_ended = t == local_steps - 1;
+            if terminal || epoch_ended {
+                if epoch_ended && !terminal && logger.verbose {
+                    println!("Warning: trajectory cut off by epoch at {ep_len} steps.");
+                }
+                // Bootstrap with V(s_T) unless the episode really ended.
+                let last_val = if s.terminated { 0.0 } else { ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0] };
+                buf.finish_path(last_val);
+                if terminal {
+                    logger.store("EpRet", &[ep_ret]);
+                    logger.store("EpLen", &[ep_len as f64]);
+                }
+                o = env.reset(None)?;
+                ep_ret = 0.0;
+                ep_len = 0;
+            }
+            bar.set(t + 1, &format!("epoch {}", epoch + 1));
+        }
+
+        // Save the model.
+        if (epoch + 1) % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs - 1 {
+            save_model(&logger, &ac.params(), &ModelInfo { epoch, ..info.clone() }, None)?;
+        }
+
+        // TRPO update.
+        update(&mut buf, &mut vf_optimizer, &mut logger)?;
+
+        // Log info about the epoch.
+        logger.log_value("Epoch", epoch as f64);
+        logger.log_tabular("EpRet", true, false);
+        logger.log_tabular("EpLen", false, true);
+        logger.log_tabular("VVals", true, false);
+        logger.log_value("TotalEnvInteracts", ((epoch + 1) * cfg.steps_per_epoch) as f64);
+        logger.log_value("Time", start_time.elapsed().as_secs_f64());
+        order_columns(&mut logger);
+        logger.dump_tabular()?;
+        if opts.stop_requested() {
+            break;
+        }
+    }
+    Ok(RunSummary { rows: logger.rows.clone() })
+}
+
+/// Spinning Up's column order for TRPO's progress.txt.
+pub const COLUMNS: &[&str] = &[
+    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "EpLen", "AverageVVals", "StdVVals", "MaxVVals",
+    "MinVVals", "TotalEnvInteracts", "LossPi", "LossV", "DeltaLossPi", "DeltaLossV", "KL", "BacktrackIters", "Time",
+];
+
+fn order_columns(logger: &mut crate::logx::EpochLogger) {
+    logger.set_column_order(COLUMNS);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::Space;
+
+    /// On a tiny categorical policy, the finite-difference H v equals F v with the dense Fisher
+    /// matrix F = mean_s sum_a p(a|s) grad log p(a|s) grad log p(a|s)^T, the Hessian of the mean
+    /// KL at theta_old.
+    #[test]
+    fn hessian_vector_product_matches_dense_fisher() {
+        let mut rng = nn::seeded_rng(3);
+        let ac = MlpActorCritic::new(&Space::uniform_box(-1.0, 1.0, 3), &Space::Discrete(3), &[4], Activation::Tanh, &mut rng).unwrap();
+        let pi = ac.pi.as_ref();
+        let obs_v: Vec<f32> = (0..15).map(|i| ((i * 37 % 11) as f32 - 5.0) / 4.0).collect();
+        let obs = Tensor::from_slice(&obs_v, (5, 3), &Device::Cpu).unwrap();
+        let old = old_distribution(pi, &obs).unwrap();
+        let n = pi.params().numel();
+
+        // Dense Fisher from per-(s, a) score vectors.
+        let mut fisher = vec![0f64; n * n];
+        let probs = pi.distribution(&obs).unwrap().params().unwrap();
+        let DistParams::Categorical { logp_all } = probs else { panic!("categorical expected") };
+        let p = logp_all.exp().unwrap().to_vec2::<f32>().unwrap();
+        for s in 0..5 {
+            let o = obs.narrow(0, s, 1).unwrap();
+            for a in 0..3 {
+                let lp = pi.distribution(&o).unwrap().log_prob(&Tensor::new(&[a as f32], &Device::Cpu).unwrap()).unwrap();
+                let score = pi.params().flat_grad(&lp.sum_all().unwrap().backward().unwrap()).unwrap();
+                for i in 0..n {
+                    for j in 0..n {
+                        fisher[i * n + j] += p[s][a] as f64 * score[i] as f64 * score[j] as f64 / 5.0;
+                    }
+                }
+            }
+        }
+        let v: Vec<f32> = (0..n).map(|i| ((i * 13 % 7) as f32 - 3.0) / 3.0).collect();
+        let hv = hessian_vector_product(pi, &obs, &old, &v, 0.0).unwrap();
+        let mut max_err = 0f64;
+        let mut max_val = 0f64;
+        for i in 0..n {
+            let fv: f64 = (0..n).map(|j| fisher[i * n + j] * v[j] as f64).sum();
+            max_err = max_err.max((fv - hv[i] as f64).abs());
+            max_val = max_val.max(fv.abs());
+        }
+        assert!(max_err < 2e-3 * max_val + 1e-5, "max error {max_err}, max |Fv| {max_val}");
+    }
+
+    #[test]
+    fn conjugate_gradient_solves_a_small_system() {
+        // A = [[4, 1], [1, 3]], b = [1, 2] -> x = [1/11, 7/11]
+        let a = |v: &[f32]| -> Result<Vec<f32>> { Ok(vec![4.0 * v[0] + v[1], v[0] + 3.0 * v[1]]) };
+        let x = conjugate_gradient(a, &[1.0, 2.0], 10).unwrap();
+        assert!((x[0] - 1.0 / 11.0).abs() < 1e-5 && (x[1] - 7.0 / 11.0).abs() < 1e-5, "{x:?}");
+    }
+}

@@ -1,0 +1,303 @@
+//! Vanilla Policy Gradient (VPG) with GAE-lambda advantages.
+//!
+//! Each epoch collects `steps_per_epoch` steps with the current policy, then takes ONE gradient
+//! step on the policy along
+//!
+//! $$ \hat{g} = \frac{1}{|\mathcal{D}|} \sum_{\tau \in \mathcal{D}} \sum_{t=0}^{T}
+//!    \nabla_\theta \log \pi_\theta(a_t|s_t) \hat{A}_t $$
+//!
+//! (as the gradient of the loss -mean(logp * adv)), and fits V by `train_v_iters` steps of
+//! regression on the rewards-to-go.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use candle_core::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+use super::{check_obs_space, discount_cumsum, obs_row, save_model, to_action, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions, RunSummary};
+use crate::nn::{self, Actor, Activation, Adam, MlpActorCritic, MlpCritic};
+
+/// Hyperparameters, with Spinning Up's defaults.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct VpgConfig {
+    pub ac_kwargs: AcKwargs,
+    pub seed: u64,
+    pub steps_per_epoch: usize,
+    pub epochs: usize,
+    pub gamma: f32,
+    pub pi_lr: f64,
+    pub vf_lr: f64,
+    pub train_v_iters: usize,
+    pub lam: f32,
+    pub max_ep_len: usize,
+    pub save_freq: usize,
+}
+
+impl Default for VpgConfig {
+    fn default() -> Self {
+        VpgConfig {
+            ac_kwargs: AcKwargs { hidden_sizes: vec![64, 64], activation: Activation::Tanh },
+            seed: 0,
+            steps_per_epoch: 4000,
+            epochs: 50,
+            gamma: 0.99,
+            pi_lr: 3e-4,
+            vf_lr: 1e-3,
+            train_v_iters: 80,
+            lam: 0.97,
+            max_ep_len: 1000,
+            save_freq: 10,
+        }
+    }
+}
+
+/// Storage for one epoch of experience, with GAE-lambda advantages.
+pub struct VpgBuffer {
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    rew: Vec<f32>,
+    val: Vec<f32>,
+    logp: Vec<f32>,
+    adv: Vec<f32>,
+    ret: Vec<f32>,
+    obs_dim: usize,
+    act_dim: usize,
+    gamma: f32,
+    lam: f32,
+    path_start: usize,
+}
+
+/// One epoch's batch as tensors.
+pub struct VpgBatch {
+    pub obs: Tensor,
+    pub act: Tensor,
+    pub ret: Tensor,
+    pub adv: Tensor,
+    pub logp_old: Tensor,
+}
+
+impl VpgBuffer {
+    pub fn new(obs_dim: usize, act_dim: usize, size: usize, gamma: f32, lam: f32) -> VpgBuffer {
+        VpgBuffer {
+            obs: Vec::with_capacity(size * obs_dim),
+            act: Vec::with_capacity(size * act_dim),
+            rew: Vec::with_capacity(size),
+            val: Vec::with_capacity(size),
+            logp: Vec::with_capacity(size),
+            adv: Vec::with_capacity(size),
+            ret: Vec::with_capacity(size),
+            obs_dim,
+            act_dim,
+            gamma,
+            lam,
+            path_start: 0,
+        }
+    }
+
+    pub fn store(&mut self, obs: &[f32], act: &[f32], rew: f32, val: f32, logp: f32) {
+        self.obs.extend_from_slice(obs);
+        self.act.extend_from_slice(act);
+        self.rew.push(rew);
+        self.val.push(val);
+        self.logp.push(logp);
+    }
+
+    /// Close the current trajectory. `last_val` is V(s_T) when it was cut off (time limit or end
+    /// of epoch) and 0 when it terminated. Computes
+    /// delta_t = r_t + gamma V(s_{t+1}) - V(s_t),  A_t = sum_l (gamma lam)^l delta_{t+l},
+    /// and the rewards-to-go R_t = sum_l gamma^l r_{t+l} (with last_val appended), V's targets.
+    pub fn finish_path(&mut self, last_val: f32) {
+        let rews: Vec<f32> = self.rew[self.path_start..].iter().copied().chain([last_val]).collect();
+        let vals: Vec<f32> = self.val[self.path_start..].iter().copied().chain([last_val]).collect();
+        let deltas: Vec<f32> = (0..rews.len() - 1).map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t]).collect();
+        self.adv.extend(discount_cumsum(&deltas, self.gamma * self.lam));
+        let rtg = discount_cumsum(&rews, self.gamma);
+        self.ret.extend_from_slice(&rtg[..rtg.len() - 1]);
+        self.path_start = self.rew.len();
+    }
+
+    pub fn len(&self) -> usize {
+        self.rew.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rew.is_empty()
+    }
+
+    /// The batch, with advantages normalised to mean 0 and std 1; empties the buffer.
+    pub fn get(&mut self) -> Result<VpgBatch> {
+        let n = self.len();
+        let (mean, std, _, _) = crate::logx::stats(&self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>());
+        let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
+        let dev = &Device::Cpu;
+        let act = if self.act_dim == 1 { Tensor::from_slice(&self.act, n, dev)? } else { Tensor::from_slice(&self.act, (n, self.act_dim), dev)? };
+        let batch = VpgBatch {
+            obs: Tensor::from_slice(&self.obs, (n, self.obs_dim), dev)?,
+            act,
+            ret: Tensor::from_slice(&self.ret, n, dev)?,
+            adv: Tensor::from_vec(adv, n, dev)?,
+            logp_old: Tensor::from_slice(&self.logp, n, dev)?,
+        };
+        for v in [&mut self.obs, &mut self.act, &mut self.rew, &mut self.val, &mut self.logp, &mut self.adv, &mut self.ret] {
+            v.clear();
+        }
+        self.path_start = 0;
+        Ok(batch)
+    }
+}
+
+/// Diagnostics of one policy loss evaluation.
+pub struct PiInfo {
+    pub kl: f32,
+    pub ent: f32,
+}
+
+/// The policy-gradient "loss" -mean(log pi(a|s) A): its gradient is minus the estimate above.
+pub fn compute_loss_pi(pi: &dyn Actor, data: &VpgBatch) -> Result<(Tensor, PiInfo)> {
+    let dist = pi.distribution(&data.obs)?;
+    let logp = dist.log_prob(&data.act)?;
+    let loss_pi = (&logp * &data.adv)?.mean_all()?.neg()?;
+    let approx_kl = (&data.logp_old - &logp)?.mean_all()?.to_scalar::<f32>()?;
+    let ent = dist.entropy()?.mean_all()?.to_scalar::<f32>()?;
+    Ok((loss_pi, PiInfo { kl: approx_kl, ent }))
+}
+
+/// Mean squared error of V against the rewards-to-go.
+pub fn compute_loss_v(v: &MlpCritic, data: &VpgBatch) -> Result<Tensor> {
+    Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
+}
+
+/// VPG with Spinning Up's MLP actor-critic.
+pub fn vpg(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions) -> Result<RunSummary> {
+    // Logger.
+    let mut logger = opts.logger()?;
+    logger.save_config(&serde_json::to_value(cfg)?)?;
+
+    // Random seeds.
+    nn::single_threaded();
+    let mut rng = nn::seeded_rng(cfg.seed);
+
+    // Environment.
+    let mut env = env_fn()?;
+    let obs_space = env.observation_space().clone();
+    let act_space = env.action_space().clone();
+    let obs_dim = check_obs_space(&obs_space, "vpg")?;
+    let act_dim = act_space.flat_dim();
+
+    // Actor-critic.
+    let ac = MlpActorCritic::new(&obs_space, &act_space, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?;
+    if logger.verbose {
+        println!("\nNumber of parameters: \t pi: {}, \t v: {}\n", ac.pi.params().numel(), ac.v.params.numel());
+    }
+
+    // Experience buffer.
+    let local_steps = cfg.steps_per_epoch;
+    let mut buf = VpgBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
+
+    // Optimizers.
+    let mut pi_optimizer = Adam::new(ac.pi.params(), cfg.pi_lr);
+    let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
+
+    // Saving.
+    let info = ModelInfo { algo: "vpg".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+
+    // The update: one policy gradient step, then value-function regression.
+    let update = |buf: &mut VpgBuffer, pi_opt: &mut Adam, vf_opt: &mut Adam, logger: &mut crate::logx::EpochLogger| -> Result<()> {
+        let data = buf.get()?;
+        let (loss_pi, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data)?;
+        let pi_l_old = loss_pi.to_scalar::<f32>()?;
+        let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+
+        let grads = loss_pi.backward()?;
+        pi_opt.step(ac.pi.params(), &ac.pi.params().flat_grad(&grads)?)?;
+
+        for _ in 0..cfg.train_v_iters {
+            let loss_v = compute_loss_v(&ac.v, &data)?;
+            let grads = loss_v.backward()?;
+            vf_opt.step(&ac.v.params, &ac.v.params.flat_grad(&grads)?)?;
+        }
+
+        // Losses after the update, for DeltaLossPi / DeltaLossV; KL of the new policy from the old.
+        let (loss_pi_new, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data)?;
+        let loss_v_new = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+        logger.log_value("LossPi", pi_l_old as f64);
+        logger.log_value("LossV", v_l_old as f64);
+        logger.log_value("KL", pi_info.kl as f64);
+        logger.log_value("Entropy", pi_info_old.ent as f64);
+        logger.log_value("DeltaLossPi", (loss_pi_new.to_scalar::<f32>()? - pi_l_old) as f64);
+        logger.log_value("DeltaLossV", (loss_v_new - v_l_old) as f64);
+        Ok(())
+    };
+
+    // Main loop: collect experience in env and update/log each epoch.
+    let start_time = Instant::now();
+    let mut o = env.reset(Some(cfg.seed))?;
+    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+    for epoch in 0..cfg.epochs {
+        let mut bar = ProgressBar::new(local_steps, logger.verbose);
+        for t in 0..local_steps {
+            let step = ac.step(&o, &mut rng)?;
+            let s = env.step(&to_action(&act_space, &step.a))?;
+            ep_ret += s.reward;
+            ep_len += 1;
+
+            buf.store(&o, &step.a, s.reward as f32, step.v, step.logp);
+            logger.store("VVals", &[step.v as f64]);
+            o = s.obs;
+
+            let timeout = ep_len == cfg.max_ep_len || s.truncated;
+            let terminal = s.terminated || timeout;
+            let epoch_ended = t == local_steps - 1;
+            if terminal || epoch_ended {
+                if epoch_ended && !terminal && logger.verbose {
+                    println!("Warning: trajectory cut off by epoch at {ep_len} steps.");
+                }
+                // Bootstrap with V(s_T) unless the episode really ended.
+                let last_val = if s.terminated { 0.0 } else { ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0] };
+                buf.finish_path(last_val);
+                if terminal {
+                    logger.store("EpRet", &[ep_ret]);
+                    logger.store("EpLen", &[ep_len as f64]);
+                }
+                o = env.reset(None)?;
+                ep_ret = 0.0;
+                ep_len = 0;
+            }
+            bar.set(t + 1, &format!("epoch {}", epoch + 1));
+        }
+
+        // Save the model.
+        if (epoch + 1) % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs - 1 {
+            save_model(&logger, &ac.params(), &ModelInfo { epoch, ..info.clone() }, None)?;
+        }
+
+        // VPG update.
+        update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
+
+        // Log info about the epoch.
+        logger.log_value("Epoch", epoch as f64);
+        logger.log_tabular("EpRet", true, false);
+        logger.log_tabular("EpLen", false, true);
+        logger.log_tabular("VVals", true, false);
+        logger.log_value("TotalEnvInteracts", ((epoch + 1) * cfg.steps_per_epoch) as f64);
+        logger.log_value("Time", start_time.elapsed().as_secs_f64());
+        order_columns(&mut logger);
+        logger.dump_tabular()?;
+        if opts.stop_requested() {
+            break;
+        }
+    }
+    Ok(RunSummary { rows: logger.rows.clone() })
+}
+
+/// Spinning Up's column order for VPG's progress.txt.
+pub const COLUMNS: &[&str] = &[
+    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "EpLen", "AverageVVals", "StdVVals", "MaxVVals",
+    "MinVVals", "TotalEnvInteracts", "LossPi", "LossV", "DeltaLossPi", "DeltaLossV", "Entropy", "KL", "Time",
+];
+
+fn order_columns(logger: &mut crate::logx::EpochLogger) {
+    logger.set_column_order(COLUMNS);
+}

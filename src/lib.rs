@@ -1,0 +1,9 @@
+//! spinup-tutor: a terminal tutor for deep reinforcement learning.
+pub mod algos;
+pub mod doctor;
+pub mod env;
+pub mod lessons;
+pub mod logx;
+pub mod nn;
+pub mod plot;
+pub mod tui;

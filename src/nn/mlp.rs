@@ -1,0 +1,207 @@
+//! Multi-layer perceptrons with sizes chosen at run time.
+
+use candle_core::{Result, Tensor, Var};
+use rand::Rng;
+
+use super::{Activation, ParamSet};
+
+/// y = x W + b, with W of shape [in, out].
+#[derive(Clone)]
+pub struct Linear {
+    pub weight: Var,
+    pub bias: Var,
+}
+
+impl Linear {
+    /// PyTorch's default initialisation: W and b uniform in ±1/sqrt(fan_in).
+    pub fn new(params: &mut ParamSet, name: &str, fan_in: usize, fan_out: usize, rng: &mut (impl Rng + ?Sized)) -> Result<Linear> {
+        let bound = 1.0 / (fan_in as f32).sqrt();
+        let w: Vec<f32> = (0..fan_in * fan_out).map(|_| rng.random_range(-bound..bound)).collect();
+        let b: Vec<f32> = (0..fan_out).map(|_| rng.random_range(-bound..bound)).collect();
+        let weight = params.add(format!("{name}.weight"), w, &[fan_in, fan_out])?;
+        let bias = params.add(format!("{name}.bias"), b, &[fan_out])?;
+        Ok(Linear { weight, bias })
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        add_bias(&x.matmul(self.weight.as_tensor())?, self.bias.as_tensor())
+    }
+
+    pub fn in_dim(&self) -> usize {
+        self.weight.dims()[0]
+    }
+
+    pub fn out_dim(&self) -> usize {
+        self.weight.dims()[1]
+    }
+}
+
+/// An MLP: Linear layers with `activation` between them and `output_activation` after the last.
+#[derive(Clone)]
+pub struct Mlp {
+    pub layers: Vec<Linear>,
+    pub activation: Activation,
+    pub output_activation: Activation,
+}
+
+impl Mlp {
+    /// `sizes` = [input, hidden..., output], as Spinning Up's `mlp(sizes, activation)`.
+    pub fn new(
+        params: &mut ParamSet,
+        name: &str,
+        sizes: &[usize],
+        activation: Activation,
+        output_activation: Activation,
+        rng: &mut (impl Rng + ?Sized),
+    ) -> Result<Mlp> {
+        if sizes.len() < 2 {
+            candle_core::bail!("an MLP needs at least an input and an output size, got {sizes:?}");
+        }
+        let layers = sizes
+            .windows(2)
+            .enumerate()
+            .map(|(j, w)| Linear::new(params, &format!("{name}.{j}"), w[0], w[1], rng))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Mlp { layers, activation, output_activation })
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mut h = x.clone();
+        let last = self.layers.len() - 1;
+        for (j, layer) in self.layers.iter().enumerate() {
+            h = layer.forward(&h)?;
+            h = if j < last { self.activation.apply(&h)? } else { self.output_activation.apply(&h)? };
+        }
+        Ok(h)
+    }
+
+    /// [input, hidden..., output].
+    pub fn sizes(&self) -> Vec<usize> {
+        let mut s = vec![self.layers[0].in_dim()];
+        s.extend(self.layers.iter().map(|l| l.out_dim()));
+        s
+    }
+}
+
+/// x + b for x of shape [batch, n] and b of shape [n].
+///
+/// candle's `broadcast_add` reduces the bias gradient with a strided sum over the batch, which
+/// costs more than the matrix product itself at batch 4000; this op sums rows directly:
+/// dL/db = sum over rows of dL/dy, dL/dx = dL/dy.
+pub fn add_bias(x: &Tensor, b: &Tensor) -> Result<Tensor> {
+    if x.rank() != 2 || x.dtype() != candle_core::DType::F32 {
+        return x.broadcast_add(b);
+    }
+    x.apply_op2(b, BiasAdd)
+}
+
+struct BiasAdd;
+
+impl candle_core::CustomOp2 for BiasAdd {
+    fn name(&self) -> &'static str {
+        "bias-add"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &candle_core::CpuStorage,
+        l1: &candle_core::Layout,
+        s2: &candle_core::CpuStorage,
+        l2: &candle_core::Layout,
+    ) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        use candle_core::CpuStorage::F32;
+        let (F32(x), F32(b)) = (s1, s2) else { candle_core::bail!("bias-add expects f32") };
+        let (Some((xs, xe)), Some((bs, be))) = (l1.contiguous_offsets(), l2.contiguous_offsets()) else {
+            candle_core::bail!("bias-add expects contiguous inputs")
+        };
+        let (x, b) = (&x[xs..xe], &b[bs..be]);
+        let n = b.len();
+        if n == 0 || x.len() % n != 0 {
+            candle_core::bail!("bias-add: bias of {n} values does not fit rows of {:?}", l1.shape());
+        }
+        let mut out = Vec::with_capacity(x.len());
+        for row in x.chunks_exact(n) {
+            out.extend(row.iter().zip(b).map(|(xi, bi)| xi + bi));
+        }
+        Ok((F32(out), l1.shape().clone()))
+    }
+
+    fn bwd(&self, _x: &Tensor, _b: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        Ok((Some(grad.clone()), Some(grad.contiguous()?.apply_op1_no_bwd(&SumRows)?)))
+    }
+}
+
+/// Column sums of a [batch, n] matrix, accumulated row by row (contiguous reads).
+struct SumRows;
+
+impl candle_core::CustomOp1 for SumRows {
+    fn name(&self) -> &'static str {
+        "sum-rows"
+    }
+
+    fn cpu_fwd(&self, s: &candle_core::CpuStorage, l: &candle_core::Layout) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        let candle_core::CpuStorage::F32(g) = s else { candle_core::bail!("sum-rows expects f32") };
+        let Some((start, end)) = l.contiguous_offsets() else { candle_core::bail!("sum-rows expects a contiguous input") };
+        let n = l.dims()[1];
+        let mut db = vec![0f32; n];
+        for row in g[start..end].chunks_exact(n) {
+            for (d, gi) in db.iter_mut().zip(row) {
+                *d += gi;
+            }
+        }
+        Ok((candle_core::CpuStorage::F32(db), candle_core::Shape::from(n)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{Device, Var};
+
+    #[test]
+    fn bias_add_gradients_match_finite_differences() {
+        let dev = Device::Cpu;
+        let x = Var::from_tensor(&Tensor::new(&[[0.5f32, -1.0, 2.0], [0.1, 0.2, -0.3]], &dev).unwrap()).unwrap();
+        let b = Var::from_tensor(&Tensor::new(&[0.3f32, -0.7, 1.1], &dev).unwrap()).unwrap();
+        let w = Tensor::new(&[[1.0f32, 2.0, -1.0], [0.5, -0.5, 3.0]], &dev).unwrap();
+        let f = |x: &Tensor, b: &Tensor| -> f64 {
+            (add_bias(x, b).unwrap().tanh().unwrap() * &w).unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() as f64
+        };
+        let loss = (add_bias(x.as_tensor(), b.as_tensor()).unwrap().tanh().unwrap() * &w).unwrap().sum_all().unwrap();
+        let grads = loss.backward().unwrap();
+        let gb = grads.get(b.as_tensor()).unwrap().to_vec1::<f32>().unwrap();
+        let bv = b.as_tensor().to_vec1::<f32>().unwrap();
+        let h = 1e-2f32;
+        for i in 0..3 {
+            let mut p = bv.clone();
+            let mut m = bv.clone();
+            p[i] += h;
+            m[i] -= h;
+            let fd = (f(x.as_tensor(), &Tensor::new(p.as_slice(), &dev).unwrap()) - f(x.as_tensor(), &Tensor::new(m.as_slice(), &dev).unwrap())) / (2.0 * h as f64);
+            assert!((fd - gb[i] as f64).abs() < 1e-3 * (1.0 + fd.abs()), "db[{i}]: fd {fd} vs {}", gb[i]);
+        }
+        let gx = grads.get(x.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
+        let xv = x.as_tensor().to_vec2::<f32>().unwrap();
+        for r in 0..2 {
+            for c in 0..3 {
+                let mut p = xv.clone();
+                let mut m = xv.clone();
+                p[r][c] += h;
+                m[r][c] -= h;
+                let fd = (f(&Tensor::new(p, &dev).unwrap(), b.as_tensor()) - f(&Tensor::new(m, &dev).unwrap(), b.as_tensor())) / (2.0 * h as f64);
+                assert!((fd - gx[r][c] as f64).abs() < 1e-3 * (1.0 + fd.abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn mlp_sizes_and_shapes() {
+        let mut ps = ParamSet::new();
+        let mut rng = crate::nn::seeded_rng(0);
+        let m = Mlp::new(&mut ps, "m", &[3, 8, 2], Activation::Tanh, Activation::Identity, &mut rng).unwrap();
+        assert_eq!(m.sizes(), vec![3, 8, 2]);
+        assert_eq!(ps.numel(), 3 * 8 + 8 + 8 * 2 + 2);
+        let y = m.forward(&Tensor::zeros((5, 3), candle_core::DType::F32, &Device::Cpu).unwrap()).unwrap();
+        assert_eq!(y.dims(), &[5, 2]);
+    }
+}

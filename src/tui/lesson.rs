@@ -1,0 +1,778 @@
+//! The lesson reader.
+//!
+//! Shows one lesson rendered by [`super::markdown`], with scrolling, search, a table of contents,
+//! links that can be followed and quizzes that can be answered in place. The reading position is
+//! saved per lesson (as a line of the Markdown source, so it survives a change of width).
+
+use std::collections::HashMap;
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers, MouseEvent, MouseEventKind};
+use ratatui::layout::Rect;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{
+    Block, Borders, Clear, Paragraph, Scrollbar, ScrollbarOrientation, ScrollbarState,
+};
+use ratatui::Frame;
+
+use super::markdown::{self, Focus, RenderOptions, Rendered};
+use super::state::Position;
+use super::{Action, Ctx};
+use crate::lessons::{parse_link, Course, LinkTarget};
+
+pub const KEYS: &[(&str, &str)] = &[
+    ("↑ ↓  j k", "scroll a line"),
+    ("PgUp PgDn  Space", "scroll a page"),
+    ("Home End  g G", "top / bottom"),
+    ("mouse wheel", "scroll"),
+    (
+        "Tab  Shift-Tab",
+        "next / previous link, quiz choice or demo",
+    ),
+    (
+        "Enter",
+        "follow the link, answer with the choice, or start the demo",
+    ),
+    ("a b c d …", "answer the quiz in view with that choice"),
+    ("/", "search (Enter to search, Esc to cancel)"),
+    ("n  N", "next / previous match"),
+    ("t", "table of contents"),
+    ("]  [", "next / previous lesson"),
+    ("m", "mark the lesson read / unread"),
+    ("q  Esc  h  ←", "back to the previous screen"),
+];
+
+pub const FOOTER: &[(&str, &str)] = &[
+    ("↑↓", "scroll"),
+    ("Tab", "links"),
+    ("/", "search"),
+    ("t", "contents"),
+    ("][", "next/prev"),
+    ("q", "back"),
+];
+
+/// Widest text column; wider terminals get margins rather than very long lines.
+const MAX_TEXT_WIDTH: usize = 100;
+
+// ---------------------------------------------------------------------------------------------
+// State
+// ---------------------------------------------------------------------------------------------
+
+/// Where to scroll once the lesson has been laid out.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Restore {
+    Position(Position),
+    Anchor(String),
+}
+
+#[derive(Debug, Clone, Default)]
+struct Search {
+    query: String,
+    /// Typing the query.
+    editing: bool,
+    /// (line, start column, end column)
+    matches: Vec<(usize, usize, usize)>,
+    current: Option<usize>,
+}
+
+/// Reader state.
+pub struct Reader {
+    /// The lesson's position in the index.
+    pub index: usize,
+    markdown: String,
+    rendered: Rendered,
+    /// Width `rendered` was made for (0: not rendered yet).
+    width: usize,
+    needs_render: bool,
+    answers: HashMap<usize, usize>,
+    /// First rendered line in view.
+    pub scroll: usize,
+    /// Lines of text in view.
+    height: usize,
+    focus: Option<Focus>,
+    search: Search,
+    /// The table of contents, when open: the selected heading.
+    toc: Option<usize>,
+    restore: Option<Restore>,
+}
+
+impl Reader {
+    /// Open lesson `index`, at heading `anchor` or else where the learner left off.
+    pub fn open(index: usize, anchor: Option<String>, ctx: &mut Ctx<'_>) -> Reader {
+        let lesson = &ctx.course.lessons[index];
+        let id = lesson.entry.id.clone();
+        let markdown = match &lesson.text {
+            Some(t) => t.clone(),
+            None => format!(
+                "# {}\n\n> **Note**\n>\n> This lesson has not been written yet: `{}` was not found \
+                 in {}.\n",
+                lesson.entry.title,
+                lesson.entry.file,
+                ctx.course.source.describe()
+            ),
+        };
+        let answers: HashMap<usize, usize> = ctx
+            .progress
+            .quiz_answers
+            .get(&id)
+            .map(|m| m.iter().map(|(k, v)| (*k, *v)).collect())
+            .unwrap_or_default();
+        let restore = match anchor {
+            Some(a) => Some(Restore::Anchor(a)),
+            None => ctx
+                .progress
+                .positions
+                .get(&id)
+                .map(|&p| Restore::Position(p)),
+        };
+        ctx.progress.last_lesson = Some(id);
+        Reader {
+            index,
+            markdown,
+            rendered: Rendered::default(),
+            width: 0,
+            needs_render: true,
+            answers,
+            scroll: 0,
+            height: 1,
+            focus: None,
+            search: Search::default(),
+            toc: None,
+            restore,
+        }
+    }
+
+    pub fn title(&self, course: &Course) -> String {
+        let l = &course.lessons[self.index];
+        format!(
+            "Lesson {}/{} · {}",
+            self.index + 1,
+            course.lessons.len(),
+            l.entry.title
+        )
+    }
+
+    pub fn takes_text(&self) -> bool {
+        self.search.editing
+    }
+
+    /// The rendered lesson (for tests and other screens).
+    pub fn rendered(&self) -> &Rendered {
+        &self.rendered
+    }
+
+    fn max_scroll(&self) -> usize {
+        self.rendered.lines.len().saturating_sub(self.height)
+    }
+
+    fn scroll_to(&mut self, line: usize) {
+        self.scroll = line.min(self.max_scroll());
+    }
+
+    fn scroll_by(&mut self, delta: isize) {
+        let s = self.scroll as isize + delta;
+        self.scroll_to(s.max(0) as usize);
+    }
+
+    /// Scroll so `line` is in view, a third of the way down if it has to move.
+    fn reveal(&mut self, line: usize) {
+        if line < self.scroll || line >= self.scroll + self.height {
+            self.scroll_to(line.saturating_sub(self.height / 3));
+        }
+    }
+
+    /// The reading position: the source line of the top line in view, and how far into it.
+    fn position(&self) -> Position {
+        let source_line = self
+            .rendered
+            .source_lines
+            .get(self.scroll)
+            .copied()
+            .unwrap_or(1);
+        let first = self.rendered.line_for_source(source_line);
+        Position {
+            source_line,
+            offset: self.scroll.saturating_sub(first),
+        }
+    }
+
+    /// The rendered line for a saved position.
+    fn line_for(&self, p: Position) -> usize {
+        let first = self.rendered.line_for_source(p.source_line);
+        let same_block = self
+            .rendered
+            .source_lines
+            .iter()
+            .skip(first)
+            .take_while(|&&s| s == p.source_line)
+            .count();
+        first + p.offset.min(same_block.saturating_sub(1))
+    }
+
+    /// Save the reading position in the progress.
+    pub fn remember_position(&self, ctx: &mut Ctx<'_>) {
+        let id = ctx.course.lessons[self.index].entry.id.clone();
+        ctx.progress.positions.insert(id.clone(), self.position());
+        ctx.progress.last_lesson = Some(id);
+    }
+
+    /// Re-render for the area if needed, keep the position, and apply pending jumps.
+    pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
+        self.height = area.height.saturating_sub(1).max(1) as usize;
+        let width = (area.width as usize)
+            .saturating_sub(3)
+            .clamp(20, MAX_TEXT_WIDTH);
+        if width != self.width || self.needs_render {
+            let keep = (self.width != 0).then(|| self.position());
+            let was_render = self.width != 0;
+            self.rendered = markdown::render(
+                &self.markdown,
+                &RenderOptions {
+                    width,
+                    theme: ctx.theme,
+                    answers: &self.answers,
+                },
+            );
+            // A width change keeps the reading position; a re-render for an answer keeps the
+            // exact scroll.
+            if let (Some(p), true) = (keep, width != self.width && was_render) {
+                self.scroll = self.line_for(p);
+            }
+            self.width = width;
+            self.needs_render = false;
+            self.update_matches();
+        }
+        if let Some(r) = self.restore.take() {
+            match r {
+                Restore::Position(p) => self.scroll = self.line_for(p),
+                Restore::Anchor(a) => {
+                    // An unknown anchor leaves the lesson at its top.
+                    self.jump_to_anchor(&a);
+                }
+            }
+        }
+        self.scroll = self.scroll.min(self.max_scroll());
+        // Reaching the end of a (written) lesson marks it read.
+        let lesson = &ctx.course.lessons[self.index];
+        if lesson.text.is_some() && self.scroll >= self.max_scroll() {
+            ctx.progress.lessons_read.insert(lesson.entry.id.clone());
+        }
+    }
+
+    fn jump_to_anchor(&mut self, slug: &str) -> bool {
+        match self.rendered.headings.iter().find(|h| h.slug == slug) {
+            Some(h) => {
+                let line = h.line;
+                self.scroll_to(line);
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn update_matches(&mut self) {
+        self.search.matches.clear();
+        if self.search.query.is_empty() {
+            self.search.current = None;
+            return;
+        }
+        for i in 0..self.rendered.lines.len() {
+            let text = self.rendered.line_text(i);
+            for (s, e) in markdown::find_columns(&text, &self.search.query) {
+                self.search.matches.push((i, s, e));
+            }
+        }
+        if self
+            .search
+            .current
+            .is_some_and(|c| c >= self.search.matches.len())
+        {
+            self.search.current = None;
+        }
+    }
+
+    /// Go to the next (or previous) match from the current one or from the view.
+    fn next_match(&mut self, forward: bool) -> Option<String> {
+        let n = self.search.matches.len();
+        if n == 0 {
+            return Some(if self.search.query.is_empty() {
+                "Press / to search".to_string()
+            } else {
+                format!("No match for “{}”", self.search.query)
+            });
+        }
+        let next = match self.search.current {
+            Some(c) if forward => (c + 1) % n,
+            Some(c) => (c + n - 1) % n,
+            None if forward => self
+                .search
+                .matches
+                .iter()
+                .position(|m| m.0 >= self.scroll)
+                .unwrap_or(0),
+            None => self
+                .search
+                .matches
+                .iter()
+                .rposition(|m| m.0 < self.scroll + self.height)
+                .unwrap_or(n - 1),
+        };
+        self.search.current = Some(next);
+        let line = self.search.matches[next].0;
+        self.reveal(line);
+        None
+    }
+
+    /// Move the focus to the next (or previous) link, choice or demo.
+    fn cycle_focus(&mut self, forward: bool) {
+        let items = self.rendered.focusables();
+        if items.is_empty() {
+            return;
+        }
+        let visible = |line: usize, s: &Self| line >= s.scroll && line < s.scroll + s.height;
+        let current = self
+            .focus
+            .and_then(|f| items.iter().position(|(g, _)| *g == f))
+            .filter(|&i| visible(items[i].1, self));
+        let next = match (current, forward) {
+            (Some(i), true) => (i + 1) % items.len(),
+            (Some(i), false) => (i + items.len() - 1) % items.len(),
+            (None, true) => items
+                .iter()
+                .position(|(_, l)| *l >= self.scroll)
+                .unwrap_or(0),
+            (None, false) => items
+                .iter()
+                .rposition(|(_, l)| *l < self.scroll + self.height)
+                .unwrap_or(items.len() - 1),
+        };
+        let (f, _) = items[next];
+        self.focus = Some(f);
+        let (start, end) = self.rendered.focus_lines(f);
+        if end > self.scroll + self.height || start < self.scroll {
+            self.reveal(start);
+        }
+    }
+
+    /// Answer quiz `quiz` with `choice`.
+    fn answer(&mut self, quiz: usize, choice: usize, ctx: &mut Ctx<'_>) -> Action {
+        let Some(q) = self.rendered.quizzes.iter().find(|q| q.index == quiz) else {
+            return Action::None;
+        };
+        let Ok(parsed) = &q.quiz else {
+            return Action::Status("This quiz is broken; see the lesson test".to_string());
+        };
+        if choice >= parsed.choices.len() {
+            return Action::None;
+        }
+        let correct = choice == parsed.answer;
+        let right_letter = (b'a' + parsed.answer as u8) as char;
+        self.answers.insert(quiz, choice);
+        let id = ctx.course.lessons[self.index].entry.id.clone();
+        ctx.progress
+            .quiz_answers
+            .entry(id)
+            .or_default()
+            .insert(quiz, choice);
+        self.needs_render = true;
+        self.focus = Some(Focus::Choice { quiz, choice });
+        Action::Status(if correct {
+            "Correct! The explanation is below the choices.".to_string()
+        } else {
+            format!(
+                "Not quite: the answer is {right_letter}). The explanation is below the choices."
+            )
+        })
+    }
+
+    /// The quiz a letter key answers: the focused one, else the first one in view.
+    fn quiz_in_view(&self) -> Option<usize> {
+        if let Some(Focus::Choice { quiz, .. }) = self.focus {
+            return Some(quiz);
+        }
+        self.rendered
+            .quizzes
+            .iter()
+            .find(|q| q.last_line >= self.scroll && q.first_line < self.scroll + self.height)
+            .map(|q| q.index)
+    }
+
+    fn activate(&mut self, ctx: &mut Ctx<'_>) -> Action {
+        let Some(focus) = self.focus else {
+            return Action::Status("Tab to a link, quiz choice or demo first".to_string());
+        };
+        match focus {
+            Focus::Choice { quiz, choice } => self.answer(quiz, choice, ctx),
+            Focus::TryIt(i) => match self.rendered.tryits.iter().find(|t| t.index == i) {
+                Some(t) => match &t.tryit {
+                    Ok(t) => Action::TryIt(t.clone()),
+                    Err(e) => Action::Status(format!("This demo is broken: {e}")),
+                },
+                None => Action::None,
+            },
+            Focus::Link(id) => {
+                let Some(target) = self
+                    .rendered
+                    .links
+                    .iter()
+                    .find(|l| l.id == id)
+                    .map(|l| l.target.clone())
+                else {
+                    return Action::None;
+                };
+                self.follow(&target, ctx)
+            }
+        }
+    }
+
+    fn follow(&mut self, target: &str, ctx: &mut Ctx<'_>) -> Action {
+        let here = ctx.course.lessons[self.index].entry.file.clone();
+        match parse_link(target) {
+            LinkTarget::Anchor(a) => self.anchor_action(&a),
+            LinkTarget::Lesson { file, anchor } if file == here => match anchor {
+                Some(a) => self.anchor_action(&a),
+                None => {
+                    self.scroll = 0;
+                    Action::None
+                }
+            },
+            LinkTarget::Lesson { file, anchor } => match ctx.course.lesson_by_file(&file) {
+                Some(index) => {
+                    self.remember_position(ctx);
+                    Action::OpenLesson { index, anchor }
+                }
+                None => Action::Status(format!("{file} is not part of the course")),
+            },
+            LinkTarget::Paper(n) => Action::OpenPapers(Some(n)),
+            LinkTarget::Exercise(id) => Action::Exercise(id),
+            LinkTarget::External(url) => Action::Status(format!("Open in your browser: {url}")),
+            LinkTarget::Unknown(t) => Action::Status(format!("Unknown link target: {t}")),
+        }
+    }
+
+    fn anchor_action(&mut self, slug: &str) -> Action {
+        if self.jump_to_anchor(slug) {
+            Action::None
+        } else {
+            Action::Status(format!("No heading #{slug} in this lesson"))
+        }
+    }
+
+    /// Headings shown in the table of contents (the title is left out).
+    fn toc_entries(&self) -> Vec<&markdown::HeadingPos> {
+        self.rendered
+            .headings
+            .iter()
+            .filter(|h| h.level >= 2)
+            .collect()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Events
+// ---------------------------------------------------------------------------------------------
+
+pub fn handle_key(r: &mut Reader, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
+    if r.search.editing {
+        return search_key(r, key);
+    }
+    if r.toc.is_some() {
+        return toc_key(r, key);
+    }
+    let page = r.height.saturating_sub(2).max(1) as isize;
+    let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
+    match key.code {
+        KeyCode::Char('q') | KeyCode::Esc | KeyCode::Char('h') | KeyCode::Left => {
+            return Action::Back
+        }
+        KeyCode::Down | KeyCode::Char('j') => r.scroll_by(1),
+        KeyCode::Up | KeyCode::Char('k') => r.scroll_by(-1),
+        KeyCode::PageDown | KeyCode::Char(' ') => r.scroll_by(page),
+        KeyCode::Char('d') if ctrl => r.scroll_by(page / 2),
+        KeyCode::Char('u') if ctrl => r.scroll_by(-page / 2),
+        KeyCode::PageUp => r.scroll_by(-page),
+        KeyCode::Home | KeyCode::Char('g') => r.scroll_to(0),
+        KeyCode::End | KeyCode::Char('G') => r.scroll_to(usize::MAX),
+        KeyCode::Char(']') => {
+            return if r.index + 1 < ctx.course.lessons.len() {
+                Action::SwitchLesson(r.index + 1)
+            } else {
+                Action::Status("This is the last lesson".to_string())
+            }
+        }
+        KeyCode::Char('[') => {
+            return if r.index > 0 {
+                Action::SwitchLesson(r.index - 1)
+            } else {
+                Action::Status("This is the first lesson".to_string())
+            }
+        }
+        KeyCode::Char('t') => {
+            // Open the contents at the section in view.
+            let entries = r.toc_entries();
+            let here = entries
+                .iter()
+                .rposition(|h| h.line <= r.scroll)
+                .unwrap_or(0);
+            r.toc = Some(here);
+        }
+        KeyCode::Char('/') => {
+            r.search = Search {
+                editing: true,
+                ..Search::default()
+            };
+        }
+        KeyCode::Char('n') => {
+            if let Some(msg) = r.next_match(true) {
+                return Action::Status(msg);
+            }
+        }
+        KeyCode::Char('N') => {
+            if let Some(msg) = r.next_match(false) {
+                return Action::Status(msg);
+            }
+        }
+        KeyCode::Tab => r.cycle_focus(true),
+        KeyCode::BackTab => r.cycle_focus(false),
+        KeyCode::Enter => return r.activate(ctx),
+        KeyCode::Char('m') => {
+            let id = ctx.course.lessons[r.index].entry.id.clone();
+            return if ctx.progress.lessons_read.remove(&id) {
+                Action::Status("Marked as not read".to_string())
+            } else {
+                ctx.progress.lessons_read.insert(id);
+                Action::Status("Marked as read".to_string())
+            };
+        }
+        KeyCode::Char(c @ 'a'..='f') if !ctrl => {
+            if let Some(quiz) = r.quiz_in_view() {
+                return r.answer(quiz, (c as u8 - b'a') as usize, ctx);
+            }
+        }
+        _ => {}
+    }
+    Action::None
+}
+
+fn search_key(r: &mut Reader, key: KeyEvent) -> Action {
+    match key.code {
+        KeyCode::Esc => {
+            r.search = Search::default();
+            r.update_matches();
+        }
+        KeyCode::Enter => {
+            r.search.editing = false;
+            r.search.current = None;
+            r.update_matches();
+            if let Some(msg) = r.next_match(true) {
+                return Action::Status(msg);
+            }
+            let n = r.search.matches.len();
+            return Action::Status(format!("{n} matches; n and N move between them"));
+        }
+        KeyCode::Backspace => {
+            r.search.query.pop();
+        }
+        KeyCode::Char(c) if !key.modifiers.contains(KeyModifiers::CONTROL) => {
+            r.search.query.push(c);
+        }
+        _ => {}
+    }
+    Action::None
+}
+
+fn toc_key(r: &mut Reader, key: KeyEvent) -> Action {
+    let n = r.toc_entries().len();
+    let Some(sel) = r.toc else {
+        return Action::None;
+    };
+    match key.code {
+        KeyCode::Esc | KeyCode::Char('t') | KeyCode::Char('q') => r.toc = None,
+        KeyCode::Down | KeyCode::Char('j') => r.toc = Some((sel + 1).min(n.saturating_sub(1))),
+        KeyCode::Up | KeyCode::Char('k') => r.toc = Some(sel.saturating_sub(1)),
+        KeyCode::Home | KeyCode::Char('g') => r.toc = Some(0),
+        KeyCode::End | KeyCode::Char('G') => r.toc = Some(n.saturating_sub(1)),
+        KeyCode::Enter => {
+            if let Some(line) = r.toc_entries().get(sel).map(|h| h.line) {
+                r.scroll_to(line);
+            }
+            r.toc = None;
+        }
+        _ => {}
+    }
+    Action::None
+}
+
+pub fn handle_mouse(r: &mut Reader, m: MouseEvent, _ctx: &mut Ctx<'_>) -> Action {
+    match m.kind {
+        MouseEventKind::ScrollDown => r.scroll_by(3),
+        MouseEventKind::ScrollUp => r.scroll_by(-3),
+        _ => {}
+    }
+    Action::None
+}
+
+// ---------------------------------------------------------------------------------------------
+// Drawing
+// ---------------------------------------------------------------------------------------------
+
+pub fn draw(r: &Reader, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
+    let theme = ctx.theme;
+    let text_w = r.width as u16;
+    let margin = area.width.saturating_sub(text_w + 1).min(4) / 2;
+    let body = Rect {
+        x: area.x + margin,
+        width: text_w.min(area.width),
+        height: area.height.saturating_sub(1),
+        ..area
+    };
+    let focus_lines = r.focus.map(|f| (f, r.rendered.focus_lines(f)));
+    let mut lines: Vec<Line<'static>> = Vec::new();
+    for i in r.scroll..(r.scroll + r.height).min(r.rendered.lines.len()) {
+        let mut line = r.rendered.lines[i].clone();
+        for (k, (l, s, e)) in r.search.matches.iter().enumerate() {
+            if *l == i {
+                let style = if Some(k) == r.search.current {
+                    theme.focus
+                } else {
+                    theme.search_match
+                };
+                line = markdown::restyle_columns(&line, *s, *e, style);
+            }
+        }
+        if let Some((f, (start, end))) = focus_lines {
+            if i >= start && i < end {
+                line = match f {
+                    Focus::Link(id) => {
+                        let mut l = line;
+                        for piece in r
+                            .rendered
+                            .links
+                            .iter()
+                            .filter(|p| p.id == id && p.line == i)
+                        {
+                            l = markdown::restyle_columns(&l, piece.start, piece.end, theme.focus);
+                        }
+                        l
+                    }
+                    // Inside a box: leave the borders alone.
+                    _ => {
+                        markdown::restyle_columns(&line, 2, r.width.saturating_sub(2), theme.focus)
+                    }
+                };
+            }
+        }
+        lines.push(line);
+    }
+    frame.render_widget(Paragraph::new(lines), body);
+
+    // Scrollbar on the right edge.
+    let bar = Rect {
+        x: area.right().saturating_sub(1),
+        width: 1,
+        height: area.height.saturating_sub(1),
+        ..area
+    };
+    let mut state = ScrollbarState::new(r.max_scroll()).position(r.scroll);
+    frame.render_stateful_widget(
+        Scrollbar::new(ScrollbarOrientation::VerticalRight).style(theme.dim),
+        bar,
+        &mut state,
+    );
+
+    // The info line: search prompt or position.
+    let info_area = Rect {
+        y: area.bottom().saturating_sub(1),
+        height: 1,
+        ..area
+    };
+    let total = r.rendered.lines.len().max(1);
+    let percent = if r.max_scroll() == 0 {
+        100
+    } else {
+        r.scroll * 100 / r.max_scroll()
+    };
+    let pos = format!("line {}/{} · {percent}% ", (r.scroll + 1).min(total), total);
+    let read = ctx
+        .progress
+        .lessons_read
+        .contains(&ctx.course.lessons[r.index].entry.id);
+    let left: Vec<Span<'static>> = if r.search.editing {
+        vec![
+            Span::styled("/", theme.strong),
+            Span::styled(r.search.query.clone(), theme.text),
+            Span::styled("█", theme.dim),
+            Span::styled("  Enter search · Esc cancel", theme.dim),
+        ]
+    } else if !r.search.query.is_empty() {
+        let n = r.search.matches.len();
+        let cur = r.search.current.map_or(0, |c| c + 1);
+        vec![Span::styled(
+            format!("“{}”: {cur}/{n} (n/N)", r.search.query),
+            theme.dim,
+        )]
+    } else {
+        vec![Span::styled(
+            if read { "✓ read" } else { "" },
+            theme.correct,
+        )]
+    };
+    let left_w: usize = left.iter().map(|s| s.content.chars().count()).sum();
+    let pad = (area.width as usize).saturating_sub(left_w + pos.chars().count() + 1);
+    let mut spans = vec![Span::raw(" ")];
+    spans.extend(left);
+    spans.push(Span::raw(" ".repeat(pad)));
+    spans.push(Span::styled(pos, theme.dim));
+    frame.render_widget(Paragraph::new(Line::from(spans)), info_area);
+
+    if let Some(sel) = r.toc {
+        draw_toc(r, sel, frame, area, ctx);
+    }
+}
+
+fn draw_toc(r: &Reader, sel: usize, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
+    let theme = ctx.theme;
+    let entries = r.toc_entries();
+    let width = area.width.saturating_sub(8).min(70);
+    let height = (entries.len() as u16 + 2)
+        .min(area.height.saturating_sub(2))
+        .max(3);
+    let rect = Rect {
+        x: area.x + (area.width - width) / 2,
+        y: area.y + 1,
+        width,
+        height,
+    };
+    let visible = height.saturating_sub(2) as usize;
+    let first = sel.saturating_sub(visible.saturating_sub(1));
+    let inner = width.saturating_sub(2) as usize;
+    let lines: Vec<Line<'static>> = entries
+        .iter()
+        .enumerate()
+        .skip(first)
+        .take(visible)
+        .map(|(i, h)| {
+            let indent = "  ".repeat(usize::from(h.level.saturating_sub(2)));
+            let text = format!(" {indent}{} {}", h.number, h.text);
+            let text: String = text.chars().take(inner).collect();
+            if i == sel {
+                Line::from(Span::styled(format!("{text:<inner$}"), theme.selected))
+            } else {
+                Line::from(Span::styled(text, theme.text))
+            }
+        })
+        .collect();
+    let block = Block::default()
+        .borders(Borders::ALL)
+        .border_style(theme.h2)
+        .title(Span::styled(
+            " Contents (Enter to jump, Esc to close) ",
+            theme.h2,
+        ));
+    frame.render_widget(Clear, rect);
+    let body = if lines.is_empty() {
+        vec![Line::from(" (no sections)")]
+    } else {
+        lines
+    };
+    frame.render_widget(Paragraph::new(body).block(block), rect);
+}

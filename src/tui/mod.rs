@@ -1,0 +1,578 @@
+//! The terminal user interface: `spinup-tutor` with no arguments.
+//!
+//! The TUI is a stack of screens. [`App`] owns the course, the learner's progress and the stack;
+//! the screen on top gets the keys. Each screen lives in its own module and keeps three things
+//! apart:
+//! - its *state* (a struct with methods that change it),
+//! - *drawing* (a function from the state to the frame; it changes nothing), and
+//! - *event handling* (keys and mouse to state changes, plus an [`Action`] for the app: open a
+//!   lesson, go back, show a message).
+//!
+//! New screens (algorithms, exercises, experiments) plug in by adding a [`Screen`] variant and,
+//! for actions that should open them, replacing the messages in [`App::apply`]
+//! (`Action::Exercise`, `Action::TryIt`) with a push of the new screen. The home screen lists
+//! only screens that exist ([`home::Entry`]).
+//!
+//! [`run`] sets the terminal up (raw mode, alternate screen, mouse wheel) and always puts it back:
+//! on quit, on error, on Ctrl-C (a key press in raw mode) and on panic.
+
+pub mod help;
+pub mod home;
+pub mod lesson;
+pub mod markdown;
+pub mod math;
+pub mod papers;
+pub mod state;
+pub mod theme;
+
+use std::io::{stdout, Stdout};
+use std::time::Duration;
+
+use crossterm::event::{
+    self, DisableMouseCapture, EnableMouseCapture, Event, KeyCode, KeyEvent, KeyEventKind,
+    KeyModifiers, MouseEvent,
+};
+use crossterm::execute;
+use crossterm::terminal::{
+    disable_raw_mode, enable_raw_mode, EnterAlternateScreen, LeaveAlternateScreen,
+};
+use ratatui::backend::CrosstermBackend;
+use ratatui::layout::{Alignment, Rect};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Paragraph, Wrap};
+use ratatui::{Frame, Terminal};
+
+use crate::lessons::{Course, TryAction, TryIt};
+use state::{Progress, Store};
+use theme::Theme;
+
+/// The smallest terminal the screens are laid out for.
+pub const MIN_WIDTH: u16 = 80;
+pub const MIN_HEIGHT: u16 = 24;
+
+/// What screens can see and change: the course (read-only), progress, and the theme.
+pub struct Ctx<'a> {
+    pub course: &'a Course,
+    pub progress: &'a mut Progress,
+    pub theme: &'a Theme,
+}
+
+/// A request from a screen to the app.
+#[derive(Debug)]
+pub enum Action {
+    None,
+    /// Close the current screen (quit if it is the last).
+    Back,
+    Quit,
+    /// Show a one-line message in the footer.
+    Status(String),
+    /// Open a lesson on top of the current screen, optionally at a heading slug.
+    OpenLesson {
+        index: usize,
+        anchor: Option<String>,
+    },
+    /// Replace the current lesson with another (`]` and `[`).
+    SwitchLesson(usize),
+    /// Open the key-papers list, optionally with a paper selected.
+    OpenPapers(Option<u32>),
+    /// Open an exercise by id.
+    Exercise(String),
+    /// Start a "try it" demo.
+    TryIt(TryIt),
+}
+
+/// A screen on the stack.
+pub enum Screen {
+    Home(home::Home),
+    Lesson(Box<lesson::Reader>),
+    Papers(papers::Papers),
+}
+
+impl Screen {
+    fn title(&self, course: &Course) -> String {
+        match self {
+            Screen::Home(_) => "spinup-tutor · course map".to_string(),
+            Screen::Lesson(r) => r.title(course),
+            Screen::Papers(_) => "Key papers in deep RL".to_string(),
+        }
+    }
+
+    /// Every key of the screen, for the help overlay.
+    pub fn keys(&self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Screen::Home(_) => home::KEYS,
+            Screen::Lesson(_) => lesson::KEYS,
+            Screen::Papers(_) => papers::KEYS,
+        }
+    }
+
+    /// The main keys, for the footer.
+    fn footer_keys(&self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Screen::Home(_) => home::FOOTER,
+            Screen::Lesson(_) => lesson::FOOTER,
+            Screen::Papers(_) => papers::FOOTER,
+        }
+    }
+
+    /// Whether the screen is taking typed text (then `?` and `q` are ordinary letters).
+    fn takes_text(&self) -> bool {
+        match self {
+            Screen::Home(_) => false,
+            Screen::Lesson(r) => r.takes_text(),
+            Screen::Papers(_) => true,
+        }
+    }
+
+    fn handle_key(&mut self, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
+        match self {
+            Screen::Home(s) => home::handle_key(s, key, ctx),
+            Screen::Lesson(s) => lesson::handle_key(s, key, ctx),
+            Screen::Papers(s) => papers::handle_key(s, key, ctx),
+        }
+    }
+
+    fn handle_mouse(&mut self, m: MouseEvent, ctx: &mut Ctx<'_>) -> Action {
+        match self {
+            Screen::Home(s) => home::handle_mouse(s, m, ctx),
+            Screen::Lesson(s) => lesson::handle_mouse(s, m, ctx),
+            Screen::Papers(s) => papers::handle_mouse(s, m, ctx),
+        }
+    }
+
+    /// Fit the state to the area it will be drawn in (re-wrap text, clamp scrolling).
+    fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
+        match self {
+            Screen::Home(s) => s.layout(area, ctx),
+            Screen::Lesson(s) => s.layout(area, ctx),
+            Screen::Papers(s) => s.layout(area, ctx),
+        }
+    }
+
+    fn draw(&self, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
+        match self {
+            Screen::Home(s) => home::draw(s, frame, area, ctx),
+            Screen::Lesson(s) => lesson::draw(s, frame, area, ctx),
+            Screen::Papers(s) => papers::draw(s, frame, area, ctx),
+        }
+    }
+
+    /// Called when the screen is closed or the app quits.
+    fn leave(&mut self, ctx: &mut Ctx<'_>) {
+        if let Screen::Lesson(r) = self {
+            r.remember_position(ctx);
+        }
+    }
+}
+
+/// The whole TUI's state.
+pub struct App {
+    pub course: Course,
+    pub progress: Progress,
+    pub theme: Theme,
+    store: Option<Store>,
+    saved: Progress,
+    stack: Vec<Screen>,
+    help: bool,
+    status: Option<String>,
+    quit: bool,
+    /// Whether the last frame was too small to draw the screens.
+    too_small: bool,
+}
+
+impl App {
+    /// A new app showing the home screen. `store` is where progress is saved (`None`: nowhere).
+    pub fn new(course: Course, progress: Progress, store: Option<Store>, theme: Theme) -> App {
+        let home = home::Home::new(&course);
+        App {
+            course,
+            saved: progress.clone(),
+            progress,
+            theme,
+            store,
+            stack: vec![Screen::Home(home)],
+            help: false,
+            status: None,
+            quit: false,
+            too_small: false,
+        }
+    }
+
+    pub fn should_quit(&self) -> bool {
+        self.quit
+    }
+
+    /// The screen on top.
+    pub fn screen(&self) -> Option<&Screen> {
+        self.stack.last()
+    }
+
+    pub fn status(&self) -> Option<&str> {
+        self.status.as_deref()
+    }
+
+    pub fn set_status(&mut self, msg: impl Into<String>) {
+        self.status = Some(msg.into());
+    }
+
+    /// Handle one terminal event.
+    pub fn handle_event(&mut self, event: Event) {
+        match event {
+            Event::Key(key) if key.kind != KeyEventKind::Release => self.handle_key(key),
+            Event::Mouse(m) => {
+                let action = self.with_top(|screen, ctx| screen.handle_mouse(m, ctx));
+                self.apply(action);
+            }
+            _ => {}
+        }
+        self.save_if_changed();
+    }
+
+    fn handle_key(&mut self, key: KeyEvent) {
+        // Ctrl-C always quits: in raw mode it arrives as a key, not a signal.
+        if key.modifiers.contains(KeyModifiers::CONTROL) && key.code == KeyCode::Char('c') {
+            self.apply(Action::Quit);
+            return;
+        }
+        self.status = None;
+        if self.help {
+            if matches!(
+                key.code,
+                KeyCode::Esc | KeyCode::Char('?') | KeyCode::Char('q') | KeyCode::Enter
+            ) {
+                self.help = false;
+            }
+            return;
+        }
+        if self.too_small && matches!(key.code, KeyCode::Char('q') | KeyCode::Esc) {
+            self.apply(Action::Quit);
+            return;
+        }
+        // `?` opens the help, unless the screen is taking typed text (the lesson search box);
+        // the papers filter leaves `?` to the help. F1 always works.
+        let takes_text = self.stack.last().is_some_and(|s| s.takes_text());
+        let question = key.code == KeyCode::Char('?') && (!takes_text || self.is_papers_screen());
+        if question || key.code == KeyCode::F(1) {
+            self.help = true;
+            return;
+        }
+        let action = self.with_top(|screen, ctx| screen.handle_key(key, ctx));
+        self.apply(action);
+    }
+
+    fn is_papers_screen(&self) -> bool {
+        matches!(self.stack.last(), Some(Screen::Papers(_)))
+    }
+
+    fn with_top<F: FnOnce(&mut Screen, &mut Ctx<'_>) -> Action>(&mut self, f: F) -> Action {
+        let App {
+            stack,
+            course,
+            progress,
+            theme,
+            ..
+        } = self;
+        let mut ctx = Ctx {
+            course,
+            progress,
+            theme,
+        };
+        match stack.last_mut() {
+            Some(screen) => f(screen, &mut ctx),
+            None => Action::Quit,
+        }
+    }
+
+    /// Carry out a screen's request.
+    pub fn apply(&mut self, action: Action) {
+        match action {
+            Action::None => {}
+            Action::Status(msg) => self.status = Some(msg),
+            Action::Back => {
+                self.with_top(|s, ctx| {
+                    s.leave(ctx);
+                    Action::None
+                });
+                self.stack.pop();
+                if self.stack.is_empty() {
+                    self.quit = true;
+                }
+            }
+            Action::Quit => {
+                self.leave_all();
+                self.quit = true;
+            }
+            Action::OpenLesson { index, anchor } => {
+                if index < self.course.lessons.len() {
+                    let mut ctx = Ctx {
+                        course: &self.course,
+                        progress: &mut self.progress,
+                        theme: &self.theme,
+                    };
+                    let reader = lesson::Reader::open(index, anchor, &mut ctx);
+                    self.stack.push(Screen::Lesson(Box::new(reader)));
+                }
+            }
+            Action::SwitchLesson(index) => {
+                if index < self.course.lessons.len() {
+                    self.with_top(|s, ctx| {
+                        s.leave(ctx);
+                        Action::None
+                    });
+                    self.stack.pop();
+                    self.apply(Action::OpenLesson {
+                        index,
+                        anchor: None,
+                    });
+                }
+            }
+            Action::OpenPapers(number) => {
+                let papers = papers::Papers::new(&self.course, number);
+                self.stack.push(Screen::Papers(papers));
+            }
+            // Extension point: when an Exercises screen exists, push it here.
+            Action::Exercise(id) => {
+                let file = id.replace('.', "_");
+                self.status = Some(if id == "2.1" {
+                    "Exercise 2.1 is an experiment: see the exercises guide, then answer its quiz"
+                        .to_string()
+                } else {
+                    format!(
+                        "Exercise {id}: edit exercises/src/bin/exercise{file}.rs, then run `spinup-tutor check {id}`"
+                    )
+                });
+            }
+            // Extension point: when an Experiments screen exists, start the runs there.
+            Action::TryIt(t) => {
+                self.status = Some(match &t.action {
+                    TryAction::Runs(runs) => {
+                        let cmds: Vec<String> = runs.iter().map(|r| r.command_line()).collect();
+                        format!("Run in a shell: {}", cmds.join("  ;  "))
+                    }
+                    TryAction::Exercise(id) => {
+                        return self.apply(Action::Exercise(id.clone()));
+                    }
+                });
+            }
+        }
+    }
+
+    fn leave_all(&mut self) {
+        let App {
+            stack,
+            course,
+            progress,
+            theme,
+            ..
+        } = self;
+        let mut ctx = Ctx {
+            course,
+            progress,
+            theme,
+        };
+        for s in stack.iter_mut() {
+            s.leave(&mut ctx);
+        }
+    }
+
+    /// Save progress if it changed since the last save. Errors become a footer message.
+    pub fn save_if_changed(&mut self) {
+        if self.progress == self.saved {
+            return;
+        }
+        if let Some(store) = &self.store {
+            if let Err(e) = store.save(&self.progress) {
+                self.status = Some(format!(
+                    "could not save progress to {}: {e}",
+                    store.path().display()
+                ));
+                return;
+            }
+        }
+        self.saved = self.progress.clone();
+    }
+
+    /// Draw the whole UI into a frame.
+    pub fn draw(&mut self, frame: &mut Frame<'_>) {
+        let area = frame.area();
+        self.too_small = area.width < MIN_WIDTH || area.height < MIN_HEIGHT;
+        if self.too_small {
+            draw_too_small(frame, area, &self.theme);
+            return;
+        }
+        let title_area = Rect { height: 1, ..area };
+        let footer_area = Rect {
+            y: area.bottom().saturating_sub(1),
+            height: 1,
+            ..area
+        };
+        let body = Rect {
+            y: area.y + 1,
+            height: area.height.saturating_sub(2),
+            ..area
+        };
+        let App {
+            stack,
+            course,
+            progress,
+            theme,
+            help,
+            status,
+            ..
+        } = self;
+        let mut ctx = Ctx {
+            course,
+            progress,
+            theme,
+        };
+        let Some(screen) = stack.last_mut() else {
+            return;
+        };
+        screen.layout(body, &mut ctx);
+        let title = screen.title(course);
+        frame.render_widget(
+            Paragraph::new(Line::from(format!(" {title}"))).style(theme.title_bar),
+            title_area,
+        );
+        screen.draw(frame, body, &ctx);
+        draw_footer(
+            frame,
+            footer_area,
+            screen.footer_keys(),
+            status.as_deref(),
+            theme,
+        );
+        if *help {
+            help::draw(frame, body, &title, screen.keys(), theme);
+        }
+    }
+}
+
+/// The footer: the main keys, or a message when there is one.
+fn draw_footer(
+    frame: &mut Frame<'_>,
+    area: Rect,
+    keys: &[(&str, &str)],
+    status: Option<&str>,
+    theme: &Theme,
+) {
+    let line = match status {
+        Some(msg) => Line::from(Span::styled(format!(" {msg}"), theme.footer)),
+        None => {
+            let mut spans = vec![Span::styled(" ", theme.footer)];
+            let all = keys.iter().chain([("?", "help")].iter());
+            for (k, what) in all {
+                spans.push(Span::styled(k.to_string(), theme.footer_key));
+                spans.push(Span::styled(format!(" {what}   "), theme.footer));
+            }
+            Line::from(spans)
+        }
+    };
+    frame.render_widget(Paragraph::new(line).style(theme.footer), area);
+}
+
+fn draw_too_small(frame: &mut Frame<'_>, area: Rect, theme: &Theme) {
+    let msg = vec![
+        Line::from(Span::styled("Terminal too small", theme.strong)),
+        Line::from(format!(
+            "{}x{} here; spinup-tutor needs at least {MIN_WIDTH}x{MIN_HEIGHT}.",
+            area.width, area.height
+        )),
+        Line::from("Enlarge the window, or press q to quit."),
+    ];
+    let y = area.y + area.height.saturating_sub(3) / 2;
+    let rect = Rect {
+        y,
+        height: 3.min(area.height),
+        ..area
+    };
+    frame.render_widget(
+        Paragraph::new(msg)
+            .alignment(Alignment::Center)
+            .wrap(Wrap { trim: true }),
+        rect,
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Terminal setup and the event loop
+// ---------------------------------------------------------------------------------------------
+
+/// Put the terminal back the way we found it. Safe to call more than once.
+fn restore_terminal() {
+    let _ = disable_raw_mode();
+    let _ = execute!(
+        stdout(),
+        DisableMouseCapture,
+        LeaveAlternateScreen,
+        crossterm::cursor::Show
+    );
+}
+
+/// Restores the terminal when dropped, so every way out of [`run`] (return, `?`, unwinding)
+/// restores it.
+struct TerminalGuard;
+
+impl Drop for TerminalGuard {
+    fn drop(&mut self) {
+        restore_terminal();
+    }
+}
+
+/// Open the TUI and run it until the learner quits.
+pub fn run() -> anyhow::Result<()> {
+    let course = Course::load_default()?;
+    let store = Store::default_location();
+    let (progress, warning) = match &store {
+        Some(s) => s.load(),
+        None => (
+            Progress::default(),
+            Some("no home directory: progress will not be saved".to_string()),
+        ),
+    };
+    let mut app = App::new(course, progress, store, Theme::from_env());
+    if let Some(w) = warning {
+        app.set_status(w);
+    }
+
+    // A panic prints its message only after the terminal is back to normal.
+    let previous_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        restore_terminal();
+        previous_hook(info);
+    }));
+
+    enable_raw_mode()?;
+    let guard = TerminalGuard;
+    execute!(stdout(), EnterAlternateScreen, EnableMouseCapture)?;
+    let mut terminal = Terminal::new(CrosstermBackend::new(stdout()))?;
+    terminal.clear()?;
+
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        event_loop(&mut app, &mut terminal)
+    }));
+    app.apply(Action::Quit);
+    app.save_if_changed();
+    drop(guard);
+    let _ = std::panic::take_hook();
+    match result {
+        Ok(r) => r,
+        Err(_) => Err(anyhow::anyhow!(
+            "spinup-tutor hit an internal error (see the message above); your progress was saved"
+        )),
+    }
+}
+
+fn event_loop(
+    app: &mut App,
+    terminal: &mut Terminal<CrosstermBackend<Stdout>>,
+) -> anyhow::Result<()> {
+    while !app.should_quit() {
+        terminal.draw(|f| app.draw(f))?;
+        if event::poll(Duration::from_millis(500))? {
+            let ev = event::read()?;
+            app.handle_event(ev);
+        }
+    }
+    Ok(())
+}

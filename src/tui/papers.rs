@@ -1,0 +1,377 @@
+//! The key-papers screen: the reading list, grouped by topic, filtered by typing.
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers, MouseEvent, MouseEventKind};
+use ratatui::layout::Rect;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Borders, Paragraph, Wrap};
+use ratatui::Frame;
+
+use super::{Action, Ctx};
+use crate::lessons::{Course, Paper};
+
+pub const KEYS: &[(&str, &str)] = &[
+    (
+        "type letters",
+        "filter by title, author, year, algorithm or topic",
+    ),
+    ("Backspace", "delete the last letter of the filter"),
+    ("Ctrl-U", "clear the filter"),
+    ("↑ ↓", "move the selection"),
+    ("PgUp PgDn  Home End", "move a page / to the ends"),
+    ("Space", "mark the selected paper read / unread"),
+    ("Enter", "show the paper's link"),
+    ("Esc", "clear the filter, or go back when it is empty"),
+];
+
+pub const FOOTER: &[(&str, &str)] = &[
+    ("type", "filter"),
+    ("↑↓", "move"),
+    ("Space", "read"),
+    ("Enter", "link"),
+    ("Esc", "back"),
+];
+
+// ---------------------------------------------------------------------------------------------
+// State
+// ---------------------------------------------------------------------------------------------
+
+/// One row of the list.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Row {
+    Topic(String),
+    Subtopic(String),
+    Paper(u32),
+}
+
+/// Papers screen state.
+#[derive(Debug, Clone, Default)]
+pub struct Papers {
+    pub filter: String,
+    /// The selected paper's number.
+    pub selected: Option<u32>,
+    scroll: usize,
+    height: usize,
+}
+
+/// Whether a paper matches a filter (case-insensitive, anywhere in its fields).
+pub fn matches(p: &Paper, filter: &str) -> bool {
+    if filter.is_empty() {
+        return true;
+    }
+    let f = filter.to_lowercase();
+    [
+        &p.title,
+        &p.authors,
+        &p.algorithm,
+        &p.topic,
+        &p.subtopic,
+        &p.year,
+        &p.note,
+    ]
+    .iter()
+    .any(|field| field.to_lowercase().contains(&f))
+        || p.number.to_string() == f
+}
+
+/// The rows for a filter: topic and subtopic headings with their matching papers.
+pub fn rows(course: &Course, filter: &str) -> Vec<Row> {
+    let mut out = Vec::new();
+    let mut topic = None;
+    let mut subtopic = None;
+    let mut papers: Vec<&Paper> = course.papers.iter().collect();
+    papers.sort_by_key(|p| p.number);
+    for p in papers.into_iter().filter(|p| matches(p, filter)) {
+        if topic.as_ref() != Some(&p.topic) {
+            out.push(Row::Topic(p.topic.clone()));
+            topic = Some(p.topic.clone());
+            subtopic = None;
+        }
+        let general = p.subtopic.is_empty() || p.subtopic == "General";
+        if !general && subtopic.as_ref() != Some(&p.subtopic) {
+            out.push(Row::Subtopic(p.subtopic.clone()));
+            subtopic = Some(p.subtopic.clone());
+        }
+        out.push(Row::Paper(p.number));
+    }
+    out
+}
+
+impl Papers {
+    pub fn new(course: &Course, selected: Option<u32>) -> Papers {
+        let selected = selected
+            .filter(|n| course.paper(*n).is_some())
+            .or_else(|| course.papers.iter().map(|p| p.number).min());
+        Papers {
+            selected,
+            ..Papers::default()
+        }
+    }
+
+    /// Paper numbers in list order for the current filter.
+    pub fn visible(&self, course: &Course) -> Vec<u32> {
+        rows(course, &self.filter)
+            .into_iter()
+            .filter_map(|r| match r {
+                Row::Paper(n) => Some(n),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn move_by(&mut self, delta: isize, course: &Course) {
+        let vis = self.visible(course);
+        if vis.is_empty() {
+            self.selected = None;
+            return;
+        }
+        let pos = self
+            .selected
+            .and_then(|s| vis.iter().position(|&n| n == s))
+            .unwrap_or(0) as isize;
+        let new = (pos + delta).clamp(0, vis.len() as isize - 1) as usize;
+        self.selected = Some(vis[new]);
+    }
+
+    /// Keep the selection on a visible paper after the filter changed.
+    fn refilter(&mut self, course: &Course) {
+        let vis = self.visible(course);
+        if !self.selected.is_some_and(|s| vis.contains(&s)) {
+            self.selected = vis.first().copied();
+        }
+        self.scroll = 0;
+    }
+
+    pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
+        let (list, _) = split(area);
+        self.height = list.height.saturating_sub(3) as usize;
+        let rows = rows(ctx.course, &self.filter);
+        if let Some(i) = rows
+            .iter()
+            .position(|r| self.selected.is_some_and(|s| *r == Row::Paper(s)))
+        {
+            // Keep the selection in view, with its headings when there is room.
+            let top = i.saturating_sub(2);
+            if top < self.scroll {
+                self.scroll = top;
+            }
+            if self.height > 0 && i >= self.scroll + self.height {
+                self.scroll = i + 1 - self.height;
+            }
+        }
+        self.scroll = self.scroll.min(rows.len().saturating_sub(1));
+    }
+}
+
+/// The list area and the details area.
+fn split(area: Rect) -> (Rect, Rect) {
+    if area.width >= 110 {
+        let lw = area.width * 3 / 5;
+        (
+            Rect { width: lw, ..area },
+            Rect {
+                x: area.x + lw,
+                width: area.width - lw,
+                ..area
+            },
+        )
+    } else {
+        let dh = 9.min(area.height / 2);
+        (
+            Rect {
+                height: area.height - dh,
+                ..area
+            },
+            Rect {
+                y: area.y + area.height - dh,
+                height: dh,
+                ..area
+            },
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Events
+// ---------------------------------------------------------------------------------------------
+
+pub fn handle_key(p: &mut Papers, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
+    let page = p.height.max(1) as isize;
+    let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
+    match key.code {
+        KeyCode::Esc => {
+            if p.filter.is_empty() {
+                return Action::Back;
+            }
+            p.filter.clear();
+            p.refilter(ctx.course);
+        }
+        KeyCode::Down => p.move_by(1, ctx.course),
+        KeyCode::Up => p.move_by(-1, ctx.course),
+        KeyCode::PageDown => p.move_by(page, ctx.course),
+        KeyCode::PageUp => p.move_by(-page, ctx.course),
+        KeyCode::Home => p.move_by(-10_000, ctx.course),
+        KeyCode::End => p.move_by(10_000, ctx.course),
+        KeyCode::Char(' ') => {
+            if let Some(n) = p.selected {
+                if !ctx.progress.papers_read.remove(&n) {
+                    ctx.progress.papers_read.insert(n);
+                }
+            }
+        }
+        KeyCode::Enter => {
+            if let Some(paper) = p.selected.and_then(|n| ctx.course.paper(n)) {
+                return Action::Status(format!("Open in your browser: {}", paper.url));
+            }
+        }
+        KeyCode::Backspace => {
+            p.filter.pop();
+            p.refilter(ctx.course);
+        }
+        KeyCode::Char('u') if ctrl => {
+            p.filter.clear();
+            p.refilter(ctx.course);
+        }
+        KeyCode::Char(c) if !ctrl && !c.is_control() => {
+            p.filter.push(c);
+            p.refilter(ctx.course);
+        }
+        _ => {}
+    }
+    Action::None
+}
+
+pub fn handle_mouse(p: &mut Papers, m: MouseEvent, ctx: &mut Ctx<'_>) -> Action {
+    match m.kind {
+        MouseEventKind::ScrollDown => p.move_by(1, ctx.course),
+        MouseEventKind::ScrollUp => p.move_by(-1, ctx.course),
+        _ => {}
+    }
+    Action::None
+}
+
+// ---------------------------------------------------------------------------------------------
+// Drawing
+// ---------------------------------------------------------------------------------------------
+
+fn truncate(s: &str, width: usize) -> String {
+    if s.chars().count() <= width {
+        return s.to_string();
+    }
+    let mut out: String = s.chars().take(width.saturating_sub(1)).collect();
+    out.push('…');
+    out
+}
+
+pub fn draw(p: &Papers, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
+    let theme = ctx.theme;
+    let course = ctx.course;
+    let (list_area, detail_area) = split(area);
+    let inner_w = list_area.width.saturating_sub(2) as usize;
+    let rows = rows(course, &p.filter);
+    let shown = rows.iter().filter(|r| matches!(r, Row::Paper(_))).count();
+
+    let mut lines = vec![Line::from(vec![
+        Span::styled("Filter: ", theme.strong),
+        Span::styled(p.filter.clone(), theme.text),
+        Span::styled("█", theme.dim),
+        Span::styled(
+            format!("  {shown} of {} papers", course.papers.len()),
+            theme.dim,
+        ),
+    ])];
+    if rows.is_empty() {
+        lines.push(Line::from(Span::styled(
+            "No paper matches; Backspace or Esc to change the filter.",
+            theme.dim,
+        )));
+    }
+    for row in rows.iter().skip(p.scroll).take(p.height) {
+        let line = match row {
+            Row::Topic(t) => Line::from(Span::styled(truncate(t, inner_w), theme.h2)),
+            Row::Subtopic(s) => {
+                Line::from(Span::styled(truncate(&format!("  {s}"), inner_w), theme.h3))
+            }
+            Row::Paper(n) => {
+                let Some(paper) = course.paper(*n) else {
+                    continue;
+                };
+                let read = ctx.progress.papers_read.contains(n);
+                let mark = if read { "✓" } else { " " };
+                let text = format!("  {mark} [{n}] {} ({})", paper.title, paper.year);
+                let text = truncate(&text, inner_w);
+                if p.selected == Some(*n) {
+                    Line::from(Span::styled(format!("{text:<inner_w$}"), theme.selected))
+                } else if read {
+                    Line::from(Span::styled(text, theme.dim))
+                } else {
+                    Line::from(Span::styled(text, theme.text))
+                }
+            }
+        };
+        lines.push(line);
+    }
+    frame.render_widget(
+        Paragraph::new(lines).block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(theme.rule)
+                .title(Span::styled(" Key papers ", theme.h2)),
+        ),
+        list_area,
+    );
+
+    let detail: Vec<Line<'static>> = match p.selected.and_then(|n| course.paper(n)) {
+        None => vec![Line::from("No paper selected.")],
+        Some(paper) => {
+            let field = |name: &str, value: &str| {
+                Line::from(vec![
+                    Span::styled(format!("{name}: "), theme.strong),
+                    Span::styled(value.to_string(), theme.text),
+                ])
+            };
+            let mut d = vec![Line::from(Span::styled(
+                format!("[{}] {}", paper.number, paper.title),
+                theme.h1,
+            ))];
+            d.push(field(
+                "Authors",
+                &format!("{}, {}", paper.authors, paper.year),
+            ));
+            if !paper.algorithm.is_empty() {
+                d.push(field("Algorithm", &paper.algorithm));
+            }
+            let topic = if paper.subtopic.is_empty() || paper.subtopic == "General" {
+                paper.topic.clone()
+            } else {
+                format!("{} › {}", paper.topic, paper.subtopic)
+            };
+            d.push(field("Topic", &topic));
+            if !paper.note.is_empty() {
+                d.push(Line::from(Span::styled(paper.note.clone(), theme.emph)));
+            }
+            d.push(Line::from(vec![
+                Span::styled("Link: ", theme.strong),
+                Span::styled(paper.url.clone(), theme.link),
+            ]));
+            let read = ctx.progress.papers_read.contains(&paper.number);
+            d.push(Line::from(Span::styled(
+                if read {
+                    "✓ read (Space to unmark)"
+                } else {
+                    "not read yet (Space to mark read)"
+                },
+                theme.dim,
+            )));
+            d
+        }
+    };
+    frame.render_widget(
+        Paragraph::new(detail).wrap(Wrap { trim: false }).block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(theme.rule)
+                .title(Span::styled(" Details ", theme.h2)),
+        ),
+        detail_area,
+    );
+}

@@ -1,0 +1,288 @@
+//! End-to-end tests of `spinup-tutor plot` on the run directories in `tests/fixtures/`
+//! (see `tests/fixtures/README.md` for how they were made).
+
+use std::collections::HashSet;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use spinup::plot::{self, Estimator, PlotArgs, PERFORMANCE};
+
+/// `tests/fixtures/`, found next to this file (so that the test also works when this file is
+/// compiled from another crate).
+fn fixtures() -> PathBuf {
+    let here = Path::new(file!());
+    let tests_dir = here.parent().expect("this file is in a directory");
+    if tests_dir.is_absolute() {
+        tests_dir.join("fixtures")
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(tests_dir)
+            .join("fixtures")
+    }
+}
+
+/// The arguments of a command line `spinup-tutor plot ARGS...`.
+fn parse_args(args: &[&str]) -> PlotArgs {
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        plot: PlotArgs,
+    }
+    let argv = std::iter::once("plot").chain(args.iter().copied());
+    Cli::try_parse_from(argv).expect("valid arguments").plot
+}
+
+/// Decode a PNG: (width, height, number of distinct colours, contains this colour).
+fn png_summary(path: &Path, colour: [u8; 3]) -> (u32, u32, usize, bool) {
+    let decoder = png::Decoder::new(File::open(path).expect("png written"));
+    let mut reader = decoder.read_info().expect("valid png");
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut pixels).expect("png frame");
+    let channels = info.color_type.samples();
+    assert!(
+        channels >= 3,
+        "expected an RGB(A) image, got {:?}",
+        info.color_type
+    );
+    let colours: HashSet<[u8; 3]> = pixels[..info.buffer_size()]
+        .chunks(channels)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    let found = colours.contains(&colour);
+    (info.width, info.height, colours.len(), found)
+}
+
+/// The first colour of the palette (seaborn's blue), used by the first curve.
+const FIRST_CURVE: [u8; 3] = [0x4C, 0x72, 0xB0];
+
+#[test]
+fn defaults_are_spinning_ups() {
+    let args = parse_args(&["data/ppo"]);
+    assert_eq!(args.logdir, ["data/ppo"]);
+    assert_eq!(args.xaxis, "TotalEnvInteracts");
+    assert_eq!(args.value, [PERFORMANCE]);
+    assert_eq!(args.smooth, 1);
+    assert_eq!(args.est, Estimator::Mean);
+    assert!(!args.count && !args.term && args.legend.is_empty() && args.output.is_none());
+
+    let args = parse_args(&[
+        "a",
+        "b",
+        "-l",
+        "A",
+        "B",
+        "-x",
+        "Epoch",
+        "-y",
+        "LossPi",
+        "LossV",
+        "--count",
+        "-s",
+        "3",
+        "--select",
+        "s0",
+        "--exclude",
+        "big",
+        "--est",
+        "max",
+        "-o",
+        "out.svg",
+        "--term",
+    ]);
+    assert_eq!(args.logdir, ["a", "b"]);
+    assert_eq!(args.legend, ["A", "B"]);
+    assert_eq!(args.value, ["LossPi", "LossV"]);
+    assert_eq!((args.smooth, args.est), (3, Estimator::Max));
+    assert_eq!(args.output, Some(PathBuf::from("out.svg")));
+    assert!(args.count && args.term);
+}
+
+#[test]
+fn tutor_runs_to_png_and_svg() {
+    let out = tempfile::tempdir().unwrap();
+    let logdir = format!("{}/", fixtures().join("tutor_runs").display());
+    let png_out = out.path().join("curves.png");
+
+    // Two values: one file each, with the value name appended.
+    let mut args = parse_args(&[&logdir, "-y", "Performance", "LossV", "-s", "2"]);
+    args.output = Some(png_out.clone());
+    let written = plot::plot(&args).expect("plot succeeds");
+    assert_eq!(
+        written,
+        [
+            out.path().join("curves_Performance.png"),
+            out.path().join("curves_LossV.png")
+        ]
+    );
+    for file in &written {
+        let (w, h, colours, has_curve) = png_summary(file, FIRST_CURVE);
+        assert_eq!((w, h), plot::IMAGE_SIZE);
+        assert!(colours > 20, "{}: only {colours} colours", file.display());
+        assert!(has_curve, "{}: no pixel of the first curve", file.display());
+    }
+
+    let svg_out = out.path().join("curves.svg");
+    args.value = vec![PERFORMANCE.to_string()];
+    args.output = Some(svg_out.clone());
+    assert_eq!(plot::plot(&args).unwrap(), std::slice::from_ref(&svg_out));
+    let svg = std::fs::read_to_string(&svg_out).unwrap();
+    assert!(svg.starts_with("<svg"), "{}", &svg[..svg.len().min(200)]);
+    for text in [
+        "ppo_cartpole",
+        "vpg_cartpole",
+        "TotalEnvInteracts",
+        "Performance",
+    ] {
+        assert!(svg.contains(text), "SVG lacks {text}");
+    }
+    assert!(
+        svg.contains("<polyline") || svg.contains("<path"),
+        "SVG has no line"
+    );
+}
+
+#[test]
+fn killed_run_is_read_up_to_its_torn_line() {
+    let runs_dir = fixtures().join("tutor_runs");
+    let torn = plot::read_progress(runs_dir.join("vpg_cartpole/vpg_cartpole_s1/progress.txt"))
+        .expect("a torn last line is skipped");
+    assert_eq!(torn.len(), 7);
+    let full = plot::read_progress(runs_dir.join("vpg_cartpole/vpg_cartpole_s0/progress.txt"))
+        .expect("a trailing blank line is fine");
+    assert_eq!(full.len(), 12);
+
+    // The group curve goes on to epoch 12 with the seed that finished.
+    let runs = plot::load_runs(&[runs_dir.join("vpg_cartpole")], &[]).unwrap();
+    let fig = plot::build_figure(&runs, "Epoch", PERFORMANCE, 1, false, Estimator::Mean).unwrap();
+    let curve = &fig.curves[0];
+    assert_eq!(curve.label, "vpg_cartpole");
+    assert_eq!(curve.points.len(), 12);
+    let ret0 = full.column("AverageEpRet").unwrap();
+    let ret1 = torn.column("AverageEpRet").unwrap();
+    assert!((curve.points[0].1 - (ret0[0] + ret1[0]) / 2.0).abs() < 1e-9);
+    assert!((curve.points[11].1 - ret0[11]).abs() < 1e-9);
+    // Past the killed run's last row there is a single seed: no spread.
+    assert_eq!(curve.lower[11], curve.points[11]);
+}
+
+#[test]
+fn spinning_up_layout_and_performance_column() {
+    let root = fixtures().join("spinup_runs");
+    // A directory with a trailing slash is used as it is and searched recursively.
+    let logdirs = plot::find_logdirs(&[format!("{}/", root.display())], &[], &[]).unwrap();
+    assert_eq!(logdirs.len(), 1);
+    let runs = plot::load_runs(&logdirs, &[]).unwrap();
+    let names: Vec<&str> = runs.iter().map(|r| r.condition.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "ppo_cartpole",
+            "ppo_cartpole",
+            "sac_pendulum",
+            "sac_pendulum"
+        ]
+    );
+
+    // Performance is AverageEpRet for PPO and AverageTestEpRet for SAC.
+    assert_eq!(runs[0].progress.performance_column(), Some("AverageEpRet"));
+    assert_eq!(
+        runs[2].progress.performance_column(),
+        Some("AverageTestEpRet")
+    );
+    let fig = plot::build_figure(
+        &runs,
+        "TotalEnvInteracts",
+        PERFORMANCE,
+        1,
+        false,
+        Estimator::Mean,
+    )
+    .unwrap();
+    let sac = &fig.curves[1];
+    let test0 = runs[2].progress.column("AverageTestEpRet").unwrap();
+    let test1 = runs[3].progress.column("AverageTestEpRet").unwrap();
+    assert_eq!(sac.points.len(), 10);
+    assert_eq!(sac.points[0].0, 4000.0);
+    assert!((sac.points[0].1 - (test0[0] + test1[0]) / 2.0).abs() < 1e-9);
+
+    // The whole command, with prefix completion of the experiment directories.
+    let out = tempfile::tempdir().unwrap();
+    let png_out = out.path().join("spinup.png");
+    let ppo = root.join("ppo").display().to_string();
+    let sac = root.join("sac").display().to_string();
+    let completed = plot::find_logdirs(&[&ppo, &sac], &[], &[]).unwrap();
+    assert_eq!(
+        completed,
+        [root.join("ppo_cartpole"), root.join("sac_pendulum")]
+    );
+    let mut args = parse_args(&[&ppo, &sac]);
+    args.legend = vec!["PPO".into(), "SAC".into()];
+    args.output = Some(png_out.clone());
+    assert_eq!(plot::plot(&args).unwrap(), std::slice::from_ref(&png_out));
+    let (w, h, colours, has_curve) = png_summary(&png_out, FIRST_CURVE);
+    assert_eq!((w, h), plot::IMAGE_SIZE);
+    assert!(colours > 20 && has_curve);
+
+    // --count: one curve per seed, labelled like Spinning Up's Condition2.
+    let fig = plot::build_figure(&runs, "Epoch", "LossPi", 3, true, Estimator::Mean).unwrap();
+    let labels: Vec<&str> = fig.curves.iter().map(|c| c.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "ppo_cartpole-0",
+            "ppo_cartpole-1",
+            "sac_pendulum-2",
+            "sac_pendulum-3"
+        ]
+    );
+}
+
+#[test]
+fn errors_are_messages_not_panics() {
+    let root = fixtures().join("spinup_runs");
+    let out = tempfile::tempdir().unwrap();
+    let mut args = parse_args(&[&root.join("ppo").display().to_string()]);
+    args.output = Some(out.path().join("x.png"));
+
+    args.legend = vec!["A".into(), "B".into()];
+    let err = plot::plot(&args).unwrap_err().to_string();
+    assert!(err.contains("--legend gives 2 names"), "{err}");
+    args.legend.clear();
+
+    args.xaxis = "Steps".into();
+    let err = plot::plot(&args).unwrap_err().to_string();
+    assert!(
+        err.contains("no column 'Steps'") && err.contains("TotalEnvInteracts"),
+        "{err}"
+    );
+    args.xaxis = "Epoch".into();
+
+    args.value = vec!["AverageTestEpRet".into()];
+    let err = plot::plot(&args).unwrap_err().to_string();
+    assert!(err.contains("AverageTestEpRet"), "{err}");
+    args.value = vec![PERFORMANCE.into()];
+
+    args.output = Some(out.path().join("x.jpg"));
+    let err = plot::plot(&args).unwrap_err().to_string();
+    assert!(err.contains(".png or .svg"), "{err}");
+
+    args.output = Some(out.path().join("no/such/dir/x.png"));
+    let err = plot::plot(&args).unwrap_err().to_string();
+    assert!(err.contains("no directory"), "{err}");
+
+    args.logdir = vec![root.join("nothing_like_this").display().to_string()];
+    let err = plot::plot(&args).unwrap_err().to_string();
+    assert!(err.contains("matches no directory"), "{err}");
+
+    // Nothing was written by the failed commands.
+    assert_eq!(std::fs::read_dir(out.path()).unwrap().count(), 0);
+}
+
+#[test]
+fn terminal_only_writes_no_file() {
+    let root = fixtures().join("tutor_runs");
+    let mut args = parse_args(&[&format!("{}/", root.display()), "--term", "--count"]);
+    args.value = vec![PERFORMANCE.into(), "Entropy".into()];
+    assert!(plot::plot(&args).unwrap().is_empty());
+}
