@@ -1,9 +1,11 @@
 //! spinup-tutor: a terminal tutor for deep reinforcement learning.
 pub mod algos;
+pub mod cli;
 pub mod doctor;
 pub mod env;
 pub mod lessons;
 pub mod logx;
 pub mod nn;
 pub mod plot;
+pub mod run;
 pub mod tui;

@@ -1,3 +1,3 @@
 fn main() {
-    println!("spinup-tutor");
+    std::process::exit(spinup::cli::main());
 }

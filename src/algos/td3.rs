@@ -1,1 +1,552 @@
-//! td3
+//! Twin Delayed DDPG (TD3), Fujimoto et al. 2018.
+//!
+//! Like DDPG, TD3 learns a deterministic policy mu_theta and a Q-function from a replay buffer,
+//! with three tricks against DDPG's overestimated Q-values:
+//!
+//! 1. Target policy smoothing: the target action gets clipped noise,
+//!    $$ a'(s') = \mathrm{clip}\left(\mu_{\theta_{\text{targ}}}(s') + \mathrm{clip}(\epsilon, -c, c),
+//!       a_{Low}, a_{High}\right), \quad \epsilon \sim \mathcal{N}(0, \sigma) $$
+//! 2. Clipped double-Q learning: Q1 and Q2 both regress to the smaller target,
+//!    $$ y(r, s', d) = r + \gamma (1 - d) \min_{i=1,2} Q_{\phi_{i,\text{targ}}}(s', a'(s')) $$
+//!    $$ L(\phi_i) = \mathbb{E}\left[ (Q_{\phi_i}(s, a) - y(r, s', d))^2 \right] $$
+//! 3. Delayed policy updates: once every `policy_delay` Q updates, the policy takes a step of
+//!    $$ \max_\theta \mathbb{E}_{s \sim \mathcal{D}} \left[ Q_{\phi_1}(s, \mu_\theta(s)) \right] $$
+//!    and the target networks follow by polyak averaging,
+//!    theta_targ <- rho theta_targ + (1 - rho) theta.
+//!
+//! Saved parameters (`rs_save/model.safetensors`, weights stored as [in, out]):
+//! `pi.pi_net.{j}.weight|bias`, `q1.q_net.{j}.weight|bias`, `q2.q_net.{j}.weight|bias`
+//! (see [`Td3ActorCritic::params`]).
+
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use candle_core::{Device, Tensor};
+use rand::Rng;
+use rand_distr::{Distribution as _, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use super::{
+    check_obs_space, obs_row, save_model, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions,
+    RunSummary,
+};
+use crate::env::{Action, Space};
+use crate::logx::EpochLogger;
+use crate::nn::{
+    self, distributions::standard_normal, Activation, Adam, MlpDetActor, MlpQFunction, ParamSet,
+};
+
+/// Hyperparameters, with Spinning Up's defaults.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct Td3Config {
+    /// Sizes of the actor and the two critics (256, 256 with ReLU).
+    pub ac_kwargs: AcKwargs,
+    pub seed: u64,
+    /// Steps of interaction (state-action pairs) per epoch.
+    pub steps_per_epoch: usize,
+    pub epochs: usize,
+    /// Maximum number of transitions kept in the replay buffer.
+    pub replay_size: usize,
+    /// Discount factor.
+    pub gamma: f64,
+    /// rho in theta_targ <- rho theta_targ + (1 - rho) theta.
+    pub polyak: f64,
+    /// Learning rate of the policy.
+    pub pi_lr: f64,
+    /// Learning rate of the Q-networks.
+    pub q_lr: f64,
+    /// Minibatch size for each gradient step.
+    pub batch_size: usize,
+    /// Steps of uniform-random actions at the start, for exploration.
+    pub start_steps: usize,
+    /// Steps collected before the first gradient step.
+    pub update_after: usize,
+    /// Steps between rounds of updates; each round takes as many gradient steps as env steps.
+    pub update_every: usize,
+    /// Standard deviation of the Gaussian exploration noise (training only).
+    pub act_noise: f64,
+    /// Standard deviation sigma of the target policy smoothing noise.
+    pub target_noise: f64,
+    /// Limit c of the smoothing noise: eps is clipped to [-c, c].
+    pub noise_clip: f64,
+    /// The policy (and the targets) are updated once every `policy_delay` Q updates.
+    pub policy_delay: usize,
+    /// Episodes of the deterministic policy run at the end of each epoch.
+    pub num_test_episodes: usize,
+    /// Maximum length of an episode (0: no limit beyond the environment's own).
+    pub max_ep_len: usize,
+    /// Save the model every `save_freq` epochs (and after the last).
+    pub save_freq: usize,
+}
+
+impl Default for Td3Config {
+    fn default() -> Self {
+        Td3Config {
+            ac_kwargs: AcKwargs { hidden_sizes: vec![256, 256], activation: Activation::Relu },
+            seed: 0,
+            steps_per_epoch: 4000,
+            epochs: 100,
+            replay_size: 1_000_000,
+            gamma: 0.99,
+            polyak: 0.995,
+            pi_lr: 1e-3,
+            q_lr: 1e-3,
+            batch_size: 100,
+            start_steps: 10000,
+            update_after: 1000,
+            update_every: 50,
+            act_noise: 0.1,
+            target_noise: 0.2,
+            noise_clip: 0.5,
+            policy_delay: 2,
+            num_test_episodes: 10,
+            max_ep_len: 1000,
+            save_freq: 1,
+        }
+    }
+}
+
+impl Td3Config {
+    /// Values the algorithm cannot run with, as one message.
+    pub fn validate(&self) -> Result<()> {
+        let mut bad = Vec::new();
+        for (name, v) in [
+            ("steps_per_epoch", self.steps_per_epoch),
+            ("replay_size", self.replay_size),
+            ("batch_size", self.batch_size),
+            ("update_every", self.update_every),
+            ("policy_delay", self.policy_delay),
+        ] {
+            if v == 0 {
+                bad.push(format!("{name} must be at least 1"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.polyak) {
+            bad.push(format!("polyak must be between 0 and 1, got {}", self.polyak));
+        }
+        if !bad.is_empty() {
+            bail!("td3: {}", bad.join("; "));
+        }
+        Ok(())
+    }
+}
+
+/// A uniform-random batch of transitions (s, a, r, s', d) as tensors:
+/// `obs`, `obs2` of shape [batch, obs_dim], `act` [batch, act_dim], `rew` and `done` [batch]
+/// (`done` is 1.0 where s' is terminal, else 0.0).
+pub struct Batch {
+    pub obs: Tensor,
+    pub act: Tensor,
+    pub rew: Tensor,
+    pub obs2: Tensor,
+    pub done: Tensor,
+}
+
+impl Batch {
+    /// A batch from row-major slices (for tests and graders): `obs` and `obs2` hold
+    /// `n * obs_dim` values, `act` holds `n * act_dim`, `rew` and `done` hold `n`.
+    pub fn from_slices(obs: &[f32], act: &[f32], rew: &[f32], obs2: &[f32], done: &[f32]) -> Result<Batch> {
+        let n = rew.len();
+        if n == 0 || done.len() != n || obs.len() % n != 0 || act.len() % n != 0 || obs2.len() != obs.len() {
+            bail!("batch slices do not fit together: {n} rewards, {} dones, {} obs, {} obs2, {} act values", done.len(), obs.len(), obs2.len(), act.len());
+        }
+        let dev = &Device::Cpu;
+        let (od, ad) = (obs.len() / n, act.len() / n);
+        Ok(Batch {
+            obs: Tensor::from_slice(obs, (n, od), dev)?,
+            act: Tensor::from_slice(act, (n, ad), dev)?,
+            rew: Tensor::from_slice(rew, n, dev)?,
+            obs2: Tensor::from_slice(obs2, (n, od), dev)?,
+            done: Tensor::from_slice(done, n, dev)?,
+        })
+    }
+}
+
+/// A simple FIFO experience replay buffer.
+pub struct ReplayBuffer {
+    obs_buf: Vec<f32>,
+    obs2_buf: Vec<f32>,
+    act_buf: Vec<f32>,
+    rew_buf: Vec<f32>,
+    done_buf: Vec<f32>,
+    obs_dim: usize,
+    act_dim: usize,
+    ptr: usize,
+    size: usize,
+    max_size: usize,
+}
+
+impl ReplayBuffer {
+    /// Room for `size` transitions (memory grows as they arrive).
+    pub fn new(obs_dim: usize, act_dim: usize, size: usize) -> ReplayBuffer {
+        ReplayBuffer {
+            obs_buf: Vec::new(),
+            obs2_buf: Vec::new(),
+            act_buf: Vec::new(),
+            rew_buf: Vec::new(),
+            done_buf: Vec::new(),
+            obs_dim,
+            act_dim,
+            ptr: 0,
+            size: 0,
+            max_size: size.max(1),
+        }
+    }
+
+    /// Keep (o, a, r, o2, d); once full, the oldest transition is overwritten.
+    pub fn store(&mut self, obs: &[f32], act: &[f32], rew: f32, next_obs: &[f32], done: bool) {
+        let (od, ad, i) = (self.obs_dim, self.act_dim, self.ptr);
+        let d = if done { 1.0 } else { 0.0 };
+        if self.size < self.max_size {
+            self.obs_buf.extend_from_slice(&obs[..od]);
+            self.obs2_buf.extend_from_slice(&next_obs[..od]);
+            self.act_buf.extend_from_slice(&act[..ad]);
+            self.rew_buf.push(rew);
+            self.done_buf.push(d);
+        } else {
+            self.obs_buf[i * od..(i + 1) * od].copy_from_slice(&obs[..od]);
+            self.obs2_buf[i * od..(i + 1) * od].copy_from_slice(&next_obs[..od]);
+            self.act_buf[i * ad..(i + 1) * ad].copy_from_slice(&act[..ad]);
+            self.rew_buf[i] = rew;
+            self.done_buf[i] = d;
+        }
+        self.ptr = (self.ptr + 1) % self.max_size;
+        self.size = (self.size + 1).min(self.max_size);
+    }
+
+    pub fn len(&self) -> usize {
+        self.size
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.size == 0
+    }
+
+    /// `batch_size` transitions drawn uniformly with replacement, gathered into one contiguous
+    /// buffer [obs | obs2 | act | rew | done] that the batch's tensors view without copying.
+    pub fn sample_batch(&self, batch_size: usize, rng: &mut (impl Rng + ?Sized)) -> Result<Batch> {
+        if self.size == 0 {
+            bail!("cannot sample from an empty replay buffer");
+        }
+        let (od, ad, n) = (self.obs_dim, self.act_dim, batch_size);
+        let idxs: Vec<usize> = (0..n).map(|_| rng.random_range(0..self.size)).collect();
+        let mut buf = Vec::with_capacity(n * (2 * od + ad + 2));
+        for &i in &idxs {
+            buf.extend_from_slice(&self.obs_buf[i * od..(i + 1) * od]);
+        }
+        for &i in &idxs {
+            buf.extend_from_slice(&self.obs2_buf[i * od..(i + 1) * od]);
+        }
+        for &i in &idxs {
+            buf.extend_from_slice(&self.act_buf[i * ad..(i + 1) * ad]);
+        }
+        buf.extend(idxs.iter().map(|&i| self.rew_buf[i]));
+        buf.extend(idxs.iter().map(|&i| self.done_buf[i]));
+        let len = buf.len();
+        let all = Tensor::from_vec(buf, len, &Device::Cpu)?;
+        Ok(Batch {
+            obs: all.narrow(0, 0, n * od)?.reshape((n, od))?,
+            obs2: all.narrow(0, n * od, n * od)?.reshape((n, od))?,
+            act: all.narrow(0, 2 * n * od, n * ad)?.reshape((n, ad))?,
+            rew: all.narrow(0, 2 * n * od + n * ad, n)?,
+            done: all.narrow(0, 2 * n * od + n * ad + n, n)?,
+        })
+    }
+}
+
+/// TD3's actor-critic: a deterministic actor `pi` and two Q-functions `q1`, `q2`.
+pub struct Td3ActorCritic {
+    pub pi: MlpDetActor,
+    pub q1: MlpQFunction,
+    pub q2: MlpQFunction,
+}
+
+impl Td3ActorCritic {
+    /// pi(o) = act_limit * tanh(MLP(o)); q1, q2 (o, a) = MLP(concat(o, a)), shape [batch].
+    pub fn new(obs_dim: usize, act_dim: usize, act_limit: f64, ac_kwargs: &AcKwargs, rng: &mut dyn rand::RngCore) -> candle_core::Result<Self> {
+        let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
+        Ok(Td3ActorCritic {
+            pi: MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
+            q1: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
+            q2: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
+        })
+    }
+
+    /// All parameters: `pi.*`, then `q1.*`, then `q2.*` (the saved layout).
+    pub fn params(&self) -> ParamSet {
+        let mut ps = ParamSet::new();
+        ps.extend("pi", &self.pi.params);
+        ps.extend("q1", &self.q1.params);
+        ps.extend("q2", &self.q2.params);
+        ps
+    }
+
+    /// The Q-functions' parameters, `q1.*` then `q2.*`: one optimizer steps both.
+    pub fn q_params(&self) -> ParamSet {
+        let mut ps = ParamSet::new();
+        ps.extend("q1", &self.q1.params);
+        ps.extend("q2", &self.q2.params);
+        ps
+    }
+
+    /// The deterministic action mu(o) for one observation, without noise.
+    pub fn act(&self, obs: &[f32]) -> candle_core::Result<Vec<f32>> {
+        self.pi.forward(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()
+    }
+}
+
+/// Q-values seen by one Q loss evaluation, for the `Q1Vals` and `Q2Vals` statistics.
+pub struct QInfo {
+    pub q1_vals: Vec<f32>,
+    pub q2_vals: Vec<f32>,
+}
+
+/// TD3's Q loss, mean (Q1(s,a) - y)^2 + mean (Q2(s,a) - y)^2, with the target
+/// y = r + gamma (1 - d) min_i Q_i,targ(s', a'(s')) and the smoothed target action
+/// a'(s') = clip(pi_targ(s') + clip(target_noise * eps, -noise_clip, noise_clip), -act_limit, act_limit).
+///
+/// `noise` is eps ~ N(0, I) of shape [batch, act_dim], drawn by the caller (so that a test can fix
+/// it); it is scaled by `cfg.target_noise` here. Gradients flow into `ac.q1` and `ac.q2` only.
+pub fn compute_loss_q(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batch, noise: &Tensor, cfg: &Td3Config) -> Result<(Tensor, QInfo)> {
+    let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
+
+    let q1 = ac.q1.forward(o, a)?;
+    let q2 = ac.q2.forward(o, a)?;
+
+    // Bellman backup for the Q functions, held constant (detached) below.
+    let backup = {
+        let pi_targ = ac_targ.pi.forward(o2)?;
+
+        // Target policy smoothing.
+        let act_limit = ac_targ.pi.act_limit;
+        let epsilon = (noise * cfg.target_noise)?.clamp(-cfg.noise_clip, cfg.noise_clip)?;
+        let a2 = (pi_targ + epsilon)?.clamp(-act_limit, act_limit)?;
+
+        // Target Q-values: clipped double-Q.
+        let q1_pi_targ = ac_targ.q1.forward(o2, &a2)?;
+        let q2_pi_targ = ac_targ.q2.forward(o2, &a2)?;
+        let q_pi_targ = q1_pi_targ.minimum(&q2_pi_targ)?;
+        // y = r + gamma (1 - d) q_pi_targ
+        let not_done = d.affine(-1.0, 1.0)?;
+        (r + (not_done * cfg.gamma)?.mul(&q_pi_targ)?)?.detach()
+    };
+
+    // MSE loss against the Bellman backup.
+    let loss_q1 = (&q1 - &backup)?.sqr()?.mean_all()?;
+    let loss_q2 = (&q2 - &backup)?.sqr()?.mean_all()?;
+    let loss_q = (loss_q1 + loss_q2)?;
+
+    let info = QInfo { q1_vals: q1.flatten_all()?.to_vec1::<f32>()?, q2_vals: q2.flatten_all()?.to_vec1::<f32>()? };
+    Ok((loss_q, info))
+}
+
+/// TD3's policy loss, -mean Q1(s, pi(s)). Its gradient reaches the Q1 parameters too; the caller
+/// steps only the policy's.
+pub fn compute_loss_pi(ac: &Td3ActorCritic, data: &Batch) -> Result<Tensor> {
+    let o = &data.obs;
+    let q1_pi = ac.q1.forward(o, &ac.pi.forward(o)?)?;
+    Ok(q1_pi.mean_all()?.neg()?)
+}
+
+/// The action space's dimension and limit; the actor's tanh output is scaled by the limit.
+fn action_bounds(space: &Space, algo: &str) -> Result<(usize, f64)> {
+    let (act_dim, act_limit) = nn::box_action(space, algo).map_err(anyhow::Error::msg)?;
+    if let Space::Box { low, high, .. } = space {
+        if low.iter().chain(high).any(|x| !x.is_finite()) {
+            bail!("{algo} needs a bounded action space (its actor is act_limit * tanh), but the bounds are low {low:?}, high {high:?}");
+        }
+        if low.iter().chain(high).any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6) {
+            eprintln!("{algo}: warning: the actions are bounded by low {low:?}, high {high:?}; like Spinning Up, the actor uses [-{act_limit}, {act_limit}] in every dimension");
+        }
+    }
+    Ok((act_dim, act_limit))
+}
+
+/// A uniform-random action from a Box (Spinning Up's `env.action_space.sample()`).
+fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
+    match space {
+        Space::Box { low, high, .. } => low.iter().zip(high).map(|(l, h)| l + (h - l) * rng.random::<f32>()).collect(),
+        Space::Discrete(_) => vec![0.0],
+    }
+}
+
+/// TD3 with Spinning Up's MLP actor-critic.
+pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions) -> Result<RunSummary> {
+    cfg.validate()?;
+
+    // Logger.
+    let mut logger = opts.logger()?;
+    logger.save_config(&serde_json::to_value(cfg)?)?;
+
+    // Random seeds.
+    nn::single_threaded();
+    let mut rng = nn::seeded_rng(cfg.seed);
+
+    // Environment: one for training, one for testing.
+    let mut env = env_fn()?;
+    let mut test_env = env_fn()?;
+    let obs_space = env.observation_space().clone();
+    let act_space = env.action_space().clone();
+    let obs_dim = check_obs_space(&obs_space, "td3")?;
+    let (act_dim, act_limit) = action_bounds(&act_space, "td3")?;
+
+    // Actor-critic, and target networks starting as exact copies (never given gradients).
+    let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
+    let ac_targ = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
+    let (ac_params, targ_params) = (ac.params(), ac_targ.params());
+    targ_params.copy_from(&ac_params)?;
+    // One list for both Q-networks' parameters.
+    let q_params = ac.q_params();
+    if logger.verbose {
+        println!("\nNumber of parameters: \t pi: {}, \t q1: {}, \t q2: {}\n", ac.pi.params.numel(), ac.q1.params.numel(), ac.q2.params.numel());
+    }
+
+    // Experience buffer.
+    let mut replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
+
+    // Optimizers.
+    let mut pi_optimizer = Adam::new(&ac.pi.params, cfg.pi_lr);
+    let mut q_optimizer = Adam::new(&q_params, cfg.q_lr);
+
+    // Saving.
+    let info = ModelInfo { algo: "td3".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+
+    // One Q step, and every `policy_delay`-th time a policy step and the target update.
+    let update = |data: &Batch, timer: usize, pi_opt: &mut Adam, q_opt: &mut Adam, logger: &mut EpochLogger, rng: &mut nn::SeededRng| -> Result<()> {
+        // First run one gradient descent step for Q1 and Q2.
+        let noise = standard_normal(data.act.dims(), rng)?;
+        let (loss_q, q_info) = compute_loss_q(&ac, &ac_targ, data, &noise, cfg)?;
+        let grads = loss_q.backward()?;
+        q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
+        logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
+        logger.store("Q1Vals", &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+        logger.store("Q2Vals", &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+
+        // Possibly update pi and the target networks.
+        if timer % cfg.policy_delay == 0 {
+            // The Q-networks are held fixed: their gradients are computed but not used.
+            let loss_pi = compute_loss_pi(&ac, data)?;
+            let grads = loss_pi.backward()?;
+            pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
+            logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
+
+            // Finally, update the target networks by polyak averaging.
+            targ_params.polyak_from(&ac_params, cfg.polyak)?;
+        }
+        Ok(())
+    };
+
+    // Run the deterministic policy (no noise) on the test environment.
+    let test_env_seed = cfg.seed.wrapping_add(10_000);
+    test_env.reset(Some(test_env_seed))?;
+    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> Result<()> {
+        for _ in 0..cfg.num_test_episodes {
+            let mut o = test_env.reset(None)?;
+            let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+            loop {
+                let s = test_env.step(&Action::Continuous(ac.act(&o)?))?;
+                ep_ret += s.reward;
+                ep_len += 1;
+                o = s.obs;
+                if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+                    break;
+                }
+            }
+            logger.store("TestEpRet", &[ep_ret]);
+            logger.store("TestEpLen", &[ep_len as f64]);
+        }
+        Ok(())
+    };
+
+    // Main loop: collect experience in env and update/log each epoch.
+    let total_steps = cfg.steps_per_epoch * cfg.epochs;
+    let start_time = Instant::now();
+    let mut o = env.reset(Some(cfg.seed))?;
+    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+    let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
+    for t in 0..total_steps {
+        // Uniform-random actions for the first start_steps steps, for better exploration;
+        // afterwards the learned policy plus Gaussian noise, clipped to the action limits.
+        let a = if t >= cfg.start_steps {
+            let mut a = ac.act(&o)?;
+            for ai in a.iter_mut() {
+                let eps: f64 = StandardNormal.sample(&mut rng);
+                *ai = (*ai as f64 + cfg.act_noise * eps).clamp(-act_limit, act_limit) as f32;
+            }
+            a
+        } else {
+            random_action(&act_space, &mut rng)
+        };
+
+        // Step the env.
+        let s = env.step(&Action::Continuous(a.clone()))?;
+        ep_ret += s.reward;
+        ep_len += 1;
+
+        // Store d = terminated only: a time limit (Gymnasium's `truncated`, or max_ep_len) is an
+        // artificial end, and the state after it still has value.
+        replay_buffer.store(&o, &a, s.reward as f32, &s.obs, s.terminated);
+
+        // Super critical, easy to overlook step: make sure to update the most recent observation!
+        o = s.obs;
+
+        // End of trajectory handling.
+        if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+            logger.store("EpRet", &[ep_ret]);
+            logger.store("EpLen", &[ep_len as f64]);
+            o = env.reset(None)?;
+            ep_ret = 0.0;
+            ep_len = 0;
+        }
+
+        // Update handling: as many gradient steps as env steps since the last round.
+        if t >= cfg.update_after && t % cfg.update_every == 0 {
+            for j in 0..cfg.update_every {
+                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
+                update(&batch, j, &mut pi_optimizer, &mut q_optimizer, &mut logger, &mut rng)?;
+            }
+        }
+        bar.set(t % cfg.steps_per_epoch + 1, &format!("epoch {}", t / cfg.steps_per_epoch + 1));
+
+        // End of epoch handling.
+        if (t + 1) % cfg.steps_per_epoch == 0 {
+            let epoch = (t + 1) / cfg.steps_per_epoch;
+
+            // Save the model.
+            if epoch % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs {
+                save_model(&logger, &ac_params, &ModelInfo { epoch, ..info.clone() }, None)?;
+            }
+
+            // Test the performance of the deterministic version of the agent.
+            test_agent(test_env.as_mut(), &mut logger)?;
+
+            // Log info about the epoch.
+            logger.log_value("Epoch", epoch as f64);
+            logger.log_tabular("EpRet", true, false);
+            logger.log_tabular("TestEpRet", true, false);
+            logger.log_tabular("EpLen", false, true);
+            logger.log_tabular("TestEpLen", false, true);
+            logger.log_value("TotalEnvInteracts", (t + 1) as f64);
+            logger.log_tabular("Q1Vals", true, false);
+            logger.log_tabular("Q2Vals", true, false);
+            logger.log_tabular("LossPi", false, true);
+            logger.log_tabular("LossQ", false, true);
+            logger.log_value("Time", start_time.elapsed().as_secs_f64());
+            logger.set_column_order(COLUMNS);
+            logger.dump_tabular()?;
+            if opts.stop_requested() {
+                break;
+            }
+            bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
+        }
+    }
+    Ok(RunSummary { rows: logger.rows.clone() })
+}
+
+/// Spinning Up's column order for TD3's progress.txt.
+pub const COLUMNS: &[&str] = &[
+    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "AverageTestEpRet", "StdTestEpRet", "MaxTestEpRet",
+    "MinTestEpRet", "EpLen", "TestEpLen", "TotalEnvInteracts", "AverageQ1Vals", "StdQ1Vals", "MaxQ1Vals", "MinQ1Vals",
+    "AverageQ2Vals", "StdQ2Vals", "MaxQ2Vals", "MinQ2Vals", "LossPi", "LossQ", "Time",
+];

@@ -1,1 +1,39 @@
-//! pg_math
+//! The policy-gradient programs of Part 3 ("Intro to policy optimization"): the simplest policy
+//! gradient, where every action is weighted by its whole episode's return, and the reward-to-go
+//! version, where each action is weighted only by the rewards that came after it.
+
+pub mod rtg_pg;
+pub mod simple_pg;
+
+use serde::{Deserialize, Serialize};
+
+use crate::algos::AcKwargs;
+use crate::nn::Activation;
+
+/// The settings both programs take.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PgConfig {
+    pub ac_kwargs: AcKwargs,
+    pub seed: u64,
+    pub lr: f64,
+    pub epochs: usize,
+    /// Environment steps per epoch; the last episode runs to its end, so a batch may be longer.
+    pub batch_size: usize,
+}
+
+impl Default for PgConfig {
+    fn default() -> Self {
+        PgConfig {
+            ac_kwargs: AcKwargs { hidden_sizes: vec![32], activation: Activation::Tanh },
+            seed: 0,
+            lr: 1e-2,
+            epochs: 50,
+            batch_size: 5000,
+        }
+    }
+}
+
+/// progress.txt columns of both programs.
+pub const COLUMNS: &[&str] =
+    &["Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "EpLen", "TotalEnvInteracts", "LossPi", "Time"];

@@ -1,0 +1,136 @@
+//! The command line: `spinup-tutor [COMMAND]`. Without a command the TUI opens.
+//!
+//! Exit codes: 0 success, 1 a run or check that failed, 2 bad input (nothing was created).
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+use crate::run::UsageError;
+
+#[derive(Parser, Debug)]
+#[command(name = "spinup-tutor", version, about = "A terminal tutor for deep reinforcement learning, after OpenAI's Spinning Up.", long_about = None)]
+pub struct Cli {
+    /// Show Python tracebacks and other details.
+    #[arg(long, global = true)]
+    pub verbose: bool,
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run an algorithm: spinup-tutor run ppo --env CartPole-v1 --seed 0 10 20
+    /// (spinup-tutor run ALGO --help lists its hyperparameters).
+    #[command(disable_help_flag = true)]
+    Run {
+        /// ALGO followed by --flag value... as in Spinning Up.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, num_args = 0..)]
+        args: Vec<String>,
+    },
+    /// Plot learning curves from run directories.
+    Plot(crate::plot::PlotArgs),
+    /// Run a saved policy: spinup-tutor test-policy data/cmd_ppo/cmd_ppo_s0
+    TestPolicy(TestPolicyArgs),
+    /// Check the Python, Gymnasium and MuJoCo the tutor can use.
+    Doctor {
+        /// Data directory to check for writing.
+        #[arg(long, default_value = "data")]
+        data_dir: PathBuf,
+    },
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TestPolicyArgs {
+    /// The run directory (holding rs_save/).
+    pub fpath: PathBuf,
+    /// Maximum episode length (0 = no cap).
+    #[arg(short = 'l', long = "len", default_value_t = 0)]
+    pub len: usize,
+    /// Number of episodes.
+    #[arg(short = 'n', long = "episodes", default_value_t = 100)]
+    pub episodes: usize,
+    /// Do not render (also -nr).
+    #[arg(long = "norender")]
+    pub norender: bool,
+    /// Which saved iteration (-1 = the last saved).
+    #[arg(short = 'i', long = "itr", default_value_t = -1, allow_hyphen_values = true)]
+    pub itr: i64,
+    /// Use the deterministic action (SAC: the mean).
+    #[arg(short = 'd', long = "deterministic")]
+    pub deterministic: bool,
+}
+
+/// Spinning Up's `-nr` is a two-letter short flag, which clap cannot express.
+fn normalise_args(args: Vec<String>) -> Vec<String> {
+    let is_test_policy = args.iter().any(|a| a == "test-policy" || a == "test_policy");
+    args.into_iter()
+        .map(|a| match a.as_str() {
+            "-nr" if is_test_policy => "--norender".to_string(),
+            "test_policy" => "test-policy".to_string(),
+            _ => a,
+        })
+        .collect()
+}
+
+/// Parse the process arguments and run; returns the exit code.
+pub fn main() -> i32 {
+    let args = normalise_args(std::env::args().collect());
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    #[cfg(feature = "gymnasium")]
+    crate::env::gym::set_verbose(cli.verbose);
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            if e.downcast_ref::<UsageError>().is_some() {
+                eprintln!("error: {e}");
+                2
+            } else {
+                eprintln!("error: {e:#}");
+                1
+            }
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> anyhow::Result<i32> {
+    match cli.command {
+        None => {
+            crate::tui::run()?;
+            Ok(0)
+        }
+        Some(Command::Run { args }) => {
+            let cmd = crate::run::parse_run_args(&args)?;
+            if cmd.help {
+                print!("{}", crate::run::help_text(&cmd.algo)?);
+                return Ok(0);
+            }
+            let runs = crate::run::plan(&cmd)?;
+            crate::run::execute(runs, cmd.parallel)?;
+            Ok(0)
+        }
+        Some(Command::Plot(args)) => {
+            let written = crate::plot::plot(&args).map_err(|e| anyhow::Error::new(UsageError(format!("{e:#}"))))?;
+            for p in written {
+                println!("wrote {}", p.display());
+            }
+            Ok(0)
+        }
+        Some(Command::TestPolicy(args)) => test_policy(&args),
+        Some(Command::Doctor { data_dir }) => {
+            print!("{}", crate::doctor::doctor_report(&data_dir));
+            Ok(0)
+        }
+    }
+}
+
+fn test_policy(args: &TestPolicyArgs) -> anyhow::Result<i32> {
+    Err(anyhow::Error::new(UsageError(format!("test-policy: cannot load {} yet", args.fpath.display()))))
+}

@@ -1,0 +1,513 @@
+//! `spinup-tutor run ALGO [--flag value ...]`: Spinning Up's command line on top of
+//! [`grid::ExperimentGrid`].
+//!
+//! Every flag names a hyperparameter of the algorithm (`--pi_lr 1e-3`, nested ones as
+//! `--ac_kwargs:hidden_sizes "[64,64]"`); several values after a flag run every combination.
+//! Special flags: `--env`/`--env_name`, `--hid` (= `--ac_kwargs:hidden_sizes`), `--act`
+//! (= `--ac_kwargs:activation`), `--exp_name`, `--data_dir`, `--datestamp`/`--dt`, `--parallel N`,
+//! `--cpu N`. A shorthand for directory names is given in brackets: `--hid[h] [32] [64,64]`.
+//!
+//! Everything is checked before the first run starts, so bad input creates no directory.
+
+pub mod grid;
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use anyhow::{anyhow, bail, Result};
+use serde_json::Value as Json;
+
+use crate::algos::{self, EnvFn, RunOptions, RunSummary};
+use crate::env::{self, Space};
+use crate::nn::Activation;
+use grid::{ExperimentGrid, Value};
+
+/// The algorithms `run` knows.
+pub const ALGOS: &[&str] = &["vpg", "trpo", "ppo", "ddpg", "td3", "sac", "simple_pg", "rtg_pg"];
+
+/// Which action spaces an algorithm accepts.
+pub fn action_space_ok(algo: &str, space: &Space) -> std::result::Result<(), String> {
+    match (algo, space) {
+        ("ddpg" | "td3" | "sac", Space::Discrete(n)) => Err(format!(
+            "{algo} needs a continuous (Box) action space, but this environment has Discrete({n}) actions: \
+             try vpg, trpo or ppo, or a continuous environment such as Pendulum-v1"
+        )),
+        ("simple_pg" | "rtg_pg", Space::Box { .. }) => Err(format!(
+            "{algo} needs a discrete action space (e.g. CartPole-v1); for continuous actions try vpg or ppo"
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// An input error: shown to the learner as it is, exit code 2.
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+fn usage(msg: impl Into<String>) -> anyhow::Error {
+    anyhow::Error::new(UsageError(msg.into()))
+}
+
+/// The algorithm's hyperparameters with their defaults, as nested JSON.
+pub fn default_config(algo: &str) -> Result<Json> {
+    Ok(match algo {
+        "vpg" => serde_json::to_value(algos::vpg::VpgConfig::default())?,
+        "trpo" => serde_json::to_value(algos::trpo::TrpoConfig::default())?,
+        "ppo" => serde_json::to_value(algos::ppo::PpoConfig::default())?,
+        // OFFPOLICY "ddpg" => serde_json::to_value(algos::ddpg::DdpgConfig::default())?,
+        // OFFPOLICY "td3" => serde_json::to_value(algos::td3::Td3Config::default())?,
+        // OFFPOLICY "sac" => serde_json::to_value(algos::sac::SacConfig::default())?,
+        "simple_pg" | "rtg_pg" => serde_json::to_value(algos::pg_math::PgConfig::default())?,
+        _ => return Err(unknown_algo(algo)),
+    })
+}
+
+fn unknown_algo(algo: &str) -> anyhow::Error {
+    usage(format!("unknown algorithm '{algo}': choose one of {}", ALGOS.join(", ")))
+}
+
+/// Run one experiment with a complete config (defaults merged with the variant).
+pub fn run_one(algo: &str, env_name: &str, config: &Json, opts: RunOptions) -> Result<RunSummary> {
+    let name = env_name.to_string();
+    let env_fn = move || -> Result<Box<dyn env::Env>> { Ok(env::make(&name)?) };
+    let env_fn: &EnvFn = &env_fn;
+    let c = config.clone();
+    Ok(match algo {
+        "vpg" => algos::vpg::vpg(env_fn, &serde_json::from_value(c)?, opts)?,
+        "trpo" => algos::trpo::trpo(env_fn, &serde_json::from_value(c)?, opts)?,
+        "ppo" => algos::ppo::ppo(env_fn, &serde_json::from_value(c)?, opts)?,
+        // OFFPOLICY "ddpg" => algos::ddpg::ddpg(env_fn, &serde_json::from_value(c)?, opts)?,
+        // OFFPOLICY "td3" => algos::td3::td3(env_fn, &serde_json::from_value(c)?, opts)?,
+        // OFFPOLICY "sac" => algos::sac::sac(env_fn, &serde_json::from_value(c)?, opts)?,
+        "simple_pg" => algos::pg_math::simple_pg::simple_pg(env_fn, &serde_json::from_value(c)?, opts)?,
+        "rtg_pg" => algos::pg_math::rtg_pg::rtg_pg(env_fn, &serde_json::from_value(c)?, opts)?,
+        _ => return Err(unknown_algo(algo)),
+    })
+}
+
+/// Check that a config deserialises into the algorithm's type (catching wrong types).
+fn check_config(algo: &str, config: &Json) -> Result<()> {
+    let r: std::result::Result<(), serde_json::Error> = match algo {
+        "vpg" => serde_json::from_value::<algos::vpg::VpgConfig>(config.clone()).map(|_| ()),
+        "trpo" => serde_json::from_value::<algos::trpo::TrpoConfig>(config.clone()).map(|_| ()),
+        "ppo" => serde_json::from_value::<algos::ppo::PpoConfig>(config.clone()).map(|_| ()),
+        // OFFPOLICY "ddpg" => serde_json::from_value::<algos::ddpg::DdpgConfig>(config.clone()).map(|_| ()),
+        // OFFPOLICY "td3" => serde_json::from_value::<algos::td3::Td3Config>(config.clone()).map(|_| ()),
+        // OFFPOLICY "sac" => serde_json::from_value::<algos::sac::SacConfig>(config.clone()).map(|_| ()),
+        _ => serde_json::from_value::<algos::pg_math::PgConfig>(config.clone()).map(|_| ()),
+    };
+    r.map_err(|e| usage(format!("{algo}: a hyperparameter has a value of the wrong type: {e}. See `spinup-tutor run {algo} --help`.")))
+}
+
+/// `a:b:c` keys of a nested JSON object, with their values.
+pub fn flatten(config: &Json) -> Vec<(String, Json)> {
+    fn walk(prefix: &str, v: &Json, out: &mut Vec<(String, Json)>) {
+        match v {
+            Json::Object(m) if !m.is_empty() => {
+                for (k, x) in m {
+                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}:{k}") };
+                    walk(&key, x, out);
+                }
+            }
+            _ => out.push((prefix.to_string(), v.clone())),
+        }
+    }
+    let mut out = Vec::new();
+    walk("", config, &mut out);
+    out
+}
+
+/// Deep-merge `over` into `base`.
+fn merge(base: &mut Json, over: &Json) {
+    match (base, over) {
+        (Json::Object(b), Json::Object(o)) => {
+            for (k, v) in o {
+                match b.get_mut(k) {
+                    Some(bv) if bv.is_object() && v.is_object() => merge(bv, v),
+                    _ => {
+                        b.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o.clone(),
+    }
+}
+
+/// What `spinup-tutor run` was asked to do.
+#[derive(Debug)]
+pub struct RunCommand {
+    pub algo: String,
+    pub grid: ExperimentGrid,
+    pub data_dir: PathBuf,
+    pub datestamp: bool,
+    pub parallel: usize,
+    pub cpu: usize,
+    pub help: bool,
+}
+
+/// Parse the words after `run`.
+pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
+    let Some(algo) = args.first() else {
+        return Err(usage(format!("which algorithm? usage: spinup-tutor run ALGO [--flag value ...]; ALGO is one of {}", ALGOS.join(", "))));
+    };
+    let algo = algo.to_lowercase().trim_end_matches("_pytorch").to_string();
+    if !ALGOS.contains(&algo.as_str()) {
+        if algo.starts_with('-') {
+            return Err(usage(format!("the algorithm comes first: spinup-tutor run ALGO [--flag value ...]; ALGO is one of {}", ALGOS.join(", "))));
+        }
+        return Err(unknown_algo(&algo));
+    }
+    let defaults = default_config(&algo)?;
+    let known: Vec<String> = flatten(&defaults).into_iter().map(|(k, _)| k).collect();
+
+    let mut cmd = RunCommand {
+        algo: algo.clone(),
+        grid: ExperimentGrid::new(&format!("cmd_{algo}")),
+        data_dir: PathBuf::from("data"),
+        datestamp: false,
+        parallel: 1,
+        cpu: 1,
+        help: false,
+    };
+    let mut exp_name = None;
+    let mut i = 1;
+    let mut seen: Vec<String> = Vec::new();
+    while i < args.len() {
+        let flag = &args[i];
+        if flag == "--help" || flag == "-h" {
+            cmd.help = true;
+            i += 1;
+            continue;
+        }
+        let Some(raw) = flag.strip_prefix("--") else {
+            return Err(usage(format!("expected a flag like --epochs, found '{flag}'")));
+        };
+        // Values: every following word that is not a flag.
+        let mut values = Vec::new();
+        i += 1;
+        while i < args.len() && !(args[i].starts_with("--") && args[i].len() > 2 && !args[i][2..].starts_with(|c: char| c.is_ascii_digit())) {
+            values.push(args[i].clone());
+            i += 1;
+        }
+        // A shorthand in brackets: --hid[h].
+        let (name, shorthand) = match raw.find('[') {
+            Some(p) if raw.ends_with(']') => (&raw[..p], Some(raw[p + 1..raw.len() - 1].to_string())),
+            _ => (raw, None),
+        };
+        match name {
+            "datestamp" | "dt" => {
+                cmd.datestamp = true;
+                continue;
+            }
+            _ => {}
+        }
+        if values.is_empty() {
+            return Err(usage(format!("--{name} needs a value")));
+        }
+        let one = |values: &[String]| -> Result<String> {
+            if values.len() > 1 {
+                return Err(usage(format!("--{name} takes one value, got {}", values.len())));
+            }
+            Ok(values[0].clone())
+        };
+        let key = match name {
+            "env" | "env_name" => "env_name".to_string(),
+            "hid" => "ac_kwargs:hidden_sizes".to_string(),
+            "act" => "ac_kwargs:activation".to_string(),
+            "exp_name" => {
+                exp_name = Some(one(&values)?);
+                continue;
+            }
+            "data_dir" => {
+                cmd.data_dir = PathBuf::from(one(&values)?);
+                continue;
+            }
+            "parallel" => {
+                cmd.parallel = one(&values)?.parse().ok().filter(|&n: &usize| n > 0).ok_or_else(|| usage("--parallel takes a positive whole number"))?;
+                continue;
+            }
+            "cpu" | "num_cpu" => {
+                let v = one(&values)?;
+                cmd.cpu = if v == "auto" {
+                    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+                } else {
+                    v.parse().ok().filter(|&n: &usize| n > 0).ok_or_else(|| usage("--cpu takes a positive whole number or 'auto'"))?
+                };
+                continue;
+            }
+            other => other.to_string(),
+        };
+        if key != "env_name" && !known.contains(&key) {
+            let close: Vec<&String> = known.iter().filter(|k| strsim_close(k, &key)).collect();
+            let hint = if close.is_empty() { String::new() } else { format!(" Did you mean --{}?", close[0]) };
+            return Err(usage(format!("{algo} has no hyperparameter '--{key}'.{hint} See `spinup-tutor run {algo} --help` for the list.")));
+        }
+        if seen.contains(&key) {
+            return Err(usage(format!("--{key} is given twice")));
+        }
+        seen.push(key.clone());
+        let mut vals: Vec<Value> = values.iter().map(|v| Value::parse(v)).collect();
+        if key == "ac_kwargs:activation" {
+            vals = vals
+                .iter()
+                .map(|v| Activation::parse(&v.to_string()).map(|a| Value::Str(a.name().to_string())).map_err(usage))
+                .collect::<Result<_>>()?;
+        }
+        if key == "ac_kwargs:hidden_sizes" {
+            for v in &vals {
+                let ok = matches!(v, Value::List(xs) if xs.iter().all(|x| matches!(x, Value::Int(n) if *n > 0))) || matches!(v, Value::Int(n) if *n > 0);
+                if !ok {
+                    return Err(usage(format!("hidden sizes must be lists of positive integers like \"[64,64]\", got '{v}'")));
+                }
+            }
+            vals = vals.into_iter().map(|v| if let Value::Int(n) = v { Value::List(vec![Value::Int(n)]) } else { v }).collect();
+        }
+        cmd.grid.add(&key, vals, shorthand.as_deref(), false);
+    }
+    if let Some(n) = exp_name {
+        cmd.grid.name = n;
+    }
+    Ok(cmd)
+}
+
+fn strsim_close(a: &str, b: &str) -> bool {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for i in 1..=a.len() {
+        let mut cur = vec![i; b.len() + 1];
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            cur[j] = (prev[j] + 1).min(cur[j - 1] + 1).min(prev[j - 1] + cost);
+        }
+        prev = cur;
+    }
+    prev[b.len()] <= 2.max(b.len() / 4)
+}
+
+/// One run of the grid, fully checked.
+#[derive(Clone, Debug)]
+pub struct PlannedRun {
+    pub algo: String,
+    pub exp_name: String,
+    pub env_name: String,
+    pub seed: u64,
+    pub config: Json,
+    pub output_dir: PathBuf,
+}
+
+/// Turn the command into runs, checking every config and environment; creates nothing.
+pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
+    let variants = cmd.grid.variants();
+    if variants.is_empty() {
+        return Err(usage("the grid is empty: a flag was given without values"));
+    }
+    if cmd.cpu > 1 {
+        return Err(usage(match cmd.algo.as_str() {
+            "ddpg" | "td3" | "sac" => format!("{} is off-policy and runs in one process; --cpu must be 1, as in Spinning Up", cmd.algo),
+            _ => format!("--cpu {} is not available in this build: run with --cpu 1", cmd.cpu),
+        }));
+    }
+    let now = chrono::Local::now().naive_local();
+    let mut checked_envs: Vec<String> = Vec::new();
+    let mut runs = Vec::new();
+    for v in &variants {
+        let exp_name = cmd.grid.variant_name(v);
+        let env_name = match v.iter().find(|(k, _)| k == "env_name") {
+            Some((_, Value::Str(s))) => s.clone(),
+            Some((_, other)) => return Err(usage(format!("--env takes an environment id, got '{other}'"))),
+            None => return Err(usage(format!("which environment? add --env ID, e.g. --env CartPole-v1 (native: {})", env::native::NATIVE_IDS.join(", ")))),
+        };
+        if !checked_envs.contains(&env_name) {
+            let e = env::make(&env_name).map_err(|e| usage(e.to_string()))?;
+            action_space_ok(&cmd.algo, e.action_space()).map_err(|m| usage(format!("{m} ({env_name})")))?;
+            algos::check_obs_space(e.observation_space(), &cmd.algo).map_err(|m| usage(m.to_string()))?;
+            checked_envs.push(env_name.clone());
+        }
+        let without_env: grid::Variant = v.iter().filter(|(k, _)| k != "env_name").cloned().collect();
+        let mut config = default_config(&cmd.algo)?;
+        merge(&mut config, &grid::variant_to_json(&without_env));
+        check_config(&cmd.algo, &config)?;
+        let seed = config.get("seed").and_then(Json::as_u64).ok_or_else(|| usage("--seed takes whole numbers >= 0"))?;
+        let output_dir = grid::output_dir(&cmd.data_dir, &exp_name, Some(seed as i64), cmd.datestamp, now);
+        runs.push(PlannedRun { algo: cmd.algo.clone(), exp_name, env_name, seed, config, output_dir });
+    }
+    Ok(runs)
+}
+
+/// The `--help` text of `spinup-tutor run ALGO`.
+pub fn help_text(algo: &str) -> Result<String> {
+    let defaults = default_config(algo)?;
+    let mut s = format!(
+        "spinup-tutor run {algo} --env ENV [--flag value ...]\n\n{}\n\nHyperparameters (several values after a flag run every combination):\n",
+        algo_summary(algo)
+    );
+    s.push_str(&format!("  {:<28} {:<18} {}\n", "--env / --env_name", "(required)", "environment id: native or Gymnasium"));
+    for (k, v) in flatten(&defaults) {
+        let flag = match k.as_str() {
+            "ac_kwargs:hidden_sizes" => "--hid / --ac_kwargs:hidden_sizes".to_string(),
+            "ac_kwargs:activation" => "--act / --ac_kwargs:activation".to_string(),
+            _ => format!("--{k}"),
+        };
+        s.push_str(&format!("  {flag:<28} {:<18} {}\n", v.to_string(), meaning(&k)));
+    }
+    s.push_str(
+        "\nRun flags:\n  --exp_name NAME              default cmd_ALGO\n  --data_dir DIR               default ./data\n  \
+         --datestamp / --dt           put date and time in the directory names\n  --parallel N                 run N experiments of the grid at once\n  \
+         --cpu N|auto                 data-parallel workers (vpg, trpo, ppo)\n  --FLAG[sh] v1 v2             use 'sh' for FLAG in directory names\n",
+    );
+    Ok(s)
+}
+
+fn algo_summary(algo: &str) -> &'static str {
+    match algo {
+        "vpg" => "Vanilla Policy Gradient with GAE-lambda advantages (on-policy; Discrete or Box actions).",
+        "trpo" => "Trust Region Policy Optimization (on-policy; Discrete or Box actions). --algo npg gives the Natural Policy Gradient.",
+        "ppo" => "Proximal Policy Optimization, clipped objective with early stopping on KL (on-policy; Discrete or Box actions).",
+        "ddpg" => "Deep Deterministic Policy Gradient (off-policy; Box actions only).",
+        "td3" => "Twin Delayed DDPG (off-policy; Box actions only).",
+        "sac" => "Soft Actor-Critic (off-policy; Box actions only). --alpha auto tunes the entropy coefficient (an addition beyond Spinning Up, off by default).",
+        "simple_pg" => "The simplest policy gradient of Part 3: weights R(tau) (Discrete actions).",
+        _ => "Reward-to-go policy gradient of Part 3 (Discrete actions).",
+    }
+}
+
+/// What each hyperparameter means.
+pub fn meaning(key: &str) -> &'static str {
+    match key {
+        "ac_kwargs:hidden_sizes" => "hidden layer sizes of every network, e.g. \"[64,64]\"",
+        "ac_kwargs:activation" => "activation between layers: tanh, relu, elu, sigmoid, softplus, leaky_relu, identity",
+        "seed" => "seed of every random generator (several seeds: one run each)",
+        "steps_per_epoch" => "environment steps per epoch",
+        "epochs" => "number of epochs",
+        "gamma" => "discount factor",
+        "lam" => "GAE lambda (bias-variance trade-off of the advantage estimate)",
+        "clip_ratio" => "PPO clip epsilon: how far the new policy may move from the old",
+        "pi_lr" => "policy learning rate (Adam)",
+        "vf_lr" => "value-function learning rate (Adam)",
+        "q_lr" => "Q-function learning rate (Adam)",
+        "lr" => "learning rate (Adam)",
+        "train_pi_iters" => "max policy gradient steps per epoch (early stopping may end sooner)",
+        "train_v_iters" => "value-function gradient steps per epoch",
+        "max_ep_len" => "maximum length of an episode",
+        "target_kl" => "stop policy steps when the approximate KL exceeds 1.5 x this",
+        "save_freq" => "save the model every this many epochs (and at the end)",
+        "delta" => "KL trust-region size",
+        "damping_coeff" => "damping added to the Hessian-vector product (H + damping I)",
+        "cg_iters" => "conjugate gradient iterations",
+        "backtrack_iters" => "maximum backtracking line-search steps",
+        "backtrack_coeff" => "line-search step shrink factor",
+        "algo" => "trpo (with line search) or npg (without)",
+        "replay_size" => "replay buffer capacity",
+        "polyak" => "target networks: theta_targ <- polyak theta_targ + (1 - polyak) theta",
+        "batch_size" => "minibatch size (simple_pg/rtg_pg: steps per epoch)",
+        "start_steps" => "uniform-random actions for this many steps at the start",
+        "update_after" => "environment steps before the first gradient update",
+        "update_every" => "environment steps between updates (then as many gradient steps)",
+        "act_noise" => "std of the Gaussian exploration noise",
+        "target_noise" => "std of the target policy smoothing noise",
+        "noise_clip" => "limit of the target policy smoothing noise",
+        "policy_delay" => "policy and target updates happen every this many Q updates",
+        "num_test_episodes" => "deterministic test episodes at the end of each epoch",
+        "alpha" => "entropy coefficient; 'auto' learns it towards entropy -dim(A) (beyond Spinning Up)",
+        _ => "",
+    }
+}
+
+/// Run the planned experiments: in series, or `parallel` at a time in threads.
+pub fn execute(runs: Vec<PlannedRun>, parallel: usize) -> Result<()> {
+    if parallel <= 1 || runs.len() <= 1 {
+        for r in runs {
+            println!("\n=== {} (seed {}) -> {}", r.exp_name, r.seed, r.output_dir.display());
+            let opts = RunOptions { output_dir: Some(r.output_dir.clone()), exp_name: r.exp_name.clone(), verbose: true, ..Default::default() };
+            run_one(&r.algo, &r.env_name, &r.config, opts)?;
+        }
+        return Ok(());
+    }
+    let queue = Arc::new(Mutex::new(runs.into_iter().collect::<std::collections::VecDeque<_>>()));
+    let errors: Arc<Mutex<Vec<String>>> = Arc::default();
+    std::thread::scope(|s| {
+        for _ in 0..parallel {
+            let queue = Arc::clone(&queue);
+            let errors = Arc::clone(&errors);
+            s.spawn(move || loop {
+                let Some(r) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
+                let tag = format!("{} s{}", r.exp_name, r.seed);
+                println!("started {tag} -> {}", r.output_dir.display());
+                let t = tag.clone();
+                let hook: crate::logx::RowHook = Box::new(move |row| {
+                    let get = |k: &str| row.iter().find(|(n, _)| n == k).map(|(_, v)| *v).unwrap_or(f64::NAN);
+                    let perf = if row.iter().any(|(n, _)| n == "AverageTestEpRet") { get("AverageTestEpRet") } else { get("AverageEpRet") };
+                    println!("[{t}] epoch {} performance {:.2}", get("Epoch"), perf);
+                });
+                let opts = RunOptions { output_dir: Some(r.output_dir.clone()), exp_name: r.exp_name.clone(), verbose: false, hooks: vec![hook], ..Default::default() };
+                if let Err(e) = run_one(&r.algo, &r.env_name, &r.config, opts) {
+                    if let Ok(mut errs) = errors.lock() {
+                        errs.push(format!("{tag}: {e:#}"));
+                    }
+                }
+            });
+        }
+    });
+    let errs = errors.lock().map_err(|_| anyhow!("a worker thread failed"))?;
+    if !errs.is_empty() {
+        bail!("{} run(s) failed:\n{}", errs.len(), errs.join("\n"));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn words(s: &str) -> Vec<String> {
+        s.split_whitespace().map(str::to_string).collect()
+    }
+
+    #[test]
+    fn grid_of_the_docs_example() {
+        let cmd = parse_run_args(&words("ppo --env CartPole-v1 --hid[h] [300] [128,128] --act tanh relu --seed 0 10")).unwrap();
+        let runs = plan(&cmd).unwrap();
+        assert_eq!(runs.len(), 8);
+        let mut names: Vec<String> = runs.iter().map(|r| r.exp_name.clone()).collect();
+        names.dedup();
+        assert!(names.contains(&"cmd_ppo_h128-128_ac-actrelu".to_string()), "{names:?}");
+        assert_eq!(runs[0].output_dir, PathBuf::from("data/cmd_ppo_h300_ac-acttanh/cmd_ppo_h300_ac-acttanh_s0"));
+        assert_eq!(runs[0].config["ac_kwargs"]["hidden_sizes"], serde_json::json!([300]));
+        assert_eq!(runs[1].seed, 10);
+    }
+
+    #[test]
+    fn bad_input_is_a_usage_error() {
+        for (args, needle) in [
+            ("nope --env CartPole-v1", "unknown algorithm"),
+            ("ppo --env CartPole-v1 --pi_lrr 0.1", "Did you mean --pi_lr"),
+            ("ppo --env NoSuchEnv-v0", "CartPole-v1"),
+            ("td3 --env CartPole-v1", "continuous"),
+            ("ppo --env CartPole-v1 --epochs ten", "wrong type"),
+            ("ppo --env CartPole-v1 --epochs", "needs a value"),
+            ("ppo --env CartPole-v1 --hid [0]", "positive integers"),
+            ("ppo", "which environment"),
+            ("ppo --env CartPole-v1 --act swish", "unknown activation"),
+        ] {
+            let err = parse_run_args(&words(args)).and_then(|c| plan(&c)).unwrap_err();
+            assert!(err.downcast_ref::<UsageError>().is_some(), "{args}: not a usage error: {err}");
+            assert!(err.to_string().contains(needle), "{args}: {err}");
+        }
+    }
+
+    #[test]
+    fn help_lists_every_hyperparameter_with_default() {
+        let h = help_text("ppo").unwrap();
+        for k in ["--clip_ratio", "0.2", "--target_kl", "--train_pi_iters", "--hid", "[64,64]"] {
+            assert!(h.contains(k), "{k} missing from help");
+        }
+    }
+}
