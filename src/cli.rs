@@ -38,6 +38,31 @@ pub enum Command {
         #[arg(long, default_value = "data")]
         data_dir: PathBuf,
     },
+    /// Grade an exercise: spinup-tutor check 1.1 [--watch] [--use-soln] [--seed N] [--env ENV] [--json]
+    Check(crate::grade::CheckArgs),
+    /// List the exercises and your progress on each.
+    List,
+    /// Show one more hint for an exercise: spinup-tutor hint 1.1
+    Hint {
+        /// The exercise: 1.1, 1.2, 1.3, 2.1 or 2.2.
+        id: String,
+    },
+    /// Restore an exercise's starting file (your version is kept in exercises/.backup/).
+    Reset {
+        /// The exercise: 1.1, 1.2, 1.3 or 2.2.
+        id: String,
+        /// Do not ask for confirmation.
+        #[arg(short, long)]
+        yes: bool,
+    },
+    /// Show the worked solution of an exercise (once you have passed it, or with --force).
+    Solution {
+        /// The exercise: 1.1, 1.2, 1.3, 2.1 or 2.2.
+        id: String,
+        /// Show it even before you have passed.
+        #[arg(long)]
+        force: bool,
+    },
 }
 
 #[derive(clap::Args, Debug)]
@@ -128,6 +153,11 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             print!("{}", crate::doctor::doctor_report(&data_dir));
             Ok(0)
         }
+        Some(Command::Check(args)) => Ok(crate::grade::check(&args)),
+        Some(Command::List) => Ok(crate::grade::list()),
+        Some(Command::Hint { id }) => Ok(crate::grade::hint(&id)),
+        Some(Command::Reset { id, yes }) => Ok(crate::grade::reset(&id, yes)),
+        Some(Command::Solution { id, force }) => Ok(crate::grade::solution(&id, force)),
     }
 }
 

@@ -3,6 +3,7 @@ pub mod algos;
 pub mod cli;
 pub mod doctor;
 pub mod env;
+pub mod grade;
 pub mod lessons;
 pub mod logx;
 pub mod nn;

@@ -12,10 +12,15 @@ use ratatui::backend::TestBackend;
 use ratatui::style::Color;
 use ratatui::Terminal;
 
-use spinup::lessons::{Course, LessonSource};
+use spinup::lessons::{Course, LessonSource, TryAction, TryIt, TryRun};
+use spinup::tui::check::Check;
+use spinup::tui::jobs::{GymStatus, RunStatus};
 use spinup::tui::state::{Progress, Store};
 use spinup::tui::theme::Theme;
-use spinup::tui::App;
+use spinup::tui::{Action, App, ExpView, Screen};
+
+#[path = "common/tui_fixture.rs"]
+mod tui_fixture;
 
 const INDEX: &str = r#"
 [[lesson]]
@@ -122,10 +127,17 @@ fn fixture() -> (tempfile::TempDir, Course) {
 
 fn app() -> (tempfile::TempDir, App) {
     let (dir, course) = fixture();
-    (
-        dir,
-        App::new(course, Progress::default(), None, Theme::plain()),
-    )
+    let mut app = App::new(course, Progress::default(), None, Theme::plain());
+    no_training(&mut app);
+    (dir, app)
+}
+
+/// Make sure random keys can never start real training: a run launched by accident fails at
+/// once, as its data directory cannot be created (a path under a file). Python is not started.
+fn no_training(app: &mut App) {
+    app.lab.data_dir = PathBuf::from("/dev/null/no-runs-in-tests");
+    app.lab
+        .set_gym(GymStatus::Unavailable("not in tests".into()));
 }
 
 fn key(app: &mut App, code: KeyCode) {
@@ -510,8 +522,11 @@ fn missing_lesson_opens_with_a_note() {
     let mut app = App::new(course, Progress::default(), None, Theme::plain());
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "(not written yet)"), "{}", s.join("\n"));
+    // Up from the last entry: Exercises, Experiments, Algorithms, then the last lesson.
     key(&mut app, KeyCode::End);
-    key(&mut app, KeyCode::Up);
+    for _ in 0..4 {
+        key(&mut app, KeyCode::Up);
+    }
     key(&mut app, KeyCode::Enter);
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "has not been written yet"), "{}", s.join("\n"));
@@ -563,6 +578,546 @@ fn random_keys_never_panic() {
         if app.should_quit() {
             let (_d, fresh) = self::app();
             app = fresh;
+        }
+        if step % 7 == 0 {
+            let (w, h) = sizes[(seed / 7 % sizes.len() as u64) as usize];
+            screen(&mut app, w, h);
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Algorithms, Experiments and Exercises
+// ---------------------------------------------------------------------------------------------
+
+/// An app whose runs go to a temporary data directory and which never starts Python.
+fn lab_app(theme: Theme) -> (tempfile::TempDir, App) {
+    let (dir, course) = fixture();
+    let mut app = App::new(course, Progress::default(), None, theme);
+    app.lab.data_dir = dir.path().join("data");
+    // No exercise files: the snapshots do not change as the exercises are written.
+    app.lab.workspace = dir.path().to_path_buf();
+    app.lab
+        .set_gym(GymStatus::Unavailable("Gymnasium is not installed (test)".into()));
+    (dir, app)
+}
+
+#[test]
+fn home_lists_the_practice_screens() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Practice"), "{}", s.join("\n"));
+    assert!(contains(&s, "Algorithms (8)"));
+    assert!(contains(&s, "Experiments"));
+    assert!(contains(&s, "Exercises (5 in problem sets 1 and 2)"));
+}
+
+#[test]
+fn algorithms_screen_80x24_and_run_it() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    key(&mut app, KeyCode::Char('a'));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Algorithms"), "{}", s.join("\n"));
+    for algo in ["vpg", "trpo", "ppo", "ddpg", "td3", "sac", "simple_pg", "rtg_pg"] {
+        assert!(contains(&s, algo), "{algo} missing:\n{}", s.join("\n"));
+    }
+    // PPO: its hyperparameters with their defaults.
+    key(&mut app, KeyCode::Down);
+    key(&mut app, KeyCode::Down);
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Proximal Policy Optimization (ppo)"), "{}", s.join("\n"));
+    assert!(contains(&s, "clip_ratio"), "{}", s.join("\n"));
+    assert!(contains(&s, "0.2"));
+    assert_snapshot("algorithms_80x24", &s);
+    // The fixture course has no algo_ppo.md: Enter says so instead of failing.
+    key(&mut app, KeyCode::Enter);
+    assert!(app.status().is_some_and(|m| m.contains("algo_ppo.md")));
+    // r opens the Experiments form preset for PPO.
+    key(&mut app, KeyCode::Char('r'));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "New experiment: ppo"), "{}", s.join("\n"));
+    assert!(contains(&s, "clip_ratio"), "{}", s.join("\n"));
+    assert!(contains(&s, "spinup-tutor run ppo --env CartPole-v1"));
+}
+
+#[test]
+fn algorithms_open_their_lessons() {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let index = "[[lesson]]\nid = \"ppo\"\nfile = \"algo_ppo.md\"\ntitle = \"PPO\"\ngroup = \"Algorithms\"\n\n\
+                 [[lesson]]\nid = \"rl3\"\nfile = \"rl_intro3_policy_optimization.md\"\ntitle = \"Part 3\"\ngroup = \"Intro\"\n";
+    for (name, text) in [
+        ("index.toml", index),
+        ("algo_ppo.md", "# PPO\n\nClipping.\n"),
+        (
+            "rl_intro3_policy_optimization.md",
+            "# Part 3\n\n## Implementing reward-to-go policy gradient\n\nText.\n",
+        ),
+        ("papers.toml", PAPERS),
+    ] {
+        std::fs::write(dir.path().join(name), text).expect("write");
+    }
+    let course = Course::load(LessonSource::Dir(dir.path().to_path_buf())).expect("load");
+    let mut app = App::new(course, Progress::default(), None, Theme::plain());
+    app.apply(Action::OpenAlgorithms);
+    key(&mut app, KeyCode::Down);
+    key(&mut app, KeyCode::Down);
+    key(&mut app, KeyCode::Enter);
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Lesson 1/2 · PPO"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Esc);
+    key(&mut app, KeyCode::End);
+    key(&mut app, KeyCode::Enter);
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Lesson 2/2 · Part 3"), "{}", s.join("\n"));
+    assert!(contains(&s, "Implementing reward-to-go"), "{}", s.join("\n"));
+}
+
+#[test]
+fn experiments_form_80x24_validates_like_the_command_line() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    // Relative, as in real use: the command shown has no --data_dir. Nothing is written.
+    app.lab.data_dir = PathBuf::from("data");
+    key(&mut app, KeyCode::Char('e'));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "New experiment: ppo"), "{}", s.join("\n"));
+    assert!(contains(&s, "Environment"));
+    assert!(contains(&s, "‹ CartPole-v1 ›"));
+    assert!(contains(&s, "✓ ready: 1 run →"), "{}", s.join("\n"));
+    assert_snapshot("experiments_form_80x24", &s);
+    // Epochs: type a bad value; the error is the command line's.
+    key(&mut app, KeyCode::Down);
+    key(&mut app, KeyCode::Down);
+    key(&mut app, KeyCode::Down);
+    key(&mut app, KeyCode::Enter);
+    app.handle_event(Event::Key(KeyEvent::new(
+        KeyCode::Char('u'),
+        KeyModifiers::CONTROL,
+    )));
+    typed(&mut app, "ten");
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "ten█"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Enter);
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "✗ ppo: a hyperparameter has a value of the wrong type"), "{}", s.join("\n"));
+    assert!(contains(&s, "--epochs ten"));
+    // r refuses to launch.
+    key(&mut app, KeyCode::Char('r'));
+    assert!(app.status().is_some_and(|m| m.starts_with("Cannot launch")));
+    assert_eq!(app.lab.experiments.len(), 0);
+    // Esc while editing puts the old value back; Delete restores the default.
+    key(&mut app, KeyCode::Delete);
+    // ← → change the algorithm; the fields follow.
+    key(&mut app, KeyCode::Home);
+    key(&mut app, KeyCode::Left);
+    let s = screen(&mut app, 120, 40);
+    assert!(contains(&s, "New experiment: trpo"), "{}", s.join("\n"));
+    assert!(contains(&s, "damping_coeff"), "{}", s.join("\n"));
+    assert!(contains(&s, "Native environments only") || contains(&s, "About"));
+}
+
+#[test]
+fn experiment_chart_with_fixture_epochs_80x24() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    let exp = tui_fixture::experiment(&[0, 10, 20], &[12, 11, 12], 50);
+    let i = app.lab.push_experiment(exp);
+    app.apply(Action::OpenExperiments(ExpView::Show(i)));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "cmd_ppo · ppo on CartPole-v1"), "{text}");
+    assert!(contains(&s, "epochs 35/150 · 3 running"), "{text}");
+    // 4 s per epoch, 39 epochs left for the slowest seed.
+    assert!(contains(&s, "ETA 2m 36s"), "{text}");
+    assert!(contains(&s, "Performance"), "{text}");
+    assert!(contains(&s, "seed 0"), "{text}");
+    assert!(contains(&s, "TotalEnvInteracts"), "{text}");
+    assert!(contains(&s, "AverageEpRet"), "{text}");
+    // Braille dots of the curves.
+    assert!(
+        s.iter().any(|l| l.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c))),
+        "{text}"
+    );
+    assert_snapshot("experiments_chart_80x24", &s);
+
+    // Another seed's diagnostics; then the whole table.
+    key(&mut app, KeyCode::Right);
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "seed 10 · epoch 11/50"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Char('d'));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "StopIter"), "{}", s.join("\n"));
+    assert!(contains(&s, "DeltaLossV"), "{}", s.join("\n"));
+
+    // Stop: the runs are asked to stop after their epoch.
+    key(&mut app, KeyCode::Char('s'));
+    assert!(app.lab.experiments[i].runs.iter().all(|r| r.stopping()));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "stopping"), "{}", s.join("\n"));
+}
+
+#[test]
+fn experiment_chart_120x40_with_a_failed_run() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    let mut exp = tui_fixture::experiment(&[0, 10], &[30, 4], 30);
+    exp.runs[1].status = RunStatus::Failed("the environment diverged: NaN in the observation".into());
+    let i = app.lab.push_experiment(exp);
+    app.apply(Action::OpenExperiments(ExpView::Show(i)));
+    let s = screen(&mut app, 120, 40);
+    let text = s.join("\n");
+    assert!(contains(&s, "seed 10 failed: the environment diverged"), "{text}");
+    assert!(contains(&s, "1 done · 1 failed · finished"), "{text}");
+    // The side list of experiments.
+    assert!(contains(&s, "Experiments"), "{text}");
+    assert_snapshot("experiments_chart_120x40", &s);
+}
+
+#[test]
+fn experiment_plot_is_saved_as_png_next_to_the_runs() {
+    let (dir, mut app) = lab_app(Theme::plain());
+    let mut exp = tui_fixture::experiment(&[0, 10], &[5, 5], 5);
+    for r in &mut exp.runs {
+        r.output_dir = dir.path().join("data/cmd_ppo").join(
+            r.output_dir
+                .file_name()
+                .map(|n| n.to_os_string())
+                .unwrap_or_default(),
+        );
+        std::fs::create_dir_all(&r.output_dir).expect("run dir");
+    }
+    let i = app.lab.push_experiment(exp);
+    app.apply(Action::OpenExperiments(ExpView::Show(i)));
+    key(&mut app, KeyCode::Char('p'));
+    let png = dir.path().join("data/cmd_ppo/cmd_ppo_performance.png");
+    assert!(
+        app.status().is_some_and(|m| m.starts_with("Saved")),
+        "{:?}",
+        app.status()
+    );
+    let bytes = std::fs::read(&png).expect("the PNG was written");
+    assert_eq!(&bytes[1..4], b"PNG");
+}
+
+#[test]
+fn past_runs_are_grouped_and_compared() {
+    let (dir, mut app) = lab_app(Theme::plain());
+    let data = dir.path().join("data");
+    for (exp, seed, scale) in [("ppo_a", 0u64, 1.0), ("ppo_a", 10, 1.1), ("vpg_b", 0, 0.6)] {
+        let run = data.join(exp).join(format!("{exp}_s{seed}"));
+        std::fs::create_dir_all(&run).expect("run dir");
+        let mut text = tui_fixture::PPO_COLUMNS.join("\t");
+        text.push('\n');
+        for e in 0..20 {
+            let row = tui_fixture::ppo_row(e, seed, 4000);
+            let vals: Vec<String> = row
+                .iter()
+                .map(|(k, v)| {
+                    if k == "AverageEpRet" {
+                        format!("{}", v * scale)
+                    } else {
+                        format!("{v}")
+                    }
+                })
+                .collect();
+            text.push_str(&vals.join("\t"));
+            text.push('\n');
+        }
+        std::fs::write(run.join("progress.txt"), text).expect("progress.txt");
+        std::fs::write(
+            run.join("config.json"),
+            format!("{{\"exp_name\": \"{exp}\"}}"),
+        )
+        .expect("config.json");
+    }
+    app.apply(Action::OpenExperiments(ExpView::Past));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "ppo_a (2)"), "{}", s.join("\n"));
+    assert!(contains(&s, "vpg_b (1)"));
+    assert!(contains(&s, "[ ] ppo_a_s0 20ep"), "{}", s.join("\n"));
+    // Select group ppo_a and vpg_b's run, then compare.
+    key(&mut app, KeyCode::Char(' '));
+    key(&mut app, KeyCode::End);
+    key(&mut app, KeyCode::Char(' '));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "3 selected"), "{text}");
+    assert!(contains(&s, "Comparison: mean ± std over seeds"), "{text}");
+    assert!(contains(&s, "[x] vpg_b_s0"), "{text}");
+    assert_snapshot("experiments_past_80x24", &s);
+    // Enter zooms the chart; the legend names both experiments.
+    key(&mut app, KeyCode::Enter);
+    let s = screen(&mut app, 120, 40);
+    assert!(contains(&s, "ppo_a") && contains(&s, "vpg_b"), "{}", s.join("\n"));
+}
+
+#[test]
+fn tryit_runs_become_one_experiment_with_distinct_folders() {
+    let (dir, _app) = lab_app(Theme::plain());
+    let t = TryIt {
+        title: "PPO with and without KL early stopping".into(),
+        action: TryAction::Runs(vec![
+            TryRun {
+                algo: "ppo".into(),
+                env: "CartPole-v1".into(),
+                args: "--epochs 20 --seed 0 --target_kl 0.01".into(),
+            },
+            TryRun {
+                algo: "ppo".into(),
+                env: "CartPole-v1".into(),
+                args: "--epochs 20 --seed 0 --target_kl 1000".into(),
+            },
+        ]),
+    };
+    let data = dir.path().join("data");
+    let exp = spinup::tui::experiments::tryit_experiment(&t, &data).expect("planned");
+    assert_eq!(exp.runs.len(), 2);
+    assert_ne!(exp.runs[0].output_dir, exp.runs[1].output_dir);
+    assert_eq!(exp.runs[0].exp_name, "cmd_ppo_target_kl0-01");
+    assert_eq!(exp.runs[0].epochs, 20);
+    assert!(exp.commands[1].contains("--target_kl 1000 --data_dir"), "{:?}", exp.commands);
+    // An impossible demo is refused with the command line's message.
+    let bad = TryIt {
+        title: "bad".into(),
+        action: TryAction::Runs(vec![TryRun {
+            algo: "td3".into(),
+            env: "CartPole-v1".into(),
+            args: String::new(),
+        }]),
+    };
+    let err = spinup::tui::experiments::tryit_experiment(&bad, &data).err();
+    assert!(err.is_some_and(|e| e.contains("continuous")));
+}
+
+#[test]
+fn exercise_links_and_tryit_open_the_exercise() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    app.apply(Action::Exercise("1.3".into()));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Exercise 1.3: The TD3 losses"), "{}", s.join("\n"));
+    app.apply(Action::TryIt(TryIt {
+        title: "Exercise 1.1".into(),
+        action: TryAction::Exercise("1.1".into()),
+    }));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Exercise 1.1: Gaussian log-likelihood"), "{}", s.join("\n"));
+    assert!(matches!(app.screen(), Some(Screen::Exercises(_))));
+    key(&mut app, KeyCode::Esc);
+    assert!(matches!(app.screen(), Some(Screen::Home(_))));
+}
+
+#[test]
+fn exercises_list_80x24() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    key(&mut app, KeyCode::Char('x'));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    for id in ["1.1", "1.2", "1.3", "2.1", "2.2"] {
+        assert!(contains(&s, id), "{id}:\n{text}");
+    }
+    assert!(contains(&s, "Problem set 1"), "{text}");
+    assert!(contains(&s, "Not checked yet"), "{text}");
+    assert_snapshot("exercises_80x24", &s);
+    // Without a grader program the keys explain instead of failing.
+    key(&mut app, KeyCode::Char('c'));
+    assert!(app.status().is_some_and(|m| m.contains("no spinup-tutor program")));
+    key(&mut app, KeyCode::Char('s'));
+    assert!(app.status().is_some_and(|m| m.contains("after a pass")));
+    key(&mut app, KeyCode::Char('r'));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Reset the exercise?"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Char('n'));
+    assert_eq!(app.status(), Some("Not reset"));
+}
+
+/// Lines like those of `spinup-tutor check 1.2 --json` (see `spinup::grade::events`).
+fn check_fixture() -> Check {
+    let mut lines = vec![
+        r#"{"type":"start","exercise":"1.2","title":"Gaussian policy for PPO","detail":"your file: exercises/src/bin/exercise1_2.rs"}"#.to_string(),
+        r#"{"type":"section","title":"Building exercises/src/bin/exercise1_2.rs"}"#.to_string(),
+        r#"{"type":"build","line":"\u001b[1m\u001b[32m   Compiling\u001b[0m exercises v0.1.0"}"#.to_string(),
+        r#"{"type":"build","line":"\u001b[1m\u001b[33mwarning\u001b[0m\u001b[1m: unused variable: `x`\u001b[0m"}"#.to_string(),
+        r#"{"type":"build","line":"\u001b[1m\u001b[32m    Finished\u001b[0m release profile"}"#.to_string(),
+        r#"{"type":"check","name":"log_prob shape","passed":true,"message":"[64]"}"#.to_string(),
+        r#"{"type":"run_start","run":"ppo s0","env":"InvertedPendulum-rs-v0","epochs":15,"columns":["AverageEpRet"]}"#.to_string(),
+    ];
+    for e in 0..15 {
+        let row = tui_fixture::ppo_row(e, 0, 4000);
+        let obj: serde_json::Map<String, serde_json::Value> = row
+            .into_iter()
+            .map(|(k, v)| (k, serde_json::json!(v)))
+            .collect();
+        lines.push(serde_json::json!({"type": "epoch", "run": "ppo s0", "row": obj}).to_string());
+    }
+    lines.push(
+        r#"{"type":"check","name":"learns","passed":true,"message":"average return 167.9 over the last 5 epochs (bar: 150)"}"#
+            .to_string(),
+    );
+    lines.push(r#"{"type":"verdict","passed":true,"message":"PASSED: 2 of 2 checks"}"#.to_string());
+    Check::from_lines("1.2", &lines)
+}
+
+#[test]
+fn exercise_result_with_learning_curve_80x24() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    app.lab.checks.insert("1.2".into(), check_fixture());
+    app.apply(Action::Exercise("1.2".into()));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "Learning curve · 15 epochs"), "{text}");
+    assert!(contains(&s, "PASSED"), "{text}");
+    assert!(contains(&s, "✓ 1.2"), "{text}");
+    assert_snapshot("exercise_result_80x24", &s);
+    // The pane scrolls back to the build output.
+    key(&mut app, KeyCode::Tab);
+    key(&mut app, KeyCode::Home);
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Compiling exercises v0.1.0"), "{}", s.join("\n"));
+    // The solution is offered after a pass (here without a grader program to ask).
+    key(&mut app, KeyCode::Char('s'));
+    assert!(app.status().is_some_and(|m| m.contains("no spinup-tutor program")));
+}
+
+#[test]
+fn exercise_build_output_keeps_cargos_colours() {
+    let (_dir, mut app) = lab_app(Theme::colored());
+    app.lab.checks.insert("1.2".into(), check_fixture());
+    app.apply(Action::Exercise("1.2".into()));
+    key(&mut app, KeyCode::Tab);
+    key(&mut app, KeyCode::Home);
+    let mut terminal = Terminal::new(TestBackend::new(120, 40)).expect("a test terminal");
+    terminal.draw(|f| app.draw(f)).expect("drawing works");
+    let buffer = terminal.backend().buffer().clone();
+    let find = |word: &str| -> Option<(u16, u16)> {
+        (0..40u16).find_map(|y| {
+            let line: String = (0..120u16).map(|x| buffer[(x, y)].symbol().to_string()).collect();
+            line.find(word).map(|b| (line[..b].chars().count() as u16, y))
+        })
+    };
+    let (x, y) = find("Compiling").expect("the build line is shown");
+    assert_eq!(buffer[(x, y)].fg, Color::Green);
+    let (x, y) = find("warning").expect("the warning is shown");
+    assert_eq!(buffer[(x, y)].fg, Color::Yellow);
+}
+
+#[test]
+fn quitting_with_runs_going_asks_first() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    app.lab
+        .push_experiment(tui_fixture::experiment(&[0], &[3], 50));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Experiments (1 running)"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Char('q'));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Quit?"), "{}", s.join("\n"));
+    assert!(contains(&s, "1 training run is still going"), "{}", s.join("\n"));
+    assert_snapshot("quit_confirm_80x24", &s);
+    key(&mut app, KeyCode::Char('n'));
+    assert!(!app.should_quit());
+    key(&mut app, KeyCode::Char('q'));
+    key(&mut app, KeyCode::Char('y'));
+    assert!(app.should_quit());
+    // Quitting asked the run to stop after its epoch.
+    assert!(app.lab.experiments[0].runs[0].stopping());
+}
+
+#[test]
+fn new_screens_respect_no_color() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    let i = app
+        .lab
+        .push_experiment(tui_fixture::experiment(&[0, 10], &[8, 8], 10));
+    app.lab.checks.insert("1.2".into(), check_fixture());
+    let mut check = |app: &mut App, what: &str| {
+        let mut terminal = Terminal::new(TestBackend::new(100, 30)).expect("a test terminal");
+        terminal.draw(|f| app.draw(f)).expect("drawing works");
+        for cell in terminal.backend().buffer().content() {
+            assert_eq!(cell.fg, Color::Reset, "{what}: a coloured cell: {cell:?}");
+            assert_eq!(cell.bg, Color::Reset, "{what}: a coloured cell: {cell:?}");
+        }
+    };
+    app.apply(Action::OpenExperiments(ExpView::Show(i)));
+    check(&mut app, "runs");
+    key(&mut app, KeyCode::Tab);
+    check(&mut app, "past");
+    key(&mut app, KeyCode::Tab);
+    check(&mut app, "form");
+    app.apply(Action::Exercise("1.2".into()));
+    check(&mut app, "exercise");
+    app.apply(Action::OpenAlgorithms);
+    check(&mut app, "algorithms");
+}
+
+#[test]
+fn help_lists_the_keys_of_the_new_screens() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    app.apply(Action::OpenExperiments(ExpView::New(None)));
+    key(&mut app, KeyCode::Char('?'));
+    let s = screen(&mut app, 120, 40);
+    assert!(contains(&s, "Keys: Experiments"), "{}", s.join("\n"));
+    assert!(contains(&s, "save the chart as a PNG"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Esc);
+    app.apply(Action::Exercise("1.1".into()));
+    key(&mut app, KeyCode::Char('?'));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "show the next hint"), "{}", s.join("\n"));
+}
+
+#[test]
+fn random_keys_on_the_new_screens_never_panic() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    no_training(&mut app);
+    app.lab
+        .push_experiment(tui_fixture::experiment(&[0, 10], &[5, 0], 10));
+    app.lab.checks.insert("1.2".into(), check_fixture());
+    let keys = [
+        KeyCode::Enter,
+        KeyCode::Esc,
+        KeyCode::Tab,
+        KeyCode::BackTab,
+        KeyCode::Up,
+        KeyCode::Down,
+        KeyCode::Left,
+        KeyCode::Right,
+        KeyCode::PageUp,
+        KeyCode::PageDown,
+        KeyCode::Home,
+        KeyCode::Backspace,
+        KeyCode::Delete,
+        KeyCode::Char('j'),
+        KeyCode::Char('k'),
+        KeyCode::Char('/'),
+        KeyCode::Char(' '),
+        KeyCode::Char('d'),
+        KeyCode::Char('x'),
+        KeyCode::Char('n'),
+        KeyCode::Char('c'),
+        KeyCode::Char('1'),
+        KeyCode::Char('2'),
+        KeyCode::Char('3'),
+        KeyCode::Char('?'),
+        KeyCode::Char('a'),
+        KeyCode::Char('e'),
+        KeyCode::Char('9'),
+    ];
+    let sizes = [(80, 24), (120, 40), (81, 30), (200, 60), (40, 10)];
+    let mut seed: u64 = 0x0DDB_A11C_AFE5_EED5;
+    let open = |app: &mut App, k: u64| match k % 3 {
+        0 => app.apply(Action::OpenExperiments(ExpView::Auto)),
+        1 => app.apply(Action::OpenExercises),
+        _ => app.apply(Action::OpenAlgorithms),
+    };
+    open(&mut app, 0);
+    for step in 0..3000u64 {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        let code = keys[(seed % keys.len() as u64) as usize];
+        key(&mut app, code);
+        if app.should_quit() || matches!(app.screen(), Some(Screen::Home(_))) {
+            let (_d, fresh) = lab_app(Theme::plain());
+            app = fresh;
+            no_training(&mut app);
+            app.lab
+                .push_experiment(tui_fixture::experiment(&[0], &[2], 10));
+            open(&mut app, seed);
         }
         if step % 7 == 0 {
             let (w, h) = sizes[(seed / 7 % sizes.len() as u64) as usize];

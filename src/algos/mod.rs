@@ -17,6 +17,7 @@ use crate::nn::{Activation, ParamSet};
 
 pub mod ddpg;
 pub mod pg_math;
+pub mod policy;
 pub mod ppo;
 pub mod sac;
 pub mod td3;

@@ -141,7 +141,9 @@ impl PpoBuffer {
         let (mean, std, _, _) = crate::logx::stats(&self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>());
         let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
         let dev = &Device::Cpu;
-        let act = if self.act_dim == 1 { Tensor::from_slice(&self.act, n, dev)? } else { Tensor::from_slice(&self.act, (n, self.act_dim), dev)? };
+        // Always [n, act_dim]: a 1-D Box action of shape [n] would broadcast against the mean
+        // [n, 1] into [n, n] (Categorical::log_prob flattens its indices, so [n, 1] suits it too).
+        let act = Tensor::from_slice(&self.act, (n, self.act_dim), dev)?;
         let batch = PpoBatch {
             obs: Tensor::from_slice(&self.obs, (n, self.obs_dim), dev)?,
             act,

@@ -1,1 +1,807 @@
-//! sac
+//! Soft Actor-Critic (SAC), Haarnoja et al. 2018.
+//!
+//! SAC trains a stochastic policy for the entropy-regularised return. Two Q-functions regress to
+//! one target that uses the smaller target Q-value and an entropy bonus, with the next action
+//! drawn fresh from the *current* policy:
+//!
+//! $$ y(r, s', d) = r + \gamma (1 - d) \left( \min_{j=1,2} Q_{\phi_{\text{targ},j}}(s', \tilde{a}')
+//!    - \alpha \log \pi_\theta(\tilde{a}'|s') \right), \quad \tilde{a}' \sim \pi_\theta(\cdot|s') $$
+//! $$ L(\phi_i) = \mathbb{E}\left[ (Q_{\phi_i}(s, a) - y(r, s', d))^2 \right] $$
+//!
+//! The policy is a tanh-squashed Gaussian, sampled with the reparameterisation trick
+//! a~_theta(s, xi) = act_limit tanh(mu_theta(s) + sigma_theta(s) xi), xi ~ N(0, I), and maximises
+//!
+//! $$ \mathbb{E}_{s \sim \mathcal{D}, \xi \sim \mathcal{N}} \left[ \min_{j=1,2} Q_{\phi_j}(s, \tilde{a}_\theta(s, \xi))
+//!    - \alpha \log \pi_\theta(\tilde{a}_\theta(s, \xi)|s) \right]. $$
+//!
+//! Target Q-networks follow by polyak averaging. Tests use the mean action act_limit tanh(mu).
+//!
+//! Beyond Spinning Up (which keeps alpha fixed): with `alpha = "auto"`, alpha is learned as
+//! exp(log_alpha) by minimising -mean(log_alpha (log pi(a|s) + target_entropy)), with
+//! target_entropy = -act_dim, at the same learning rate.
+//!
+//! Saved parameters (`rs_save/model.safetensors`): the actor's under `pi.` (its body `net` and
+//! the heads `mu_layer`, `log_std_layer`), the Q-functions' under `q1.` and `q2.` (each a
+//! `q_net`), as [`SacActorCritic::params`] names them.
+
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use candle_core::{Device, Tensor, Var};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::{
+    check_obs_space, obs_row, save_model, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions,
+    RunSummary,
+};
+use crate::env::{Action, Space};
+use crate::logx::EpochLogger;
+use crate::nn::{
+    self, distributions::standard_normal, Activation, Adam, MlpQFunction, ParamSet,
+    SquashedGaussianActor,
+};
+
+/// The entropy coefficient: a fixed number (Spinning Up) or `auto` (learned).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "AlphaRepr", into = "AlphaRepr")]
+pub enum Alpha {
+    Fixed(f64),
+    /// Learned to keep the policy's entropy near -act_dim.
+    Auto,
+}
+
+/// Help text for `--alpha`.
+pub const ALPHA_HELP: &str = "Entropy regularization coefficient (default 0.2). A number keeps it fixed, as \
+     Spinning Up does; `auto` learns it (beyond Spinning Up): alpha = exp(log_alpha), starting at 1, minimises \
+     -mean(log_alpha * (log pi(a|s) + target_entropy)) with target_entropy = -act_dim, at the learning rate `lr`.";
+
+impl std::str::FromStr for Alpha {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Alpha, String> {
+        let s = s.trim();
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(Alpha::Auto);
+        }
+        match s.parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(Alpha::Fixed(x)),
+            _ => Err(format!("alpha must be a number (e.g. 0.2) or \"auto\", got '{s}'")),
+        }
+    }
+}
+
+impl std::fmt::Display for Alpha {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Alpha::Fixed(x) => write!(f, "{x}"),
+            Alpha::Auto => f.write_str("auto"),
+        }
+    }
+}
+
+/// How `alpha` is written in config files: a number or the string "auto".
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum AlphaRepr {
+    Number(f64),
+    Text(String),
+}
+
+impl TryFrom<AlphaRepr> for Alpha {
+    type Error = String;
+    fn try_from(r: AlphaRepr) -> Result<Alpha, String> {
+        match r {
+            AlphaRepr::Number(x) if x.is_finite() => Ok(Alpha::Fixed(x)),
+            AlphaRepr::Number(x) => Err(format!("alpha must be finite, got {x}")),
+            AlphaRepr::Text(s) => s.parse(),
+        }
+    }
+}
+
+impl From<Alpha> for AlphaRepr {
+    fn from(a: Alpha) -> AlphaRepr {
+        match a {
+            Alpha::Fixed(x) => AlphaRepr::Number(x),
+            Alpha::Auto => AlphaRepr::Text("auto".into()),
+        }
+    }
+}
+
+/// Hyperparameters, with Spinning Up's defaults.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacConfig {
+    /// Sizes of the actor and the two critics (256, 256 with ReLU).
+    pub ac_kwargs: AcKwargs,
+    pub seed: u64,
+    /// Steps of interaction (state-action pairs) per epoch.
+    pub steps_per_epoch: usize,
+    pub epochs: usize,
+    /// Maximum number of transitions kept in the replay buffer.
+    pub replay_size: usize,
+    /// Discount factor.
+    pub gamma: f64,
+    /// rho in theta_targ <- rho theta_targ + (1 - rho) theta.
+    pub polyak: f64,
+    /// Learning rate of the policy, the Q-networks (and log_alpha with `alpha = "auto"`).
+    pub lr: f64,
+    /// Entropy regularization coefficient: a number, or "auto" to learn it (see [`ALPHA_HELP`]).
+    pub alpha: Alpha,
+    /// Minibatch size for each gradient step.
+    pub batch_size: usize,
+    /// Steps of uniform-random actions at the start, for exploration.
+    pub start_steps: usize,
+    /// Steps collected before the first gradient step.
+    pub update_after: usize,
+    /// Steps between rounds of updates; each round takes as many gradient steps as env steps.
+    pub update_every: usize,
+    /// Episodes of the mean-action policy run at the end of each epoch.
+    pub num_test_episodes: usize,
+    /// Maximum length of an episode (0: no limit beyond the environment's own).
+    pub max_ep_len: usize,
+    /// Save the model every `save_freq` epochs (and after the last).
+    pub save_freq: usize,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        SacConfig {
+            ac_kwargs: AcKwargs { hidden_sizes: vec![256, 256], activation: Activation::Relu },
+            seed: 0,
+            steps_per_epoch: 4000,
+            epochs: 100,
+            replay_size: 1_000_000,
+            gamma: 0.99,
+            polyak: 0.995,
+            lr: 1e-3,
+            alpha: Alpha::Fixed(0.2),
+            batch_size: 100,
+            start_steps: 10000,
+            update_after: 1000,
+            update_every: 50,
+            num_test_episodes: 10,
+            max_ep_len: 1000,
+            save_freq: 1,
+        }
+    }
+}
+
+impl SacConfig {
+    /// Values the algorithm cannot run with, as one message.
+    pub fn validate(&self) -> Result<()> {
+        let mut bad = Vec::new();
+        for (name, v) in [
+            ("steps_per_epoch", self.steps_per_epoch),
+            ("replay_size", self.replay_size),
+            ("batch_size", self.batch_size),
+            ("update_every", self.update_every),
+        ] {
+            if v == 0 {
+                bad.push(format!("{name} must be at least 1"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.polyak) {
+            bad.push(format!("polyak must be between 0 and 1, got {}", self.polyak));
+        }
+        if !bad.is_empty() {
+            bail!("sac: {}", bad.join("; "));
+        }
+        Ok(())
+    }
+}
+
+/// A uniform-random batch of transitions (s, a, r, s', d) as tensors:
+/// `obs`, `obs2` of shape [batch, obs_dim], `act` [batch, act_dim], `rew` and `done` [batch]
+/// (`done` is 1.0 where s' is terminal, else 0.0).
+pub struct Batch {
+    pub obs: Tensor,
+    pub act: Tensor,
+    pub rew: Tensor,
+    pub obs2: Tensor,
+    pub done: Tensor,
+}
+
+impl Batch {
+    /// A batch from row-major slices (for tests and graders): `obs` and `obs2` hold
+    /// `n * obs_dim` values, `act` holds `n * act_dim`, `rew` and `done` hold `n`.
+    pub fn from_slices(obs: &[f32], act: &[f32], rew: &[f32], obs2: &[f32], done: &[f32]) -> Result<Batch> {
+        let n = rew.len();
+        if n == 0 || done.len() != n || obs.len() % n != 0 || act.len() % n != 0 || obs2.len() != obs.len() {
+            bail!("batch slices do not fit together: {n} rewards, {} dones, {} obs, {} obs2, {} act values", done.len(), obs.len(), obs2.len(), act.len());
+        }
+        let dev = &Device::Cpu;
+        let (od, ad) = (obs.len() / n, act.len() / n);
+        Ok(Batch {
+            obs: Tensor::from_slice(obs, (n, od), dev)?,
+            act: Tensor::from_slice(act, (n, ad), dev)?,
+            rew: Tensor::from_slice(rew, n, dev)?,
+            obs2: Tensor::from_slice(obs2, (n, od), dev)?,
+            done: Tensor::from_slice(done, n, dev)?,
+        })
+    }
+}
+
+/// A simple FIFO experience replay buffer.
+pub struct ReplayBuffer {
+    obs_buf: Vec<f32>,
+    obs2_buf: Vec<f32>,
+    act_buf: Vec<f32>,
+    rew_buf: Vec<f32>,
+    done_buf: Vec<f32>,
+    obs_dim: usize,
+    act_dim: usize,
+    ptr: usize,
+    size: usize,
+    max_size: usize,
+}
+
+impl ReplayBuffer {
+    /// Room for `size` transitions (memory grows as they arrive).
+    pub fn new(obs_dim: usize, act_dim: usize, size: usize) -> ReplayBuffer {
+        ReplayBuffer {
+            obs_buf: Vec::new(),
+            obs2_buf: Vec::new(),
+            act_buf: Vec::new(),
+            rew_buf: Vec::new(),
+            done_buf: Vec::new(),
+            obs_dim,
+            act_dim,
+            ptr: 0,
+            size: 0,
+            max_size: size.max(1),
+        }
+    }
+
+    /// Keep (o, a, r, o2, d); once full, the oldest transition is overwritten.
+    pub fn store(&mut self, obs: &[f32], act: &[f32], rew: f32, next_obs: &[f32], done: bool) {
+        let (od, ad, i) = (self.obs_dim, self.act_dim, self.ptr);
+        let d = if done { 1.0 } else { 0.0 };
+        if self.size < self.max_size {
+            self.obs_buf.extend_from_slice(&obs[..od]);
+            self.obs2_buf.extend_from_slice(&next_obs[..od]);
+            self.act_buf.extend_from_slice(&act[..ad]);
+            self.rew_buf.push(rew);
+            self.done_buf.push(d);
+        } else {
+            self.obs_buf[i * od..(i + 1) * od].copy_from_slice(&obs[..od]);
+            self.obs2_buf[i * od..(i + 1) * od].copy_from_slice(&next_obs[..od]);
+            self.act_buf[i * ad..(i + 1) * ad].copy_from_slice(&act[..ad]);
+            self.rew_buf[i] = rew;
+            self.done_buf[i] = d;
+        }
+        self.ptr = (self.ptr + 1) % self.max_size;
+        self.size = (self.size + 1).min(self.max_size);
+    }
+
+    pub fn len(&self) -> usize {
+        self.size
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.size == 0
+    }
+
+    /// `batch_size` transitions drawn uniformly with replacement, gathered into one contiguous
+    /// buffer [obs | obs2 | act | rew | done] that the batch's tensors view without copying.
+    pub fn sample_batch(&self, batch_size: usize, rng: &mut (impl Rng + ?Sized)) -> Result<Batch> {
+        if self.size == 0 {
+            bail!("cannot sample from an empty replay buffer");
+        }
+        let (od, ad, n) = (self.obs_dim, self.act_dim, batch_size);
+        let idxs: Vec<usize> = (0..n).map(|_| rng.random_range(0..self.size)).collect();
+        let mut buf = Vec::with_capacity(n * (2 * od + ad + 2));
+        for &i in &idxs {
+            buf.extend_from_slice(&self.obs_buf[i * od..(i + 1) * od]);
+        }
+        for &i in &idxs {
+            buf.extend_from_slice(&self.obs2_buf[i * od..(i + 1) * od]);
+        }
+        for &i in &idxs {
+            buf.extend_from_slice(&self.act_buf[i * ad..(i + 1) * ad]);
+        }
+        buf.extend(idxs.iter().map(|&i| self.rew_buf[i]));
+        buf.extend(idxs.iter().map(|&i| self.done_buf[i]));
+        let len = buf.len();
+        let all = Tensor::from_vec(buf, len, &Device::Cpu)?;
+        Ok(Batch {
+            obs: all.narrow(0, 0, n * od)?.reshape((n, od))?,
+            obs2: all.narrow(0, n * od, n * od)?.reshape((n, od))?,
+            act: all.narrow(0, 2 * n * od, n * ad)?.reshape((n, ad))?,
+            rew: all.narrow(0, 2 * n * od + n * ad, n)?,
+            done: all.narrow(0, 2 * n * od + n * ad + n, n)?,
+        })
+    }
+}
+
+/// SAC's actor-critic: a squashed-Gaussian actor `pi` and two Q-functions `q1`, `q2`.
+pub struct SacActorCritic {
+    pub pi: SquashedGaussianActor,
+    pub q1: MlpQFunction,
+    pub q2: MlpQFunction,
+}
+
+impl SacActorCritic {
+    pub fn new(obs_dim: usize, act_dim: usize, act_limit: f64, ac_kwargs: &AcKwargs, rng: &mut dyn rand::RngCore) -> candle_core::Result<Self> {
+        let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
+        Ok(SacActorCritic {
+            pi: SquashedGaussianActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
+            q1: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
+            q2: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
+        })
+    }
+
+    /// All parameters: `pi.*`, then `q1.*`, then `q2.*` (the saved layout).
+    pub fn params(&self) -> ParamSet {
+        let mut ps = ParamSet::new();
+        ps.extend("pi", &self.pi.params);
+        ps.extend("q1", &self.q1.params);
+        ps.extend("q2", &self.q2.params);
+        ps
+    }
+
+    /// The Q-functions' parameters, `q1.*` then `q2.*`: one optimizer steps both, and only they
+    /// have targets.
+    pub fn q_params(&self) -> ParamSet {
+        let mut ps = ParamSet::new();
+        ps.extend("q1", &self.q1.params);
+        ps.extend("q2", &self.q2.params);
+        ps
+    }
+
+    /// An action for one observation: the mean act_limit tanh(mu) when `deterministic`, else a
+    /// sample a ~ pi(.|o).
+    pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut dyn rand::RngCore) -> candle_core::Result<Vec<f32>> {
+        let dist = self.pi.distribution(&obs_row(obs)?)?;
+        let a = if deterministic { dist.mean_action()? } else { dist.rsample(rng)?.0 };
+        a.flatten_all()?.to_vec1::<f32>()
+    }
+}
+
+/// Q-values seen by one Q loss evaluation, for the `Q1Vals` and `Q2Vals` statistics.
+pub struct QInfo {
+    pub q1_vals: Vec<f32>,
+    pub q2_vals: Vec<f32>,
+}
+
+/// What one policy loss evaluation saw.
+pub struct PiInfo {
+    /// log pi(a~|s) of the reparameterised actions, detached, shape [batch].
+    pub logp_pi: Tensor,
+}
+
+/// SAC's Q loss, mean (Q1(s,a) - y)^2 + mean (Q2(s,a) - y)^2, with the entropy-regularised target
+/// y = r + gamma (1 - d) (min_j Q_j,targ(s', a~') - alpha log pi(a~'|s')), a~' ~ pi(.|s') from the
+/// *current* policy.
+///
+/// `noise` is xi ~ N(0, I) of shape [batch, act_dim] for sampling a~' (drawn by the caller so that
+/// a test can fix it). Gradients flow into `ac.q1` and `ac.q2` only; only `ac_targ`'s Q-functions
+/// are used.
+pub fn compute_loss_q(ac: &SacActorCritic, ac_targ: &SacActorCritic, data: &Batch, noise: &Tensor, alpha: f64, cfg: &SacConfig) -> Result<(Tensor, QInfo)> {
+    let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
+
+    let q1 = ac.q1.forward(o, a)?;
+    let q2 = ac.q2.forward(o, a)?;
+
+    // Bellman backup for the Q functions, held constant (detached) below.
+    let backup = {
+        // Target actions come from the *current* policy.
+        let (a2, logp_a2) = ac.pi.distribution(o2)?.rsample_with_noise(noise)?;
+
+        // Target Q-values: clipped double-Q.
+        let q1_pi_targ = ac_targ.q1.forward(o2, &a2)?;
+        let q2_pi_targ = ac_targ.q2.forward(o2, &a2)?;
+        let q_pi_targ = q1_pi_targ.minimum(&q2_pi_targ)?;
+        // y = r + gamma (1 - d) (q_pi_targ - alpha logp_a2)
+        let not_done = d.affine(-1.0, 1.0)?;
+        let soft_q = (q_pi_targ - (logp_a2 * alpha)?)?;
+        (r + (not_done * cfg.gamma)?.mul(&soft_q)?)?.detach()
+    };
+
+    // MSE loss against the Bellman backup.
+    let loss_q1 = (&q1 - &backup)?.sqr()?.mean_all()?;
+    let loss_q2 = (&q2 - &backup)?.sqr()?.mean_all()?;
+    let loss_q = (loss_q1 + loss_q2)?;
+
+    let info = QInfo { q1_vals: q1.flatten_all()?.to_vec1::<f32>()?, q2_vals: q2.flatten_all()?.to_vec1::<f32>()? };
+    Ok((loss_q, info))
+}
+
+/// SAC's policy loss, mean(alpha log pi(a~|s) - min_j Q_j(s, a~)), a~ = act_limit tanh(mu + sigma xi)
+/// reparameterised with `noise` = xi ~ N(0, I) of shape [batch, act_dim]. Its gradient reaches the
+/// Q parameters too; the caller steps only the policy's.
+pub fn compute_loss_pi(ac: &SacActorCritic, data: &Batch, noise: &Tensor, alpha: f64) -> Result<(Tensor, PiInfo)> {
+    let o = &data.obs;
+    let (pi, logp_pi) = ac.pi.distribution(o)?.rsample_with_noise(noise)?;
+    let q1_pi = ac.q1.forward(o, &pi)?;
+    let q2_pi = ac.q2.forward(o, &pi)?;
+    let q_pi = q1_pi.minimum(&q2_pi)?;
+
+    // Entropy-regularised policy loss.
+    let loss_pi = ((&logp_pi * alpha)? - q_pi)?.mean_all()?;
+    Ok((loss_pi, PiInfo { logp_pi: logp_pi.detach() }))
+}
+
+/// The loss for a learned alpha: -mean(log_alpha (log pi(a~|s) + target_entropy)), with log pi
+/// held constant. Its gradient is -mean(log pi + target_entropy): alpha grows while the policy's
+/// entropy is below the target, and shrinks while above.
+pub fn compute_loss_alpha(log_alpha: &Var, logp_pi: &Tensor, target_entropy: f64) -> Result<Tensor> {
+    let slack = (logp_pi.detach() + target_entropy)?;
+    Ok(slack.broadcast_mul(log_alpha.as_tensor())?.mean_all()?.neg()?)
+}
+
+/// The action space's dimension and limit; the actor's tanh output is scaled by the limit.
+fn action_bounds(space: &Space, algo: &str) -> Result<(usize, f64)> {
+    let (act_dim, act_limit) = nn::box_action(space, algo).map_err(anyhow::Error::msg)?;
+    if let Space::Box { low, high, .. } = space {
+        if low.iter().chain(high).any(|x| !x.is_finite()) {
+            bail!("{algo} needs a bounded action space (its actor is act_limit * tanh), but the bounds are low {low:?}, high {high:?}");
+        }
+        if low.iter().chain(high).any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6) {
+            eprintln!("{algo}: warning: the actions are bounded by low {low:?}, high {high:?}; like Spinning Up, the actor uses [-{act_limit}, {act_limit}] in every dimension");
+        }
+    }
+    Ok((act_dim, act_limit))
+}
+
+/// A uniform-random action from a Box (Spinning Up's `env.action_space.sample()`).
+fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
+    match space {
+        Space::Box { low, high, .. } => low.iter().zip(high).map(|(l, h)| l + (h - l) * rng.random::<f32>()).collect(),
+        Space::Discrete(_) => vec![0.0],
+    }
+}
+
+/// SAC with Spinning Up's MLP actor-critic.
+pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunSummary> {
+    cfg.validate()?;
+
+    // Logger.
+    let mut logger = opts.logger()?;
+    logger.save_config(&serde_json::to_value(cfg)?)?;
+
+    // Random seeds.
+    nn::single_threaded();
+    let mut rng = nn::seeded_rng(cfg.seed);
+
+    // Environment: one for training, one for testing.
+    let mut env = env_fn()?;
+    let mut test_env = env_fn()?;
+    let obs_space = env.observation_space().clone();
+    let act_space = env.action_space().clone();
+    let obs_dim = check_obs_space(&obs_space, "sac")?;
+    let (act_dim, act_limit) = action_bounds(&act_space, "sac")?;
+
+    // Actor-critic, and target networks starting as exact copies (never given gradients).
+    // Only the target Q-functions are used and updated: SAC's next actions come from the
+    // current policy.
+    let ac = SacActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
+    let ac_targ = SacActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
+    ac_targ.params().copy_from(&ac.params())?;
+    // One list for both Q-networks' parameters, and its target counterpart.
+    let (q_params, q_targ_params) = (ac.q_params(), ac_targ.q_params());
+    if logger.verbose {
+        println!("\nNumber of parameters: \t pi: {}, \t q1: {}, \t q2: {}\n", ac.pi.params.numel(), ac.q1.params.numel(), ac.q2.params.numel());
+    }
+
+    // The entropy coefficient; with `auto`, log_alpha is a parameter with its own optimizer.
+    let mut alpha_params = ParamSet::new();
+    let log_alpha = alpha_params.add("log_alpha", vec![0.0], &[1])?;
+    let target_entropy = -(act_dim as f64);
+
+    // Experience buffer.
+    let mut replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
+
+    // Optimizers.
+    let mut pi_optimizer = Adam::new(&ac.pi.params, cfg.lr);
+    let mut q_optimizer = Adam::new(&q_params, cfg.lr);
+    let mut alpha_optimizer = Adam::new(&alpha_params, cfg.lr);
+
+    // Saving.
+    let info = ModelInfo { algo: "sac".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+
+    // One gradient step for Q1 and Q2, one for pi (and alpha), then the target update.
+    let mut update = |data: &Batch, pi_opt: &mut Adam, q_opt: &mut Adam, logger: &mut EpochLogger, rng: &mut nn::SeededRng| -> Result<()> {
+        let alpha = match cfg.alpha {
+            Alpha::Fixed(a) => a,
+            Alpha::Auto => log_alpha.as_tensor().exp()?.to_vec1::<f32>()?[0] as f64,
+        };
+
+        // First run one gradient descent step for Q1 and Q2.
+        let noise = standard_normal(data.act.dims(), rng)?;
+        let (loss_q, q_info) = compute_loss_q(&ac, &ac_targ, data, &noise, alpha, cfg)?;
+        let grads = loss_q.backward()?;
+        q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
+        logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
+        logger.store("Q1Vals", &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+        logger.store("Q2Vals", &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+
+        // Next run one gradient descent step for pi; the Q-networks are held fixed (their
+        // gradients are computed but not used).
+        let noise = standard_normal(data.act.dims(), rng)?;
+        let (loss_pi, pi_info) = compute_loss_pi(&ac, data, &noise, alpha)?;
+        let grads = loss_pi.backward()?;
+        pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
+        logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
+        let logp_pi = pi_info.logp_pi.to_vec1::<f32>()?;
+        logger.store("LogPi", &logp_pi.iter().map(|&l| l as f64).collect::<Vec<_>>());
+
+        // With a learned alpha, one step on log_alpha too.
+        if cfg.alpha == Alpha::Auto {
+            let loss_alpha = compute_loss_alpha(&log_alpha, &pi_info.logp_pi, target_entropy)?;
+            let grads = loss_alpha.backward()?;
+            alpha_optimizer.step(&alpha_params, &alpha_params.flat_grad(&grads)?)?;
+            logger.store("Alpha", &[alpha]);
+        }
+
+        // Finally, update the target networks by polyak averaging.
+        q_targ_params.polyak_from(&q_params, cfg.polyak)?;
+        Ok(())
+    };
+
+    // Run the mean-action policy on the test environment.
+    test_env.reset(Some(cfg.seed.wrapping_add(10_000)))?;
+    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger, rng: &mut nn::SeededRng| -> Result<()> {
+        for _ in 0..cfg.num_test_episodes {
+            let mut o = test_env.reset(None)?;
+            let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+            loop {
+                let s = test_env.step(&Action::Continuous(ac.act(&o, true, rng)?))?;
+                ep_ret += s.reward;
+                ep_len += 1;
+                o = s.obs;
+                if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+                    break;
+                }
+            }
+            logger.store("TestEpRet", &[ep_ret]);
+            logger.store("TestEpLen", &[ep_len as f64]);
+        }
+        Ok(())
+    };
+
+    // Main loop: collect experience in env and update/log each epoch.
+    let total_steps = cfg.steps_per_epoch * cfg.epochs;
+    let start_time = Instant::now();
+    let mut o = env.reset(Some(cfg.seed))?;
+    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+    let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
+    for t in 0..total_steps {
+        // Uniform-random actions for the first start_steps steps, for better exploration;
+        // afterwards samples from the learned policy.
+        let a = if t >= cfg.start_steps { ac.act(&o, false, &mut rng)? } else { random_action(&act_space, &mut rng) };
+
+        // Step the env.
+        let s = env.step(&Action::Continuous(a.clone()))?;
+        ep_ret += s.reward;
+        ep_len += 1;
+
+        // Store d = terminated only: a time limit (Gymnasium's `truncated`, or max_ep_len) is an
+        // artificial end, and the state after it still has value.
+        replay_buffer.store(&o, &a, s.reward as f32, &s.obs, s.terminated);
+
+        // Super critical, easy to overlook step: make sure to update the most recent observation!
+        o = s.obs;
+
+        // End of trajectory handling.
+        if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+            logger.store("EpRet", &[ep_ret]);
+            logger.store("EpLen", &[ep_len as f64]);
+            o = env.reset(None)?;
+            ep_ret = 0.0;
+            ep_len = 0;
+        }
+
+        // Update handling: as many gradient steps as env steps since the last round.
+        if t >= cfg.update_after && t % cfg.update_every == 0 {
+            for _ in 0..cfg.update_every {
+                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
+                update(&batch, &mut pi_optimizer, &mut q_optimizer, &mut logger, &mut rng)?;
+            }
+        }
+        bar.set(t % cfg.steps_per_epoch + 1, &format!("epoch {}", t / cfg.steps_per_epoch + 1));
+
+        // End of epoch handling.
+        if (t + 1) % cfg.steps_per_epoch == 0 {
+            let epoch = (t + 1) / cfg.steps_per_epoch;
+
+            // Save the model.
+            if epoch % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs {
+                save_model(&logger, &ac.params(), &ModelInfo { epoch, ..info.clone() }, None)?;
+            }
+
+            // Test the performance of the deterministic version of the agent.
+            test_agent(test_env.as_mut(), &mut logger, &mut rng)?;
+
+            // Log info about the epoch.
+            logger.log_value("Epoch", epoch as f64);
+            logger.log_tabular("EpRet", true, false);
+            logger.log_tabular("TestEpRet", true, false);
+            logger.log_tabular("EpLen", false, true);
+            logger.log_tabular("TestEpLen", false, true);
+            logger.log_value("TotalEnvInteracts", (t + 1) as f64);
+            logger.log_tabular("Q1Vals", true, false);
+            logger.log_tabular("Q2Vals", true, false);
+            logger.log_tabular("LogPi", true, false);
+            logger.log_tabular("LossPi", false, true);
+            logger.log_tabular("LossQ", false, true);
+            if cfg.alpha == Alpha::Auto {
+                logger.log_tabular("Alpha", false, true);
+            }
+            logger.log_value("Time", start_time.elapsed().as_secs_f64());
+            logger.set_column_order(COLUMNS);
+            logger.dump_tabular()?;
+            if opts.stop_requested() {
+                break;
+            }
+            bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
+        }
+    }
+    Ok(RunSummary { rows: logger.rows.clone() })
+}
+
+/// Spinning Up's column order for SAC's progress.txt (`Alpha`, the epoch's mean alpha, only
+/// with `alpha = "auto"`).
+pub const COLUMNS: &[&str] = &[
+    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "AverageTestEpRet", "StdTestEpRet", "MaxTestEpRet",
+    "MinTestEpRet", "EpLen", "TestEpLen", "TotalEnvInteracts", "AverageQ1Vals", "StdQ1Vals", "MaxQ1Vals", "MinQ1Vals",
+    "AverageQ2Vals", "StdQ2Vals", "MaxQ2Vals", "MinQ2Vals", "AverageLogPi", "StdLogPi", "MaxLogPi", "MinLogPi",
+    "LossPi", "LossQ", "Alpha", "Time",
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn linear_q(w: [f32; 3]) -> MlpQFunction {
+        let q = MlpQFunction::new(1, 1, &[], Activation::Relu, &mut nn::seeded_rng(0)).unwrap();
+        q.params.set_flat(&w).unwrap();
+        q
+    }
+
+    /// pi: h = relu(o), mu = 0.5 h + 0.1, log_std = -0.5 h, act_limit 2; q_i(o, a) linear.
+    fn small_ac(pi: [f32; 6], q1: [f32; 3], q2: [f32; 3]) -> SacActorCritic {
+        let actor = SquashedGaussianActor::new(1, 1, &[1], Activation::Relu, 2.0, &mut nn::seeded_rng(0)).unwrap();
+        actor.params.set_flat(&pi).unwrap();
+        SacActorCritic { pi: actor, q1: linear_q(q1), q2: linear_q(q2) }
+    }
+
+    const PI_W: [f32; 6] = [1.0, 0.0, 0.5, 0.1, -0.5, 0.0];
+
+    /// (a, log pi(a|o)) of the actor above for noise eps, by hand.
+    fn sample_by_hand(o: f64, eps: f64) -> (f64, f64) {
+        let h = o.max(0.0);
+        let (mu, log_std) = (0.5 * h + 0.1, -0.5 * h);
+        let u = mu + log_std.exp() * eps;
+        let logp = -0.5 * eps * eps - log_std - 0.5 * (2.0 * PI).ln() - (1.0 - u.tanh().powi(2)).ln();
+        (2.0 * u.tanh(), logp)
+    }
+
+    #[test]
+    fn q_target_has_the_entropy_term_and_uses_the_current_policy() {
+        let ac = small_ac(PI_W, [0.3, -0.2, 0.1], [-0.1, 0.4, 0.0]);
+        // The target's policy is never used: give it other weights.
+        let ac_targ = small_ac([9.0; 6], [1.0, 1.0, 0.0], [0.5, 2.0, -0.1]);
+        let (o, a, r, o2, d) = ([0.1f32, -0.4, 0.9], [0.5f32, -1.0, 1.5], [1.0f32, -2.0, 0.5], [1.0f32, 0.0, 2.0], [0.0f32, 1.0, 0.0]);
+        let eps = [0.3f32, -1.2, 0.8];
+        let batch = Batch::from_slices(&o, &a, &r, &o2, &d).unwrap();
+        let noise = Tensor::from_slice(&eps, (3, 1), &Device::Cpu).unwrap();
+        let alpha = 0.2;
+        let (loss, info) = compute_loss_q(&ac, &ac_targ, &batch, &noise, alpha, &SacConfig::default()).unwrap();
+        let mut want = 0.0;
+        for i in 0..3 {
+            let (a2, logp_a2) = sample_by_hand(o2[i] as f64, eps[i] as f64);
+            let x = o2[i] as f64;
+            let q_pi_targ = (x + a2).min(0.5 * x + 2.0 * a2 - 0.1);
+            let y = r[i] as f64 + 0.99 * (1.0 - d[i] as f64) * (q_pi_targ - alpha * logp_a2);
+            let (oi, ai) = (o[i] as f64, a[i] as f64);
+            let (q1, q2) = (0.3 * oi - 0.2 * ai + 0.1, -0.1 * oi + 0.4 * ai);
+            assert!((info.q1_vals[i] as f64 - q1).abs() < 1e-6 && (info.q2_vals[i] as f64 - q2).abs() < 1e-6);
+            want += ((q1 - y).powi(2) + (q2 - y).powi(2)) / 3.0;
+        }
+        let got = loss.to_scalar::<f32>().unwrap() as f64;
+        assert!((got - want).abs() < 1e-4 * want.max(1.0), "{got} vs {want}");
+        // Only the Q-functions get gradients.
+        let grads = loss.backward().unwrap();
+        assert!(ac.pi.params.vars().iter().chain(ac_targ.params().vars()).all(|v| grads.get(v.as_tensor()).is_none()));
+        assert!(ac.q_params().vars().iter().all(|v| grads.get(v.as_tensor()).is_some()));
+    }
+
+    #[test]
+    fn policy_loss_by_hand() {
+        let ac = small_ac(PI_W, [0.3, -0.2, 0.1], [-0.1, 0.4, 0.0]);
+        let o = [0.5f32, 1.5, 0.2];
+        let eps = [-0.7f32, 0.4, 1.9];
+        let batch = Batch::from_slices(&o, &[0.0; 3], &[0.0; 3], &o, &[0.0; 3]).unwrap();
+        let noise = Tensor::from_slice(&eps, (3, 1), &Device::Cpu).unwrap();
+        let (loss, info) = compute_loss_pi(&ac, &batch, &noise, 0.2).unwrap();
+        let logp = info.logp_pi.to_vec1::<f32>().unwrap();
+        let mut want = 0.0;
+        for i in 0..3 {
+            let (a, lp) = sample_by_hand(o[i] as f64, eps[i] as f64);
+            assert!((logp[i] as f64 - lp).abs() < 1e-4, "{} vs {lp}", logp[i]);
+            let x = o[i] as f64;
+            let q_pi = (0.3 * x - 0.2 * a + 0.1).min(-0.1 * x + 0.4 * a);
+            want += (0.2 * lp - q_pi) / 3.0;
+        }
+        let got = loss.to_scalar::<f32>().unwrap() as f64;
+        assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        let grads = loss.backward().unwrap();
+        assert!(ac.pi.params.vars().iter().all(|v| grads.get(v.as_tensor()).is_some()));
+    }
+
+    #[test]
+    fn alpha_loss_gradient_pushes_entropy_to_the_target() {
+        let mut ps = ParamSet::new();
+        let log_alpha = ps.add("log_alpha", vec![0.3], &[1]).unwrap();
+        let logp = Tensor::new(&[-1.0f32, 0.5], &Device::Cpu).unwrap();
+        let loss = compute_loss_alpha(&log_alpha, &logp, -1.0).unwrap();
+        // -mean(0.3 * (logp - 1)) = -0.3 * mean([-2, -0.5])
+        assert!((loss.to_scalar::<f32>().unwrap() - 0.375).abs() < 1e-6);
+        let g = ps.flat_grad(&loss.backward().unwrap()).unwrap();
+        assert!((g[0] - 1.25).abs() < 1e-6, "{g:?}");
+    }
+
+    #[test]
+    fn alpha_is_a_number_or_auto() {
+        let c: SacConfig = serde_json::from_str(r#"{"alpha": "auto"}"#).unwrap();
+        assert_eq!(c.alpha, Alpha::Auto);
+        let c: SacConfig = serde_json::from_str(r#"{"alpha": 0.05}"#).unwrap();
+        assert_eq!(c.alpha, Alpha::Fixed(0.05));
+        let c: SacConfig = serde_json::from_str(r#"{"alpha": "0.1"}"#).unwrap();
+        assert_eq!(c.alpha, Alpha::Fixed(0.1));
+        let err = serde_json::from_str::<SacConfig>(r#"{"alpha": "often"}"#).unwrap_err().to_string();
+        assert!(err.contains("auto"), "{err}");
+        assert_eq!(serde_json::to_value(SacConfig::default()).unwrap()["alpha"], 0.2);
+        assert_eq!(serde_json::to_value(Alpha::Auto).unwrap(), "auto");
+        assert_eq!("AUTO".parse::<Alpha>().unwrap(), Alpha::Auto);
+        assert_eq!("0.2".parse::<Alpha>().unwrap().to_string(), "0.2");
+        assert!(ALPHA_HELP.contains("auto"));
+        let c = SacConfig::default();
+        assert_eq!((c.lr, c.alpha, c.polyak, c.gamma, c.batch_size), (1e-3, Alpha::Fixed(0.2), 0.995, 0.99, 100));
+        assert_eq!((c.start_steps, c.update_after, c.update_every, c.epochs), (10000, 1000, 50, 100));
+    }
+
+    #[test]
+    fn auto_alpha_runs_and_logs_alpha_before_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let pendulum = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
+        let cfg = SacConfig {
+            ac_kwargs: AcKwargs { hidden_sizes: vec![8], activation: Activation::Relu },
+            alpha: Alpha::Auto,
+            steps_per_epoch: 100,
+            epochs: 2,
+            start_steps: 50,
+            update_after: 50,
+            update_every: 25,
+            batch_size: 8,
+            num_test_episodes: 1,
+            max_ep_len: 30,
+            ..Default::default()
+        };
+        let run = sac(&pendulum, &cfg, RunOptions::quiet(Some(dir.path()), "s")).unwrap();
+        let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split('\t').collect();
+        let want: Vec<&str> = COLUMNS.to_vec();
+        assert_eq!(header, want);
+        let alpha = run.column("Alpha");
+        assert!(alpha[0] < 1.0 && alpha[1] < alpha[0], "alpha moves from 1: {alpha:?}");
+        let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("config.json")).unwrap()).unwrap();
+        assert_eq!(config["alpha"], "auto");
+
+        // A fixed alpha has no Alpha column.
+        let dir = tempfile::tempdir().unwrap();
+        sac(&pendulum, &SacConfig { alpha: Alpha::Fixed(0.2), epochs: 1, ..cfg }, RunOptions::quiet(Some(dir.path()), "s")).unwrap();
+        let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split('\t').collect();
+        let want: Vec<&str> = COLUMNS.iter().copied().filter(|c| *c != "Alpha").collect();
+        assert_eq!(header, want);
+    }
+
+    #[test]
+    fn discrete_actions_are_refused() {
+        let cartpole = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("CartPole-v1")?) };
+        let err = sac(&cartpole, &SacConfig::default(), RunOptions::quiet(None, "s")).err().unwrap().to_string();
+        assert!(err.contains("continuous"), "{err}");
+    }
+}

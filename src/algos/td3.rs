@@ -14,9 +14,8 @@
 //!    and the target networks follow by polyak averaging,
 //!    theta_targ <- rho theta_targ + (1 - rho) theta.
 //!
-//! Saved parameters (`rs_save/model.safetensors`, weights stored as [in, out]):
-//! `pi.pi_net.{j}.weight|bias`, `q1.q_net.{j}.weight|bias`, `q2.q_net.{j}.weight|bias`
-//! (see [`Td3ActorCritic::params`]).
+//! Saved parameters (`rs_save/model.safetensors`): the actor's under `pi.` (its `pi_net`), the
+//! Q-functions' under `q1.` and `q2.` (each a `q_net`), as [`Td3ActorCritic::params`] names them.
 
 use std::time::Instant;
 
@@ -550,3 +549,283 @@ pub const COLUMNS: &[&str] = &[
     "MinTestEpRet", "EpLen", "TestEpLen", "TotalEnvInteracts", "AverageQ1Vals", "StdQ1Vals", "MaxQ1Vals", "MinQ1Vals",
     "AverageQ2Vals", "StdQ2Vals", "MaxQ2Vals", "MinQ2Vals", "LossPi", "LossQ", "Time",
 ];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn linear_kwargs() -> AcKwargs {
+        AcKwargs { hidden_sizes: vec![], activation: Activation::Relu }
+    }
+
+    /// An actor-critic on 1-d observations and actions whose networks are linear:
+    /// pi(o) = 2 tanh(w o + b), q_i(o, a) = wo o + wa a + b.
+    fn linear_ac(pi: [f32; 2], q1: [f32; 3], q2: [f32; 3]) -> Td3ActorCritic {
+        let ac = Td3ActorCritic::new(1, 1, 2.0, &linear_kwargs(), &mut nn::seeded_rng(0)).unwrap();
+        ac.params().set_flat(&[&pi[..], &q1[..], &q2[..]].concat()).unwrap();
+        ac
+    }
+
+    #[test]
+    fn replay_buffer_stores_wraps_and_samples() {
+        let mut buf = ReplayBuffer::new(2, 1, 3);
+        assert!(buf.is_empty());
+        assert!(buf.sample_batch(4, &mut nn::seeded_rng(0)).is_err());
+        for i in 0..5 {
+            let x = i as f32;
+            buf.store(&[x, -x], &[10.0 + x], 100.0 + x, &[x + 0.5, -x - 0.5], i == 4);
+        }
+        // Capacity 3: transitions 2, 3, 4 are kept, the 4th and 5th overwrote the oldest.
+        assert_eq!(buf.len(), 3);
+        assert_eq!(buf.rew_buf, vec![103.0, 104.0, 102.0]);
+        assert_eq!(buf.done_buf, vec![0.0, 1.0, 0.0]);
+        assert_eq!(buf.obs_buf, vec![3.0, -3.0, 4.0, -4.0, 2.0, -2.0]);
+
+        let batch = buf.sample_batch(64, &mut nn::seeded_rng(1)).unwrap();
+        assert_eq!(batch.obs.dims(), &[64, 2]);
+        assert_eq!(batch.obs2.dims(), &[64, 2]);
+        assert_eq!(batch.act.dims(), &[64, 1]);
+        assert_eq!(batch.rew.dims(), &[64]);
+        assert_eq!(batch.done.dims(), &[64]);
+        // Every row is one stored transition, its parts kept together.
+        let (o, o2, a) = (batch.obs.to_vec2::<f32>().unwrap(), batch.obs2.to_vec2::<f32>().unwrap(), batch.act.to_vec2::<f32>().unwrap());
+        let (r, d) = (batch.rew.to_vec1::<f32>().unwrap(), batch.done.to_vec1::<f32>().unwrap());
+        let mut seen = std::collections::HashSet::new();
+        for k in 0..64 {
+            let x = o[k][0];
+            assert!([2.0, 3.0, 4.0].contains(&x), "{x}");
+            assert_eq!(o[k][1], -x);
+            assert_eq!(o2[k], vec![x + 0.5, -x - 0.5]);
+            assert_eq!(a[k][0], 10.0 + x);
+            assert_eq!(r[k], 100.0 + x);
+            assert_eq!(d[k], if x == 4.0 { 1.0 } else { 0.0 });
+            seen.insert(x as i32);
+        }
+        assert_eq!(seen.len(), 3, "uniform sampling reaches every transition");
+    }
+
+    #[test]
+    fn q_target_smooths_clips_and_takes_the_min() {
+        // Targets: pi_targ(o) = 2 tanh(o); q1_targ = o + a; q2_targ = 0.5 o + 2 a - 0.1.
+        let ac_targ = linear_ac([1.0, 0.0], [1.0, 1.0, 0.0], [0.5, 2.0, -0.1]);
+        // Current Q-functions: q1 = 0.3 o - 0.2 a + 0.1, q2 = -0.1 o + 0.4 a.
+        let ac = linear_ac([0.7, 0.1], [0.3, -0.2, 0.1], [-0.1, 0.4, 0.0]);
+        let (o, a, r, o2, d) = ([0.1f32, -0.4, 0.9], [0.5f32, -1.0, 1.5], [1.0f32, -2.0, 0.5], [3.0f32, 0.5, -0.2], [0.0f32, 1.0, 0.0]);
+        let batch = Batch::from_slices(&o, &a, &r, &o2, &d).unwrap();
+        // eps * 0.2: 1.0 (clipped to 0.5), -0.2, 0.
+        let noise = Tensor::new(&[[5.0f32], [-1.0], [0.0]], &Device::Cpu).unwrap();
+        let cfg = Td3Config::default();
+        let (loss, info) = compute_loss_q(&ac, &ac_targ, &batch, &noise, &cfg).unwrap();
+
+        // By hand. Row 0: 2 tanh(3) + 0.5 = 2.49 is clipped to the limit 2; q1_targ = 5 < q2_targ = 5.4.
+        // Row 1: terminal, y = r. Row 2: a2 = 2 tanh(-0.2); q2_targ < q1_targ.
+        let a2_2 = 2.0 * (-0.2f64).tanh();
+        let y = [1.0 + 0.99 * 5.0, -2.0, 0.5 + 0.99 * (0.5 * -0.2 + 2.0 * a2_2 - 0.1)];
+        assert!((-0.2 + a2_2) > (0.5 * -0.2 + 2.0 * a2_2 - 0.1), "row 2 takes q2");
+        let mut want = 0.0;
+        for i in 0..3 {
+            let (oi, ai) = (o[i] as f64, a[i] as f64);
+            let q1 = 0.3 * oi - 0.2 * ai + 0.1;
+            let q2 = -0.1 * oi + 0.4 * ai;
+            assert!((info.q1_vals[i] as f64 - q1).abs() < 1e-6);
+            assert!((info.q2_vals[i] as f64 - q2).abs() < 1e-6);
+            want += ((q1 - y[i]).powi(2) + (q2 - y[i]).powi(2)) / 3.0;
+        }
+        let got = loss.to_scalar::<f32>().unwrap() as f64;
+        assert!((got - want).abs() < 1e-4 * want.abs().max(1.0), "{got} vs {want}");
+
+        // Gradients reach the Q-functions only: never the policy nor the targets.
+        let grads = loss.backward().unwrap();
+        for v in ac.q1.params.vars().iter().chain(ac.q2.params.vars()) {
+            assert!(grads.get(v.as_tensor()).is_some());
+        }
+        for v in ac_targ.params().vars().iter().chain(ac.pi.params.vars()) {
+            assert!(grads.get(v.as_tensor()).is_none());
+        }
+    }
+
+    #[test]
+    fn smoothing_noise_is_scaled_then_clipped() {
+        // With q1_targ = q2_targ = a, the target is r + gamma a2, exposing a2.
+        let ac_targ = linear_ac([0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]);
+        let ac = linear_ac([0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]);
+        let zeros = [0.0f32; 4];
+        let batch = Batch::from_slices(&zeros, &zeros, &zeros, &zeros, &zeros).unwrap();
+        // pi_targ = 0; a2 = clip(clip(0.2 eps, -0.5, 0.5), -2, 2).
+        let eps = [1.0f32, -1.0, 10.0, -10.0];
+        let noise = Tensor::from_slice(&eps, (4, 1), &Device::Cpu).unwrap();
+        let cfg = Td3Config { gamma: 1.0, ..Default::default() };
+        let (loss, _) = compute_loss_q(&ac, &ac_targ, &batch, &noise, &cfg).unwrap();
+        // loss = 2 mean(y^2) with y = a2 = [0.2, -0.2, 0.5, -0.5].
+        let want = 2.0 * (0.04 + 0.04 + 0.25 + 0.25) / 4.0;
+        assert!((loss.to_scalar::<f32>().unwrap() as f64 - want).abs() < 1e-6);
+    }
+
+    #[test]
+    fn policy_loss_is_minus_mean_q1() {
+        // pi(o) = 2 tanh(0.7 o + 0.1); q1 = 0.3 o - 0.2 a + 0.1 (q2 is not used).
+        let ac = linear_ac([0.7, 0.1], [0.3, -0.2, 0.1], [5.0, 5.0, 5.0]);
+        let o = [0.1f32, -0.4, 0.9];
+        let batch = Batch::from_slices(&o, &[0.0; 3], &[0.0; 3], &o, &[0.0; 3]).unwrap();
+        let loss = compute_loss_pi(&ac, &batch).unwrap().to_scalar::<f32>().unwrap() as f64;
+        let want = -o.iter().map(|&x| { let x = x as f64; 0.3 * x - 0.2 * 2.0 * (0.7 * x + 0.1).tanh() + 0.1 }).sum::<f64>() / 3.0;
+        assert!((loss - want).abs() < 1e-6, "{loss} vs {want}");
+    }
+
+    #[test]
+    fn polyak_update_and_copy() {
+        let ac = linear_ac([1.0, 2.0], [3.0, 4.0, 5.0], [6.0, 7.0, 8.0]);
+        let targ = linear_ac([0.0; 2], [0.0; 3], [0.0; 3]);
+        targ.params().copy_from(&ac.params()).unwrap();
+        assert_eq!(targ.params().flat().unwrap(), ac.params().flat().unwrap());
+        // Copies do not share storage: changing the network leaves the target alone.
+        ac.params().set_flat(&[10.0; 8]).unwrap();
+        assert_eq!(targ.params().flat().unwrap()[0], 1.0);
+        // theta_targ <- 0.995 theta_targ + 0.005 theta
+        targ.params().polyak_from(&ac.params(), 0.995).unwrap();
+        let want: Vec<f32> = (1..=8).map(|x| 0.995 * x as f32 + 0.005 * 10.0).collect();
+        for (g, w) in targ.params().flat().unwrap().iter().zip(&want) {
+            assert!((g - w).abs() < 1e-5, "{g} vs {w}");
+        }
+    }
+
+    #[test]
+    fn saved_names_are_documented() {
+        let ac = Td3ActorCritic::new(3, 1, 2.0, &Td3Config::default().ac_kwargs, &mut nn::seeded_rng(0)).unwrap();
+        let ps = ac.params();
+        for prefix in ["pi.", "q1.", "q2."] {
+            assert!(ps.names().iter().any(|n| n.starts_with(prefix)), "{prefix}: {:?}", ps.names());
+        }
+        assert!(ps.names().iter().all(|n| n.starts_with("pi.") || n.starts_with("q1.") || n.starts_with("q2.")));
+        // q(o, a) takes concat(o, a): 3 + 1 inputs.
+        assert_eq!(ac.q1.params.numel(), 4 * 256 + 256 + 256 * 256 + 256 + 256 + 1);
+        assert_eq!(ac.pi.params.numel(), 3 * 256 + 256 + 256 * 256 + 256 + 256 + 1);
+    }
+
+    #[test]
+    fn defaults_are_spinning_ups_and_configs_are_strict() {
+        let c = Td3Config::default();
+        assert_eq!((c.steps_per_epoch, c.epochs, c.replay_size, c.batch_size), (4000, 100, 1_000_000, 100));
+        assert_eq!((c.start_steps, c.update_after, c.update_every, c.policy_delay), (10000, 1000, 50, 2));
+        assert_eq!((c.gamma, c.polyak, c.pi_lr, c.q_lr), (0.99, 0.995, 1e-3, 1e-3));
+        assert_eq!((c.act_noise, c.target_noise, c.noise_clip), (0.1, 0.2, 0.5));
+        assert_eq!((c.num_test_episodes, c.max_ep_len, c.save_freq), (10, 1000, 1));
+        assert_eq!(c.ac_kwargs.hidden_sizes, vec![256, 256]);
+        let c: Td3Config = serde_json::from_str(r#"{"policy_delay": 3}"#).unwrap();
+        assert_eq!(c.policy_delay, 3);
+        assert!(serde_json::from_str::<Td3Config>(r#"{"policy_dalay": 3}"#).is_err());
+        assert!(Td3Config { update_every: 0, ..Default::default() }.validate().is_err());
+    }
+
+    #[test]
+    fn discrete_actions_are_refused() {
+        let cartpole = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("CartPole-v1")?) };
+        let err = td3(&cartpole, &Td3Config::default(), RunOptions::quiet(None, "t")).err().unwrap().to_string();
+        assert!(err.contains("continuous") && err.contains("Discrete(2)"), "{err}");
+    }
+
+    #[test]
+    fn progress_columns_are_in_spinning_ups_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let pendulum = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
+        let cfg = Td3Config {
+            ac_kwargs: AcKwargs { hidden_sizes: vec![8], activation: Activation::Relu },
+            steps_per_epoch: 100,
+            epochs: 2,
+            start_steps: 50,
+            update_after: 50,
+            update_every: 25,
+            batch_size: 8,
+            num_test_episodes: 1,
+            max_ep_len: 30,
+            ..Default::default()
+        };
+        let run = td3(&pendulum, &cfg, RunOptions::quiet(Some(dir.path()), "t")).unwrap();
+        let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split('\t').collect();
+        assert_eq!(header, COLUMNS);
+        assert_eq!(run.column("Epoch"), vec![1.0, 2.0]);
+        assert_eq!(run.column("TotalEnvInteracts"), vec![100.0, 200.0]);
+        assert_eq!(run.column("EpLen"), vec![30.0, 30.0]);
+        assert_eq!(run.column("TestEpLen"), vec![30.0, 30.0]);
+        assert!(run.column("LossQ").iter().all(|x| x.is_finite()));
+        assert!(dir.path().join("rs_save/model.safetensors").is_file());
+    }
+}
+
+#[cfg(test)]
+mod speed {
+    //! `cargo test --release --lib td3::speed -- --ignored --nocapture`: CPU time of the parts
+    //! of one update (thread CPU time, so other processes on the machine do not count).
+    use super::*;
+
+    fn cpu_now() -> f64 {
+        let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: clock_gettime writes into the timespec we own.
+        unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    }
+
+    fn time(label: &str, reps: usize, mut f: impl FnMut()) {
+        f();
+        let t = cpu_now();
+        for _ in 0..reps {
+            f();
+        }
+        println!("{label:>40}: {:8.1} us", (cpu_now() - t) * 1e6 / reps as f64);
+    }
+
+    #[test]
+    #[ignore]
+    fn update_parts() {
+        nn::single_threaded();
+        let cfg = Td3Config::default();
+        let mut rng = nn::seeded_rng(0);
+        let ac = Td3ActorCritic::new(3, 1, 2.0, &cfg.ac_kwargs, &mut rng).unwrap();
+        let ac_targ = Td3ActorCritic::new(3, 1, 2.0, &cfg.ac_kwargs, &mut rng).unwrap();
+        let (params, targ) = (ac.params(), ac_targ.params());
+        let q_params = ac.q_params();
+        let mut buf = ReplayBuffer::new(3, 1, 100_000);
+        for i in 0..20_000 {
+            let x = (i as f32 * 0.01).sin();
+            buf.store(&[x, -x, 0.5 * x], &[x], -x * x, &[x, x, x], false);
+        }
+        let data = buf.sample_batch(100, &mut rng).unwrap();
+        let noise = standard_normal(&[100, 1], &mut rng).unwrap();
+        let mut q_opt = Adam::new(&q_params, 1e-3);
+        let mut pi_opt = Adam::new(&ac.pi.params, 1e-3);
+        let reps = 300;
+        time("sample_batch", reps, || { buf.sample_batch(100, &mut rng).unwrap(); });
+        time("q1 forward", reps, || { ac.q1.forward(&data.obs, &data.act).unwrap(); });
+        time("compute_loss_q", reps, || { compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap(); });
+        time("compute_loss_q + backward", reps, || { compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap().0.backward().unwrap(); });
+        let (lq, _) = compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap();
+        let grads = lq.backward().unwrap();
+        time("q flat_grad", reps, || { q_params.flat_grad(&grads).unwrap(); });
+        let g = q_params.flat_grad(&grads).unwrap();
+        time("q adam step", reps, || { q_opt.step(&q_params, &g).unwrap(); });
+        time("compute_loss_pi + backward", reps, || { compute_loss_pi(&ac, &data).unwrap().backward().unwrap(); });
+        let grads = compute_loss_pi(&ac, &data).unwrap().backward().unwrap();
+        let g = ac.pi.params.flat_grad(&grads).unwrap();
+        time("pi flat_grad + adam", reps, || { pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads).unwrap()).unwrap(); });
+        let _ = g;
+        time("polyak (all targets)", reps, || { targ.polyak_from(&params, 0.995).unwrap(); });
+        time("act (one observation)", reps, || { ac.act(&[0.1, 0.2, 0.3]).unwrap(); });
+        let t = cpu_now();
+        for j in 0..reps {
+            let data = buf.sample_batch(100, &mut rng).unwrap();
+            let noise = standard_normal(&[100, 1], &mut rng).unwrap();
+            let (loss_q, info) = compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap();
+            let grads = loss_q.backward().unwrap();
+            q_opt.step(&q_params, &q_params.flat_grad(&grads).unwrap()).unwrap();
+            let _ = (loss_q.to_scalar::<f32>().unwrap(), info);
+            if j % 2 == 0 {
+                let loss_pi = compute_loss_pi(&ac, &data).unwrap();
+                let grads = loss_pi.backward().unwrap();
+                pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads).unwrap()).unwrap();
+                targ.polyak_from(&params, 0.995).unwrap();
+            }
+        }
+        println!("{:>40}: {:8.1} us", "whole update (average)", (cpu_now() - t) * 1e6 / reps as f64);
+    }
+}

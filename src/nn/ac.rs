@@ -188,7 +188,8 @@ impl MlpQFunction {
 
 /// SAC's actor: a shared MLP body, then linear heads for mu and log_std.
 pub struct SquashedGaussianActor {
-    pub net: Mlp,
+    /// None when there are no hidden layers.
+    pub net: Option<Mlp>,
     pub mu_layer: super::Linear,
     pub log_std_layer: super::Linear,
     pub act_limit: f64,
@@ -200,7 +201,7 @@ impl SquashedGaussianActor {
         let mut params = ParamSet::new();
         let sizes = [&[obs_dim][..], hidden].concat();
         // The body ends with the activation too: its output feeds the two heads.
-        let net = Mlp::new(&mut params, "net", &sizes, act, act, rng)?;
+        let net = if hidden.is_empty() { None } else { Some(Mlp::new(&mut params, "net", &sizes, act, act, rng)?) };
         let last = *hidden.last().unwrap_or(&obs_dim);
         let mu_layer = super::Linear::new(&mut params, "mu_layer", last, act_dim, rng)?;
         let log_std_layer = super::Linear::new(&mut params, "log_std_layer", last, act_dim, rng)?;
@@ -208,7 +209,10 @@ impl SquashedGaussianActor {
     }
 
     pub fn distribution(&self, obs: &Tensor) -> Result<SquashedGaussian> {
-        let h = if self.net.layers.is_empty() { obs.clone() } else { self.net.forward(obs)? };
+        let h = match &self.net {
+            Some(net) => net.forward(obs)?,
+            None => obs.clone(),
+        };
         SquashedGaussian::new(self.mu_layer.forward(&h)?, self.log_std_layer.forward(&h)?, self.act_limit)
     }
 }

@@ -36,16 +36,22 @@ impl Linear {
     }
 }
 
-/// An MLP: Linear layers with `activation` between them and `output_activation` after the last.
+/// An MLP: affine layers with `activation` between them and `output_activation` after the last.
+///
+/// All weights live in one flat parameter (see [`super::fused`]): layer j's W_j ([in, out],
+/// row-major) then b_j. `forward` runs the fused op; `forward_unfused` builds the same function
+/// from candle's primitive ops (used by the tests, and for inputs the fused op does not take).
 #[derive(Clone)]
 pub struct Mlp {
-    pub layers: Vec<Linear>,
+    pub params: Var,
+    sizes: Vec<usize>,
     pub activation: Activation,
     pub output_activation: Activation,
 }
 
 impl Mlp {
     /// `sizes` = [input, hidden..., output], as Spinning Up's `mlp(sizes, activation)`.
+    /// Each layer is initialised as PyTorch's `nn.Linear`: W and b uniform in ±1/sqrt(fan_in).
     pub fn new(
         params: &mut ParamSet,
         name: &str,
@@ -54,22 +60,39 @@ impl Mlp {
         output_activation: Activation,
         rng: &mut (impl Rng + ?Sized),
     ) -> Result<Mlp> {
-        if sizes.len() < 2 {
-            candle_core::bail!("an MLP needs at least an input and an output size, got {sizes:?}");
+        if sizes.len() < 2 || sizes.contains(&0) {
+            candle_core::bail!("an MLP needs an input and an output size, all positive, got {sizes:?}");
         }
-        let layers = sizes
-            .windows(2)
-            .enumerate()
-            .map(|(j, w)| Linear::new(params, &format!("{name}.{j}"), w[0], w[1], rng))
-            .collect::<Result<Vec<_>>>()?;
-        Ok(Mlp { layers, activation, output_activation })
+        let mut flat = Vec::with_capacity(super::fused::num_params(sizes));
+        for w in sizes.windows(2) {
+            let bound = 1.0 / (w[0] as f32).sqrt();
+            flat.extend((0..w[0] * w[1]).map(|_| rng.random_range(-bound..bound)));
+            flat.extend((0..w[1]).map(|_| rng.random_range(-bound..bound)));
+        }
+        let n = flat.len();
+        let var = params.add(name.to_string(), flat, &[n])?;
+        Ok(Mlp { params: var, sizes: sizes.to_vec(), activation, output_activation })
     }
 
+    /// MLP(x) for x of shape [batch, input].
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        if x.rank() != 2 || x.dtype() != candle_core::DType::F32 || !x.device().is_cpu() {
+            return self.forward_unfused(x);
+        }
+        let op = super::fused::MlpOp::new(self.sizes.clone(), self.activation, self.output_activation);
+        x.contiguous()?.apply_op2(self.params.as_tensor(), op)
+    }
+
+    /// The same function from candle's primitive ops.
+    pub fn forward_unfused(&self, x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
-        let last = self.layers.len() - 1;
-        for (j, layer) in self.layers.iter().enumerate() {
-            h = layer.forward(&h)?;
+        let offsets = super::fused::layer_offsets(&self.sizes);
+        let last = offsets.len() - 1;
+        for (j, (wo, bo)) in offsets.into_iter().enumerate() {
+            let (fan_in, fan_out) = (self.sizes[j], self.sizes[j + 1]);
+            let w = self.params.as_tensor().narrow(0, wo, fan_in * fan_out)?.reshape((fan_in, fan_out))?;
+            let b = self.params.as_tensor().narrow(0, bo, fan_out)?;
+            h = h.broadcast_matmul(&w)?.broadcast_add(&b)?;
             h = if j < last { self.activation.apply(&h)? } else { self.output_activation.apply(&h)? };
         }
         Ok(h)
@@ -77,9 +100,7 @@ impl Mlp {
 
     /// [input, hidden..., output].
     pub fn sizes(&self) -> Vec<usize> {
-        let mut s = vec![self.layers[0].in_dim()];
-        s.extend(self.layers.iter().map(|l| l.out_dim()));
-        s
+        self.sizes.clone()
     }
 }
 
@@ -201,6 +222,7 @@ mod tests {
         let m = Mlp::new(&mut ps, "m", &[3, 8, 2], Activation::Tanh, Activation::Identity, &mut rng).unwrap();
         assert_eq!(m.sizes(), vec![3, 8, 2]);
         assert_eq!(ps.numel(), 3 * 8 + 8 + 8 * 2 + 2);
+        assert!(Mlp::new(&mut ps, "bad", &[3], Activation::Tanh, Activation::Identity, &mut rng).is_err());
         let y = m.forward(&Tensor::zeros((5, 3), candle_core::DType::F32, &Device::Cpu).unwrap()).unwrap();
         assert_eq!(y.dims(), &[5, 2]);
     }

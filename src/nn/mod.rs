@@ -5,6 +5,7 @@ pub mod ac;
 pub mod act;
 pub mod adam;
 pub mod distributions;
+pub mod fused;
 pub mod mlp;
 pub mod params;
 

@@ -19,8 +19,11 @@ pub const KEYS: &[(&str, &str)] = &[
     ("Enter  l  →", "open the selected lesson or screen"),
     ("c", "continue where you left off"),
     ("p", "open the key papers"),
+    ("a", "open the algorithms"),
+    ("e", "open the experiments (runs, charts, past runs)"),
+    ("x", "open the exercises"),
     ("m", "mark the selected lesson read / unread"),
-    ("q  Esc", "quit"),
+    ("q  Esc", "quit (asks first while runs or checks are going)"),
 ];
 
 pub const FOOTER: &[(&str, &str)] = &[
@@ -40,6 +43,12 @@ pub enum Entry {
     Lesson(usize),
     /// The key-papers screen.
     Papers,
+    /// The algorithms, each with its lesson and a "run it".
+    Algorithms,
+    /// Training runs: the form, live charts, past runs.
+    Experiments,
+    /// Problem sets 1 and 2.
+    Exercises,
 }
 
 impl Entry {
@@ -56,6 +65,10 @@ pub fn entries(course: &Course) -> Vec<Entry> {
         out.push(Entry::Header(group));
         out.extend(lessons.into_iter().map(Entry::Lesson));
     }
+    out.push(Entry::Header("Practice".to_string()));
+    out.push(Entry::Algorithms);
+    out.push(Entry::Experiments);
+    out.push(Entry::Exercises);
     out.push(Entry::Header("Reference".to_string()));
     out.push(Entry::Papers);
     out
@@ -72,6 +85,8 @@ pub struct Home {
     pub selected: usize,
     scroll: usize,
     height: usize,
+    /// Asking "quit while runs are going?".
+    pub confirm_quit: bool,
 }
 
 impl Home {
@@ -139,6 +154,9 @@ fn open(entry: Option<Entry>) -> Action {
             anchor: None,
         },
         Some(Entry::Papers) => Action::OpenPapers(None),
+        Some(Entry::Algorithms) => Action::OpenAlgorithms,
+        Some(Entry::Experiments) => Action::OpenExperiments(super::ExpView::Auto),
+        Some(Entry::Exercises) => Action::OpenExercises,
         _ => Action::None,
     }
 }
@@ -159,6 +177,13 @@ pub fn continue_lesson(ctx: &Ctx<'_>) -> Option<usize> {
 }
 
 pub fn handle_key(home: &mut Home, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
+    if home.confirm_quit {
+        home.confirm_quit = false;
+        return match key.code {
+            KeyCode::Char('y') | KeyCode::Char('Y') => Action::Quit,
+            _ => Action::Status("Not quitting; the runs go on".to_string()),
+        };
+    }
     if !entries(ctx.course)
         .get(home.selected)
         .is_some_and(Entry::selectable)
@@ -189,6 +214,9 @@ pub fn handle_key(home: &mut Home, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
             }
         }
         KeyCode::Char('p') => return Action::OpenPapers(None),
+        KeyCode::Char('a') => return Action::OpenAlgorithms,
+        KeyCode::Char('e') => return open(Some(Entry::Experiments)),
+        KeyCode::Char('x') => return Action::OpenExercises,
         KeyCode::Char('m') => {
             if let Some(Entry::Lesson(i)) = home.selected_entry(ctx.course) {
                 let id = ctx.course.lessons[i].entry.id.clone();
@@ -197,7 +225,13 @@ pub fn handle_key(home: &mut Home, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
                 }
             }
         }
-        KeyCode::Char('q') | KeyCode::Esc => return Action::Quit,
+        KeyCode::Char('q') | KeyCode::Esc => {
+            if ctx.lab.is_active() {
+                home.confirm_quit = true;
+                return Action::None;
+            }
+            return Action::Quit;
+        }
         _ => {}
     }
     Action::None
@@ -273,6 +307,36 @@ pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
                     ),
                 ])
             }
+            Entry::Algorithms => Line::from(vec![
+                Span::raw("    "),
+                Span::styled(
+                    format!("Algorithms ({})", crate::run::ALGOS.len()),
+                    theme.text,
+                ),
+            ]),
+            Entry::Experiments => {
+                let running = ctx.lab.active_runs();
+                let note = if running > 0 {
+                    format!(" ({running} running)")
+                } else {
+                    String::new()
+                };
+                Line::from(vec![
+                    Span::raw("    "),
+                    Span::styled("Experiments", theme.text),
+                    Span::styled(note, theme.tryit),
+                ])
+            }
+            Entry::Exercises => Line::from(vec![
+                Span::raw("    "),
+                Span::styled(
+                    format!(
+                        "Exercises ({} in problem sets 1 and 2)",
+                        crate::grade::EXERCISES.len()
+                    ),
+                    theme.text,
+                ),
+            ]),
         };
         if i == home.selected {
             let text: String = line.spans.iter().map(|s| s.content.as_ref()).collect();
@@ -375,6 +439,37 @@ pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
                 }
             }
         }
+        Some(Entry::Algorithms) => {
+            info.push(Line::from(Span::styled("Algorithms", theme.h1)));
+            info.push(Line::from(
+                "VPG, TRPO, PPO, DDPG, TD3 and SAC, plus the simplest policy gradients of Part 3: \
+                 open each one's lesson, see its hyperparameters, and run it.",
+            ));
+        }
+        Some(Entry::Experiments) => {
+            info.push(Line::from(Span::styled("Experiments", theme.h1)));
+            info.push(Line::from(
+                "Launch a reference algorithm with your settings, watch its learning curve and \
+                 diagnostics while you read on, and compare past runs from data/.",
+            ));
+            let n = ctx.lab.experiments.len();
+            if n > 0 {
+                info.push(Line::from(""));
+                info.push(Line::from(format!(
+                    "This session: {n} experiment{}, {} run{} going",
+                    if n == 1 { "" } else { "s" },
+                    ctx.lab.active_runs(),
+                    if ctx.lab.active_runs() == 1 { "" } else { "s" }
+                )));
+            }
+        }
+        Some(Entry::Exercises) => {
+            info.push(Line::from(Span::styled("Exercises", theme.h1)));
+            info.push(Line::from(
+                "Write the pieces of deep RL code yourself, check them, get hints, and study \
+                 failure modes.",
+            ));
+        }
         Some(Entry::Papers) => {
             info.push(Line::from(Span::styled("Key papers in deep RL", theme.h1)));
             info.push(Line::from(
@@ -391,4 +486,23 @@ pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             .title(Span::styled(" Progress ", theme.h2)),
     );
     frame.render_widget(details, right);
+
+    if home.confirm_quit {
+        let runs = ctx.lab.active_runs();
+        let checks = ctx.lab.checks.values().filter(|c| c.is_running()).count();
+        let mut lines = Vec::new();
+        if runs > 0 {
+            lines.push(format!(
+                "{runs} training run{} still going. Quitting stops {} after the current \
+                 epoch; the finished epochs stay in data/.",
+                if runs == 1 { " is" } else { "s are" },
+                if runs == 1 { "it" } else { "them" }
+            ));
+        }
+        if checks > 0 {
+            lines.push("An exercise check is still going; quitting ends it.".to_string());
+        }
+        lines.push("Quit anyway?".to_string());
+        super::widgets::confirm(frame, area, "Quit?", &lines, theme);
+    }
 }

@@ -8,25 +8,40 @@
 //! - *event handling* (keys and mouse to state changes, plus an [`Action`] for the app: open a
 //!   lesson, go back, show a message).
 //!
-//! New screens (algorithms, exercises, experiments) plug in by adding a [`Screen`] variant and,
-//! for actions that should open them, replacing the messages in [`App::apply`]
-//! (`Action::Exercise`, `Action::TryIt`) with a push of the new screen. The home screen lists
-//! only screens that exist ([`home::Entry`]).
+//! A screen plugs in by adding a [`Screen`] variant; actions that open it are pushed in
+//! [`App::apply`]. The home screen lists every screen ([`home::Entry`]).
+//!
+//! Work that outlives a screen (training runs, exercise checks) lives in the [`jobs::Lab`],
+//! which the app owns and every screen can see through [`Ctx`]. The event loop never blocks on
+//! it: between key presses it calls [`App::tick`], which takes in whatever the background
+//! threads have sent, and redraws when something changed.
 //!
 //! [`run`] sets the terminal up (raw mode, alternate screen, mouse wheel) and always puts it back:
-//! on quit, on error, on Ctrl-C (a key press in raw mode) and on panic.
+//! on quit, on error, on Ctrl-C (a key press in raw mode), on panic, and around an external
+//! editor (see [`External`]).
 
+pub mod algorithms;
+pub mod ansi;
+pub mod check;
+pub mod exercises;
+pub mod experiments;
+pub mod form;
+pub mod grading;
 pub mod help;
+pub mod history;
 pub mod home;
+pub mod jobs;
 pub mod lesson;
 pub mod markdown;
 pub mod math;
 pub mod papers;
 pub mod state;
 pub mod theme;
+pub mod widgets;
 
 use std::io::{stdout, Stdout};
-use std::time::Duration;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 use crossterm::event::{
     self, DisableMouseCapture, EnableMouseCapture, Event, KeyCode, KeyEvent, KeyEventKind,
@@ -43,6 +58,7 @@ use ratatui::widgets::{Paragraph, Wrap};
 use ratatui::{Frame, Terminal};
 
 use crate::lessons::{Course, TryAction, TryIt};
+use jobs::Lab;
 use state::{Progress, Store};
 use theme::Theme;
 
@@ -50,11 +66,33 @@ use theme::Theme;
 pub const MIN_WIDTH: u16 = 80;
 pub const MIN_HEIGHT: u16 = 24;
 
-/// What screens can see and change: the course (read-only), progress, and the theme.
+/// What screens can see and change: the course (read-only), progress, the theme, and the
+/// background work.
 pub struct Ctx<'a> {
     pub course: &'a Course,
     pub progress: &'a mut Progress,
     pub theme: &'a Theme,
+    pub lab: &'a mut Lab,
+}
+
+/// What the Experiments screen should show when it opens.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ExpView {
+    /// The latest experiment if there is one, else the form.
+    Auto,
+    /// The form, preset for an algorithm (`None`: PPO, or as last left).
+    New(Option<String>),
+    /// An experiment of the lab, by index.
+    Show(usize),
+    /// The past runs in the data directory.
+    Past,
+}
+
+/// A program to run in the terminal while the TUI steps aside.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum External {
+    /// Open a file in `$VISUAL` / `$EDITOR` (else `vi`).
+    Editor(PathBuf),
 }
 
 /// A request from a screen to the app.
@@ -75,10 +113,18 @@ pub enum Action {
     SwitchLesson(usize),
     /// Open the key-papers list, optionally with a paper selected.
     OpenPapers(Option<u32>),
-    /// Open an exercise by id.
+    /// Open an exercise by id (the Exercises screen with it selected).
     Exercise(String),
+    /// Open the Exercises screen.
+    OpenExercises,
     /// Start a "try it" demo.
     TryIt(TryIt),
+    /// Open the Algorithms screen.
+    OpenAlgorithms,
+    /// Open the Experiments screen.
+    OpenExperiments(ExpView),
+    /// Suspend the TUI and run a program (the event loop does it between frames).
+    External(External),
 }
 
 /// A screen on the stack.
@@ -86,6 +132,9 @@ pub enum Screen {
     Home(home::Home),
     Lesson(Box<lesson::Reader>),
     Papers(papers::Papers),
+    Algorithms(algorithms::Algorithms),
+    Experiments(Box<experiments::Experiments>),
+    Exercises(Box<exercises::Exercises>),
 }
 
 impl Screen {
@@ -94,6 +143,9 @@ impl Screen {
             Screen::Home(_) => "spinup-tutor · course map".to_string(),
             Screen::Lesson(r) => r.title(course),
             Screen::Papers(_) => "Key papers in deep RL".to_string(),
+            Screen::Algorithms(_) => "Algorithms".to_string(),
+            Screen::Experiments(_) => "Experiments".to_string(),
+            Screen::Exercises(_) => "Exercises: problem sets 1 and 2".to_string(),
         }
     }
 
@@ -103,6 +155,9 @@ impl Screen {
             Screen::Home(_) => home::KEYS,
             Screen::Lesson(_) => lesson::KEYS,
             Screen::Papers(_) => papers::KEYS,
+            Screen::Algorithms(_) => algorithms::KEYS,
+            Screen::Experiments(_) => experiments::KEYS,
+            Screen::Exercises(_) => exercises::KEYS,
         }
     }
 
@@ -112,6 +167,9 @@ impl Screen {
             Screen::Home(_) => home::FOOTER,
             Screen::Lesson(_) => lesson::FOOTER,
             Screen::Papers(_) => papers::FOOTER,
+            Screen::Algorithms(_) => algorithms::FOOTER,
+            Screen::Experiments(s) => s.footer(),
+            Screen::Exercises(_) => exercises::FOOTER,
         }
     }
 
@@ -121,6 +179,9 @@ impl Screen {
             Screen::Home(_) => false,
             Screen::Lesson(r) => r.takes_text(),
             Screen::Papers(_) => true,
+            Screen::Algorithms(s) => s.search.is_some(),
+            Screen::Experiments(s) => s.takes_text(),
+            Screen::Exercises(s) => s.takes_text(),
         }
     }
 
@@ -129,6 +190,9 @@ impl Screen {
             Screen::Home(s) => home::handle_key(s, key, ctx),
             Screen::Lesson(s) => lesson::handle_key(s, key, ctx),
             Screen::Papers(s) => papers::handle_key(s, key, ctx),
+            Screen::Algorithms(s) => algorithms::handle_key(s, key, ctx),
+            Screen::Experiments(s) => experiments::handle_key(s, key, ctx),
+            Screen::Exercises(s) => exercises::handle_key(s, key, ctx),
         }
     }
 
@@ -137,6 +201,9 @@ impl Screen {
             Screen::Home(s) => home::handle_mouse(s, m, ctx),
             Screen::Lesson(s) => lesson::handle_mouse(s, m, ctx),
             Screen::Papers(s) => papers::handle_mouse(s, m, ctx),
+            Screen::Algorithms(s) => algorithms::handle_mouse(s, m, ctx),
+            Screen::Experiments(s) => experiments::handle_mouse(s, m, ctx),
+            Screen::Exercises(s) => exercises::handle_mouse(s, m, ctx),
         }
     }
 
@@ -146,6 +213,9 @@ impl Screen {
             Screen::Home(s) => s.layout(area, ctx),
             Screen::Lesson(s) => s.layout(area, ctx),
             Screen::Papers(s) => s.layout(area, ctx),
+            Screen::Algorithms(s) => s.layout(area, ctx),
+            Screen::Experiments(s) => s.layout(area, ctx),
+            Screen::Exercises(s) => s.layout(area, ctx),
         }
     }
 
@@ -154,6 +224,9 @@ impl Screen {
             Screen::Home(s) => home::draw(s, frame, area, ctx),
             Screen::Lesson(s) => lesson::draw(s, frame, area, ctx),
             Screen::Papers(s) => papers::draw(s, frame, area, ctx),
+            Screen::Algorithms(s) => algorithms::draw(s, frame, area, ctx),
+            Screen::Experiments(s) => experiments::draw(s, frame, area, ctx),
+            Screen::Exercises(s) => exercises::draw(s, frame, area, ctx),
         }
     }
 
@@ -170,6 +243,8 @@ pub struct App {
     pub course: Course,
     pub progress: Progress,
     pub theme: Theme,
+    /// Training runs and exercise checks going on in the background.
+    pub lab: Lab,
     store: Option<Store>,
     saved: Progress,
     stack: Vec<Screen>,
@@ -178,6 +253,20 @@ pub struct App {
     quit: bool,
     /// Whether the last frame was too small to draw the screens.
     too_small: bool,
+    /// A program the event loop should run with the terminal handed over.
+    external: Option<External>,
+}
+
+/// Borrow the parts of an [`App`] that make a [`Ctx`], leaving the stack free to borrow too.
+macro_rules! ctx {
+    ($app:expr) => {
+        Ctx {
+            course: &$app.course,
+            progress: &mut $app.progress,
+            theme: &$app.theme,
+            lab: &mut $app.lab,
+        }
+    };
 }
 
 impl App {
@@ -189,12 +278,14 @@ impl App {
             saved: progress.clone(),
             progress,
             theme,
+            lab: Lab::default(),
             store,
             stack: vec![Screen::Home(home)],
             help: false,
             status: None,
             quit: false,
             too_small: false,
+            external: None,
         }
     }
 
@@ -207,12 +298,27 @@ impl App {
         self.stack.last()
     }
 
+    /// The screen on top, to change it (tests use this to set up a state directly).
+    pub fn screen_mut(&mut self) -> Option<&mut Screen> {
+        self.stack.last_mut()
+    }
+
     pub fn status(&self) -> Option<&str> {
         self.status.as_deref()
     }
 
     pub fn set_status(&mut self, msg: impl Into<String>) {
         self.status = Some(msg.into());
+    }
+
+    /// The program the TUI should step aside for, if a screen asked for one.
+    pub fn take_external(&mut self) -> Option<External> {
+        self.external.take()
+    }
+
+    /// Take in what the background work has sent. Returns whether anything changed.
+    pub fn tick(&mut self) -> bool {
+        self.lab.poll()
     }
 
     /// Handle one terminal event.
@@ -265,19 +371,8 @@ impl App {
     }
 
     fn with_top<F: FnOnce(&mut Screen, &mut Ctx<'_>) -> Action>(&mut self, f: F) -> Action {
-        let App {
-            stack,
-            course,
-            progress,
-            theme,
-            ..
-        } = self;
-        let mut ctx = Ctx {
-            course,
-            progress,
-            theme,
-        };
-        match stack.last_mut() {
+        let mut ctx = ctx!(self);
+        match self.stack.last_mut() {
             Some(screen) => f(screen, &mut ctx),
             None => Action::Quit,
         }
@@ -295,20 +390,17 @@ impl App {
                 });
                 self.stack.pop();
                 if self.stack.is_empty() {
-                    self.quit = true;
+                    self.apply(Action::Quit);
                 }
             }
             Action::Quit => {
                 self.leave_all();
+                self.lab.stop_all();
                 self.quit = true;
             }
             Action::OpenLesson { index, anchor } => {
                 if index < self.course.lessons.len() {
-                    let mut ctx = Ctx {
-                        course: &self.course,
-                        progress: &mut self.progress,
-                        theme: &self.theme,
-                    };
+                    let mut ctx = ctx!(self);
                     let reader = lesson::Reader::open(index, anchor, &mut ctx);
                     self.stack.push(Screen::Lesson(Box::new(reader)));
                 }
@@ -330,47 +422,72 @@ impl App {
                 let papers = papers::Papers::new(&self.course, number);
                 self.stack.push(Screen::Papers(papers));
             }
-            // Extension point: when an Exercises screen exists, push it here.
+            Action::OpenAlgorithms => {
+                self.stack
+                    .push(Screen::Algorithms(algorithms::Algorithms::default()));
+            }
+            Action::OpenExperiments(view) => self.open_experiments(view),
             Action::Exercise(id) => {
-                let file = id.replace('.', "_");
-                self.status = Some(if id == "2.1" {
-                    "Exercise 2.1 is an experiment: see the exercises guide, then answer its quiz"
-                        .to_string()
+                if grading::exercise(&id).is_none() {
+                    self.status = Some(format!("There is no exercise {id}"));
+                    return;
+                }
+                if let Some(Screen::Exercises(e)) = self.stack.last_mut() {
+                    e.select(&id);
                 } else {
-                    format!(
-                        "Exercise {id}: edit exercises/src/bin/exercise{file}.rs, then run `spinup-tutor check {id}`"
-                    )
-                });
+                    let mut ex = exercises::Exercises::new();
+                    ex.select(&id);
+                    self.stack.push(Screen::Exercises(Box::new(ex)));
+                }
             }
-            // Extension point: when an Experiments screen exists, start the runs there.
-            Action::TryIt(t) => {
-                self.status = Some(match &t.action {
-                    TryAction::Runs(runs) => {
-                        let cmds: Vec<String> = runs.iter().map(|r| r.command_line()).collect();
-                        format!("Run in a shell: {}", cmds.join("  ;  "))
-                    }
-                    TryAction::Exercise(id) => {
-                        return self.apply(Action::Exercise(id.clone()));
-                    }
-                });
+            Action::OpenExercises => {
+                self.stack
+                    .push(Screen::Exercises(Box::new(exercises::Exercises::new())));
             }
+            Action::TryIt(t) => match &t.action {
+                TryAction::Runs(_) => {
+                    let data_dir = self.lab.data_dir.clone();
+                    match experiments::tryit_experiment(&t, &data_dir) {
+                        Ok(exp) => {
+                            let n = exp.runs.len();
+                            let index = self.lab.launch(exp);
+                            self.open_experiments(ExpView::Show(index));
+                            self.status = Some(format!(
+                                "Started “{}”: {n} run{} (s stops, q goes back; runs go on)",
+                                t.title,
+                                if n == 1 { "" } else { "s" }
+                            ));
+                        }
+                        Err(e) => self.status = Some(format!("Cannot start the demo: {e}")),
+                    }
+                }
+                TryAction::Exercise(id) => self.apply(Action::Exercise(id.clone())),
+            },
+            Action::External(e) => self.external = Some(e),
         }
     }
 
+    /// Show the Experiments screen: the one on top if it is already there, else a new one.
+    fn open_experiments(&mut self, view: ExpView) {
+        let on_top = matches!(self.stack.last(), Some(Screen::Experiments(_)));
+        if !on_top {
+            let screen = experiments::Experiments::new(&mut self.lab);
+            self.stack.push(Screen::Experiments(Box::new(screen)));
+        }
+        let mut ctx = ctx!(self);
+        if let Some(Screen::Experiments(e)) = self.stack.last_mut() {
+            e.show(view, &mut ctx);
+        }
+    }
+
+    /// Whether a training run or a check is still going (quitting would end it).
+    pub fn busy(&self) -> bool {
+        self.lab.is_active()
+    }
+
     fn leave_all(&mut self) {
-        let App {
-            stack,
-            course,
-            progress,
-            theme,
-            ..
-        } = self;
-        let mut ctx = Ctx {
-            course,
-            progress,
-            theme,
-        };
-        for s in stack.iter_mut() {
+        let mut ctx = ctx!(self);
+        for s in self.stack.iter_mut() {
             s.leave(&mut ctx);
         }
     }
@@ -411,21 +528,9 @@ impl App {
             height: area.height.saturating_sub(2),
             ..area
         };
-        let App {
-            stack,
-            course,
-            progress,
-            theme,
-            help,
-            status,
-            ..
-        } = self;
-        let mut ctx = Ctx {
-            course,
-            progress,
-            theme,
-        };
-        let Some(screen) = stack.last_mut() else {
+        let mut ctx = ctx!(self);
+        let (theme, course, help, status) = (&self.theme, &self.course, self.help, &self.status);
+        let Some(screen) = self.stack.last_mut() else {
             return;
         };
         screen.layout(body, &mut ctx);
@@ -442,7 +547,7 @@ impl App {
             status.as_deref(),
             theme,
         );
-        if *help {
+        if help {
             help::draw(frame, body, &title, screen.keys(), theme);
         }
     }
@@ -531,15 +636,25 @@ pub fn run() -> anyhow::Result<()> {
         ),
     };
     let mut app = App::new(course, progress, store, Theme::from_env());
+    // Exercises are checked by this same program (`spinup-tutor check ID --json`).
+    app.lab.tutor_exe = std::env::current_exe().ok();
+    app.lab.exercise_state = grading::state_file();
     if let Some(w) = warning {
         app.set_status(w);
     }
 
-    // A panic prints its message only after the terminal is back to normal.
+    // A panic prints its message only after the terminal is back to normal. Panics of the
+    // background threads are caught there and become a run's error message instead, so they
+    // must leave the terminal alone.
     let previous_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        restore_terminal();
-        previous_hook(info);
+        let worker = std::thread::current()
+            .name()
+            .is_some_and(|n| n.starts_with(jobs::WORKER_PREFIX));
+        if !worker {
+            restore_terminal();
+            previous_hook(info);
+        }
     }));
 
     enable_raw_mode()?;
@@ -563,16 +678,81 @@ pub fn run() -> anyhow::Result<()> {
     }
 }
 
+/// Draw, wait for a key (or for news from the background), repeat. A frame is drawn only
+/// when something changed: a key, a resize, a new epoch, or (while work goes on) the clock.
 fn event_loop(
     app: &mut App,
     terminal: &mut Terminal<CrosstermBackend<Stdout>>,
 ) -> anyhow::Result<()> {
+    let mut dirty = true;
+    let mut last_draw = Instant::now();
     while !app.should_quit() {
-        terminal.draw(|f| app.draw(f))?;
-        if event::poll(Duration::from_millis(500))? {
-            let ev = event::read()?;
-            app.handle_event(ev);
+        if let Some(ext) = app.take_external() {
+            let msg = run_external(terminal, &ext);
+            app.set_status(msg);
+            dirty = true;
+        }
+        if dirty {
+            terminal.draw(|f| app.draw(f))?;
+            dirty = false;
+            last_draw = Instant::now();
+        }
+        let busy = app.busy();
+        let wait = if busy { 100 } else { 500 };
+        if event::poll(Duration::from_millis(wait))? {
+            // Take every event already waiting before the next frame (fast typing, the wheel).
+            loop {
+                let ev = event::read()?;
+                app.handle_event(ev);
+                if app.should_quit() || !event::poll(Duration::ZERO)? {
+                    break;
+                }
+            }
+            dirty = true;
+        }
+        if app.tick() {
+            dirty = true;
+        }
+        // Elapsed times and ETAs move with the clock.
+        if busy && last_draw.elapsed() >= Duration::from_secs(1) {
+            dirty = true;
         }
     }
     Ok(())
+}
+
+/// Hand the terminal to another program and take it back; returns a message for the footer.
+fn run_external(
+    terminal: &mut Terminal<CrosstermBackend<Stdout>>,
+    ext: &External,
+) -> String {
+    match ext {
+        External::Editor(path) => {
+            let editor = std::env::var("VISUAL")
+                .ok()
+                .filter(|v| !v.trim().is_empty())
+                .or_else(|| std::env::var("EDITOR").ok().filter(|v| !v.trim().is_empty()))
+                .unwrap_or_else(|| "vi".to_string());
+            // `$EDITOR` may hold arguments, e.g. "code --wait".
+            let words = crate::lessons::split_args(&editor).unwrap_or_default();
+            let Some((program, args)) = words.split_first() else {
+                return "$EDITOR is empty".to_string();
+            };
+            restore_terminal();
+            let status = std::process::Command::new(program)
+                .args(args)
+                .arg(path)
+                .status();
+            let _ = enable_raw_mode();
+            let _ = execute!(stdout(), EnterAlternateScreen, EnableMouseCapture);
+            let _ = terminal.clear();
+            match status {
+                Ok(s) if s.success() => format!("Edited {}; press c to check it", path.display()),
+                Ok(s) => format!("{program} ended with {s}"),
+                Err(e) => format!(
+                    "Could not start the editor `{program}`: {e}. Set $EDITOR, e.g. EDITOR=nano"
+                ),
+            }
+        }
+    }
 }

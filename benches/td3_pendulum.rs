@@ -1,0 +1,31 @@
+//! Wall time of TD3 on native Pendulum-v1, 5 epochs x 4000 steps, seed 0, Spinning Up's defaults
+//! (run: `cargo bench --bench td3_pendulum`).
+//!
+//! The reference is Spinning Up's PyTorch TD3 on this machine: about 129 s for the same run
+//! (6.6 ms per update). The target is at most a third of that.
+
+use std::time::Instant;
+
+use spinup::algos::td3::{td3, Td3Config};
+use spinup::algos::RunOptions;
+
+const PYTORCH_SECONDS: f64 = 129.0;
+
+fn main() -> anyhow::Result<()> {
+    let pendulum = || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("Pendulum-v1")?) };
+    let cfg = Td3Config { epochs: 5, seed: 0, ..Default::default() };
+    let t = Instant::now();
+    let run = td3(&pendulum, &cfg, RunOptions::quiet(None, "td3-bench"))?;
+    let wall = t.elapsed().as_secs_f64();
+
+    // One round of update_every gradient steps every update_every env steps from update_after on.
+    let total = cfg.steps_per_epoch * cfg.epochs;
+    let rounds = (cfg.update_after..total).filter(|t| t % cfg.update_every == 0).count();
+    let updates = rounds * cfg.update_every;
+    let test_ret = run.column("AverageTestEpRet");
+    println!("td3 Pendulum-v1 {}x{} seed 0: {wall:.1} s wall, {updates} updates", cfg.epochs, cfg.steps_per_epoch);
+    println!("  time per update (whole run / updates): {:.2} ms", wall * 1e3 / updates as f64);
+    println!("  ratio to Spinning Up's PyTorch TD3 ({PYTORCH_SECONDS:.0} s): {:.3} (target <= 0.333)", wall / PYTORCH_SECONDS);
+    println!("  AverageTestEpRet by epoch: {test_ret:.1?}");
+    Ok(())
+}

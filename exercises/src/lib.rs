@@ -1,1 +1,0 @@
-//! The learner's crate: one binary per exercise in `src/bin/`.

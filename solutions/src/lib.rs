@@ -1,1 +1,0 @@
-//! Worked solutions with the same API as `exercises/`.

@@ -1,0 +1,747 @@
+//! Grader of exercise 1.3: TD3's computation graph.
+//!
+//! The learner writes `compute_loss_q` (target policy smoothing with clipped noise, clipping
+//! the target action, the clipped double-Q backup with the done mask, and both mean-squared
+//! errors) and `compute_loss_pi`. Grading has two stages:
+//!
+//! 1. On fixed networks and batches, with the target noise supplied by the grader, the
+//!    learner's losses and their gradients must match the reference
+//!    ([`crate::algos::td3::compute_loss_q`] and [`crate::algos::td3::compute_loss_pi`]).
+//!    Each case exercises one part (no noise and no terminal states; terminal states; large
+//!    noise; target actions at the limits; the policy loss), and on a mismatch the grader
+//!    evaluates deliberately wrong variants of the reference to name the part that differs.
+//! 2. A short learning run of TD3 (everything given, the learner's two losses plugged in; see
+//!    [`td3_with_losses`]): hidden sizes [128, 128], episodes capped at 150 steps, 10 epochs, on
+//!    HalfCheetah-v5 when Gymnasium has MuJoCo (bar: 300) or else natively on Pendulum-v1
+//!    (bar: -250). The score is the last epoch's `AverageTestEpRet`.
+
+use std::time::Instant;
+
+use anyhow::bail;
+use candle_core::{Device, Tensor};
+use rand::Rng;
+use rand_distr::{Distribution as _, StandardNormal};
+
+use super::events::{Event, Outcome, Reporter};
+use super::report::{self, format_num, shape_str, Request};
+use crate::algos::td3::{Batch, QInfo, ReplayBuffer, Td3ActorCritic, Td3Config};
+use crate::algos::{check_obs_space, AcKwargs, EnvFn, ProgressBar, RunOptions, RunSummary};
+use crate::env::{Action, Space};
+use crate::logx::EpochLogger;
+use crate::nn::{self, distributions::standard_normal, Activation, Adam, ParamSet};
+
+pub const TITLE: &str = "The TD3 losses";
+
+/// The learning run's settings (Spinning Up's for this exercise).
+pub const HIDDEN: [usize; 2] = [128, 128];
+pub const MAX_EP_LEN: usize = 150;
+pub const EPOCHS: usize = 10;
+
+/// The columns of the live epoch table.
+const COLUMNS: &[&str] = &["Epoch", "AverageEpRet", "AverageTestEpRet", "AverageQ1Vals", "LossPi", "LossQ", "Time"];
+
+/// The exercise binary's `main`: grade the learner's two losses and exit.
+pub fn serve<FQ, FP>(loss_q: FQ, loss_pi: FP) -> !
+where
+    FQ: Fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> candle_core::Result<(Tensor, QInfo)>,
+    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
+{
+    report::serve("1.3", |req, r| grade(&loss_q, &loss_pi, req, r))
+}
+
+/// The environment and the bar of the learning stage: `--env` (with a bar for the ones we
+/// know), else HalfCheetah-v5 with MuJoCo, else Pendulum-v1.
+pub fn env_and_bar(req: &Request) -> (String, Option<f64>) {
+    let name = match &req.env {
+        Some(e) => e.clone(),
+        None => {
+            #[cfg(feature = "gymnasium")]
+            let mujoco = crate::env::gym::mujoco_available().is_ok();
+            #[cfg(not(feature = "gymnasium"))]
+            let mujoco = false;
+            if mujoco {
+                "HalfCheetah-v5".to_string()
+            } else {
+                "Pendulum-v1".to_string()
+            }
+        }
+    };
+    let bar = match name.trim_start_matches("gym:") {
+        "HalfCheetah-v5" | "HalfCheetah-v4" => Some(300.0),
+        "Pendulum-v1" => Some(-250.0),
+        // Episodes are cut at 150 steps; the maximum is 150.
+        "InvertedPendulum-v5" | "InvertedPendulum-v4" | "InvertedPendulum-rs-v0" => Some(149.0),
+        _ => None,
+    };
+    (name, bar)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The reference, and its deliberately wrong variants
+// ---------------------------------------------------------------------------------------------
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Noise {
+    Correct,
+    Unscaled,
+    Unclipped,
+    ClipThenScale,
+    Absent,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ActClip {
+    Limit,
+    Absent,
+    One,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Reduce {
+    Min,
+    Q1,
+    Q2,
+    Max,
+    Mean,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Done {
+    Mask,
+    Absent,
+    Inverted,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Sum {
+    Both,
+    Q1Only,
+    Mean,
+}
+
+/// How the Q loss is computed; the default is the reference.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct QVariant {
+    noise: Noise,
+    act_clip: ActClip,
+    reduce: Reduce,
+    done: Done,
+    gamma: bool,
+    targ_pi: bool,
+    targ_q: bool,
+    sum: Sum,
+    defaults: bool,
+}
+
+const REFERENCE: QVariant = QVariant {
+    noise: Noise::Correct,
+    act_clip: ActClip::Limit,
+    reduce: Reduce::Min,
+    done: Done::Mask,
+    gamma: true,
+    targ_pi: true,
+    targ_q: true,
+    sum: Sum::Both,
+    defaults: false,
+};
+
+/// One wrong variant of the Q loss, with the part it gets wrong and what to do instead.
+struct Mistake {
+    variant: QVariant,
+    part: &'static str,
+    fix: &'static str,
+}
+
+fn q_mistakes() -> Vec<Mistake> {
+    let v = |f: fn(&mut QVariant)| {
+        let mut x = REFERENCE;
+        f(&mut x);
+        x
+    };
+    vec![
+        Mistake { variant: v(|x| x.noise = Noise::Absent), part: "noise", fix: "no smoothing noise reaches the target action: add clip(target_noise * noise, -noise_clip, noise_clip) to pi_targ(s')" },
+        Mistake { variant: v(|x| x.noise = Noise::Unscaled), part: "noise", fix: "the noise is not scaled: the grader hands in noise ~ N(0, 1), multiply it by cfg.target_noise before clipping" },
+        Mistake { variant: v(|x| x.noise = Noise::Unclipped), part: "noise clipping", fix: "the noise is not clipped: clamp target_noise * noise to [-noise_clip, noise_clip]" },
+        Mistake { variant: v(|x| x.noise = Noise::ClipThenScale), part: "noise clipping", fix: "the noise was clipped before it was scaled: scale by target_noise first, then clamp to [-noise_clip, noise_clip]" },
+        Mistake { variant: v(|x| x.act_clip = ActClip::Absent), part: "action clipping", fix: "the noisy target action is not clipped: clamp pi_targ(s') + noise to [-act_limit, act_limit]" },
+        Mistake { variant: v(|x| x.act_clip = ActClip::One), part: "action clipping", fix: "the target action is clipped to [-1, 1]; the limit is ac_targ.pi.act_limit" },
+        Mistake { variant: v(|x| x.reduce = Reduce::Q1), part: "min of the two Qs", fix: "the backup uses Q1_targ only: take the elementwise minimum of Q1_targ and Q2_targ (`minimum`)" },
+        Mistake { variant: v(|x| x.reduce = Reduce::Q2), part: "min of the two Qs", fix: "the backup uses Q2_targ only: take the elementwise minimum of Q1_targ and Q2_targ" },
+        Mistake { variant: v(|x| x.reduce = Reduce::Max), part: "min of the two Qs", fix: "the backup takes the maximum of the two target Qs; clipped double-Q takes the minimum" },
+        Mistake { variant: v(|x| x.reduce = Reduce::Mean), part: "min of the two Qs", fix: "the backup averages the two target Qs; clipped double-Q takes their minimum" },
+        Mistake { variant: v(|x| x.done = Done::Absent), part: "done mask", fix: "terminal transitions still bootstrap: multiply the discounted target Q by (1 - d)" },
+        Mistake { variant: v(|x| x.done = Done::Inverted), part: "done mask", fix: "the mask is inverted: multiply by (1 - d), which is 0 where s' is terminal" },
+        Mistake { variant: v(|x| x.gamma = false), part: "gamma", fix: "the target Q is not discounted: y = r + gamma (1 - d) min Q_targ" },
+        Mistake { variant: v(|x| x.defaults = true), part: "gamma and noise settings", fix: "the default hyperparameters are hard-coded: use cfg.gamma, cfg.target_noise and cfg.noise_clip" },
+        Mistake { variant: v(|x| x.targ_pi = false), part: "target networks", fix: "the target action comes from the main policy: use ac_targ.pi" },
+        Mistake { variant: v(|x| x.targ_q = false), part: "target networks", fix: "the backup uses the main Q-functions: use ac_targ.q1 and ac_targ.q2" },
+        Mistake { variant: v(|x| x.sum = Sum::Q1Only), part: "both MSE losses", fix: "only Q1's loss is returned: loss_q = loss_q1 + loss_q2" },
+        Mistake { variant: v(|x| x.sum = Sum::Mean), part: "both MSE losses", fix: "the two losses are averaged; TD3 adds them: loss_q = loss_q1 + loss_q2" },
+    ]
+}
+
+/// The Q loss computed the way `v` says.
+fn loss_q_variant(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batch, noise: &Tensor, cfg: &Td3Config, v: &QVariant) -> candle_core::Result<Tensor> {
+    let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
+    let (gamma, sigma, c) = if v.defaults { (0.99, 0.2, 0.5) } else { (cfg.gamma, cfg.target_noise, cfg.noise_clip) };
+    let q1 = ac.q1.forward(o, a)?;
+    let q2 = ac.q2.forward(o, a)?;
+    let pi = if v.targ_pi { &ac_targ.pi } else { &ac.pi };
+    let pi_targ = pi.forward(o2)?;
+    let eps = match v.noise {
+        Noise::Correct => (noise * sigma)?.clamp(-c, c)?,
+        Noise::Unscaled => noise.clamp(-c, c)?,
+        Noise::Unclipped => (noise * sigma)?,
+        Noise::ClipThenScale => (noise.clamp(-c, c)? * sigma)?,
+        Noise::Absent => noise.zeros_like()?,
+    };
+    let limit = ac_targ.pi.act_limit;
+    let a2 = match v.act_clip {
+        ActClip::Limit => (pi_targ + eps)?.clamp(-limit, limit)?,
+        ActClip::Absent => (pi_targ + eps)?,
+        ActClip::One => (pi_targ + eps)?.clamp(-1.0, 1.0)?,
+    };
+    let qnet = if v.targ_q { ac_targ } else { ac };
+    let t1 = qnet.q1.forward(o2, &a2)?;
+    let t2 = qnet.q2.forward(o2, &a2)?;
+    let qt = match v.reduce {
+        Reduce::Min => t1.minimum(&t2)?,
+        Reduce::Q1 => t1,
+        Reduce::Q2 => t2,
+        Reduce::Max => t1.maximum(&t2)?,
+        Reduce::Mean => ((t1 + t2)? * 0.5)?,
+    };
+    let mask = match v.done {
+        Done::Mask => d.affine(-1.0, 1.0)?,
+        Done::Absent => d.ones_like()?,
+        Done::Inverted => d.clone(),
+    };
+    let g = if v.gamma { gamma } else { 1.0 };
+    let backup = (r + (mask * g)?.mul(&qt)?)?.detach();
+    let l1 = (&q1 - &backup)?.sqr()?.mean_all()?;
+    let l2 = (&q2 - &backup)?.sqr()?.mean_all()?;
+    match v.sum {
+        Sum::Both => l1 + l2,
+        Sum::Q1Only => Ok(l1),
+        Sum::Mean => (l1 + l2)? * 0.5,
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum PiVariant {
+    Reference,
+    UsesQ2,
+    MinOfQs,
+    Ascent,
+    TargetPolicy,
+    StoredAction,
+    Summed,
+}
+
+fn loss_pi_variant(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batch, v: PiVariant) -> candle_core::Result<Tensor> {
+    let o = &data.obs;
+    let a = match v {
+        PiVariant::TargetPolicy => ac_targ.pi.forward(o)?,
+        PiVariant::StoredAction => data.act.clone(),
+        _ => ac.pi.forward(o)?,
+    };
+    let q = match v {
+        PiVariant::UsesQ2 => ac.q2.forward(o, &a)?,
+        PiVariant::MinOfQs => ac.q1.forward(o, &a)?.minimum(&ac.q2.forward(o, &a)?)?,
+        _ => ac.q1.forward(o, &a)?,
+    };
+    match v {
+        PiVariant::Ascent => q.mean_all(),
+        PiVariant::Summed => q.sum_all()?.neg(),
+        _ => q.mean_all()?.neg(),
+    }
+}
+
+fn pi_fix(v: PiVariant) -> &'static str {
+    match v {
+        PiVariant::Reference => "",
+        PiVariant::UsesQ2 => "the policy loss uses Q2; TD3's policy loss uses Q1 (the second Q-function only serves the target)",
+        PiVariant::MinOfQs => "the policy loss takes the minimum of the two Qs; TD3 uses Q1 alone here (the minimum is for the target)",
+        PiVariant::Ascent => "the sign is flipped: minimise -mean Q1(s, pi(s)) so that gradient descent raises Q",
+        PiVariant::TargetPolicy => "the policy loss evaluates the target policy; use the main policy ac.pi, which is the one being trained",
+        PiVariant::StoredAction => "Q1 is evaluated at the stored action a; it must be at the policy's action pi(s), or no gradient reaches the policy",
+        PiVariant::Summed => "the loss sums over the batch; take the mean",
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Stage 1: fixed networks and batches
+// ---------------------------------------------------------------------------------------------
+
+const OBS_DIM: usize = 3;
+const ACT_DIM: usize = 2;
+const BATCH: usize = 48;
+const ACT_LIMIT: f64 = 2.0;
+
+/// The networks and the configuration of the fixed checks. The target networks have their own
+/// random weights (in training they trail the main ones), so that using the wrong one shows.
+pub struct Fixture {
+    pub ac: Td3ActorCritic,
+    pub ac_targ: Td3ActorCritic,
+    pub cfg: Td3Config,
+}
+
+impl Fixture {
+    pub fn new(seed: u64) -> candle_core::Result<Fixture> {
+        let mut rng = nn::seeded_rng(seed.wrapping_add(1313));
+        let kw = AcKwargs { hidden_sizes: vec![32, 32], activation: Activation::Relu };
+        let ac = Td3ActorCritic::new(OBS_DIM, ACT_DIM, ACT_LIMIT, &kw, &mut rng)?;
+        let ac_targ = Td3ActorCritic::new(OBS_DIM, ACT_DIM, ACT_LIMIT, &kw, &mut rng)?;
+        // The two target Qs close to each other, so that neither is above the other on every
+        // sample: then the minimum differs from Q1, Q2, their maximum and their mean.
+        let near: Vec<f32> = ac_targ.q1.params.flat()?.iter().map(|w| {
+            let z: f32 = StandardNormal.sample(&mut rng);
+            w + 0.05 * z
+        }).collect();
+        ac_targ.q2.params.set_flat(&near)?;
+        // Not the defaults, so that hard-coded values show.
+        let cfg = Td3Config { gamma: 0.9, target_noise: 0.3, noise_clip: 0.4, ..Default::default() };
+        Ok(Fixture { ac, ac_targ, cfg })
+    }
+}
+
+/// One fixed check of the Q loss: a batch, the noise, and what it tests.
+pub struct QCase {
+    pub name: &'static str,
+    pub part: &'static str,
+    pub batch: Batch,
+    pub noise: Tensor,
+}
+
+/// Observation scale, noise scale and fraction of terminal states of each case.
+pub fn q_cases(seed: u64) -> candle_core::Result<Vec<QCase>> {
+    let mut rng = nn::seeded_rng(seed.wrapping_add(77));
+    let mut make = |name, part, obs2_scale: f32, noise_scale: f32, done_frac: f64| -> candle_core::Result<QCase> {
+        let n = BATCH;
+        let normal = |rng: &mut nn::SeededRng, k: usize, s: f32| -> Vec<f32> { (0..k).map(|_| { let z: f32 = StandardNormal.sample(&mut *rng); s * z }).collect() };
+        let obs = normal(&mut rng, n * OBS_DIM, 1.0);
+        let act: Vec<f32> = (0..n * ACT_DIM).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let rew = normal(&mut rng, n, 1.0);
+        let obs2 = normal(&mut rng, n * OBS_DIM, obs2_scale);
+        let done: Vec<f32> = (0..n).map(|_| if rng.random_bool(done_frac) { 1.0 } else { 0.0 }).collect();
+        // Uniform in [-6, 6]: well past the clip limit after scaling.
+        let noise: Vec<f32> = (0..n * ACT_DIM).map(|_| noise_scale * rng.random_range(-6.0f32..6.0)).collect();
+        let batch = Batch::from_slices(&obs, &act, &rew, &obs2, &done).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        Ok(QCase { name, part, batch, noise: Tensor::from_vec(noise, (n, ACT_DIM), &Device::Cpu)? })
+    };
+    Ok(vec![
+        make("Q loss, no noise and no terminal states", "the clipped double-Q backup (gamma, min of the two target Qs, target networks) and the two MSE losses", 1.0, 0.0, 0.0)?,
+        make("Q loss with terminal states", "the done mask", 1.0, 0.0, 0.4)?,
+        make("Q loss with target noise", "target policy smoothing: scaling and clipping the noise", 1.0, 1.0, 0.3)?,
+        make("Q loss with target actions at the limits", "clipping the noisy target action to the action limits", 10.0, 1.0, 0.3)?,
+    ])
+}
+
+fn flat_grad(loss: &Tensor, params: &ParamSet) -> candle_core::Result<Vec<f32>> {
+    params.flat_grad(&loss.backward()?)
+}
+
+/// `Err(message)` when the gradients differ.
+fn compare_grads(got: &[f32], want: &[f32]) -> Result<(), String> {
+    let scale = want.iter().fold(0f32, |m, g| m.max(g.abs())) as f64;
+    let worst = got.iter().zip(want).map(|(a, b)| (*a as f64 - *b as f64).abs()).fold(0.0, f64::max);
+    if got.len() != want.len() || worst > 1e-5 + 2e-3 * scale {
+        return Err(format!("the largest gradient entry differs by {} (largest reference entry {})", format_num(worst), format_num(scale)));
+    }
+    Ok(())
+}
+
+fn scalar(t: &Tensor) -> Result<f64, String> {
+    report::values(t).map_err(|e| e.to_string()).and_then(|v| v.first().copied().ok_or_else(|| "an empty tensor".to_string()))
+}
+
+/// Check the learner's Q loss on one case. `Err` is the message.
+fn check_q_case<FQ>(loss_q: &FQ, fx: &Fixture, case: &QCase) -> Result<(), String>
+where
+    FQ: Fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> candle_core::Result<(Tensor, QInfo)>,
+{
+    let (ac, ac_targ, cfg) = (&fx.ac, &fx.ac_targ, &fx.cfg);
+    let (loss, info) = report::call(|| loss_q(ac, ac_targ, &case.batch, &case.noise, cfg)).map_err(|m| format!("compute_loss_q {m}"))?;
+    if !loss.dims().is_empty() {
+        let hint = match loss.dims() {
+            [a, b] if *a == BATCH && *b == BATCH => " The loss has shape [batch, batch]: two tensors of shapes [batch] and [batch, 1] broadcast against each other. Check the shapes of q1, q2 and the backup; all should be [batch].",
+            _ => " Take the mean of the squared errors over the batch (`mean_all`).",
+        };
+        return Err(format!("loss_q has shape {}, expected a single number (shape []).{hint}", shape_str(loss.dims())));
+    }
+    let got = scalar(&loss)?;
+    let want_t = loss_q_variant(ac, ac_targ, &case.batch, &case.noise, cfg, &REFERENCE).map_err(|e| e.to_string())?;
+    let want = scalar(&want_t)?;
+    if got == 0.0 && want != 0.0 {
+        return Err(format!("loss_q is 0 (the reference is {}): is compute_loss_q still the stub? Write the parts under YOUR CODE HERE.", format_num(want)));
+    }
+    if !report::close(got, want, 1e-4, 1e-6) {
+        let mistakes = q_mistakes();
+        let matches = |v: &QVariant| loss_q_variant(ac, ac_targ, &case.batch, &case.noise, cfg, v).ok().and_then(|t| scalar(&t).ok()).is_some_and(|x| report::close(got, x, 1e-4, 1e-6));
+        if let Some(m) = mistakes.iter().find(|m| matches(&m.variant)) {
+            return Err(format!("loss_q is {}, the reference {}. The part that differs: {}. {}.", format_num(got), format_num(want), m.part, m.fix));
+        }
+        // Two mistakes at once?
+        for (i, a) in mistakes.iter().enumerate() {
+            for b in &mistakes[i + 1..] {
+                let mut v = a.variant;
+                merge(&mut v, &b.variant);
+                if v != a.variant && v != b.variant && matches(&v) {
+                    return Err(format!(
+                        "loss_q is {}, the reference {}. Two parts differ:\n- {}: {}.\n- {}: {}.",
+                        format_num(got),
+                        format_num(want),
+                        a.part,
+                        a.fix,
+                        b.part,
+                        b.fix
+                    ));
+                }
+            }
+        }
+        return Err(format!("loss_q is {}, the reference {}. This case tests {}; compare that part with the TD3 pseudocode.", format_num(got), format_num(want), case.part));
+    }
+    // The Q values reported for logging.
+    let q1 = report::values(&ac.q1.forward(&case.batch.obs, &case.batch.act).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+    if info.q1_vals.len() != BATCH || info.q1_vals.iter().zip(&q1).any(|(a, b)| !report::close(*a as f64, *b, 1e-4, 1e-5)) {
+        return Err("the QInfo's q1_vals are not Q1(s, a) of the batch (keep the given `QInfo { q1_vals, q2_vals }` lines)".into());
+    }
+    // Gradients with respect to the Q-functions' parameters.
+    let params = ac.q_params();
+    let g_got = flat_grad(&loss, &params).map_err(|e| e.to_string())?;
+    let g_want = flat_grad(&want_t, &params).map_err(|e| e.to_string())?;
+    compare_grads(&g_got, &g_want).map_err(|m| {
+        format!("the value of loss_q matches, but its gradient with respect to Q1 and Q2 does not: {m}. Is something detached that should not be (q1, q2), or the backup not detached?")
+    })
+}
+
+/// Copy the non-reference fields of `b` into `a`.
+fn merge(a: &mut QVariant, b: &QVariant) {
+    if b.noise != REFERENCE.noise {
+        a.noise = b.noise;
+    }
+    if b.act_clip != REFERENCE.act_clip {
+        a.act_clip = b.act_clip;
+    }
+    if b.reduce != REFERENCE.reduce {
+        a.reduce = b.reduce;
+    }
+    if b.done != REFERENCE.done {
+        a.done = b.done;
+    }
+    a.gamma &= b.gamma;
+    a.targ_pi &= b.targ_pi;
+    a.targ_q &= b.targ_q;
+    if b.sum != REFERENCE.sum {
+        a.sum = b.sum;
+    }
+    a.defaults |= b.defaults;
+}
+
+fn check_pi<FP>(loss_pi: &FP, fx: &Fixture, batch: &Batch) -> Result<(), String>
+where
+    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
+{
+    let loss = report::call(|| loss_pi(&fx.ac, batch)).map_err(|m| format!("compute_loss_pi {m}"))?;
+    if !loss.dims().is_empty() {
+        return Err(format!("loss_pi has shape {}, expected a single number: take the mean over the batch", shape_str(loss.dims())));
+    }
+    let got = scalar(&loss)?;
+    let want_t = loss_pi_variant(&fx.ac, &fx.ac_targ, batch, PiVariant::Reference).map_err(|e| e.to_string())?;
+    let want = scalar(&want_t)?;
+    if got == 0.0 && want != 0.0 {
+        return Err(format!("loss_pi is 0 (the reference is {}): is compute_loss_pi still the stub?", format_num(want)));
+    }
+    if !report::close(got, want, 1e-4, 1e-6) {
+        use PiVariant::*;
+        for v in [UsesQ2, MinOfQs, Ascent, TargetPolicy, StoredAction, Summed] {
+            if loss_pi_variant(&fx.ac, &fx.ac_targ, batch, v).ok().and_then(|t| scalar(&t).ok()).is_some_and(|x| report::close(got, x, 1e-4, 1e-6)) {
+                return Err(format!("loss_pi is {}, the reference {}: {}.", format_num(got), format_num(want), pi_fix(v)));
+            }
+        }
+        return Err(format!("loss_pi is {}, the reference {}: it should be -mean Q1(s, pi(s)).", format_num(got), format_num(want)));
+    }
+    let params = &fx.ac.pi.params;
+    let g_got = flat_grad(&loss, params).map_err(|e| e.to_string())?;
+    let g_want = flat_grad(&want_t, params).map_err(|e| e.to_string())?;
+    compare_grads(&g_got, &g_want).map_err(|m| format!("the value of loss_pi matches, but its gradient with respect to the policy does not: {m}. The action must come from ac.pi(obs) without detaching it."))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Grading
+// ---------------------------------------------------------------------------------------------
+
+pub fn grade<FQ, FP>(loss_q: &FQ, loss_pi: &FP, req: &Request, r: &Reporter) -> Outcome
+where
+    FQ: Fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> candle_core::Result<(Tensor, QInfo)>,
+    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
+{
+    r.section("Stage 1: your losses on fixed networks and batches");
+    r.info(format!(
+        "networks with hidden sizes [32, 32], act_limit {ACT_LIMIT}, batch {BATCH}; gamma 0.9, target_noise 0.3, noise_clip 0.4; the noise is given"
+    ));
+    let (fx, cases) = match (Fixture::new(req.seed), q_cases(req.seed)) {
+        (Ok(f), Ok(c)) => (f, c),
+        (Err(e), _) | (_, Err(e)) => return Outcome::fail(format!("internal error: cannot build the fixed checks: {e}")),
+    };
+    for case in &cases {
+        if let Err(msg) = check_q_case(loss_q, &fx, case) {
+            r.fail(case.name, msg.clone());
+            return Outcome::fail(format!("{}: {}", case.name, msg.lines().next().unwrap_or("")));
+        }
+        r.pass(case.name, "value and gradients match");
+    }
+    if let Err(msg) = check_pi(loss_pi, &fx, &cases[0].batch) {
+        r.fail("policy loss", msg.clone());
+        return Outcome::fail(format!("policy loss: {msg}"));
+    }
+    r.pass("policy loss", "value and gradient match");
+    if req.quick {
+        return Outcome::pass("stage 1 passes (the learning run was skipped)");
+    }
+
+    let (env_name, bar) = env_and_bar(req);
+    r.section(format!("Stage 2: TD3 with your losses on {env_name}: hidden {HIDDEN:?}, episodes of at most {MAX_EP_LEN} steps, {EPOCHS} epochs"));
+    match bar {
+        Some(b) => r.info(format!("passes when the last epoch's AverageTestEpRet is above {b}")),
+        None => r.info(format!("there is no bar for {env_name}: stage 1 decides, and the curve is for you to judge")),
+    }
+    let cfg = Td3Config {
+        seed: req.seed,
+        epochs: EPOCHS,
+        max_ep_len: MAX_EP_LEN,
+        ac_kwargs: AcKwargs { hidden_sizes: HIDDEN.to_vec(), ..Td3Config::default().ac_kwargs },
+        ..Default::default()
+    };
+    let run = if req.use_soln { "td3 (reference losses)" } else { "td3 with your losses" }.to_string();
+    r.emit(Event::RunStart { run: run.clone(), env: env_name.clone(), epochs: EPOCHS, columns: COLUMNS.iter().map(|s| s.to_string()).collect() });
+    let (hook_r, hook_run) = (r.clone(), run.clone());
+    let mut opts = RunOptions::quiet(None, "ex1_3");
+    opts.hooks.push(Box::new(move |row| hook_r.emit(Event::Epoch { run: hook_run.clone(), row: report::row_of(row) })));
+    let make_env = {
+        let name = env_name.clone();
+        move || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make(&name)?) }
+    };
+    let summary = match report::guard(|| td3_with_losses(&make_env, &cfg, opts, loss_q, loss_pi)) {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => return Outcome::fail(format!("TD3 stopped with an error: {}", report::first_line(&format!("{e:#}")))),
+        Err(msg) => return Outcome::fail(format!("TD3 stopped: {msg}")),
+    };
+    let last = summary.column("AverageTestEpRet").last().copied().unwrap_or(f64::NAN);
+    match bar {
+        Some(b) => {
+            let ok = last > b;
+            r.check("learning: last epoch's AverageTestEpRet", ok, format!("{} (bar {b})", format_num(last)));
+            if ok {
+                Outcome::pass(format!("your losses match the reference and TD3 learns with them: AverageTestEpRet {} after {EPOCHS} epochs.", format_num(last)))
+            } else {
+                Outcome::fail(format!(
+                    "the losses match the reference on the fixed checks, yet the run ended at AverageTestEpRet {} (bar {b}). Runs vary: try another --seed, or compare with `spinup-tutor check 1.3 --use-soln`.",
+                    format_num(last)
+                ))
+            }
+        }
+        None => Outcome::pass(format!("your losses match the reference; the run on {env_name} ended at AverageTestEpRet {}.", format_num(last))),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// TD3 with pluggable losses
+// ---------------------------------------------------------------------------------------------
+
+/// A uniform-random action from a Box.
+fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
+    match space {
+        Space::Box { low, high, .. } => low.iter().zip(high).map(|(l, h)| l + (h - l) * rng.random::<f32>()).collect(),
+        Space::Discrete(_) => vec![0.0],
+    }
+}
+
+/// TD3 exactly as [`crate::algos::td3::td3`] runs it, with the two loss functions supplied by
+/// the caller (exercise 1.3 plugs in the learner's).
+pub fn td3_with_losses<FQ, FP>(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions, compute_loss_q: &FQ, compute_loss_pi: &FP) -> anyhow::Result<RunSummary>
+where
+    FQ: Fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> candle_core::Result<(Tensor, QInfo)>,
+    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
+{
+    cfg.validate()?;
+    let mut logger = opts.logger()?;
+    logger.save_config(&serde_json::to_value(cfg)?)?;
+    nn::single_threaded();
+    let mut rng = nn::seeded_rng(cfg.seed);
+
+    let mut env = env_fn()?;
+    let mut test_env = env_fn()?;
+    let obs_space = env.observation_space().clone();
+    let act_space = env.action_space().clone();
+    let obs_dim = check_obs_space(&obs_space, "td3")?;
+    let (act_dim, act_limit) = nn::box_action(&act_space, "td3").map_err(anyhow::Error::msg)?;
+    if let Space::Box { low, high, .. } = &act_space {
+        if low.iter().chain(high).any(|x| !x.is_finite()) {
+            bail!("td3 needs a bounded action space, but the bounds are low {low:?}, high {high:?}");
+        }
+    }
+
+    // Actor-critic, and target networks starting as exact copies.
+    let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
+    let ac_targ = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
+    let (ac_params, targ_params) = (ac.params(), ac_targ.params());
+    targ_params.copy_from(&ac_params)?;
+    let q_params = ac.q_params();
+
+    let mut replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
+    let mut pi_optimizer = Adam::new(&ac.pi.params, cfg.pi_lr);
+    let mut q_optimizer = Adam::new(&q_params, cfg.q_lr);
+
+    // One Q step, and every `policy_delay`-th time a policy step and the target update.
+    let update = |data: &Batch, timer: usize, pi_opt: &mut Adam, q_opt: &mut Adam, logger: &mut EpochLogger, rng: &mut nn::SeededRng| -> anyhow::Result<()> {
+        let noise = standard_normal(data.act.dims(), rng)?;
+        let (loss_q, q_info) = compute_loss_q(&ac, &ac_targ, data, &noise, cfg)?;
+        if !loss_q.dims().is_empty() {
+            bail!("compute_loss_q returned shape {:?}; the loss must be a single number", loss_q.dims());
+        }
+        let grads = loss_q.backward()?;
+        q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
+        logger.store("LossQ", &[loss_q.to_dtype(candle_core::DType::F64)?.to_scalar::<f64>()?]);
+        logger.store("Q1Vals", &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+        logger.store("Q2Vals", &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+        if timer % cfg.policy_delay == 0 {
+            let loss_pi = compute_loss_pi(&ac, data)?;
+            let grads = loss_pi.backward()?;
+            pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
+            logger.store("LossPi", &[loss_pi.to_dtype(candle_core::DType::F64)?.to_scalar::<f64>()?]);
+            targ_params.polyak_from(&ac_params, cfg.polyak)?;
+        }
+        Ok(())
+    };
+
+    test_env.reset(Some(cfg.seed.wrapping_add(10_000)))?;
+    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> anyhow::Result<()> {
+        for _ in 0..cfg.num_test_episodes {
+            let mut o = test_env.reset(None)?;
+            let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+            loop {
+                let s = test_env.step(&Action::Continuous(ac.act(&o)?))?;
+                ep_ret += s.reward;
+                ep_len += 1;
+                o = s.obs;
+                if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+                    break;
+                }
+            }
+            logger.store("TestEpRet", &[ep_ret]);
+            logger.store("TestEpLen", &[ep_len as f64]);
+        }
+        Ok(())
+    };
+
+    let total_steps = cfg.steps_per_epoch * cfg.epochs;
+    let start_time = Instant::now();
+    let mut o = env.reset(Some(cfg.seed))?;
+    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+    let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
+    for t in 0..total_steps {
+        let a = if t >= cfg.start_steps {
+            let mut a = ac.act(&o)?;
+            for ai in a.iter_mut() {
+                let eps: f64 = StandardNormal.sample(&mut rng);
+                *ai = (*ai as f64 + cfg.act_noise * eps).clamp(-act_limit, act_limit) as f32;
+            }
+            a
+        } else {
+            random_action(&act_space, &mut rng)
+        };
+        let s = env.step(&Action::Continuous(a.clone()))?;
+        ep_ret += s.reward;
+        ep_len += 1;
+        replay_buffer.store(&o, &a, s.reward as f32, &s.obs, s.terminated);
+        o = s.obs;
+        if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+            logger.store("EpRet", &[ep_ret]);
+            logger.store("EpLen", &[ep_len as f64]);
+            o = env.reset(None)?;
+            ep_ret = 0.0;
+            ep_len = 0;
+        }
+        if t >= cfg.update_after && t % cfg.update_every == 0 {
+            for j in 0..cfg.update_every {
+                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
+                update(&batch, j, &mut pi_optimizer, &mut q_optimizer, &mut logger, &mut rng)?;
+            }
+        }
+        bar.set(t % cfg.steps_per_epoch + 1, &format!("epoch {}", t / cfg.steps_per_epoch + 1));
+        if (t + 1) % cfg.steps_per_epoch == 0 {
+            let epoch = (t + 1) / cfg.steps_per_epoch;
+            test_agent(test_env.as_mut(), &mut logger)?;
+            logger.log_value("Epoch", epoch as f64);
+            logger.log_tabular("EpRet", true, false);
+            logger.log_tabular("TestEpRet", true, false);
+            logger.log_tabular("EpLen", false, true);
+            logger.log_tabular("TestEpLen", false, true);
+            logger.log_value("TotalEnvInteracts", (t + 1) as f64);
+            logger.log_tabular("Q1Vals", true, false);
+            logger.log_tabular("Q2Vals", true, false);
+            logger.log_tabular("LossPi", false, true);
+            logger.log_tabular("LossQ", false, true);
+            logger.log_value("Time", start_time.elapsed().as_secs_f64());
+            logger.set_column_order(crate::algos::td3::COLUMNS);
+            logger.dump_tabular()?;
+            if opts.stop_requested() {
+                break;
+            }
+            bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
+        }
+    }
+    Ok(RunSummary { rows: logger.rows.clone() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algos::td3;
+
+    fn ref_q(ac: &Td3ActorCritic, t: &Td3ActorCritic, b: &Batch, n: &Tensor, c: &Td3Config) -> candle_core::Result<(Tensor, QInfo)> {
+        td3::compute_loss_q(ac, t, b, n, c).map_err(|e| candle_core::Error::Msg(e.to_string()))
+    }
+    fn ref_pi(ac: &Td3ActorCritic, b: &Batch) -> candle_core::Result<Tensor> {
+        td3::compute_loss_pi(ac, b).map_err(|e| candle_core::Error::Msg(e.to_string()))
+    }
+
+    #[test]
+    fn the_reference_passes_stage_one() {
+        for seed in 0..3 {
+            let (r, events) = Reporter::collecting();
+            let out = grade(&ref_q, &ref_pi, &Request { seed, quick: true, ..Default::default() }, &r);
+            assert!(out.passed, "seed {seed}: {out:?}\n{:?}", events.lock().unwrap());
+        }
+    }
+
+    #[test]
+    fn the_variant_reference_is_the_reference() {
+        let fx = Fixture::new(0).unwrap();
+        for case in q_cases(0).unwrap() {
+            let a = scalar(&loss_q_variant(&fx.ac, &fx.ac_targ, &case.batch, &case.noise, &fx.cfg, &REFERENCE).unwrap()).unwrap();
+            let b = scalar(&ref_q(&fx.ac, &fx.ac_targ, &case.batch, &case.noise, &fx.cfg).unwrap().0).unwrap();
+            assert!(report::close(a, b, 1e-6, 1e-7), "{}: {a} vs {b}", case.name);
+        }
+    }
+
+    #[test]
+    fn every_mistake_shows_in_some_case_and_is_named_first_there() {
+        let fx = Fixture::new(0).unwrap();
+        let cases = q_cases(0).unwrap();
+        for m in q_mistakes() {
+            // The first case where the mistake changes the loss must name this mistake's part.
+            let v = m.variant;
+            let mistaken = |ac: &Td3ActorCritic, t: &Td3ActorCritic, b: &Batch, n: &Tensor, c: &Td3Config| -> candle_core::Result<(Tensor, QInfo)> {
+                let l = loss_q_variant(ac, t, b, n, c, &v)?;
+                let q1 = ac.q1.forward(&b.obs, &b.act)?.to_vec1::<f32>()?;
+                let q2 = ac.q2.forward(&b.obs, &b.act)?.to_vec1::<f32>()?;
+                Ok((l, QInfo { q1_vals: q1, q2_vals: q2 }))
+            };
+            let failure = cases.iter().find_map(|c| check_q_case(&mistaken, &fx, c).err());
+            let msg = failure.unwrap_or_else(|| panic!("{:?} passes every case", m.variant));
+            assert!(msg.contains(m.fix), "{:?}: {msg}", m.variant);
+        }
+    }
+}

@@ -1,0 +1,68 @@
+//! The progressive hints of `spinup-tutor hint ID`: each call shows one more.
+
+/// The hints of an exercise, gentlest first.
+pub fn hints(id: &str) -> &'static [&'static str] {
+    match id {
+        "1.1" => &[
+            "Write the formula for one dimension first: log N(x; mu, sigma) = -1/2 ((x - mu)/sigma)^2 - log sigma - 1/2 log(2 pi). \
+             Independent dimensions multiply their densities, so their log-densities add up: sum the per-dimension terms over the last axis.",
+            "sigma is exp(log_std). With candle: `let z = x.broadcast_sub(mu)?.broadcast_div(&log_std.exp()?)?;` gives (x - mu)/sigma for every element. \
+             The broadcast_ versions let log_std have shape [dim] while x has shape [batch, dim].",
+            "Per element, -0.5 * (z^2 + 2 log_std + log 2pi): `(z.sqr()? * -0.5)?.broadcast_sub(log_std)?` gives the first two parts. \
+             The constant is the same for every element, so it can be added after summing: k = x.dim(D::Minus1)? dimensions contribute -0.5 * k * LOG_2PI.",
+            "`.sum(D::Minus1)?` sums over the last axis and drops it, giving shape [batch]; `sum_keepdim` would leave [batch, 1]. \
+             `t.affine(1.0, c)?` adds a constant c to every element. Check with `spinup-tutor check 1.1` and read the first mismatching rows.",
+        ],
+        "1.2" => &[
+            "Three pieces: `mlp` stacks Linear layers, `sample` draws a = mu + sigma * z, and the actor combines an mlp for the mean with a \
+             learned log_std vector. The lesson on diagonal Gaussian policies (Part 1, Key concepts) has the picture.",
+            "In `mlp`, `sizes.windows(2)` walks over neighbouring pairs (in, out): one `Linear::new(params, &format!(\"{name}.{j}\"), in, out, rng)?` each. \
+             In `forward`, apply `activation` after every layer except the last, and `output_activation` after the last.",
+            "In `sample`: `let z = standard_normal(self.mu.dims(), rng)?;` then `self.mu.broadcast_add(&z.broadcast_mul(&self.log_std.exp()?)?)`. \
+             Draw the noise from the rng you are given, so a seed repeats a run exactly.",
+            "In the actor: `let log_std = params.add(\"log_std\", vec![-0.5; act_dim], &[act_dim])?;` registers the log std so PPO trains it; \
+             build the mean net with the same `params`: sizes [obs_dim, hidden..., act_dim], output_activation Identity. \
+             `distribution` returns `Box::new(DiagonalGaussian::new(self.mu_net.forward(obs)?, self.log_std.as_tensor().clone()))`.",
+        ],
+        "1.3" => &[
+            "Follow the TD3 pseudocode line by line: a target action a'(s') with clipped noise, then y = r + gamma (1 - d) min(Q1_targ, Q2_targ)(s', a'), \
+             then one mean squared error per Q-function against y, added together.",
+            "The noise you get is plain N(0, 1): scale it by cfg.target_noise and clamp the result to [-cfg.noise_clip, cfg.noise_clip] \
+             (`(noise * cfg.target_noise)?.clamp(-c, c)?`). Add it to `ac_targ.pi.forward(o2)?`, then clamp to [-act_limit, act_limit] with \
+             `act_limit = ac_targ.pi.act_limit`.",
+            "Use the *target* networks for the backup: `ac_targ.q1.forward(o2, &a2)?` and `ac_targ.q2...`, combined with `.minimum(...)`. \
+             `d.affine(-1.0, 1.0)?` is 1 - d. Call `.detach()` on y so that no gradient flows through the target.",
+            "The Q loss is `(&q1 - &backup)?.sqr()?.mean_all()? + (&q2 - &backup)?.sqr()?.mean_all()?`. The policy loss is \
+             `-mean Q1(s, pi(s))`: `ac.q1.forward(o, &ac.pi.forward(o)?)?.mean_all()?.neg()`. Every tensor of the batch has shape [batch]; if a loss is not a \
+             single number, print the shapes with `dims()`.",
+        ],
+        "2.1" => &[
+            "Run the check and look at the plot: compare where the two mean curves end and how wide their shaded bands are.",
+            "train_v_iters is the number of gradient steps on the value function per epoch. With 0, the value network keeps the random weights it \
+             started with, yet it is still used to compute the advantages.",
+            "The advantages are GAE: sums of TD residuals r + gamma V(s') - V(s). A value function that predicts the returns well acts as a \
+             baseline that removes most of the noise of the returns; a random one does not.",
+        ],
+        "2.2" => &[
+            "Run the check and look at the plot first: the bugged and the correct DDPG differ only in how the actor-critic is built. Nothing crashes.",
+            "Compare the bugged actor-critic with what DDPG's loss expects (see the `DdpgModel` trait in src/algos/ddpg.rs: it documents what `q` must \
+             return). Print the shape of what `q` returns with `dims()`.",
+            "DDPG computes backup = r + gamma (1 - d) Q_targ(s', mu_targ(s')) and then mean((Q - backup)^2), with r and d of shape [batch]. \
+             Work out the broadcast: what is [batch, 1] - [batch]?",
+            "The critic's MLP ends in one output unit, so its output has shape [batch, 1]. Squeeze that last axis (`.squeeze(D::Minus1)`) so that q \
+             returns shape [batch]. For the bonus question: in which setting is [B, 1] - [B] the same as the correct [B]-shaped difference?",
+        ],
+        _ => &[],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_exercise_has_three_or_four_hints() {
+        for id in ["1.1", "1.2", "1.3", "2.1", "2.2"] {
+            let n = super::hints(id).len();
+            assert!((3..=4).contains(&n), "{id}: {n} hints");
+        }
+    }
+}

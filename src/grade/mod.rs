@@ -1,0 +1,713 @@
+//! The graded exercises: `spinup-tutor check`, `list`, `hint`, `reset` and `solution`.
+//!
+//! # How a check works
+//!
+//! The learner edits one binary per exercise in `exercises/src/bin/`. Its `main` only hands the
+//! learner's functions to a grader of this module, e.g.
+//! `fn main() { spinup::grade::ex1_1::serve(gaussian_likelihood) }`. `spinup-tutor check 1.1`
+//!
+//! 1. builds that binary with `cargo build --release -p exercises --bin exercise1_1` in the
+//!    workspace (cargo's diagnostics go to the terminal as they are, in colour on a terminal;
+//!    `CARGO_TARGET_DIR` is respected);
+//! 2. runs it with the request (seed, environment) as JSON in the environment variable
+//!    [`report::REQUEST_VAR`]; the binary grades and prints [`events::Event`]s as JSON lines;
+//! 3. renders those events (or passes them on with `--json`), adds the questions of 2.1 and
+//!    2.2, prints `PASSED` or `NOT YET`, and records the result in `exercises.json`
+//!    ([`state`]).
+//!
+//! Exit codes: 0 passed, 1 not yet (or the file does not compile), 2 bad usage.
+//!
+//! Exercise 2.1 has no code and runs entirely inside `spinup-tutor`. The graders can also be
+//! called in-process (`ex1_1::grade(...)` etc.), which is how the tests check every solution and
+//! every stub.
+//!
+//! The workspace holding `exercises/` is `$SPINUP_TUTOR_WORKSPACE` if set, else the source
+//! tree this binary was built from, else the nearest directory above the current one whose
+//! `Cargo.toml` is a workspace with an `exercises` member.
+
+pub mod events;
+pub mod ex1_1;
+pub mod ex1_2;
+pub mod ex1_3;
+pub mod ex2_1;
+pub mod ex2_2;
+pub mod hints;
+pub mod quiz;
+pub mod report;
+pub mod runs;
+pub mod state;
+
+use std::io::{BufRead as _, BufReader, IsTerminal as _, Write as _};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, SystemTime};
+
+use events::{Event, Outcome, Reporter};
+use report::{Request, Terminal};
+
+/// One exercise of problem sets 1 and 2.
+pub struct Exercise {
+    pub id: &'static str,
+    pub title: &'static str,
+    /// The learner's binary (`exercise1_1`), `None` for 2.1 (no code).
+    pub bin: Option<&'static str>,
+    /// The lesson that explains it.
+    pub lesson: &'static str,
+    /// The pristine starting file (kept in `src/grade/stubs/`).
+    pub stub: Option<&'static str>,
+    /// The worked solution, as shown by `spinup-tutor solution`.
+    pub solution: &'static str,
+}
+
+impl Exercise {
+    /// `exercises/src/bin/exercise1_1.rs`, relative to the workspace.
+    pub fn file(&self) -> Option<PathBuf> {
+        self.bin.map(|b| PathBuf::from("exercises/src/bin").join(format!("{b}.rs")))
+    }
+
+    /// `solutions/src/bin/exercise1_1_soln.rs`, relative to the workspace.
+    pub fn solution_file(&self) -> Option<PathBuf> {
+        self.bin.map(|b| PathBuf::from("solutions/src/bin").join(format!("{b}_soln.rs")))
+    }
+}
+
+pub const EXERCISES: &[Exercise] = &[
+    Exercise {
+        id: "1.1",
+        title: ex1_1::TITLE,
+        bin: Some("exercise1_1"),
+        lesson: "rl_intro1_key_concepts.md (Diagonal Gaussian policies)",
+        stub: Some(include_str!("stubs/exercise1_1.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise1_1_soln.rs"),
+    },
+    Exercise {
+        id: "1.2",
+        title: ex1_2::TITLE,
+        bin: Some("exercise1_2"),
+        lesson: "algo_ppo.md, and rl_intro1_key_concepts.md (Diagonal Gaussian policies)",
+        stub: Some(include_str!("stubs/exercise1_2.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise1_2_soln.rs"),
+    },
+    Exercise {
+        id: "1.3",
+        title: ex1_3::TITLE,
+        bin: Some("exercise1_3"),
+        lesson: "algo_td3.md (Key equations, Pseudocode)",
+        stub: Some(include_str!("stubs/exercise1_3.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise1_3_soln.rs"),
+    },
+    Exercise { id: "2.1", title: ex2_1::TITLE, bin: None, lesson: "algo_trpo.md", stub: None, solution: ex2_1::SOLUTION },
+    Exercise {
+        id: "2.2",
+        title: ex2_2::TITLE,
+        bin: Some("exercise2_2"),
+        lesson: "algo_ddpg.md",
+        stub: Some(include_str!("stubs/exercise2_2.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise2_2_soln.rs"),
+    },
+];
+
+/// The exercise with this id (`1.1`; `1_1`, `ex1.1` and `exercise1_1` work too).
+pub fn find(id: &str) -> Option<&'static Exercise> {
+    let t = id.trim().to_ascii_lowercase();
+    let t = t.trim_start_matches("exercise").trim_start_matches("ex").trim_start_matches(['-', '_', ' ']).replace('_', ".");
+    EXERCISES.iter().find(|e| e.id == t)
+}
+
+fn unknown(id: &str) -> String {
+    format!("no exercise '{id}': choose one of {} (see `spinup-tutor list`)", EXERCISES.iter().map(|e| e.id).collect::<Vec<_>>().join(", "))
+}
+
+// ---------------------------------------------------------------------------------------------
+// The workspace
+// ---------------------------------------------------------------------------------------------
+
+/// Whether `dir` is the workspace: its Cargo.toml declares a workspace with an `exercises`
+/// member, and `exercises/Cargo.toml` exists.
+pub fn is_workspace(dir: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(dir.join("Cargo.toml")) else { return false };
+    text.contains("[workspace]") && text.contains("\"exercises\"") && dir.join("exercises/Cargo.toml").is_file()
+}
+
+/// The workspace holding `exercises/` (see the module documentation for the order).
+pub fn workspace_root() -> Result<PathBuf, String> {
+    if let Some(dir) = std::env::var_os("SPINUP_TUTOR_WORKSPACE").filter(|v| !v.is_empty()) {
+        let dir = PathBuf::from(dir);
+        if is_workspace(&dir) {
+            return Ok(dir);
+        }
+        return Err(format!("SPINUP_TUTOR_WORKSPACE is {}, which is not the tutor's workspace (no Cargo.toml with an `exercises` member there)", dir.display()));
+    }
+    let built = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    if is_workspace(&built) {
+        return Ok(built);
+    }
+    if let Ok(cwd) = std::env::current_dir() {
+        if let Some(d) = cwd.ancestors().find(|d| is_workspace(d)) {
+            return Ok(d.to_path_buf());
+        }
+    }
+    Err("cannot find the tutor's workspace (the folder with Cargo.toml, exercises/ and solutions/): run from inside it, or set SPINUP_TUTOR_WORKSPACE".into())
+}
+
+/// The data directory for progress, cached runs and plots.
+pub fn data_dir() -> PathBuf {
+    crate::tui::state::data_dir().unwrap_or_else(|| std::env::temp_dir().join("spinup-tutor"))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Building an exercise
+// ---------------------------------------------------------------------------------------------
+
+/// Why a build gave no binary.
+#[derive(Debug)]
+pub enum BuildError {
+    /// The code does not compile: cargo has shown why.
+    Compile,
+    /// Cargo could not be run, or did not say where the binary is.
+    Cargo(String),
+}
+
+/// Build `bin` of `package` in `workspace` in release mode and return the executable.
+///
+/// Without `json`, cargo's messages and diagnostics go straight to stderr (coloured when stderr
+/// is a terminal); with `json` every line of it becomes a `build` event. Cargo's machine
+/// messages on stdout tell where the executable is, whatever the target directory.
+pub fn build(workspace: &Path, package: &str, bin: &str, json: bool, r: &Reporter) -> Result<PathBuf, BuildError> {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let colour = if !json && std::io::stderr().is_terminal() { "always" } else { "never" };
+    let mut cmd = Command::new(&cargo);
+    cmd.args(["build", "--release", "-p", package, "--bin", bin, "--message-format=json-render-diagnostics", "--color", colour])
+        .current_dir(workspace)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(if json { Stdio::piped() } else { Stdio::inherit() });
+    let mut child = cmd.spawn().map_err(|e| BuildError::Cargo(format!("cannot run {}: {e}", cargo.to_string_lossy())))?;
+    let stderr_thread = child.stderr.take().map(|err| {
+        let r = r.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                r.emit(Event::Build { line });
+            }
+        })
+    });
+    let mut exe = None;
+    if let Some(out) = child.stdout.take() {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            let Ok(msg) = serde_json::from_str::<serde_json::Value>(&line) else { continue };
+            let is_bin = msg["reason"] == "compiler-artifact" && msg["target"]["name"] == bin;
+            if let (true, Some(path)) = (is_bin, msg["executable"].as_str()) {
+                exe = Some(PathBuf::from(path));
+            }
+        }
+    }
+    let status = child.wait().map_err(|e| BuildError::Cargo(format!("cargo did not finish: {e}")))?;
+    if let Some(t) = stderr_thread {
+        let _ = t.join();
+    }
+    if !status.success() {
+        return Err(BuildError::Compile);
+    }
+    exe.ok_or_else(|| BuildError::Cargo(format!("cargo built {bin} but did not say where the executable is")))
+}
+
+/// Run an exercise binary with `req`, passing its events to `r`; its verdict is returned.
+pub fn run_binary(exe: &Path, req: &Request, json: bool, r: &Reporter) -> Outcome {
+    let request = serde_json::to_string(req).unwrap_or_default();
+    let mut child = match Command::new(exe)
+        .env(report::REQUEST_VAR, request)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(if json { Stdio::piped() } else { Stdio::inherit() })
+        .spawn()
+    {
+        Ok(c) => c,
+        Err(e) => return Outcome::fail(format!("cannot start {}: {e}", exe.display())),
+    };
+    let stderr_thread = child.stderr.take().map(|err| {
+        let r = r.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                r.emit(Event::Output { line });
+            }
+        })
+    });
+    let mut verdict = None;
+    if let Some(out) = child.stdout.take() {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            match Event::parse(&line) {
+                Some(Event::Verdict { passed, message }) => verdict = Some(Outcome { passed, message }),
+                Some(e) => r.emit(e),
+                None => r.emit(Event::Output { line }),
+            }
+        }
+    }
+    let status = child.wait();
+    if let Some(t) = stderr_thread {
+        let _ = t.join();
+    }
+    match verdict {
+        Some(v) => v,
+        None => Outcome::fail(format!(
+            "the exercise program ended without a verdict ({}): did it crash? Its output is above.",
+            status.map(|s| s.to_string()).unwrap_or_else(|e| e.to_string())
+        )),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// check
+// ---------------------------------------------------------------------------------------------
+
+/// `spinup-tutor check ID [--use-soln] [--watch] [--seed N] [--env ENV] [--json]`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CheckArgs {
+    /// The exercise: 1.1, 1.2, 1.3, 2.1 or 2.2.
+    pub id: String,
+    /// Run the worked solution through the same check, to see what passing looks like.
+    #[arg(long = "use-soln", alias = "use_soln")]
+    pub use_soln: bool,
+    /// Check again every time the exercise file is saved (Ctrl-C stops).
+    #[arg(long)]
+    pub watch: bool,
+    /// Seed of the random test data and of the training runs.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Environment for the training runs (1.2, 1.3) or the experiments (2.1, 2.2).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Print every event as one JSON line (for the TUI); see `grade::events`.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run `spinup-tutor check`; returns the exit code.
+pub fn check(args: &CheckArgs) -> i32 {
+    let Some(ex) = find(&args.id) else {
+        eprintln!("error: {}", unknown(&args.id));
+        return 2;
+    };
+    if !args.watch {
+        return check_once(ex, args);
+    }
+    let Some(file) = ex.file() else {
+        eprintln!("error: exercise {} has no file to watch; run `spinup-tutor check {}` instead", ex.id, ex.id);
+        return 2;
+    };
+    let path = match workspace_root() {
+        Ok(ws) => ws.join(file),
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    loop {
+        check_once(ex, args);
+        if !args.json {
+            println!("\nwatching {} for changes (Ctrl-C to stop)...", path.display());
+        }
+        wait_for_change(&path);
+        if !args.json && std::io::stdout().is_terminal() {
+            // Clear the screen for the new round.
+            print!("\x1b[2J\x1b[H");
+            let _ = std::io::stdout().flush();
+        }
+    }
+}
+
+fn mtime(path: &Path) -> Option<SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+/// Poll every 300 ms until the file changes, then until it stays unchanged for 300 ms (editors
+/// often write a file in several steps).
+pub fn wait_for_change(path: &Path) {
+    let start = mtime(path);
+    let tick = Duration::from_millis(300);
+    loop {
+        std::thread::sleep(tick);
+        let now = mtime(path);
+        if now != start {
+            let mut last = now;
+            loop {
+                std::thread::sleep(tick);
+                let again = mtime(path);
+                if again == last {
+                    return;
+                }
+                last = again;
+            }
+        }
+    }
+}
+
+fn reporter_for(json: bool) -> Reporter {
+    if json {
+        Reporter::json_stdout()
+    } else {
+        let mut t = Terminal::for_stdout();
+        Reporter::new(move |e| t.render(e))
+    }
+}
+
+fn check_once(ex: &'static Exercise, args: &CheckArgs) -> i32 {
+    let r = reporter_for(args.json);
+    let detail = match (ex.file(), args.use_soln) {
+        (Some(_), true) => format!("the worked solution {} through the same check (your progress is not changed)", ex.solution_file().unwrap_or_default().display()),
+        (Some(f), false) => format!("your file: {}   (lesson: {})", f.display(), ex.lesson),
+        (None, _) => format!("an experiment and three questions, no code   (lesson: {})", ex.lesson),
+    };
+    r.emit(Event::Start { exercise: ex.id.to_string(), title: ex.title.to_string(), detail });
+    let outcome = match ex.id {
+        "2.1" => check_2_1(args, &r),
+        _ => check_code(ex, args, &r),
+    };
+    let passed = outcome.passed;
+    r.emit(Event::Verdict { passed, message: outcome.message.clone() });
+    if !args.use_soln {
+        if let Some(f) = state::StateFile::default_location() {
+            if let Err(e) = f.update(|s| s.checked(ex.id, passed, &outcome.message)) {
+                eprintln!("warning: {e}");
+            }
+        }
+    }
+    i32::from(!passed)
+}
+
+/// Build and run the exercise's binary (1.1, 1.2, 1.3, 2.2).
+fn check_code(ex: &Exercise, args: &CheckArgs, r: &Reporter) -> Outcome {
+    let Some(bin) = ex.bin else { return Outcome::fail("internal error: no binary") };
+    let ws = match workspace_root() {
+        Ok(w) => w,
+        Err(e) => return Outcome::fail(e),
+    };
+    let (package, bin_name) = if args.use_soln { ("solutions", format!("{bin}_soln")) } else { ("exercises", bin.to_string()) };
+    r.section(format!("Building {}", ws.join(if args.use_soln { ex.solution_file() } else { ex.file() }.unwrap_or_default()).display()));
+    let exe = match build(&ws, package, &bin_name, args.json, r) {
+        Ok(e) => e,
+        Err(BuildError::Compile) => {
+            return Outcome::fail(format!(
+                "{} does not compile yet: the compiler's messages above say where and why (the first one matters most).",
+                ex.file().unwrap_or_default().display()
+            ))
+        }
+        Err(BuildError::Cargo(msg)) => return Outcome::fail(msg),
+    };
+    if ex.id == "2.2" {
+        if let Err(e) = experiment_2_2(args, r) {
+            return Outcome::fail(format!("the DDPG experiment stopped: {e:#}"));
+        }
+    }
+    let req = Request { seed: args.seed, env: args.env.clone(), quick: false, use_soln: args.use_soln };
+    let outcome = run_binary(&exe, &req, args.json, r);
+    if ex.id != "2.2" || !outcome.passed {
+        return outcome;
+    }
+    quiz_step(ex2_2::QUESTIONS, args, r, outcome.message)
+}
+
+/// Ask the questions (or, with `--use-soln`, show the answers).
+fn quiz_step(questions: &[quiz::Question], args: &CheckArgs, r: &Reporter, before: String) -> Outcome {
+    r.section("Questions");
+    if args.use_soln {
+        r.info(quiz::answer_key(questions));
+        return Outcome::pass(format!("{before} (the answers are shown above)"));
+    }
+    let stdin = std::io::stdin();
+    let mut input = stdin.lock();
+    let right = quiz::ask(questions, &mut input, r);
+    if right == questions.len() {
+        Outcome::pass(format!("{before} All {right} answers are right."))
+    } else {
+        Outcome::fail(format!(
+            "{right} of {} answers are right. Think it over (`spinup-tutor hint` helps) and run the check again: the runs are cached, so it starts with the questions.",
+            questions.len()
+        ))
+    }
+}
+
+fn mujoco() -> bool {
+    #[cfg(feature = "gymnasium")]
+    {
+        crate::env::gym::mujoco_available().is_ok()
+    }
+    #[cfg(not(feature = "gymnasium"))]
+    {
+        false
+    }
+}
+
+fn colour(args: &CheckArgs) -> bool {
+    !args.json && std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none()
+}
+
+/// Run (or reuse) the runs of an experiment, then plot them.
+fn run_and_plot(exp: &runs::Experiment, legend: &[String], title: &str, args: &CheckArgs, r: &Reporter, train: &(dyn Fn(&runs::RunSpec, crate::algos::RunOptions) -> anyhow::Result<crate::algos::RunSummary> + Sync)) -> anyhow::Result<()> {
+    let data = data_dir();
+    exp.run_missing(&data, runs::threads(), r, train)?;
+    let fig = exp.figure(&data, legend)?;
+    let png = exp.dir(&data).join("plot.png");
+    let chart = runs::publish(&fig, &png, title, r, colour(args))?;
+    if !args.json {
+        println!("{chart}");
+    }
+    for (g, v) in exp.final_performance(&data, 5)? {
+        r.info(format!("{g}: mean performance over the last 5 epochs and the 3 seeds: {}", report::format_num(v)));
+    }
+    Ok(())
+}
+
+fn check_2_1(args: &CheckArgs, r: &Reporter) -> Outcome {
+    let s = ex2_1::setting(args.env.as_deref(), args.env.is_none() && mujoco());
+    let exp = ex2_1::experiment(&s);
+    r.section(format!(
+        "TRPO on {} with train_v_iters 0 and 80, seeds {:?}, {} epochs of {} steps",
+        s.env, s.seeds, s.epochs, s.steps_per_epoch
+    ));
+    if s.env.contains("Hopper") && !exp.is_cached(&data_dir()) {
+        r.info("this is Spinning Up's setting: six long runs (an hour or more). For a quick version use `--env CartPole-v1`.");
+    }
+    let legend: Vec<String> = s.v_iters.iter().map(|v| format!("train_v_iters={v}")).collect();
+    let train = |run: &runs::RunSpec, opts: crate::algos::RunOptions| ex2_1::train(&s, run, opts);
+    if let Err(e) = run_and_plot(&exp, &legend, "TRPO: train_v_iters 0 vs 80", args, r, &train) {
+        return Outcome::fail(format!("the TRPO experiment stopped: {e:#}"));
+    }
+    quiz_step(ex2_1::QUESTIONS, args, r, "You have seen what the value function does for TRPO.".into())
+}
+
+fn experiment_2_2(args: &CheckArgs, r: &Reporter) -> anyhow::Result<()> {
+    let s = ex2_2::setting(args.env.as_deref(), args.env.is_none() && mujoco());
+    let exp = ex2_2::experiment(&s);
+    r.section(format!(
+        "DDPG on {} with the bugged and the correct actor-critic, seeds {:?}, {} epochs of {} steps, hidden {:?}, batch {}",
+        s.env, s.seeds, s.cfg.epochs, s.cfg.steps_per_epoch, s.cfg.ac_kwargs.hidden_sizes, s.cfg.batch_size
+    ));
+    let legend: Vec<String> = ex2_2::GROUPS.iter().map(|g| g.to_string()).collect();
+    let train = |run: &runs::RunSpec, opts: crate::algos::RunOptions| ex2_2::train(&s, run, opts);
+    run_and_plot(&exp, &legend, "DDPG: bugged vs correct actor-critic", args, r, &train)
+}
+
+// ---------------------------------------------------------------------------------------------
+// list, hint, reset, solution
+// ---------------------------------------------------------------------------------------------
+
+/// Not started, attempted or passed.
+pub fn status(ex: &Exercise, rec: &state::Record, workspace: Option<&Path>) -> &'static str {
+    if rec.passed {
+        return "passed";
+    }
+    let edited = match (workspace, ex.file(), ex.stub) {
+        (Some(ws), Some(f), Some(stub)) => std::fs::read_to_string(ws.join(f)).is_ok_and(|t| t != stub),
+        _ => false,
+    };
+    if rec.checks > 0 || edited {
+        "attempted"
+    } else {
+        "not started"
+    }
+}
+
+/// `spinup-tutor list`.
+pub fn list() -> i32 {
+    let st = state::StateFile::default_location().map(|f| f.load()).unwrap_or_default();
+    let ws = workspace_root().ok();
+    println!("{:<5} {:<34} {:<12} file", "id", "exercise", "status");
+    for ex in EXERCISES {
+        let rec = st.record(ex.id);
+        let file = ex.file().map(|f| f.display().to_string()).unwrap_or_else(|| "(no code: an experiment and questions)".into());
+        println!("{:<5} {:<34} {:<12} {file}", ex.id, ex.title, status(ex, &rec, ws.as_deref()));
+    }
+    println!("\nspinup-tutor check ID grades one; spinup-tutor hint ID gives a nudge.");
+    0
+}
+
+/// `spinup-tutor hint ID`: the hints so far plus one more.
+pub fn hint(id: &str) -> i32 {
+    let Some(ex) = find(id) else {
+        eprintln!("error: {}", unknown(id));
+        return 2;
+    };
+    let all = hints::hints(ex.id);
+    let file = state::StateFile::default_location();
+    let shown = file.as_ref().map(|f| f.load().record(ex.id).hints_shown).unwrap_or(0);
+    let n = (shown + 1).min(all.len());
+    for (i, h) in all.iter().take(n).enumerate() {
+        println!("Hint {} of {} for exercise {}:\n{}\n", i + 1, all.len(), ex.id, wrap(h, 96));
+    }
+    if shown >= all.len() {
+        println!("That was the last hint. `spinup-tutor solution {}` shows the worked solution once you pass (or with --force).", ex.id);
+    }
+    if let Some(f) = file {
+        if let Err(e) = f.update(|s| s.record_mut(ex.id).hints_shown = n) {
+            eprintln!("warning: {e}");
+        }
+    }
+    0
+}
+
+fn wrap(text: &str, width: usize) -> String {
+    let mut out = String::new();
+    let mut line = String::new();
+    for word in text.split_whitespace() {
+        if !line.is_empty() && line.len() + 1 + word.len() > width {
+            out.push_str(&line);
+            out.push('\n');
+            line.clear();
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    out.push_str(&line);
+    out
+}
+
+/// `spinup-tutor reset ID [--yes]`: put the starting file back, keeping a backup.
+pub fn reset(id: &str, yes: bool) -> i32 {
+    let Some(ex) = find(id) else {
+        eprintln!("error: {}", unknown(id));
+        return 2;
+    };
+    let (Some(file), Some(stub)) = (ex.file(), ex.stub) else {
+        eprintln!("error: exercise {} has no code to reset", ex.id);
+        return 2;
+    };
+    let ws = match workspace_root() {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let input = std::io::stdin();
+    let tty = input.is_terminal();
+    reset_in(&ws, &file, stub, yes, tty, &mut input.lock())
+}
+
+/// The work of [`reset`], with the workspace and the answer source given (for tests).
+/// Without `yes`, a `y` from `input` confirms; a non-terminal or end of input means No.
+pub fn reset_in(ws: &Path, file: &Path, stub: &str, yes: bool, input_is_tty: bool, input: &mut dyn std::io::BufRead) -> i32 {
+    let path = ws.join(file);
+    let current = std::fs::read_to_string(&path).ok();
+    if current.as_deref() == Some(stub) {
+        println!("{} is already the starting version; nothing to do.", file.display());
+        return 0;
+    }
+    if !yes {
+        if !input_is_tty {
+            println!("Not reset: confirmation needs a terminal (or add --yes).");
+            return 1;
+        }
+        print!("Replace {} with the starting version? Your version is kept in exercises/.backup/. [y/N] ", file.display());
+        let _ = std::io::stdout().flush();
+        let mut answer = String::new();
+        let confirmed = input.read_line(&mut answer).is_ok_and(|n| n > 0) && matches!(answer.trim().to_ascii_lowercase().as_str(), "y" | "yes");
+        if !confirmed {
+            println!("Not reset.");
+            return 1;
+        }
+    }
+    if let Some(text) = current {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S");
+        let backup = ws.join("exercises/.backup").join(format!("{name}.{stamp}"));
+        if let Err(e) = crate::logx::write_atomic(&backup, text.as_bytes()) {
+            eprintln!("error: cannot keep a backup at {}: {e}; nothing was changed", backup.display());
+            return 1;
+        }
+        println!("Your version is saved as {}.", backup.display());
+    }
+    if let Err(e) = crate::logx::write_atomic(&path, stub.as_bytes()) {
+        eprintln!("error: cannot write {}: {e}", path.display());
+        return 1;
+    }
+    println!("{} is back to its starting version.", file.display());
+    0
+}
+
+/// `spinup-tutor solution ID [--force]`.
+pub fn solution(id: &str, force: bool) -> i32 {
+    let Some(ex) = find(id) else {
+        eprintln!("error: {}", unknown(id));
+        return 2;
+    };
+    let passed = state::StateFile::default_location().is_some_and(|f| f.load().record(ex.id).passed);
+    if !passed && !force {
+        println!(
+            "The solution of exercise {} opens once you pass it (`spinup-tutor check {}`). To see it now anyway: `spinup-tutor solution {} --force`.",
+            ex.id, ex.id, ex.id
+        );
+        return 1;
+    }
+    if let Some(f) = ex.solution_file() {
+        println!("// {}\n", f.display());
+    }
+    print!("{}", ex.solution);
+    match ex.id {
+        "2.1" => print!("\nThe questions of the check:\n\n{}", quiz::answer_key(ex2_1::QUESTIONS)),
+        "2.2" => print!("\nThe questions of the check:\n\n{}", quiz::answer_key(ex2_2::QUESTIONS)),
+        _ => {}
+    }
+    0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_are_found_in_several_spellings() {
+        for s in ["1.1", "1_1", "ex1.1", "exercise1_1", " 1.1 "] {
+            assert_eq!(find(s).map(|e| e.id), Some("1.1"), "{s}");
+        }
+        assert!(find("3.1").is_none());
+        assert!(unknown("3.1").contains("1.1, 1.2, 1.3, 2.1, 2.2"));
+    }
+
+    #[test]
+    fn the_source_tree_is_a_workspace() {
+        assert!(is_workspace(Path::new(env!("CARGO_MANIFEST_DIR"))));
+        assert!(!is_workspace(&Path::new(env!("CARGO_MANIFEST_DIR")).join("src")));
+    }
+
+    #[test]
+    fn reset_keeps_a_backup_and_needs_confirmation() {
+        let ws = tempfile::tempdir().unwrap();
+        let file = Path::new("exercises/src/bin/exercise1_1.rs");
+        std::fs::create_dir_all(ws.path().join("exercises/src/bin")).unwrap();
+        std::fs::write(ws.path().join(file), "my work").unwrap();
+        // Not a terminal: No.
+        assert_eq!(reset_in(ws.path(), file, "stub", false, false, &mut "y\n".as_bytes()), 1);
+        // End of input: No.
+        assert_eq!(reset_in(ws.path(), file, "stub", false, true, &mut "".as_bytes()), 1);
+        assert_eq!(reset_in(ws.path(), file, "stub", false, true, &mut "n\n".as_bytes()), 1);
+        assert_eq!(std::fs::read_to_string(ws.path().join(file)).unwrap(), "my work");
+        // Yes.
+        assert_eq!(reset_in(ws.path(), file, "stub", false, true, &mut "y\n".as_bytes()), 0);
+        assert_eq!(std::fs::read_to_string(ws.path().join(file)).unwrap(), "stub");
+        let backups: Vec<_> = std::fs::read_dir(ws.path().join("exercises/.backup")).unwrap().map(|e| e.unwrap().path()).collect();
+        assert_eq!(backups.len(), 1);
+        assert_eq!(std::fs::read_to_string(&backups[0]).unwrap(), "my work");
+        assert!(backups[0].file_name().unwrap().to_string_lossy().starts_with("exercise1_1.rs."));
+        // Already the stub.
+        assert_eq!(reset_in(ws.path(), file, "stub", true, false, &mut "".as_bytes()), 0);
+    }
+
+    #[test]
+    fn status_follows_checks_and_edits() {
+        let ex = find("1.1").unwrap();
+        let mut rec = state::Record::default();
+        assert_eq!(status(ex, &rec, None), "not started");
+        rec.checks = 1;
+        assert_eq!(status(ex, &rec, None), "attempted");
+        rec.passed = true;
+        assert_eq!(status(ex, &rec, None), "passed");
+    }
+
+    #[test]
+    fn wrap_breaks_long_lines() {
+        let w = wrap("aaa bbb ccc ddd", 7);
+        assert_eq!(w, "aaa bbb\nccc ddd");
+    }
+}

@@ -1,0 +1,273 @@
+//! The whole MLP as one autodiff operation, forward and backward written by hand.
+//!
+//! Composed from candle's primitive ops, a batch-4000 MLP step allocates and accumulates a
+//! gradient tensor for every intermediate result; with small layers that bookkeeping costs more
+//! than the matrix products. This op keeps every layer's output a_j from the forward pass and runs
+//! backpropagation directly:
+//!
+//!   forward:  z_{j+1} = a_j W_j + b_j,   a_{j+1} = f(z_{j+1})        (a_0 = x)
+//!   backward: d_{j+1} = dL/da_{j+1} * f'(z_{j+1}),
+//!             dL/dW_j = a_j^T d_{j+1},   dL/db_j = sum over rows of d_{j+1},
+//!             dL/da_j = d_{j+1} W_j^T
+//!
+//! f' is computed from the layer's output a = f(z) for every supported activation (tanh:
+//! 1 - a^2; relu: [a > 0]; sigmoid: a(1 - a); elu: a + 1 below 0; softplus: 1 - e^{-a}), so
+//! only outputs are kept. The parameters of all layers live in one flat vector, layer by layer
+//! (W_j row-major [in, out], then b_j). Tests compare both passes with the same network built from
+//! candle's ops and with central finite differences.
+
+use std::sync::Mutex;
+
+use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
+use gemm::{gemm, Parallelism};
+
+use super::act::tanh_slice;
+use super::Activation;
+
+/// Offsets of each layer's W and b in the flat parameter vector.
+pub fn layer_offsets(sizes: &[usize]) -> Vec<(usize, usize)> {
+    let mut at = 0;
+    sizes
+        .windows(2)
+        .map(|w| {
+            let (wo, bo) = (at, at + w[0] * w[1]);
+            at = bo + w[1];
+            (wo, bo)
+        })
+        .collect()
+}
+
+pub fn num_params(sizes: &[usize]) -> usize {
+    sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+}
+
+pub struct MlpOp {
+    pub sizes: Vec<usize>,
+    pub activation: Activation,
+    pub output_activation: Activation,
+    /// a_1 .. a_L from the forward pass, for the backward pass.
+    outputs: Mutex<Vec<Vec<f32>>>,
+}
+
+impl MlpOp {
+    pub fn new(sizes: Vec<usize>, activation: Activation, output_activation: Activation) -> MlpOp {
+        MlpOp { sizes, activation, output_activation, outputs: Mutex::new(Vec::new()) }
+    }
+
+    fn act_of(&self, layer: usize) -> Activation {
+        if layer + 2 == self.sizes.len() {
+            self.output_activation
+        } else {
+            self.activation
+        }
+    }
+}
+
+fn apply_act(act: Activation, z: &mut [f32]) {
+    match act {
+        Activation::Identity => {}
+        Activation::Tanh => {
+            let src = z.to_vec();
+            tanh_slice(&src, z);
+        }
+        Activation::Relu => z.iter_mut().for_each(|v| *v = v.max(0.0)),
+        Activation::LeakyRelu => z.iter_mut().for_each(|v| *v = if *v > 0.0 { *v } else { 0.01 * *v }),
+        Activation::Sigmoid => z.iter_mut().for_each(|v| *v = 1.0 / (1.0 + (-*v).exp())),
+        Activation::Elu => z.iter_mut().for_each(|v| *v = if *v > 0.0 { *v } else { v.exp_m1() }),
+        Activation::Softplus => z.iter_mut().for_each(|v| *v = v.max(0.0) + (-v.abs()).exp().ln_1p()),
+    }
+}
+
+/// d <- d * f'(z), with f'(z) expressed through a = f(z).
+fn mul_act_grad(act: Activation, a: &[f32], d: &mut [f32]) {
+    let zip = d.iter_mut().zip(a);
+    match act {
+        Activation::Identity => {}
+        Activation::Tanh => zip.for_each(|(g, a)| *g *= 1.0 - a * a),
+        Activation::Relu => zip.for_each(|(g, a)| *g = if *a > 0.0 { *g } else { 0.0 }),
+        Activation::LeakyRelu => zip.for_each(|(g, a)| *g *= if *a > 0.0 { 1.0 } else { 0.01 }),
+        Activation::Sigmoid => zip.for_each(|(g, a)| *g *= a * (1.0 - a)),
+        Activation::Elu => zip.for_each(|(g, a)| *g *= if *a > 0.0 { 1.0 } else { a + 1.0 }),
+        Activation::Softplus => zip.for_each(|(g, a)| *g *= -(-a).exp_m1()),
+    }
+}
+
+/// dst[m, n] = (acc ? dst : 0) + lhs[m, k] * rhs[k, n], all row-major unless transposed.
+#[allow(clippy::too_many_arguments)]
+fn matmul(dst: &mut [f32], acc: bool, lhs: &[f32], lhs_t: bool, rhs: &[f32], rhs_t: bool, m: usize, n: usize, k: usize) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        if !acc {
+            dst.iter_mut().for_each(|v| *v = 0.0);
+        }
+        return;
+    }
+    // Strides (column, row) of lhs as an [m, k] matrix and rhs as a [k, n] matrix.
+    let (lcs, lrs) = if lhs_t { (m as isize, 1) } else { (1, k as isize) };
+    let (rcs, rrs) = if rhs_t { (k as isize, 1) } else { (1, n as isize) };
+    debug_assert!(dst.len() >= m * n && lhs.len() >= m * k && rhs.len() >= k * n);
+    // SAFETY: the slices hold at least m*n, m*k and k*n elements laid out with these strides.
+    unsafe {
+        gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            acc,
+            lhs.as_ptr(),
+            lcs,
+            lrs,
+            rhs.as_ptr(),
+            rcs,
+            rrs,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            Parallelism::None,
+        )
+    }
+}
+
+fn contiguous<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [f32]> {
+    let CpuStorage::F32(v) = s else { candle_core::bail!("fused mlp: {what} must be f32") };
+    let Some((a, b)) = l.contiguous_offsets() else { candle_core::bail!("fused mlp: {what} must be contiguous") };
+    Ok(&v[a..b])
+}
+
+impl CustomOp2 for MlpOp {
+    fn name(&self) -> &'static str {
+        "fused-mlp"
+    }
+
+    fn cpu_fwd(&self, xs: &CpuStorage, xl: &Layout, ps: &CpuStorage, pl: &Layout) -> Result<(CpuStorage, Shape)> {
+        let x = contiguous(xs, xl, "input")?;
+        let p = contiguous(ps, pl, "parameters")?;
+        let n0 = self.sizes[0];
+        let dims = xl.dims();
+        if dims.len() != 2 || dims[1] != n0 {
+            candle_core::bail!("fused mlp: input of shape {dims:?}, the network takes [batch, {n0}]");
+        }
+        if p.len() != num_params(&self.sizes) {
+            candle_core::bail!("fused mlp: {} parameters, sizes {:?} need {}", p.len(), self.sizes, num_params(&self.sizes));
+        }
+        let batch = dims[0];
+        let mut outputs: Vec<Vec<f32>> = Vec::with_capacity(self.sizes.len() - 1);
+        for (j, (wo, bo)) in layer_offsets(&self.sizes).into_iter().enumerate() {
+            let (fan_in, fan_out) = (self.sizes[j], self.sizes[j + 1]);
+            let a_prev: &[f32] = if j == 0 { x } else { outputs[j - 1].as_slice() };
+            // z = a_prev W + b: start from b in every row, then accumulate the product.
+            let b = &p[bo..bo + fan_out];
+            let mut z: Vec<f32> = Vec::with_capacity(batch * fan_out);
+            for _ in 0..batch {
+                z.extend_from_slice(b);
+            }
+            matmul(&mut z, true, a_prev, false, &p[wo..bo], false, batch, fan_out, fan_in);
+            apply_act(self.act_of(j), &mut z);
+            outputs.push(z);
+        }
+        let y = outputs.last().cloned().unwrap_or_default();
+        let out_dim = *self.sizes.last().unwrap_or(&0);
+        if let Ok(mut cache) = self.outputs.lock() {
+            *cache = outputs;
+        }
+        Ok((CpuStorage::F32(y), Shape::from((batch, out_dim))))
+    }
+
+    fn bwd(&self, x: &Tensor, params: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let outputs = self.outputs.lock().map_err(|_| candle_core::Error::Msg("fused mlp: poisoned cache".into()))?;
+        let xv = x.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let pv = params.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let mut d = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let batch = x.dims()[0];
+        let offsets = layer_offsets(&self.sizes);
+        let mut dp = vec![0f32; pv.len()];
+        let layers = self.sizes.len() - 1;
+        for j in (0..layers).rev() {
+            let (fan_in, fan_out) = (self.sizes[j], self.sizes[j + 1]);
+            let (wo, bo) = offsets[j];
+            mul_act_grad(self.act_of(j), &outputs[j], &mut d);
+            let a_prev: &[f32] = if j == 0 { &xv } else { outputs[j - 1].as_slice() };
+            // dW = a_prev^T d, db = column sums of d.
+            matmul(&mut dp[wo..bo], false, a_prev, true, &d, false, fan_in, fan_out, batch);
+            let db = &mut dp[bo..bo + fan_out];
+            for row in d.chunks_exact(fan_out) {
+                for (s, g) in db.iter_mut().zip(row) {
+                    *s += g;
+                }
+            }
+            // dL/da_prev = d W^T.
+            let mut d_prev = vec![0f32; batch * fan_in];
+            matmul(&mut d_prev, false, &d, false, &pv[wo..bo], true, batch, fan_in, fan_out);
+            d = d_prev;
+        }
+        let dx = Tensor::from_vec(d, x.shape(), x.device())?;
+        let dparams = Tensor::from_vec(dp, params.shape(), params.device())?;
+        Ok((Some(dx), Some(dparams)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{seeded_rng, Mlp, ParamSet};
+    use candle_core::{Device, Var};
+
+    fn check(act: Activation, out: Activation) {
+        let mut ps = ParamSet::new();
+        let mut rng = seeded_rng(1);
+        let mlp = Mlp::new(&mut ps, "m", &[3, 5, 4, 2], act, out, &mut rng).unwrap();
+        let xv: Vec<f32> = (0..18).map(|i| ((i * 7 % 13) as f32 - 6.0) / 3.0).collect();
+        let x = Var::from_tensor(&Tensor::from_vec(xv.clone(), (6, 3), &Device::Cpu).unwrap()).unwrap();
+        let w = Tensor::from_vec((0..12).map(|i| (i % 5) as f32 - 2.0).collect::<Vec<f32>>(), (6, 2), &Device::Cpu).unwrap();
+        let loss = |y: Tensor| (y * &w).unwrap().sum_all().unwrap();
+
+        // Same values and gradients as candle's own ops.
+        let fused = loss(mlp.forward(x.as_tensor()).unwrap());
+        let plain = loss(mlp.forward_unfused(x.as_tensor()).unwrap());
+        let (fv, pv) = (fused.to_scalar::<f32>().unwrap(), plain.to_scalar::<f32>().unwrap());
+        assert!((fv - pv).abs() < 1e-4 * (1.0 + pv.abs()), "{act}: {fv} vs {pv}");
+        let gf = fused.backward().unwrap();
+        let gp = plain.backward().unwrap();
+        let (dpf, dpp) = (ps.flat_grad(&gf).unwrap(), ps.flat_grad(&gp).unwrap());
+        for (a, b) in dpf.iter().zip(&dpp) {
+            assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{act}: dparam {a} vs {b}");
+        }
+        let dxf = gf.get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let dxp = gp.get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        for (a, b) in dxf.iter().zip(&dxp) {
+            assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{act}: dx {a} vs {b}");
+        }
+
+        // Central finite differences on every parameter.
+        let theta = ps.flat().unwrap();
+        let h = 1e-2f32;
+        let eval = |t: &[f32]| -> f64 {
+            ps.set_flat(t).unwrap();
+            loss(mlp.forward(x.as_tensor()).unwrap()).to_scalar::<f32>().unwrap() as f64
+        };
+        for i in 0..theta.len() {
+            let mut p = theta.clone();
+            let mut m = theta.clone();
+            p[i] += h;
+            m[i] -= h;
+            let fd = (eval(&p) - eval(&m)) / (2.0 * h as f64);
+            assert!((fd - dpf[i] as f64).abs() < 5e-3 * (1.0 + fd.abs()), "{act}: param {i}: fd {fd} vs {}", dpf[i]);
+        }
+        ps.set_flat(&theta).unwrap();
+    }
+
+    #[test]
+    fn fused_mlp_matches_candle_and_finite_differences() {
+        check(Activation::Tanh, Activation::Identity);
+        check(Activation::Relu, Activation::Tanh);
+        check(Activation::Elu, Activation::Identity);
+        check(Activation::Sigmoid, Activation::Softplus);
+        check(Activation::LeakyRelu, Activation::Identity);
+    }
+}

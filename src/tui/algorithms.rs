@@ -1,0 +1,338 @@
+//! The algorithms screen: the six reference algorithms and the two simple policy gradients of
+//! Part 3, each with its lesson, its hyperparameters and a "run it" that opens the Experiments
+//! form preset with its defaults.
+
+use crossterm::event::{KeyCode, KeyEvent, MouseEvent, MouseEventKind};
+use ratatui::layout::Rect;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Borders, Paragraph, Wrap};
+use ratatui::Frame;
+
+use super::widgets::{pad, truncate};
+use super::{Action, Ctx, ExpView};
+use crate::lessons::{scan_lesson, Course};
+
+pub const KEYS: &[(&str, &str)] = &[
+    ("↑ ↓  j k", "move the selection"),
+    ("Enter  l  →", "read the algorithm's lesson"),
+    ("r", "run it: the Experiments form with its defaults"),
+    ("PgUp PgDn", "scroll the details"),
+    ("/", "find an algorithm by name"),
+    ("q  Esc  h  ←", "back"),
+];
+
+pub const FOOTER: &[(&str, &str)] = &[
+    ("↑↓", "move"),
+    ("Enter", "lesson"),
+    ("r", "run it"),
+    ("q", "back"),
+];
+
+/// What the list says about each algorithm.
+pub struct Info {
+    pub algo: &'static str,
+    pub name: &'static str,
+    pub kind: &'static str,
+    pub actions: &'static str,
+    /// The lesson file, and a word of the heading to open it at.
+    pub lesson: &'static str,
+    pub heading: Option<&'static str>,
+}
+
+pub const INFO: &[Info] = &[
+    Info {
+        algo: "vpg",
+        name: "Vanilla Policy Gradient",
+        kind: "on-policy",
+        actions: "discrete or continuous",
+        lesson: "algo_vpg.md",
+        heading: None,
+    },
+    Info {
+        algo: "trpo",
+        name: "Trust Region Policy Optimization",
+        kind: "on-policy",
+        actions: "discrete or continuous",
+        lesson: "algo_trpo.md",
+        heading: None,
+    },
+    Info {
+        algo: "ppo",
+        name: "Proximal Policy Optimization",
+        kind: "on-policy",
+        actions: "discrete or continuous",
+        lesson: "algo_ppo.md",
+        heading: None,
+    },
+    Info {
+        algo: "ddpg",
+        name: "Deep Deterministic Policy Gradient",
+        kind: "off-policy",
+        actions: "continuous only",
+        lesson: "algo_ddpg.md",
+        heading: None,
+    },
+    Info {
+        algo: "td3",
+        name: "Twin Delayed DDPG",
+        kind: "off-policy",
+        actions: "continuous only",
+        lesson: "algo_td3.md",
+        heading: None,
+    },
+    Info {
+        algo: "sac",
+        name: "Soft Actor-Critic",
+        kind: "off-policy",
+        actions: "continuous only",
+        lesson: "algo_sac.md",
+        heading: None,
+    },
+    Info {
+        algo: "simple_pg",
+        name: "The simplest policy gradient (Part 3)",
+        kind: "on-policy",
+        actions: "discrete only",
+        lesson: "rl_intro3_policy_optimization.md",
+        heading: Some("implementing the simplest"),
+    },
+    Info {
+        algo: "rtg_pg",
+        name: "Reward-to-go policy gradient (Part 3)",
+        kind: "on-policy",
+        actions: "discrete only",
+        lesson: "rl_intro3_policy_optimization.md",
+        heading: Some("reward-to-go"),
+    },
+];
+
+// ---------------------------------------------------------------------------------------------
+// State
+// ---------------------------------------------------------------------------------------------
+
+#[derive(Debug, Clone, Default)]
+pub struct Algorithms {
+    pub selected: usize,
+    /// Scroll of the details pane.
+    pub detail_scroll: usize,
+    /// The `/` prompt, while typing.
+    pub search: Option<String>,
+}
+
+impl Algorithms {
+    pub fn layout(&mut self, _area: Rect, _ctx: &mut Ctx<'_>) {
+        self.selected = self.selected.min(INFO.len() - 1);
+    }
+
+    fn info(&self) -> &'static Info {
+        &INFO[self.selected.min(INFO.len() - 1)]
+    }
+
+    fn move_by(&mut self, delta: isize) {
+        self.selected = (self.selected as isize + delta).clamp(0, INFO.len() as isize - 1) as usize;
+        self.detail_scroll = 0;
+    }
+}
+
+/// The lesson (and heading slug) of an algorithm, if the course has it.
+pub fn lesson_of(info: &Info, course: &Course) -> Option<(usize, Option<String>)> {
+    let index = course.lesson_by_file(info.lesson)?;
+    let anchor = info.heading.and_then(|word| {
+        let text = course.lessons[index].text.as_deref()?;
+        scan_lesson(text)
+            .headings
+            .into_iter()
+            .find(|h| h.text.to_lowercase().contains(word))
+            .map(|h| h.slug)
+    });
+    Some((index, anchor))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Events
+// ---------------------------------------------------------------------------------------------
+
+pub fn handle_key(a: &mut Algorithms, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
+    if let Some(q) = a.search.as_mut() {
+        match key.code {
+            KeyCode::Esc => a.search = None,
+            KeyCode::Enter => {
+                let q = q.to_lowercase();
+                a.search = None;
+                return match INFO.iter().position(|i| {
+                    i.algo.contains(&q) || i.name.to_lowercase().contains(&q)
+                }) {
+                    Some(i) => {
+                        a.selected = i;
+                        Action::None
+                    }
+                    None => Action::Status(format!("No algorithm matches “{q}”")),
+                };
+            }
+            KeyCode::Backspace => {
+                q.pop();
+            }
+            KeyCode::Char(c) => q.push(c),
+            _ => {}
+        }
+        return Action::None;
+    }
+    match key.code {
+        KeyCode::Down | KeyCode::Char('j') => a.move_by(1),
+        KeyCode::Up | KeyCode::Char('k') => a.move_by(-1),
+        KeyCode::Home | KeyCode::Char('g') => a.move_by(-100),
+        KeyCode::End | KeyCode::Char('G') => a.move_by(100),
+        KeyCode::PageDown => a.detail_scroll += 5,
+        KeyCode::PageUp => a.detail_scroll = a.detail_scroll.saturating_sub(5),
+        KeyCode::Char('/') => a.search = Some(String::new()),
+        KeyCode::Enter | KeyCode::Char('l') | KeyCode::Right => {
+            let info = a.info();
+            return match lesson_of(info, ctx.course) {
+                Some((index, anchor)) => Action::OpenLesson { index, anchor },
+                None => Action::Status(format!("{} is not part of the course", info.lesson)),
+            };
+        }
+        KeyCode::Char('r') => {
+            let algo = a.info().algo;
+            if let Err(e) = crate::run::default_config(algo) {
+                return Action::Status(format!("{algo} cannot run in this build: {e}"));
+            }
+            return Action::OpenExperiments(ExpView::New(Some(algo.to_string())));
+        }
+        KeyCode::Char('q') | KeyCode::Esc | KeyCode::Char('h') | KeyCode::Left => {
+            return Action::Back
+        }
+        _ => {}
+    }
+    Action::None
+}
+
+pub fn handle_mouse(a: &mut Algorithms, m: MouseEvent, _ctx: &mut Ctx<'_>) -> Action {
+    match m.kind {
+        MouseEventKind::ScrollDown => a.move_by(1),
+        MouseEventKind::ScrollUp => a.move_by(-1),
+        _ => {}
+    }
+    Action::None
+}
+
+// ---------------------------------------------------------------------------------------------
+// Drawing
+// ---------------------------------------------------------------------------------------------
+
+pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
+    let theme = ctx.theme;
+    let left_w = if area.width >= 110 { 44 } else { 30 };
+    let left = Rect {
+        width: left_w,
+        ..area
+    };
+    let right = Rect {
+        x: area.x + left_w,
+        width: area.width.saturating_sub(left_w),
+        ..area
+    };
+    let inner = left_w.saturating_sub(2) as usize;
+    let mut lines: Vec<Line<'static>> = Vec::new();
+    for (i, info) in INFO.iter().enumerate() {
+        let text = if left_w >= 44 {
+            format!(" {:<10} {}", info.algo, info.name)
+        } else {
+            format!(" {:<10} {}", info.algo, info.kind)
+        };
+        let style = if i == a.selected {
+            theme.selected
+        } else {
+            theme.text
+        };
+        lines.push(Line::from(Span::styled(pad(&text, inner), style)));
+        if i == 5 {
+            lines.push(Line::from(Span::styled(
+                truncate(" From Part 3 of the introduction:", inner),
+                theme.dim,
+            )));
+        }
+    }
+    if let Some(q) = &a.search {
+        lines.push(Line::from(""));
+        lines.push(Line::from(vec![
+            Span::styled("/", theme.strong),
+            Span::styled(q.clone(), theme.text),
+            Span::styled("█", theme.dim),
+        ]));
+    }
+    frame.render_widget(
+        Paragraph::new(lines).block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(theme.rule)
+                .title(Span::styled(" Algorithms ", theme.h2)),
+        ),
+        left,
+    );
+
+    let info = a.info();
+    let mut d: Vec<Line<'static>> = vec![
+        Line::from(Span::styled(
+            format!("{} ({})", info.name, info.algo),
+            theme.h1,
+        )),
+        Line::from(Span::styled(
+            format!("{}; {} actions", info.kind, info.actions),
+            theme.dim,
+        )),
+    ];
+    match lesson_of(info, ctx.course) {
+        Some((index, _)) => {
+            let l = &ctx.course.lessons[index];
+            let read = ctx.progress.lessons_read.contains(&l.entry.id);
+            d.push(Line::from(vec![
+                Span::styled("Lesson: ", theme.strong),
+                Span::styled(l.entry.title.clone(), theme.link),
+                Span::styled(if read { "  ✓ read" } else { "" }, theme.correct),
+                Span::styled("  (Enter)", theme.dim),
+            ]));
+        }
+        None => d.push(Line::from(Span::styled(
+            format!("Lesson {} is not in this course", info.lesson),
+            theme.warning,
+        ))),
+    }
+    d.push(Line::from(""));
+    match crate::run::default_config(info.algo) {
+        Ok(defaults) => {
+            d.push(Line::from(vec![
+                Span::styled("Hyperparameters", theme.strong),
+                Span::styled(" and their defaults (r: run it with these)", theme.dim),
+            ]));
+            let flat = crate::run::flatten(&defaults);
+            let key_w = flat.iter().map(|(k, _)| k.len()).max().unwrap_or(10);
+            for (k, v) in flat {
+                let shown = super::form::show_value(&v);
+                d.push(Line::from(vec![
+                    Span::styled(format!("{k:<key_w$} "), theme.code),
+                    Span::styled(format!("{shown:<10} "), theme.text),
+                    Span::styled(crate::run::meaning(&k).to_string(), theme.dim),
+                ]));
+            }
+        }
+        Err(e) => d.push(Line::from(Span::styled(
+            format!("Not available in this build yet: {e}"),
+            theme.warning,
+        ))),
+    }
+    let max_scroll = d.len().saturating_sub(area.height.saturating_sub(2) as usize);
+    let scroll = a.detail_scroll.min(max_scroll) as u16;
+    frame.render_widget(
+        Paragraph::new(d)
+            .wrap(Wrap { trim: false })
+            .scroll((scroll, 0))
+            .block(
+                Block::default()
+                    .borders(Borders::ALL)
+                    .border_style(theme.rule)
+                    .title(Span::styled(" Details ", theme.h2)),
+            ),
+        right,
+    );
+}

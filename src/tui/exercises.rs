@@ -1,0 +1,813 @@
+//! The exercises screen: problem sets 1 and 2.
+//!
+//! Left, the exercises with their status; right, the selected one's task and file, and a pane
+//! with the latest check: the build output (with cargo's colours when it sends them), the
+//! result of each test, the verdict, questions to answer, and, as soon as a check trains
+//! something (1.2, 1.3, the experiments of 2.1 and 2.2), the learning curves. Checks run
+//! `spinup-tutor check ID --json` in a child process ([`super::check`]), so they go on while
+//! the learner reads elsewhere; hints, reset and solution run the same commands as the command
+//! line ([`super::grading`]).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers, MouseEvent, MouseEventKind};
+use ratatui::layout::Rect;
+use ratatui::style::Modifier;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Borders, Paragraph, Wrap};
+use ratatui::Frame;
+
+use super::check::{Check, CheckState, Item};
+use super::grading::{self, Exercise};
+use super::theme::Theme;
+use super::widgets::{self, pad, truncate};
+use super::{Action, Ctx, External};
+use crate::grade::state::ExerciseState;
+
+pub const KEYS: &[(&str, &str)] = &[
+    ("↑ ↓  j k", "choose an exercise (in the output pane: scroll)"),
+    ("Tab", "switch between the list and the output pane"),
+    ("Enter  e", "open the exercise file in $EDITOR"),
+    ("c", "check it (spinup-tutor check ID); the output streams in"),
+    ("x", "stop the running check"),
+    ("1 2 3 …", "answer the check's question (2.1, 2.2)"),
+    ("n", "one more hint"),
+    ("r", "reset the file to its starting version (asks first; yours is backed up)"),
+    ("s", "show the worked solution (after a pass)"),
+    ("PgUp PgDn  Home End", "scroll the output pane"),
+    ("mouse wheel", "scroll the output pane, or move in the list"),
+    ("/", "find text in the output pane"),
+    ("q  Esc", "back (a running check goes on)"),
+];
+
+pub const FOOTER: &[(&str, &str)] = &[
+    ("↑↓", "choose"),
+    ("Enter", "edit"),
+    ("c", "check"),
+    ("n", "hint"),
+    ("r", "reset"),
+    ("s", "solution"),
+    ("q", "back"),
+];
+
+// ---------------------------------------------------------------------------------------------
+// State
+// ---------------------------------------------------------------------------------------------
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Pane {
+    #[default]
+    List,
+    Output,
+}
+
+/// Exercises screen state.
+#[derive(Debug, Clone, Default)]
+pub struct Exercises {
+    pub selected: usize,
+    pub pane: Pane,
+    /// First line of the output pane in view; `None` follows the end.
+    pub scroll: Option<usize>,
+    /// The output of the last `hint`, by exercise id.
+    pub hints: BTreeMap<String, String>,
+    /// A text shown in the output pane instead of the check (the solution), by exercise id.
+    pub shown: BTreeMap<String, (String, String)>,
+    /// Asking "reset the file?".
+    pub confirm_reset: bool,
+    pub search: Option<String>,
+    /// The grader's progress file as last read.
+    pub saved: ExerciseState,
+    /// Whether `saved` needs reading again (at the start, after a check, hint or reset).
+    stale: bool,
+    /// Checks running at the last layout (their end makes `saved` stale).
+    running: usize,
+    output_height: usize,
+    output_len: usize,
+}
+
+fn count() -> usize {
+    crate::grade::EXERCISES.len()
+}
+
+impl Exercises {
+    pub fn new() -> Exercises {
+        Exercises {
+            stale: true,
+            ..Exercises::default()
+        }
+    }
+
+    pub fn select(&mut self, id: &str) {
+        if let Some(i) = crate::grade::EXERCISES.iter().position(|e| e.id == id) {
+            self.selected = i;
+            self.scroll = None;
+        }
+    }
+
+    pub fn takes_text(&self) -> bool {
+        self.search.is_some()
+    }
+
+    fn exercise(&self) -> Option<Exercise> {
+        grading::exercises()
+            .into_iter()
+            .nth(self.selected.min(count().saturating_sub(1)))
+    }
+
+    pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
+        self.selected = self.selected.min(count().saturating_sub(1));
+        let running = ctx.lab.checks.values().filter(|c| c.is_running()).count();
+        if running < self.running {
+            self.stale = true;
+        }
+        self.running = running;
+        if self.stale {
+            self.saved = grading::load_state(ctx.lab.exercise_state.as_deref());
+            self.stale = false;
+        }
+        let Some(ex) = self.exercise() else {
+            return;
+        };
+        let (_, right) = split(area);
+        self.output_len = output_lines(self, &ex, ctx).len();
+        self.output_height = output_area(right, has_chart(&ex, ctx))
+            .height
+            .saturating_sub(2) as usize;
+        if let Some(s) = self.scroll {
+            if s >= self.output_len.saturating_sub(self.output_height) {
+                self.scroll = None;
+            }
+        }
+    }
+
+    fn scroll_by(&mut self, delta: isize) {
+        let max = self.output_len.saturating_sub(self.output_height);
+        let cur = self.scroll.unwrap_or(max) as isize;
+        let next = (cur + delta).clamp(0, max as isize) as usize;
+        self.scroll = if next >= max { None } else { Some(next) };
+    }
+
+    fn first_line(&self) -> usize {
+        let max = self.output_len.saturating_sub(self.output_height);
+        self.scroll.unwrap_or(max).min(max)
+    }
+
+    /// Whether the exercise has passed: in this session's last check, else in the saved
+    /// progress.
+    fn passed(&self, id: &str, ctx: &Ctx<'_>) -> bool {
+        match ctx.lab.checks.get(id).and_then(|c| c.verdict.as_ref()) {
+            Some((p, _)) => *p || self.saved.record(id).passed,
+            None => self.saved.record(id).passed,
+        }
+    }
+}
+
+/// A mark and a word for the list: ✓ passed, … checking, ✗ not passed yet.
+fn status(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> (&'static str, String) {
+    let check = ctx.lab.checks.get(ex.id);
+    if check.is_some_and(Check::is_running) {
+        return ("…", "checking".to_string());
+    }
+    if x.passed(ex.id, ctx) {
+        return ("✓", "passed".to_string());
+    }
+    if check.is_some_and(|c| c.verdict.is_some()) {
+        return ("✗", "not passed yet".to_string());
+    }
+    let saved = grading::saved_status(ex, &x.saved, &ctx.lab.workspace);
+    (if saved == "attempted" { "·" } else { " " }, saved.to_string())
+}
+
+/// The program to run `check`, `hint`, `reset` and `solution` with.
+fn tutor_exe(ctx: &Ctx<'_>) -> Result<PathBuf, String> {
+    ctx.lab
+        .tutor_exe
+        .clone()
+        .ok_or_else(|| "no spinup-tutor program to run the grader with".to_string())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Events
+// ---------------------------------------------------------------------------------------------
+
+pub fn handle_key(x: &mut Exercises, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
+    let Some(ex) = x.exercise() else {
+        return Action::Back;
+    };
+    if x.confirm_reset {
+        x.confirm_reset = false;
+        if !matches!(key.code, KeyCode::Char('y') | KeyCode::Char('Y')) {
+            return Action::Status("Not reset".to_string());
+        }
+        let exe = match tutor_exe(ctx) {
+            Ok(e) => e,
+            Err(e) => return Action::Status(e),
+        };
+        x.stale = true;
+        return match grading::reset(&exe, ex.id) {
+            Ok(msg) => {
+                x.shown.remove(ex.id);
+                Action::Status(last_line(&msg))
+            }
+            Err(e) => Action::Status(format!("Could not reset: {}", first_line(&e))),
+        };
+    }
+    if x.search.is_some() {
+        return search_key(x, &ex, key, ctx);
+    }
+    let page = x.output_height.max(1) as isize;
+    let n = count();
+    match key.code {
+        KeyCode::Char('q') | KeyCode::Esc => return Action::Back,
+        KeyCode::Tab | KeyCode::BackTab => {
+            x.pane = match x.pane {
+                Pane::List => Pane::Output,
+                Pane::Output => Pane::List,
+            }
+        }
+        KeyCode::Down | KeyCode::Char('j') => match x.pane {
+            Pane::List => {
+                x.selected = (x.selected + 1).min(n.saturating_sub(1));
+                x.scroll = None;
+            }
+            Pane::Output => x.scroll_by(1),
+        },
+        KeyCode::Up | KeyCode::Char('k') => match x.pane {
+            Pane::List => {
+                x.selected = x.selected.saturating_sub(1);
+                x.scroll = None;
+            }
+            Pane::Output => x.scroll_by(-1),
+        },
+        KeyCode::PageDown => x.scroll_by(page),
+        KeyCode::PageUp => x.scroll_by(-page),
+        KeyCode::Home => x.scroll = Some(0),
+        KeyCode::End => x.scroll = None,
+        KeyCode::Char('/') => x.search = Some(String::new()),
+        KeyCode::Enter | KeyCode::Char('e') => {
+            return match grading::exercise_file(&ex, &ctx.lab.workspace) {
+                Some(path) if path.is_file() => Action::External(External::Editor(path)),
+                Some(path) => Action::Status(format!(
+                    "{} does not exist (r restores the starting file)",
+                    path.display()
+                )),
+                None => Action::Status(format!(
+                    "Exercise {} has no file: c runs its experiment, then asks its questions",
+                    ex.id
+                )),
+            };
+        }
+        KeyCode::Char('c') => return start_check(x, &ex, ctx),
+        KeyCode::Char('x') => {
+            return match ctx.lab.checks.get_mut(ex.id) {
+                Some(c) if c.is_running() => {
+                    c.kill();
+                    Action::Status("Check stopped".to_string())
+                }
+                _ => Action::Status("No check is running".to_string()),
+            };
+        }
+        KeyCode::Char('n') => {
+            let exe = match tutor_exe(ctx) {
+                Ok(e) => e,
+                Err(e) => return Action::Status(e),
+            };
+            x.stale = true;
+            return match grading::hint(&exe, ex.id) {
+                Ok(h) => {
+                    x.hints.insert(ex.id.to_string(), h);
+                    x.shown.remove(ex.id);
+                    x.scroll = None;
+                    x.pane = Pane::Output;
+                    Action::Status("The hints so far are at the end of the pane".to_string())
+                }
+                Err(e) => Action::Status(format!("No hint: {}", first_line(&e))),
+            };
+        }
+        KeyCode::Char('r') => {
+            if ex.grade.file().is_none() {
+                return Action::Status(format!("Exercise {} has no file to reset", ex.id));
+            }
+            x.confirm_reset = true;
+        }
+        KeyCode::Char('s') => {
+            if !x.passed(ex.id, ctx) {
+                return Action::Status(format!(
+                    "The solution opens after a pass: try a hint (n), or `spinup-tutor solution {} --force`",
+                    ex.id
+                ));
+            }
+            let exe = match tutor_exe(ctx) {
+                Ok(e) => e,
+                Err(e) => return Action::Status(e),
+            };
+            return match grading::solution(&exe, ex.id) {
+                Ok(text) => {
+                    x.shown
+                        .insert(ex.id.to_string(), (format!("Solution of {}", ex.id), text));
+                    x.scroll = Some(0);
+                    x.pane = Pane::Output;
+                    Action::None
+                }
+                Err(e) => Action::Status(first_line(&e)),
+            };
+        }
+        KeyCode::Char(c @ '1'..='9') => {
+            let Some(check) = ctx.lab.checks.get_mut(ex.id) else {
+                return Action::None;
+            };
+            if check.open_question().is_none() {
+                return Action::Status("No question is waiting for an answer".to_string());
+            }
+            x.scroll = None;
+            return match check.answer((c as u8 - b'1') as usize) {
+                Ok(()) => Action::Status(format!("Answered {c}")),
+                Err(e) => Action::Status(e),
+            };
+        }
+        _ => {}
+    }
+    Action::None
+}
+
+fn start_check(x: &mut Exercises, ex: &Exercise, ctx: &mut Ctx<'_>) -> Action {
+    if ctx.lab.checks.get(ex.id).is_some_and(Check::is_running) {
+        return Action::Status("A check of this exercise is already running (x stops it)".into());
+    }
+    let exe = match tutor_exe(ctx) {
+        Ok(e) => e,
+        Err(e) => return Action::Status(e),
+    };
+    let generation = ctx.lab.checks.get(ex.id).map_or(0, |c| c.generation + 1);
+    let check = Check::start(
+        &exe,
+        ex.id,
+        generation,
+        !ctx.theme.plain,
+        ctx.lab.sender(),
+    );
+    ctx.lab.checks.insert(ex.id.to_string(), check);
+    x.shown.remove(ex.id);
+    x.scroll = None;
+    Action::Status(format!(
+        "Checking exercise {}: the output streams in on the right",
+        ex.id
+    ))
+}
+
+fn search_key(x: &mut Exercises, ex: &Exercise, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
+    let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
+    let Some(q) = x.search.as_mut() else {
+        return Action::None;
+    };
+    match key.code {
+        KeyCode::Esc => x.search = None,
+        KeyCode::Enter => {
+            let q = q.to_lowercase();
+            x.search = None;
+            let lines = output_lines(x, ex, ctx);
+            let start = (x.first_line() + 1).min(lines.len());
+            let hit = (start..lines.len())
+                .chain(0..start)
+                .find(|&i| line_text(&lines[i]).to_lowercase().contains(&q));
+            return match hit {
+                Some(i) => {
+                    x.scroll = Some(i);
+                    x.pane = Pane::Output;
+                    Action::None
+                }
+                None => Action::Status(format!("“{q}” is not in the output")),
+            };
+        }
+        KeyCode::Backspace => {
+            q.pop();
+        }
+        KeyCode::Char(c) if !ctrl => q.push(c),
+        _ => {}
+    }
+    Action::None
+}
+
+pub fn handle_mouse(x: &mut Exercises, m: MouseEvent, _ctx: &mut Ctx<'_>) -> Action {
+    let delta = match m.kind {
+        MouseEventKind::ScrollDown => 1,
+        MouseEventKind::ScrollUp => -1,
+        _ => return Action::None,
+    };
+    match x.pane {
+        Pane::Output => x.scroll_by(3 * delta),
+        Pane::List => {
+            x.selected = (x.selected as isize + delta).clamp(0, count() as isize - 1) as usize;
+            x.scroll = None;
+        }
+    }
+    Action::None
+}
+
+fn first_line(s: &str) -> String {
+    s.lines().next().unwrap_or(s).to_string()
+}
+
+fn last_line(s: &str) -> String {
+    s.lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("done")
+        .to_string()
+}
+
+fn line_text(l: &Line<'_>) -> String {
+    l.spans.iter().map(|s| s.content.as_ref()).collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Drawing
+// ---------------------------------------------------------------------------------------------
+
+/// The list and the details.
+fn split(area: Rect) -> (Rect, Rect) {
+    let lw = if area.width >= 110 { 38 } else { 28 };
+    (
+        Rect { width: lw, ..area },
+        Rect {
+            x: area.x + lw,
+            width: area.width.saturating_sub(lw),
+            ..area
+        },
+    )
+}
+
+fn has_chart(ex: &Exercise, ctx: &Ctx<'_>) -> bool {
+    ctx.lab.checks.get(ex.id).is_some_and(|c| c.epochs() > 0)
+}
+
+/// Rows above the output pane: title, task, file.
+const HEAD_ROWS: u16 = 6;
+
+/// The area of the output pane inside the details.
+fn output_area(right: Rect, chart: bool) -> Rect {
+    let below = right.height.saturating_sub(HEAD_ROWS);
+    let chart_h = if chart { below * 2 / 5 } else { 0 };
+    Rect {
+        y: right.y + HEAD_ROWS + chart_h,
+        height: below - chart_h,
+        ..right
+    }
+}
+
+/// One entry of the check as lines.
+fn item_lines(item: &Item, theme: &Theme, out: &mut Vec<Line<'static>>) {
+    match item {
+        Item::Text(l) => out.push(l.clone()),
+        Item::Title { title, detail } => {
+            out.push(Line::from(Span::styled(title.clone(), theme.strong)));
+            if !detail.is_empty() {
+                out.push(Line::from(Span::styled(detail.clone(), theme.dim)));
+            }
+        }
+        Item::Section(t) => out.push(Line::from(Span::styled(format!("── {t}"), theme.h3))),
+        Item::Info(m) => {
+            for l in m.lines() {
+                out.push(Line::from(Span::styled(l.to_string(), theme.dim)));
+            }
+        }
+        Item::Result(r) => {
+            let (mark, style) = if r.passed {
+                ("✓", theme.correct)
+            } else {
+                ("✗", theme.wrong)
+            };
+            let mut spans = vec![Span::styled(format!("{mark} {}", r.name), style)];
+            if !r.message.is_empty() {
+                spans.push(Span::styled(format!("  {}", r.message), theme.text));
+            }
+            out.push(Line::from(spans));
+        }
+        Item::Plot { path, title } => out.push(Line::from(vec![
+            Span::styled(format!("{title}: "), theme.text),
+            Span::styled(path.clone(), theme.link),
+        ])),
+        Item::Run { run, env, epochs } => out.push(Line::from(Span::styled(
+            format!("training {run} on {env}: {epochs} epochs"),
+            theme.dim,
+        ))),
+    }
+}
+
+/// Everything the output pane shows, top to bottom.
+fn output_lines(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> Vec<Line<'static>> {
+    let theme = ctx.theme;
+    let mut lines: Vec<Line<'static>> = Vec::new();
+    if let Some((title, text)) = x.shown.get(ex.id) {
+        lines.push(Line::from(Span::styled(title.clone(), theme.h2)));
+        lines.extend(text.lines().map(super::ansi::parse_line));
+        return plain_if(lines, theme.plain);
+    }
+    match ctx.lab.checks.get(ex.id) {
+        None => {
+            let rec = x.saved.record(ex.id);
+            match &rec.last_message {
+                Some(m) => {
+                    let when = rec.last_checked.as_deref().unwrap_or("before");
+                    lines.push(Line::from(Span::styled(
+                        format!("Last check ({when}):"),
+                        theme.strong,
+                    )));
+                    lines.push(Line::from(Span::styled(m.clone(), theme.text)));
+                }
+                None => lines.push(Line::from(Span::styled(
+                    "Not checked yet.",
+                    theme.dim,
+                ))),
+            }
+            lines.push(Line::from(Span::styled(
+                "Edit the file (Enter), then press c to check it.",
+                theme.dim,
+            )));
+        }
+        Some(c) => {
+            for item in &c.items {
+                item_lines(item, theme, &mut lines);
+            }
+            for q in &c.questions {
+                lines.push(Line::from(""));
+                lines.push(Line::from(Span::styled(
+                    format!("Question {}: {}", q.id + 1, q.question),
+                    theme.quiz,
+                )));
+                for (i, choice) in q.choices.iter().enumerate() {
+                    let mark = match &q.answer {
+                        Some((Some(a), true, _)) if *a == i => "✓",
+                        Some((Some(a), false, _)) if *a == i => "✗",
+                        _ => " ",
+                    };
+                    lines.push(Line::from(format!("{mark} {}) {choice}", i + 1)));
+                }
+                match &q.answer {
+                    Some((_, correct, msg)) => lines.push(Line::from(Span::styled(
+                        msg.clone(),
+                        if *correct { theme.correct } else { theme.warning },
+                    ))),
+                    None => lines.push(Line::from(Span::styled(
+                        format!("Press 1 to {} to answer.", q.choices.len()),
+                        theme.focus,
+                    ))),
+                }
+            }
+            if let Some((ok, msg)) = &c.verdict {
+                lines.push(Line::from(""));
+                let (word, style) = if *ok {
+                    (" PASSED ", theme.correct)
+                } else {
+                    (" NOT YET ", theme.wrong)
+                };
+                lines.push(Line::from(vec![
+                    Span::styled(word, style.add_modifier(Modifier::REVERSED)),
+                    Span::styled(format!(" {msg}"), theme.text),
+                ]));
+                lines.push(Line::from(Span::styled(
+                    if *ok {
+                        "s shows the worked solution."
+                    } else {
+                        "n gives a hint; Enter opens the file again."
+                    },
+                    theme.dim,
+                )));
+            } else {
+                match &c.state {
+                    CheckState::NotStarted(e) => {
+                        lines.push(Line::from(Span::styled(e.clone(), theme.wrong)))
+                    }
+                    CheckState::Exited(code) => lines.push(Line::from(Span::styled(
+                        match code {
+                            Some(n) => format!("The check ended (exit code {n}) without a verdict."),
+                            None => "The check was stopped.".to_string(),
+                        },
+                        theme.warning,
+                    ))),
+                    CheckState::Running => {}
+                }
+            }
+        }
+    }
+    if let Some(h) = x.hints.get(ex.id) {
+        lines.push(Line::from(""));
+        for l in h.lines() {
+            let style = if l.starts_with("Hint ") {
+                theme.tip
+            } else {
+                theme.text
+            };
+            lines.push(Line::from(Span::styled(l.to_string(), style)));
+        }
+    }
+    plain_if(lines, theme.plain)
+}
+
+/// Without colours (NO_COLOR), drop the colours that came with the programs' output.
+fn plain_if(lines: Vec<Line<'static>>, plain: bool) -> Vec<Line<'static>> {
+    if !plain {
+        return lines;
+    }
+    lines
+        .into_iter()
+        .map(|l| {
+            Line::from(
+                l.spans
+                    .into_iter()
+                    .map(|s| {
+                        let style = widgets::plain_style(s.style);
+                        Span::styled(s.content, style)
+                    })
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .collect()
+}
+
+pub fn draw(x: &Exercises, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
+    let theme = ctx.theme;
+    let (left, right) = split(area);
+    let inner = left.width.saturating_sub(2) as usize;
+    let all = grading::exercises();
+    let mut lines: Vec<Line<'static>> = Vec::new();
+    for (i, ex) in all.iter().enumerate() {
+        let set = ex.id.split('.').next().unwrap_or("");
+        let first_of_set = i == 0 || !all[i - 1].id.starts_with(set);
+        if first_of_set {
+            if i > 0 {
+                lines.push(Line::from(""));
+            }
+            let name = if set == "1" {
+                "Problem set 1: basics"
+            } else {
+                "Problem set 2: failure modes"
+            };
+            lines.push(Line::from(Span::styled(truncate(name, inner), theme.h3)));
+        }
+        let (mark, _) = status(x, ex, ctx);
+        let text = format!(" {mark} {} {}", ex.id, ex.title);
+        let style = if i == x.selected {
+            if x.pane == Pane::List {
+                theme.selected
+            } else {
+                theme.strong
+            }
+        } else if mark == "✓" {
+            theme.correct
+        } else {
+            theme.text
+        };
+        lines.push(Line::from(Span::styled(pad(&text, inner), style)));
+    }
+    let passed = all.iter().filter(|e| x.passed(e.id, ctx)).count();
+    lines.push(Line::from(""));
+    lines.push(Line::from(Span::styled(
+        format!(" {passed} of {} passed", all.len()),
+        theme.dim,
+    )));
+    frame.render_widget(
+        Paragraph::new(lines).block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(if x.pane == Pane::List {
+                    theme.h2
+                } else {
+                    theme.rule
+                })
+                .title(Span::styled(" Exercises ", theme.h2)),
+        ),
+        left,
+    );
+
+    let Some(ex) = x.exercise() else {
+        return;
+    };
+    draw_details(x, &ex, frame, right, ctx);
+    if let Some(q) = &x.search {
+        let line = Rect {
+            y: area.bottom().saturating_sub(1),
+            height: 1,
+            ..area
+        };
+        frame.render_widget(ratatui::widgets::Clear, line);
+        frame.render_widget(
+            Paragraph::new(Line::from(vec![
+                Span::styled(" /", theme.strong),
+                Span::styled(q.clone(), theme.text),
+                Span::styled("█", theme.dim),
+                Span::styled("  Enter find · Esc cancel", theme.dim),
+            ])),
+            line,
+        );
+    }
+    if x.confirm_reset {
+        let file = ex
+            .grade
+            .file()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default();
+        widgets::confirm(
+            frame,
+            area,
+            "Reset the exercise?",
+            &[
+                format!("This puts {file} back to its starting version."),
+                "Your version is kept in exercises/.backup/.".to_string(),
+            ],
+            theme,
+        );
+    }
+}
+
+fn draw_details(x: &Exercises, ex: &Exercise, frame: &mut Frame<'_>, right: Rect, ctx: &Ctx<'_>) {
+    let theme = ctx.theme;
+    let (_, status) = status(x, ex, ctx);
+    let file_line = match grading::exercise_file(ex, &ctx.lab.workspace) {
+        Some(path) => {
+            let shown = ex
+                .grade
+                .file()
+                .map_or_else(|| path.display().to_string(), |f| f.display().to_string());
+            let (note, style) = if path.is_file() {
+                ("  (Enter edits)", theme.dim)
+            } else {
+                ("  missing: r restores it", theme.warning)
+            };
+            Line::from(vec![
+                Span::styled("File: ", theme.strong),
+                Span::styled(shown, theme.code),
+                Span::styled(note, style),
+            ])
+        }
+        None => Line::from(Span::styled(
+            "No code: c runs the experiment, then asks its questions.",
+            theme.dim,
+        )),
+    };
+    let head = vec![
+        Line::from(vec![
+            Span::styled(format!("Exercise {}: {}", ex.id, ex.title), theme.h1),
+            Span::styled(format!("  {status}"), theme.dim),
+        ]),
+        Line::from(Span::styled(ex.task.to_string(), theme.text)),
+    ];
+    let head_area = Rect {
+        x: right.x + 1,
+        width: right.width.saturating_sub(2),
+        height: HEAD_ROWS - 1,
+        ..right
+    };
+    frame.render_widget(Paragraph::new(head).wrap(Wrap { trim: true }), head_area);
+    frame.render_widget(
+        Paragraph::new(file_line),
+        Rect {
+            y: right.y + HEAD_ROWS - 1,
+            height: 1,
+            ..head_area
+        },
+    );
+
+    let chart = has_chart(ex, ctx);
+    let out_area = output_area(right, chart);
+    if let (true, Some(c)) = (chart, ctx.lab.checks.get(ex.id)) {
+        let curves = c.curves();
+        let chart_area = Rect {
+            y: right.y + HEAD_ROWS,
+            height: out_area.y - right.y - HEAD_ROWS,
+            ..right
+        };
+        widgets::chart(
+            frame,
+            chart_area,
+            &curves,
+            &format!("Learning curve · {} epochs", c.epochs()),
+            "",
+            theme,
+        );
+    }
+    let lines = output_lines(x, ex, ctx);
+    let height = out_area.height.saturating_sub(2) as usize;
+    let max = lines.len().saturating_sub(height);
+    let first = x.scroll.unwrap_or(max).min(max);
+    let title = match ctx.lab.checks.get(ex.id) {
+        Some(c) if !x.shown.contains_key(ex.id) => format!(" Check: {} ", c.summary()),
+        _ => " Output ".to_string(),
+    };
+    let title = truncate(&title, out_area.width.saturating_sub(4) as usize);
+    let visible: Vec<Line<'static>> = lines.into_iter().skip(first).take(height).collect();
+    frame.render_widget(
+        Paragraph::new(visible).block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(if x.pane == Pane::Output {
+                    theme.h2
+                } else {
+                    theme.rule
+                })
+                .title(Span::styled(title, theme.h2)),
+        ),
+        out_area,
+    );
+}

@@ -1,0 +1,420 @@
+//! The "new experiment" form: fields with defaults, turned into the words `spinup-tutor run`
+//! takes.
+//!
+//! The form never checks values itself. [`Form::words`] builds the command line (only values
+//! that differ from the defaults, so the learner sees the shortest equivalent command) and
+//! [`Form::plan`] hands it to [`crate::run::parse_run_args`] and [`crate::run::plan`], which
+//! validate exactly as the command line does and give the runs with their output directories.
+
+use std::path::Path;
+
+use serde_json::Value as Json;
+
+use crate::lessons::split_args;
+use crate::nn::Activation;
+use crate::run::{self, PlannedRun};
+
+/// How a field is edited.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Kind {
+    /// Typed text (numbers, lists like `[64,64]`, several values separated by spaces).
+    Text,
+    /// One of a list, chosen with ← →; `free` also allows typing another value.
+    Choice { options: Vec<String>, free: bool },
+    /// Yes or no.
+    Toggle,
+}
+
+/// One row of the form.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    /// The flag without `--` (`env`, `epochs`, `hid`, `pi_lr`, ...); `algo` is the algorithm.
+    pub key: String,
+    pub label: String,
+    pub value: String,
+    pub default: String,
+    pub kind: Kind,
+    pub help: String,
+}
+
+impl Field {
+    fn new(key: &str, label: &str, default: String, kind: Kind, help: &str) -> Field {
+        Field {
+            key: key.to_string(),
+            label: label.to_string(),
+            value: default.clone(),
+            default,
+            kind,
+            help: help.to_string(),
+        }
+    }
+
+    pub fn is_default(&self) -> bool {
+        self.value.trim() == self.default.trim()
+    }
+
+    /// Move a choice or toggle by one option.
+    pub fn cycle(&mut self, forward: bool) {
+        match &self.kind {
+            Kind::Choice { options, .. } if !options.is_empty() => {
+                let n = options.len();
+                let i = options.iter().position(|o| *o == self.value);
+                let next = match (i, forward) {
+                    (Some(i), true) => (i + 1) % n,
+                    (Some(i), false) => (i + n - 1) % n,
+                    (None, _) => 0,
+                };
+                self.value = options[next].clone();
+            }
+            Kind::Toggle => {
+                self.value = if self.value == "yes" { "no" } else { "yes" }.to_string();
+            }
+            _ => {}
+        }
+    }
+
+    /// Whether Enter edits the value as text.
+    pub fn is_text(&self) -> bool {
+        matches!(self.kind, Kind::Text | Kind::Choice { free: true, .. })
+    }
+}
+
+/// A JSON default as the learner would type it: `0.99`, `[64,64]`, `tanh`.
+pub fn show_value(v: &Json) -> String {
+    match v {
+        Json::String(s) => s.clone(),
+        Json::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            // f32 hyperparameters arrive as f64 (0.99 becomes 0.9900000095367432).
+            let short = x as f32;
+            if f64::from(short) == x {
+                format!("{short}")
+            } else {
+                format!("{x}")
+            }
+        }
+        other => other.to_string(),
+    }
+}
+
+/// Environments suited to an algorithm's action space, first the best default.
+pub fn default_env(algo: &str) -> &'static str {
+    match algo {
+        "ddpg" | "td3" | "sac" => "Pendulum-v1",
+        _ => "CartPole-v1",
+    }
+}
+
+/// Keys the form shows in its first part, not among "hyperparameters".
+const COMMON: &[&str] = &[
+    "seed",
+    "epochs",
+    "steps_per_epoch",
+    "batch_size",
+    "ac_kwargs:hidden_sizes",
+    "ac_kwargs:activation",
+];
+
+/// The form.
+#[derive(Debug, Clone)]
+pub struct Form {
+    pub fields: Vec<Field>,
+    /// The focused row; `fields.len()` is the Start button.
+    pub focus: usize,
+    /// While a field is typed into: its value before editing (Esc puts it back).
+    pub editing: Option<String>,
+    /// First row in view.
+    pub scroll: usize,
+    /// The outcome of the last validation.
+    pub error: Option<String>,
+}
+
+impl Form {
+    /// A form for `algo` with its defaults; `envs` are the environment ids offered.
+    pub fn new(algo: &str, envs: &[String]) -> Form {
+        let mut form = Form {
+            fields: Vec::new(),
+            focus: 0,
+            editing: None,
+            scroll: 0,
+            error: None,
+        };
+        form.rebuild(algo, envs, None);
+        form
+    }
+
+    /// The algorithm chosen.
+    pub fn algo(&self) -> String {
+        self.get("algo").unwrap_or("ppo").to_string()
+    }
+
+    pub fn get(&self, key: &str) -> Option<&str> {
+        self.fields
+            .iter()
+            .find(|f| f.key == key)
+            .map(|f| f.value.as_str())
+    }
+
+    /// Set a field's value (tests and presets); false if there is no such field.
+    pub fn set(&mut self, key: &str, value: &str) -> bool {
+        match self.fields.iter_mut().find(|f| f.key == key) {
+            Some(f) => {
+                f.value = value.to_string();
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Make the fields for `algo`, keeping the values of `old` where the field still exists.
+    fn rebuild(&mut self, algo: &str, envs: &[String], old: Option<&[Field]>) {
+        let defaults = run::default_config(algo).unwrap_or(Json::Null);
+        let flat = run::flatten(&defaults);
+        let default_of = |key: &str| {
+            flat.iter()
+                .find(|(k, _)| k == key)
+                .map(|(_, v)| show_value(v))
+        };
+        let mut fields = vec![
+            Field::new(
+                "algo",
+                "Algorithm",
+                algo.to_string(),
+                Kind::Choice {
+                    options: run::ALGOS.iter().map(|s| s.to_string()).collect(),
+                    free: false,
+                },
+                "the reference algorithm to run (← → to change)",
+            ),
+            Field::new(
+                "env",
+                "Environment",
+                default_env(algo).to_string(),
+                Kind::Choice {
+                    options: envs.to_vec(),
+                    free: true,
+                },
+                "environment id: ← → for the list, Enter to type another (Gymnasium ids too)",
+            ),
+            Field::new(
+                "exp_name",
+                "Experiment name",
+                format!("cmd_{algo}"),
+                Kind::Text,
+                "names the folder data/NAME/NAME_sSEED the run is written to",
+            ),
+        ];
+        let mut common = |key: &str, flag: &str, label: &str| {
+            if let Some(d) = default_of(key) {
+                let kind = if key == "ac_kwargs:activation" {
+                    Kind::Choice {
+                        options: Activation::NAMES.iter().map(|s| s.to_string()).collect(),
+                        free: false,
+                    }
+                } else {
+                    Kind::Text
+                };
+                fields.push(Field::new(flag, label, d, kind, run::meaning(key)));
+            }
+        };
+        common("epochs", "epochs", "Epochs");
+        common("steps_per_epoch", "steps_per_epoch", "Steps per epoch");
+        common("batch_size", "batch_size", "Steps per epoch");
+        common("seed", "seed", "Seeds");
+        common("ac_kwargs:hidden_sizes", "hid", "Hidden sizes");
+        common("ac_kwargs:activation", "act", "Activation");
+        for (key, v) in &flat {
+            if COMMON.contains(&key.as_str()) {
+                continue;
+            }
+            fields.push(Field::new(
+                key,
+                key,
+                show_value(v),
+                Kind::Text,
+                run::meaning(key),
+            ));
+        }
+        fields.push(Field::new(
+            "parallel",
+            "Runs at once",
+            "1".to_string(),
+            Kind::Text,
+            "how many of the runs (seeds) train at the same time (--parallel)",
+        ));
+        fields.push(Field::new(
+            "datestamp",
+            "Date in folder names",
+            "no".to_string(),
+            Kind::Toggle,
+            "put the date and time in the run folders, so a new run never replaces an old one",
+        ));
+        if let Some(old) = old {
+            for f in &mut fields {
+                if f.key == "algo" || f.key == "exp_name" {
+                    continue;
+                }
+                if let Some(o) = old.iter().find(|o| o.key == f.key && !o.is_default()) {
+                    f.value = o.value.clone();
+                }
+            }
+            // Keep the environment unless it does not suit the new algorithm.
+            if let Some(env) = old.iter().find(|o| o.key == "env") {
+                let suits = crate::env::native::is_native(&env.value)
+                    .then(|| crate::lessons::check_algo_env(algo, &env.value).is_ok())
+                    .unwrap_or(true);
+                if suits {
+                    if let Some(f) = fields.iter_mut().find(|f| f.key == "env") {
+                        f.value = env.value.clone();
+                    }
+                }
+            }
+        }
+        self.fields = fields;
+        self.focus = self.focus.min(self.fields.len());
+        self.error = None;
+    }
+
+    /// Switch to another algorithm (keeping what still applies).
+    pub fn set_algo(&mut self, algo: &str, envs: &[String]) {
+        let old = std::mem::take(&mut self.fields);
+        self.rebuild(algo, envs, Some(&old));
+    }
+
+    /// Offer other environment ids (when the Gymnasium status becomes known).
+    pub fn set_envs(&mut self, envs: &[String]) {
+        if let Some(f) = self.fields.iter_mut().find(|f| f.key == "env") {
+            if let Kind::Choice { options, .. } = &mut f.kind {
+                *options = envs.to_vec();
+            }
+        }
+    }
+
+    /// The words after `spinup-tutor run`: the algorithm, `--env`, then every flag whose value
+    /// differs from its default. `data_dir` is added unless it is `data`.
+    pub fn words(&self, data_dir: &Path) -> Result<Vec<String>, String> {
+        let mut words = vec![self.algo(), "--env".to_string()];
+        words.push(self.get("env").unwrap_or("").trim().to_string());
+        for f in &self.fields {
+            if matches!(f.key.as_str(), "algo" | "env") || f.is_default() {
+                continue;
+            }
+            if f.kind == Kind::Toggle {
+                if f.value == "yes" {
+                    words.push("--dt".to_string());
+                }
+                continue;
+            }
+            let values = split_args(&f.value).map_err(|e| format!("{}: {e}", f.label))?;
+            if values.is_empty() {
+                return Err(format!("{} is empty (default: {})", f.label, f.default));
+            }
+            words.push(format!("--{}", f.key));
+            words.extend(values);
+        }
+        if data_dir != Path::new("data") {
+            words.push("--data_dir".to_string());
+            words.push(data_dir.display().to_string());
+        }
+        Ok(words)
+    }
+
+    /// The equivalent shell command.
+    pub fn command_line(&self, data_dir: &Path) -> String {
+        match self.words(data_dir) {
+            Ok(w) => format!("spinup-tutor run {}", quote_words(&w)),
+            Err(e) => e,
+        }
+    }
+
+    /// Validate as `spinup-tutor run` does and give the runs; also the `parallel` setting.
+    pub fn plan(&self, data_dir: &Path) -> Result<(Vec<PlannedRun>, usize), String> {
+        let words = self.words(data_dir)?;
+        let cmd = run::parse_run_args(&words).map_err(|e| e.to_string())?;
+        let runs = run::plan(&cmd).map_err(|e| e.to_string())?;
+        Ok((runs, cmd.parallel))
+    }
+}
+
+/// Words joined for a shell, quoting those with spaces or brackets.
+pub fn quote_words(words: &[String]) -> String {
+    words
+        .iter()
+        .map(|w| {
+            if w.is_empty() || w.contains([' ', '[', ']', '"', '\'', '*', '?']) {
+                format!("\"{}\"", w.replace('"', "\\\""))
+            } else {
+                w.clone()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn envs() -> Vec<String> {
+        crate::env::native::NATIVE_IDS
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+
+    #[test]
+    fn defaults_give_the_shortest_command() {
+        let form = Form::new("ppo", &envs());
+        assert_eq!(
+            form.words(Path::new("data")),
+            Ok(vec!["ppo".into(), "--env".into(), "CartPole-v1".into()])
+        );
+        assert_eq!(form.get("hid"), Some("[64,64]"));
+        assert_eq!(form.get("gamma"), Some("0.99"));
+        assert_eq!(form.get("act"), Some("tanh"));
+    }
+
+    #[test]
+    fn changed_values_and_several_seeds_plan_one_run_each() {
+        let mut form = Form::new("ppo", &envs());
+        form.set("epochs", "2");
+        form.set("steps_per_epoch", "500");
+        form.set("seed", "0 10");
+        form.set("hid", "[32]");
+        let words = form.words(Path::new("/tmp/d")).unwrap();
+        assert_eq!(
+            quote_words(&words),
+            "ppo --env CartPole-v1 --epochs 2 --steps_per_epoch 500 --seed 0 10 --hid \"[32]\" --data_dir /tmp/d"
+        );
+        let (runs, parallel) = form.plan(Path::new("/tmp/d")).unwrap();
+        assert_eq!(parallel, 1);
+        assert_eq!(runs.len(), 2);
+        assert_eq!(
+            runs[1].output_dir,
+            Path::new("/tmp/d/cmd_ppo/cmd_ppo_s10").to_path_buf()
+        );
+        assert_eq!(runs[0].config["epochs"], serde_json::json!(2));
+    }
+
+    #[test]
+    fn bad_values_are_reported_like_the_command_line() {
+        let mut form = Form::new("ppo", &envs());
+        form.set("epochs", "ten");
+        let err = form.plan(Path::new("data")).unwrap_err();
+        assert!(err.contains("wrong type"), "{err}");
+        form.set("epochs", "");
+        assert!(form.plan(Path::new("data")).unwrap_err().contains("empty"));
+    }
+
+    #[test]
+    fn switching_algorithm_keeps_what_applies() {
+        let mut form = Form::new("ppo", &envs());
+        form.set("epochs", "3");
+        form.set_algo("vpg", &envs());
+        assert_eq!(form.get("epochs"), Some("3"));
+        assert_eq!(form.get("exp_name"), Some("cmd_vpg"));
+        assert_eq!(form.get("clip_ratio"), None);
+        form.set_algo("simple_pg", &envs());
+        assert_eq!(form.get("batch_size"), Some("5000"));
+    }
+}

@@ -1,0 +1,277 @@
+//! Past runs: every `progress.txt` under the data directory, grouped by experiment name, and
+//! the comparison chart of the runs the learner selects.
+//!
+//! Finding and reading runs is [`crate::plot`]'s job ([`find_run_dirs`], [`read_progress`],
+//! [`read_exp_name`]); the comparison uses [`build_figure`] like `spinup-tutor plot`: one line per
+//! experiment (the mean over its selected seeds) with a ±1 standard deviation band.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use crate::plot::{
+    build_figure, find_run_dirs, read_exp_name, read_progress, Curve, Estimator, Figure,
+    Progress, Run,
+};
+
+/// One past run.
+#[derive(Debug, Clone)]
+pub struct PastRun {
+    pub dir: PathBuf,
+    pub exp_name: String,
+    pub progress: Progress,
+}
+
+impl PastRun {
+    /// The last Performance value, if any.
+    pub fn last_performance(&self) -> Option<f64> {
+        self.progress
+            .column(crate::plot::PERFORMANCE)?
+            .into_iter()
+            .rev()
+            .find(|v| v.is_finite())
+    }
+
+    /// The run directory relative to the data directory, for display.
+    pub fn short_name(&self, data_dir: &Path) -> String {
+        self.dir
+            .strip_prefix(data_dir)
+            .unwrap_or(&self.dir)
+            .display()
+            .to_string()
+    }
+}
+
+/// A row of the past-runs list.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Row {
+    /// An experiment name (a group of seeds).
+    Group(String),
+    /// A run, by index into [`History::runs`].
+    Run(usize),
+}
+
+/// The past-runs list.
+#[derive(Debug, Clone, Default)]
+pub struct History {
+    pub runs: Vec<PastRun>,
+    /// Runs that could not be read, with the reason.
+    pub problems: Vec<String>,
+    /// Indices of selected runs.
+    pub selected: BTreeSet<usize>,
+    /// The highlighted row.
+    pub cursor: usize,
+    pub scroll: usize,
+    /// Whether [`History::scan`] has run.
+    pub scanned: bool,
+}
+
+impl History {
+    /// Look for runs under `data_dir` again, keeping the selection of runs still there.
+    pub fn scan(&mut self, data_dir: &Path) {
+        let kept: BTreeSet<PathBuf> = self
+            .selected
+            .iter()
+            .filter_map(|&i| self.runs.get(i).map(|r| r.dir.clone()))
+            .collect();
+        self.runs.clear();
+        self.problems.clear();
+        self.scanned = true;
+        if !data_dir.is_dir() {
+            self.selected.clear();
+            return;
+        }
+        let dirs = match find_run_dirs(data_dir) {
+            Ok(d) => d,
+            Err(e) => {
+                self.problems.push(format!("{e:#}"));
+                Vec::new()
+            }
+        };
+        for dir in dirs {
+            match read_progress(dir.join("progress.txt")) {
+                Ok(progress) => {
+                    let exp_name = read_exp_name(&dir).unwrap_or_else(|| {
+                        dir.parent()
+                            .and_then(|p| p.file_name())
+                            .map_or_else(|| "exp".to_string(), |n| n.to_string_lossy().into())
+                    });
+                    self.runs.push(PastRun {
+                        dir,
+                        exp_name,
+                        progress,
+                    });
+                }
+                Err(e) => self.problems.push(format!("{e:#}")),
+            }
+        }
+        // Group by experiment name, keeping directory order inside a group.
+        self.runs.sort_by(|a, b| (&a.exp_name, &a.dir).cmp(&(&b.exp_name, &b.dir)));
+        self.selected = self
+            .runs
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| kept.contains(&r.dir))
+            .map(|(i, _)| i)
+            .collect();
+        self.cursor = self.cursor.min(self.rows().len().saturating_sub(1));
+    }
+
+    /// Groups and runs in list order.
+    pub fn rows(&self) -> Vec<Row> {
+        let mut out = Vec::new();
+        let mut last: Option<&str> = None;
+        for (i, r) in self.runs.iter().enumerate() {
+            if last != Some(r.exp_name.as_str()) {
+                out.push(Row::Group(r.exp_name.clone()));
+                last = Some(&r.exp_name);
+            }
+            out.push(Row::Run(i));
+        }
+        out
+    }
+
+    /// Select or unselect the row under the cursor (a group: all its runs).
+    pub fn toggle(&mut self) {
+        let rows = self.rows();
+        match rows.get(self.cursor) {
+            Some(Row::Run(i)) => {
+                if !self.selected.remove(i) {
+                    self.selected.insert(*i);
+                }
+            }
+            Some(Row::Group(g)) => {
+                let members: Vec<usize> = self
+                    .runs
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, r)| &r.exp_name == g)
+                    .map(|(i, _)| i)
+                    .collect();
+                let all = members.iter().all(|i| self.selected.contains(i));
+                for i in members {
+                    if all {
+                        self.selected.remove(&i);
+                    } else {
+                        self.selected.insert(i);
+                    }
+                }
+            }
+            None => {}
+        }
+    }
+
+    pub fn move_by(&mut self, delta: isize) {
+        let n = self.rows().len();
+        if n == 0 {
+            self.cursor = 0;
+            return;
+        }
+        self.cursor = (self.cursor as isize + delta).clamp(0, n as isize - 1) as usize;
+    }
+
+    /// The runs to chart: the selected ones, else the group or run under the cursor.
+    pub fn chosen(&self) -> Vec<usize> {
+        if !self.selected.is_empty() {
+            return self.selected.iter().copied().collect();
+        }
+        match self.rows().get(self.cursor) {
+            Some(Row::Run(i)) => vec![*i],
+            Some(Row::Group(g)) => self
+                .runs
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| &r.exp_name == g)
+                .map(|(i, _)| i)
+                .collect(),
+            None => Vec::new(),
+        }
+    }
+
+    /// The comparison figure of the chosen runs: one line per experiment name, mean over its
+    /// seeds with a ±1 std band. `Err` explains why there is nothing to draw.
+    pub fn figure(&self) -> Result<Figure, String> {
+        let chosen = self.chosen();
+        if chosen.is_empty() {
+            return Err("no runs yet: start one in the New tab".to_string());
+        }
+        let runs: Vec<Run> = chosen
+            .iter()
+            .enumerate()
+            .filter_map(|(k, &i)| {
+                let r = self.runs.get(i)?;
+                Some(Run {
+                    dir: r.dir.clone(),
+                    condition: r.exp_name.clone(),
+                    unit: 0,
+                    index: k,
+                    progress: r.progress.clone(),
+                })
+            })
+            .collect();
+        build_figure(
+            &runs,
+            super::jobs::X_AXIS,
+            crate::plot::PERFORMANCE,
+            1,
+            false,
+            Estimator::Mean,
+        )
+        .map_err(|e| format!("{e:#}"))
+    }
+
+    /// Curves of [`History::figure`], or none.
+    pub fn curves(&self) -> Vec<Curve> {
+        self.figure().map(|f| f.curves).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write_run(dir: &Path, exp: &str, seed: u32, rets: &[f64]) {
+        let d = dir.join(exp).join(format!("{exp}_s{seed}"));
+        std::fs::create_dir_all(&d).unwrap();
+        let mut text = "Epoch\tAverageEpRet\tTotalEnvInteracts\n".to_string();
+        for (i, r) in rets.iter().enumerate() {
+            text.push_str(&format!("{i}\t{r}\t{}\n", (i + 1) * 100));
+        }
+        std::fs::write(d.join("progress.txt"), text).unwrap();
+        std::fs::write(
+            d.join("config.json"),
+            format!("{{\"exp_name\": \"{exp}\"}}"),
+        )
+        .unwrap();
+    }
+
+    #[test]
+    fn groups_selection_and_comparison() {
+        let tmp = tempfile::tempdir().unwrap();
+        write_run(tmp.path(), "a", 0, &[1.0, 2.0]);
+        write_run(tmp.path(), "a", 10, &[3.0, 4.0]);
+        write_run(tmp.path(), "b", 0, &[5.0]);
+        let mut h = History::default();
+        h.scan(tmp.path());
+        assert_eq!(
+            h.rows(),
+            vec![
+                Row::Group("a".into()),
+                Row::Run(0),
+                Row::Run(1),
+                Row::Group("b".into()),
+                Row::Run(2)
+            ]
+        );
+        // Nothing selected: the group under the cursor.
+        assert_eq!(h.chosen(), vec![0, 1]);
+        h.toggle(); // select group a
+        h.move_by(3);
+        h.toggle(); // and b's run
+        let fig = h.figure().unwrap();
+        assert_eq!(fig.curves.len(), 2);
+        assert_eq!(fig.curves[0].points, vec![(100.0, 2.0), (200.0, 3.0)]);
+        // Rescanning keeps the selection.
+        h.scan(tmp.path());
+        assert_eq!(h.selected.len(), 3);
+    }
+}

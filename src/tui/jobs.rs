@@ -1,0 +1,687 @@
+//! Work that goes on in the background while the learner reads: training runs and exercise
+//! checks.
+//!
+//! The [`Lab`] belongs to the app, not to a screen, so runs keep going when the Experiments
+//! screen is closed. Every training run is a thread calling [`crate::run::run_one`] with a row
+//! hook; the hook sends each epoch's row over a channel, and the event loop calls
+//! [`Lab::poll`] between key presses to take the rows in without ever blocking. A run is stopped
+//! by setting its `AtomicBool`: the algorithm finishes the current epoch, writes it, and returns.
+//!
+//! Runs are written exactly as `spinup-tutor run` writes them: the Experiments form builds the
+//! same words the command line takes and asks [`crate::run::plan`] for the output directories.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value as Json;
+
+use super::check::{Check, CheckMsg};
+use crate::algos::RunOptions;
+use crate::logx::RowHook;
+use crate::plot::{Curve, Figure};
+use crate::run::PlannedRun;
+
+/// Threads that train are named with this prefix (the panic hook leaves the terminal alone
+/// for them: their panics become the run's error message).
+pub const WORKER_PREFIX: &str = "spinup-run";
+
+/// The x axis of every learning curve.
+pub const X_AXIS: &str = "TotalEnvInteracts";
+
+/// One epoch's row: (column, value) in the order of `progress.txt`.
+pub type Row = Vec<(String, f64)>;
+
+/// Messages from the background threads to the app.
+pub enum Msg {
+    /// A run finished an epoch.
+    Row { exp: usize, run: usize, row: Row },
+    /// A run returned (`Err`: its error message).
+    Done {
+        exp: usize,
+        run: usize,
+        result: Result<(), String>,
+    },
+    /// Output of an exercise check.
+    Check(CheckMsg),
+}
+
+/// Where a run is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunStatus {
+    /// Waiting for a free slot (`parallel` runs of an experiment at a time).
+    Queued,
+    Running,
+    /// Finished all its epochs.
+    Done,
+    /// Stopped by the learner; the finished epochs are kept.
+    Stopped,
+    Failed(String),
+}
+
+/// One training run: one seed of one configuration.
+pub struct RunState {
+    pub algo: String,
+    pub env_name: String,
+    pub exp_name: String,
+    pub seed: u64,
+    pub config: Json,
+    pub output_dir: PathBuf,
+    /// Epochs the run was asked for.
+    pub epochs: usize,
+    pub status: RunStatus,
+    pub rows: Vec<Row>,
+    pub stop: Arc<AtomicBool>,
+    pub started: Option<Instant>,
+}
+
+impl RunState {
+    pub fn from_planned(r: PlannedRun) -> RunState {
+        let epochs = r.config.get("epochs").and_then(Json::as_u64).unwrap_or(0) as usize;
+        RunState {
+            algo: r.algo,
+            env_name: r.env_name,
+            exp_name: r.exp_name,
+            seed: r.seed,
+            config: r.config,
+            output_dir: r.output_dir,
+            epochs,
+            status: RunStatus::Queued,
+            rows: Vec::new(),
+            stop: Arc::new(AtomicBool::new(false)),
+            started: None,
+        }
+    }
+
+    /// Whether the learner asked this run to stop.
+    pub fn stopping(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+
+    pub fn is_active(&self) -> bool {
+        matches!(self.status, RunStatus::Queued | RunStatus::Running)
+    }
+
+    /// The value of a column in the last row.
+    pub fn last(&self, column: &str) -> Option<f64> {
+        value(self.rows.last()?, column)
+    }
+
+    /// The learning curve: Performance (`AverageTestEpRet` if logged, else `AverageEpRet`)
+    /// against `TotalEnvInteracts`, one point per epoch.
+    pub fn performance(&self) -> Vec<(f64, f64)> {
+        self.rows
+            .iter()
+            .filter_map(|r| Some((value(r, X_AXIS)?, performance(r)?)))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect()
+    }
+
+    /// Seconds per epoch so far: from the `Time` column the algorithms log, else the clock.
+    pub fn seconds_per_epoch(&self) -> Option<f64> {
+        let n = self.rows.len();
+        if n == 0 {
+            return None;
+        }
+        let total = self
+            .last("Time")
+            .filter(|t| t.is_finite() && *t >= 0.0)
+            .or_else(|| self.started.map(|s| s.elapsed().as_secs_f64()))?;
+        Some(total / n as f64)
+    }
+
+    /// One word for the status, as shown in lists.
+    pub fn status_word(&self) -> String {
+        match &self.status {
+            RunStatus::Queued => "queued".to_string(),
+            RunStatus::Running if self.stopping() => "stopping".to_string(),
+            RunStatus::Running => "running".to_string(),
+            RunStatus::Done => "done".to_string(),
+            RunStatus::Stopped => "stopped".to_string(),
+            RunStatus::Failed(_) => "failed".to_string(),
+        }
+    }
+}
+
+/// A column of a row.
+pub fn value(row: &[(String, f64)], column: &str) -> Option<f64> {
+    row.iter().find(|(k, _)| k == column).map(|(_, v)| *v)
+}
+
+/// Spinning Up's Performance of a row: `AverageTestEpRet` if present, else `AverageEpRet`.
+pub fn performance(row: &[(String, f64)]) -> Option<f64> {
+    value(row, "AverageTestEpRet").or_else(|| value(row, "AverageEpRet"))
+}
+
+/// Runs started together: the seeds (and grid variants) of one form launch or "try it" demo.
+pub struct Experiment {
+    pub title: String,
+    /// The equivalent `spinup-tutor run ...` command lines.
+    pub commands: Vec<String>,
+    pub runs: Vec<RunState>,
+    /// How many of its runs may train at once.
+    pub parallel: usize,
+    /// A note for the learner (e.g. where the plot was saved).
+    pub note: Option<String>,
+}
+
+impl Experiment {
+    pub fn new(title: impl Into<String>, commands: Vec<String>, runs: Vec<RunState>) -> Self {
+        Experiment {
+            title: title.into(),
+            commands,
+            runs,
+            parallel: 1,
+            note: None,
+        }
+    }
+
+    pub fn is_active(&self) -> bool {
+        self.runs.iter().any(RunState::is_active)
+    }
+
+    /// Epochs finished and asked for, over all runs.
+    pub fn epochs(&self) -> (usize, usize) {
+        let done = self.runs.iter().map(|r| r.rows.len()).sum();
+        let total = self.runs.iter().map(|r| r.epochs).sum();
+        (done, total)
+    }
+
+    /// A label for each run's line: the seed when the runs differ only by seed, else the
+    /// experiment name (with the seed when there are several per name).
+    pub fn labels(&self) -> Vec<String> {
+        let names: Vec<&str> = self.runs.iter().map(|r| r.exp_name.as_str()).collect();
+        let one_name = names.windows(2).all(|w| w[0] == w[1]);
+        self.runs
+            .iter()
+            .map(|r| {
+                let seeds_of_name = names.iter().filter(|n| **n == r.exp_name).count();
+                if one_name {
+                    format!("seed {}", r.seed)
+                } else if seeds_of_name > 1 {
+                    format!("{} s{}", r.exp_name, r.seed)
+                } else {
+                    r.exp_name.clone()
+                }
+            })
+            .collect()
+    }
+
+    /// The chart: one line per run, and when all runs share one configuration, a min/max band
+    /// over the seeds (attached to the first line).
+    pub fn curves(&self) -> Vec<Curve> {
+        let labels = self.labels();
+        let mut curves: Vec<Curve> = self
+            .runs
+            .iter()
+            .zip(labels)
+            .filter_map(|(r, label)| {
+                let points = r.performance();
+                (!points.is_empty()).then(|| Curve::new(label, points))
+            })
+            .collect();
+        let one_config = self.runs.windows(2).all(|w| w[0].exp_name == w[1].exp_name);
+        if curves.len() > 1 && one_config {
+            let (lower, upper) = min_max_band(&curves);
+            curves[0].lower = lower;
+            curves[0].upper = upper;
+        }
+        curves
+    }
+
+    /// The figure written by "save plot".
+    pub fn figure(&self) -> Figure {
+        Figure {
+            xaxis: X_AXIS.to_string(),
+            value: "Performance".to_string(),
+            curves: self.curves(),
+        }
+    }
+
+    /// Estimated time until every run has finished.
+    pub fn eta(&self) -> Option<Duration> {
+        let rates: Vec<f64> = self
+            .runs
+            .iter()
+            .filter_map(RunState::seconds_per_epoch)
+            .collect();
+        if rates.is_empty() {
+            return None;
+        }
+        let mean_rate = rates.iter().sum::<f64>() / rates.len() as f64;
+        let mut running = 0.0f64;
+        let mut queued = 0.0f64;
+        for r in &self.runs {
+            let left = r.epochs.saturating_sub(r.rows.len()) as f64;
+            match r.status {
+                RunStatus::Running if !r.stopping() => {
+                    let rate = r.seconds_per_epoch().unwrap_or(mean_rate);
+                    running = running.max(left * rate);
+                }
+                RunStatus::Queued => queued += left * mean_rate,
+                _ => {}
+            }
+        }
+        if !self.is_active() {
+            return None;
+        }
+        let secs = running + queued / self.parallel.max(1) as f64;
+        Some(Duration::from_secs_f64(secs.max(0.0)))
+    }
+
+    /// The run whose diagnostics to show by default: the one that logged most recently.
+    pub fn latest_run(&self) -> Option<usize> {
+        let running = self
+            .runs
+            .iter()
+            .position(|r| r.status == RunStatus::Running && !r.rows.is_empty());
+        running.or_else(|| self.runs.iter().rposition(|r| !r.rows.is_empty()))
+    }
+
+    /// The directory the experiment's plot is saved in: next to the runs (the parent of the
+    /// first run's directory, i.e. `data/EXP_NAME/`).
+    pub fn plot_path(&self) -> Option<PathBuf> {
+        let first = self.runs.first()?;
+        let dir = first
+            .output_dir
+            .parent()
+            .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+        let name = crate::run::grid::valid_str(&first.exp_name);
+        Some(dir.join(format!("{name}_performance.png")))
+    }
+}
+
+/// Point-by-point minimum and maximum over the curves, at each epoch index that every curve
+/// has reached (x is the mean of their x values there).
+pub fn min_max_band(curves: &[Curve]) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    let n = curves.iter().map(|c| c.points.len()).min().unwrap_or(0);
+    let mut lower = Vec::with_capacity(n);
+    let mut upper = Vec::with_capacity(n);
+    for i in 0..n {
+        let pts: Vec<(f64, f64)> = curves.iter().map(|c| c.points[i]).collect();
+        let x = pts.iter().map(|p| p.0).sum::<f64>() / pts.len() as f64;
+        let lo = pts.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+        let hi = pts.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+        lower.push((x, lo));
+        upper.push((x, hi));
+    }
+    (lower, upper)
+}
+
+/// Whether the Gymnasium bridge can be used, found out once in the background (starting
+/// Python takes a moment).
+#[derive(Debug, Clone, PartialEq)]
+pub enum GymStatus {
+    /// Not asked yet, or still finding out.
+    Unknown,
+    /// Gymnasium works; the ids to offer (MuJoCo ones only when MuJoCo is installed).
+    Available(Vec<String>),
+    Unavailable(String),
+}
+
+/// All background work.
+pub struct Lab {
+    /// Where new runs are written and past runs are looked for (`data`, as for `run`).
+    pub data_dir: PathBuf,
+    pub experiments: Vec<Experiment>,
+    /// The latest check of each exercise, by id.
+    pub checks: BTreeMap<String, Check>,
+    gym: Arc<Mutex<GymStatus>>,
+    gym_asked: bool,
+    tx: Sender<Msg>,
+    rx: Receiver<Msg>,
+    /// Set when something changed that the past-runs list should pick up.
+    pub data_changed: bool,
+    /// The `spinup-tutor` program that checks, hints and resets exercises (`None`: exercises
+    /// cannot be checked, as in tests; the TUI sets it to itself).
+    pub tutor_exe: Option<PathBuf>,
+    /// The folder holding `exercises/` (see [`super::grading::workspace_dir`]).
+    pub workspace: PathBuf,
+    /// The grader's progress file, `exercises.json` (`None`: none is read, as in tests; the
+    /// TUI sets it to the grader's).
+    pub exercise_state: Option<PathBuf>,
+}
+
+impl Default for Lab {
+    fn default() -> Self {
+        Lab::new(PathBuf::from("data"))
+    }
+}
+
+impl Lab {
+    pub fn new(data_dir: PathBuf) -> Lab {
+        let (tx, rx) = channel();
+        Lab {
+            data_dir,
+            experiments: Vec::new(),
+            checks: BTreeMap::new(),
+            gym: Arc::new(Mutex::new(GymStatus::Unknown)),
+            gym_asked: false,
+            tx,
+            rx,
+            data_changed: false,
+            tutor_exe: None,
+            workspace: super::grading::workspace_dir(),
+            exercise_state: None,
+        }
+    }
+
+    /// A sender for background threads.
+    pub fn sender(&self) -> Sender<Msg> {
+        self.tx.clone()
+    }
+
+    /// Whether any run or check is still going.
+    pub fn is_active(&self) -> bool {
+        self.experiments.iter().any(Experiment::is_active)
+            || self.checks.values().any(Check::is_running)
+    }
+
+    /// Runs queued or training.
+    pub fn active_runs(&self) -> usize {
+        self.experiments
+            .iter()
+            .flat_map(|e| &e.runs)
+            .filter(|r| r.is_active())
+            .count()
+    }
+
+    /// Add an experiment and start its first runs; returns its index.
+    pub fn launch(&mut self, exp: Experiment) -> usize {
+        self.experiments.push(exp);
+        self.schedule();
+        self.experiments.len() - 1
+    }
+
+    /// Add an experiment without starting anything (for tests and fixtures).
+    pub fn push_experiment(&mut self, exp: Experiment) -> usize {
+        self.experiments.push(exp);
+        self.experiments.len() - 1
+    }
+
+    /// Ask a run to stop after its current epoch (a queued run is simply not started).
+    pub fn stop(&mut self, exp: usize, run: Option<usize>) {
+        let Some(e) = self.experiments.get_mut(exp) else {
+            return;
+        };
+        for (i, r) in e.runs.iter_mut().enumerate() {
+            if run.is_some_and(|k| k != i) {
+                continue;
+            }
+            r.stop.store(true, Ordering::Relaxed);
+            if r.status == RunStatus::Queued {
+                r.status = RunStatus::Stopped;
+            }
+        }
+    }
+
+    /// Stop everything (on quit): runs end after their epoch, checks are killed.
+    pub fn stop_all(&mut self) {
+        for i in 0..self.experiments.len() {
+            self.stop(i, None);
+        }
+        for c in self.checks.values_mut() {
+            c.kill();
+        }
+    }
+
+    /// Take in every message that has arrived, without waiting. Returns whether anything
+    /// changed (then the screen needs a redraw).
+    pub fn poll(&mut self) -> bool {
+        let mut changed = false;
+        while let Ok(msg) = self.rx.try_recv() {
+            changed = true;
+            self.take(msg);
+        }
+        for c in self.checks.values_mut() {
+            changed |= c.poll_exit();
+        }
+        if changed {
+            self.schedule();
+        }
+        changed
+    }
+
+    /// Apply one message.
+    pub fn take(&mut self, msg: Msg) {
+        match msg {
+            Msg::Row { exp, run, row } => {
+                if let Some(r) = self.run_mut(exp, run) {
+                    r.rows.push(row);
+                }
+            }
+            Msg::Done { exp, run, result } => {
+                if let Some(r) = self.run_mut(exp, run) {
+                    r.status = match result {
+                        Err(e) => RunStatus::Failed(e),
+                        Ok(()) if r.stopping() && r.rows.len() < r.epochs => RunStatus::Stopped,
+                        Ok(()) => RunStatus::Done,
+                    };
+                }
+                self.data_changed = true;
+            }
+            Msg::Check(m) => {
+                if let Some(c) = self.checks.get_mut(&m.id) {
+                    c.take(m);
+                }
+            }
+        }
+    }
+
+    fn run_mut(&mut self, exp: usize, run: usize) -> Option<&mut RunState> {
+        self.experiments.get_mut(exp)?.runs.get_mut(run)
+    }
+
+    /// Start queued runs while their experiment has free slots.
+    fn schedule(&mut self) {
+        let tx = self.tx.clone();
+        for (ei, e) in self.experiments.iter_mut().enumerate() {
+            let mut running = e
+                .runs
+                .iter()
+                .filter(|r| r.status == RunStatus::Running)
+                .count();
+            for (ri, r) in e.runs.iter_mut().enumerate() {
+                if running >= e.parallel.max(1) {
+                    break;
+                }
+                if r.status == RunStatus::Queued {
+                    start_run(tx.clone(), ei, ri, r);
+                    running += 1;
+                }
+            }
+        }
+    }
+
+    /// Start finding out whether Gymnasium works (once), without waiting.
+    pub fn ask_gym(&mut self) {
+        if self.gym_asked {
+            return;
+        }
+        self.gym_asked = true;
+        #[cfg(feature = "gymnasium")]
+        {
+            let slot = Arc::clone(&self.gym);
+            let spawned = std::thread::Builder::new()
+                .name(format!("{WORKER_PREFIX}-gym-probe"))
+                .spawn(move || {
+                    let status = match crate::env::gym::available() {
+                        Err(e) => GymStatus::Unavailable(e),
+                        Ok(()) => {
+                            let mujoco = crate::env::gym::mujoco_available().is_ok();
+                            GymStatus::Available(gym_ids(mujoco))
+                        }
+                    };
+                    if let Ok(mut s) = slot.lock() {
+                        *s = status;
+                    }
+                });
+            if spawned.is_err() {
+                self.set_gym(GymStatus::Unavailable(
+                    "could not start a thread to look for Gymnasium".to_string(),
+                ));
+            }
+        }
+        #[cfg(not(feature = "gymnasium"))]
+        self.set_gym(GymStatus::Unavailable(
+            "this spinup-tutor was built without the Gymnasium bridge".to_string(),
+        ));
+    }
+
+    pub fn gym(&self) -> GymStatus {
+        self.gym
+            .lock()
+            .map(|g| g.clone())
+            .unwrap_or(GymStatus::Unknown)
+    }
+
+    /// Set the Gymnasium status (tests use this to avoid starting Python).
+    pub fn set_gym(&mut self, status: GymStatus) {
+        self.gym_asked = true;
+        if let Ok(mut g) = self.gym.lock() {
+            *g = status;
+        }
+    }
+}
+
+/// Gymnasium ids offered in the form when the bridge works.
+pub fn gym_ids(mujoco: bool) -> Vec<String> {
+    let mut ids = vec!["gym:CartPole-v1".to_string(), "gym:Pendulum-v1".to_string()];
+    if mujoco {
+        ids.extend(crate::lessons::MUJOCO_ENVS.iter().map(|s| s.to_string()));
+    }
+    ids
+}
+
+/// Start one run in a thread. Its rows and its end come back as [`Msg`]s.
+fn start_run(tx: Sender<Msg>, exp: usize, run: usize, r: &mut RunState) {
+    let hook_tx = tx.clone();
+    let hook: RowHook = Box::new(move |row: &[(String, f64)]| {
+        // The app may be gone (quitting): then nobody needs the row.
+        let _ = hook_tx.send(Msg::Row {
+            exp,
+            run,
+            row: row.to_vec(),
+        });
+    });
+    let opts = RunOptions {
+        output_dir: Some(r.output_dir.clone()),
+        exp_name: r.exp_name.clone(),
+        verbose: false,
+        stop: Some(Arc::clone(&r.stop)),
+        hooks: vec![hook],
+    };
+    let (algo, env_name, config) = (r.algo.clone(), r.env_name.clone(), r.config.clone());
+    let spawned = std::thread::Builder::new()
+        .name(format!("{WORKER_PREFIX}-{exp}-{run}"))
+        .spawn(move || {
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                crate::run::run_one(&algo, &env_name, &config, opts)
+            }));
+            let result = match outcome {
+                Ok(Ok(_)) => Ok(()),
+                Ok(Err(e)) => Err(format!("{e:#}")),
+                Err(panic) => Err(format!("internal error: {}", panic_text(&panic))),
+            };
+            let _ = tx.send(Msg::Done { exp, run, result });
+        });
+    match spawned {
+        Ok(_) => {
+            r.status = RunStatus::Running;
+            r.started = Some(Instant::now());
+        }
+        Err(e) => r.status = RunStatus::Failed(format!("could not start a thread: {e}")),
+    }
+}
+
+/// The message of a caught panic.
+pub fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+    if let Some(s) = panic.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = panic.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without a message".to_string()
+    }
+}
+
+/// `1h 02m`, `3m 05s`, `42s`.
+pub fn format_duration(d: Duration) -> String {
+    let s = d.as_secs();
+    if s >= 3600 {
+        format!("{}h {:02}m", s / 3600, s % 3600 / 60)
+    } else if s >= 60 {
+        format!("{}m {:02}s", s / 60, s % 60)
+    } else {
+        format!("{s}s")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run_with_rows(seed: u64, rets: &[f64]) -> RunState {
+        let mut r = RunState::from_planned(PlannedRun {
+            algo: "ppo".into(),
+            exp_name: "cmd_ppo".into(),
+            env_name: "CartPole-v1".into(),
+            seed,
+            config: serde_json::json!({"epochs": 4}),
+            output_dir: PathBuf::from(format!("data/cmd_ppo/cmd_ppo_s{seed}")),
+        });
+        for (i, v) in rets.iter().enumerate() {
+            r.rows.push(vec![
+                ("Epoch".into(), i as f64),
+                ("AverageEpRet".into(), *v),
+                (X_AXIS.into(), (i as f64 + 1.0) * 1000.0),
+                ("Time".into(), (i as f64 + 1.0) * 2.0),
+            ]);
+        }
+        r.status = RunStatus::Running;
+        r
+    }
+
+    #[test]
+    fn curves_band_and_eta() {
+        let exp = Experiment::new(
+            "t",
+            vec![],
+            vec![run_with_rows(0, &[1.0, 3.0]), run_with_rows(10, &[2.0])],
+        );
+        let c = exp.curves();
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[0].label, "seed 0");
+        assert_eq!(c[0].points, vec![(1000.0, 1.0), (2000.0, 3.0)]);
+        assert_eq!(c[0].lower, vec![(1000.0, 1.0)]);
+        assert_eq!(c[0].upper, vec![(1000.0, 2.0)]);
+        // 2 s per epoch; run 0 has 2 epochs left, run 1 has 3: the longer one decides.
+        assert_eq!(exp.eta(), Some(Duration::from_secs(6)));
+        assert_eq!(exp.epochs(), (3, 8));
+        assert_eq!(
+            exp.plot_path(),
+            Some(PathBuf::from("data/cmd_ppo/cmd_ppo_performance.png"))
+        );
+    }
+
+    #[test]
+    fn stop_marks_queued_runs_stopped() {
+        let mut lab = Lab::default();
+        let mut r = run_with_rows(0, &[]);
+        r.status = RunStatus::Queued;
+        let i = lab.push_experiment(Experiment::new("t", vec![], vec![r]));
+        lab.stop(i, None);
+        assert_eq!(lab.experiments[i].runs[0].status, RunStatus::Stopped);
+        assert!(!lab.is_active());
+    }
+
+    #[test]
+    fn durations() {
+        assert_eq!(format_duration(Duration::from_secs(42)), "42s");
+        assert_eq!(format_duration(Duration::from_secs(185)), "3m 05s");
+        assert_eq!(format_duration(Duration::from_secs(3720)), "1h 02m");
+    }
+}

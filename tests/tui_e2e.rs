@@ -1,0 +1,229 @@
+//! End-to-end test of the TUI: the real `spinup-tutor` binary in a tmux pane, driven with
+//! `send-keys` and read with `capture-pane`, as a learner would use it.
+//!
+//! It opens a lesson, scrolls, searches, goes back, filters the papers list, starts a short
+//! native PPO experiment (CartPole-v1, 2 epochs of 500 steps) and watches its epoch count
+//! advance, quits, and checks that the shell is usable again (`stty -a` shows `icanon echo`).
+//! Everything happens in a temporary folder (HOME, SPINUP_TUTOR_HOME, the data directory), so
+//! the test leaves nothing behind. Without tmux it is skipped with a note.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+/// A tmux server of our own (its own socket), killed when dropped.
+struct Tmux {
+    socket: String,
+}
+
+impl Tmux {
+    fn cmd(&self, args: &[&str]) -> Output {
+        Command::new("tmux")
+            .arg("-L")
+            .arg(&self.socket)
+            .args(args)
+            .output()
+            .unwrap_or_else(|e| panic!("running tmux {args:?}: {e}"))
+    }
+
+    /// Send keys (tmux key names such as `Enter`, `Down`, `C-u`, or literal text).
+    fn keys(&self, keys: &[&str]) {
+        for k in keys {
+            let out = self.cmd(&["send-keys", "-t", "e2e", k]);
+            assert!(out.status.success(), "send-keys {k}: {out:?}");
+            std::thread::sleep(Duration::from_millis(60));
+        }
+    }
+
+    /// Type text literally.
+    fn text(&self, text: &str) {
+        let out = self.cmd(&["send-keys", "-t", "e2e", "-l", text]);
+        assert!(out.status.success(), "send-keys -l {text}: {out:?}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+
+    fn screen(&self) -> String {
+        let out = self.cmd(&["capture-pane", "-p", "-t", "e2e"]);
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    /// Wait until the screen satisfies `pred`; panic with the screen after `secs`.
+    fn wait_for(&self, what: &str, secs: u64, pred: impl Fn(&str) -> bool) -> String {
+        let start = Instant::now();
+        loop {
+            let s = self.screen();
+            if pred(&s) {
+                return s;
+            }
+            if start.elapsed() > Duration::from_secs(secs) {
+                panic!("timed out waiting for {what}; the screen was:\n{s}");
+            }
+            std::thread::sleep(Duration::from_millis(150));
+        }
+    }
+
+    fn wait_text(&self, needle: &str, secs: u64) -> String {
+        self.wait_for(&format!("“{needle}”"), secs, |s| s.contains(needle))
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        let _ = Command::new("tmux")
+            .arg("-L")
+            .arg(&self.socket)
+            .arg("kill-server")
+            .output();
+    }
+}
+
+fn tmux_available() -> bool {
+    Command::new("tmux")
+        .arg("-V")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// Single quotes for the shell.
+fn sh(p: &Path) -> String {
+    format!("'{}'", p.display().to_string().replace('\'', "'\\''"))
+}
+
+/// `epochs N/2` as shown in the Runs tab header.
+fn epochs_shown(screen: &str) -> Option<u32> {
+    let i = screen.find("epochs ")?;
+    let rest = &screen[i + "epochs ".len()..];
+    let n: String = rest.chars().take_while(char::is_ascii_digit).collect();
+    rest[n.len()..].starts_with("/2").then(|| n.parse().ok())?
+}
+
+#[test]
+fn learner_session_in_tmux() {
+    if !tmux_available() {
+        eprintln!("SKIPPED tui_e2e: tmux is not installed (apt-get install -y tmux to run it)");
+        println!("SKIPPED tui_e2e: tmux is not installed");
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("a temporary folder");
+    let home = tmp.path().join("home");
+    let tutor_home = tmp.path().join("tutor");
+    let work = tmp.path().join("work");
+    for d in [&home, &tutor_home, &work] {
+        std::fs::create_dir_all(d).expect("create a folder");
+    }
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
+    let lessons = Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
+
+    let tmux = Tmux {
+        socket: format!("spinup-e2e-{}", std::process::id()),
+    };
+    // A plain interactive shell with a known prompt, in a 100x30 pane.
+    let shell = format!(
+        "cd {} && env -i PATH=\"$PATH\" HOME={} TERM=xterm-256color PS1='E2E> ' bash --norc --noprofile -i",
+        sh(&work),
+        sh(&home)
+    );
+    let out = tmux.cmd(&[
+        "-f", "/dev/null", "new-session", "-d", "-s", "e2e", "-x", "100", "-y", "30", &shell,
+    ]);
+    assert!(out.status.success(), "tmux new-session: {out:?}");
+    tmux.wait_text("E2E>", 10);
+
+    let start = format!(
+        "SPINUP_TUTOR_HOME={} SPINUP_LESSONS_DIR={} {}",
+        sh(&tutor_home),
+        sh(&lessons),
+        sh(&bin)
+    );
+    tmux.text(&start);
+    tmux.keys(&["Enter"]);
+    tmux.wait_text("course map", 20);
+
+    // Open the first lesson, scroll, search, go back.
+    tmux.keys(&["Enter"]);
+    let s = tmux.wait_text("Lesson 1/", 10);
+    assert!(s.contains("line 1/"), "{s}");
+    tmux.keys(&["j", "j", "j", "PageDown"]);
+    tmux.wait_for("the lesson to scroll", 10, |s| {
+        s.contains("Lesson 1/") && !s.contains("line 1/")
+    });
+    tmux.keys(&["/"]);
+    tmux.text("tutor");
+    tmux.keys(&["Enter"]);
+    tmux.wait_for("search matches", 10, |s| {
+        s.contains("matches; n and N") || s.contains("“tutor”")
+    });
+    tmux.keys(&["n"]);
+    tmux.wait_text("“tutor”:", 10);
+    tmux.keys(&["q"]);
+    tmux.wait_text("course map", 10);
+
+    // The papers list, filtered.
+    tmux.keys(&["p"]);
+    tmux.wait_text("of 88 papers", 10);
+    tmux.text("proximal");
+    let s = tmux.wait_text("Filter: proximal", 10);
+    assert!(s.contains("Proximal Policy Optimization"), "{s}");
+    assert!(!s.contains("88 of 88"), "{s}");
+    tmux.keys(&["Escape", "Escape"]);
+    tmux.wait_text("course map", 10);
+
+    // A short native PPO experiment from the form: 2 epochs of 500 steps.
+    tmux.keys(&["e"]);
+    tmux.wait_text("New experiment: ppo", 10);
+    tmux.keys(&["Down", "Down", "Down", "Enter", "C-u"]);
+    tmux.text("2");
+    tmux.keys(&["Enter", "Down", "Enter", "C-u"]);
+    tmux.text("500");
+    tmux.keys(&["Enter"]);
+    tmux.wait_text("--epochs 2 --steps_per_epoch 500", 10);
+    tmux.keys(&["r"]);
+    tmux.wait_text("Runs (1 going)", 20);
+
+    // Watch the epoch count advance: 0 or 1 first, then 2 of 2.
+    let mut seen: Vec<u32> = Vec::new();
+    let started = Instant::now();
+    loop {
+        let s = tmux.screen();
+        if let Some(n) = epochs_shown(&s) {
+            if seen.last() != Some(&n) {
+                seen.push(n);
+            }
+        }
+        if s.contains("1 done") && s.contains("finished") {
+            assert!(s.contains("Performance"), "no chart:\n{s}");
+            assert!(s.contains("epoch 2/2"), "no diagnostics of epoch 2:\n{s}");
+            assert!(s.contains("AverageEpRet"), "{s}");
+            break;
+        }
+        if started.elapsed() > Duration::from_secs(300) {
+            panic!("the run did not finish in time; epochs seen {seen:?}; screen:\n{s}");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(
+        seen.len() >= 2 && seen.windows(2).all(|w| w[0] < w[1]) && seen.last() == Some(&2),
+        "the epoch count should advance to 2/2, saw {seen:?}"
+    );
+    // Written exactly as `spinup-tutor run` writes it.
+    let run_dir = work.join("data/cmd_ppo/cmd_ppo_s0");
+    let progress = std::fs::read_to_string(run_dir.join("progress.txt")).expect("progress.txt");
+    assert_eq!(progress.lines().count(), 3, "{progress}");
+    assert!(run_dir.join("config.json").is_file());
+
+    // Back home and quit; the shell must be sane again.
+    tmux.keys(&["q"]);
+    tmux.wait_text("course map", 10);
+    tmux.keys(&["q"]);
+    tmux.wait_for("the shell prompt after quitting", 10, |s| {
+        !s.contains("course map") && s.lines().any(|l| l.starts_with("E2E>"))
+    });
+    tmux.text("stty -a");
+    tmux.keys(&["Enter"]);
+    let s = tmux.wait_text("icanon", 10);
+    let words: Vec<&str> = s.split_whitespace().collect();
+    assert!(words.contains(&"icanon"), "raw mode left on:\n{s}");
+    assert!(words.contains(&"echo"), "echo left off:\n{s}");
+    // Progress was saved in the temporary tutor home.
+    assert!(tutor_home.join("progress.json").is_file());
+}
