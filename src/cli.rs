@@ -162,5 +162,12 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
 }
 
 fn test_policy(args: &TestPolicyArgs) -> anyhow::Result<i32> {
-    Err(anyhow::Error::new(UsageError(format!("test-policy: cannot load {} yet", args.fpath.display()))))
+    use crate::algos::policy::{load_policy, run_policy};
+    let usage = |e: anyhow::Error| anyhow::Error::new(UsageError(format!("{e:#}")));
+    let policy = load_policy(&args.fpath, args.itr).map_err(usage)?;
+    let mut env = crate::env::make(policy.env_id()).map_err(|e| usage(e.into()))?;
+    policy.check_env(env.as_ref()).map_err(usage)?;
+    let mut out = std::io::stdout();
+    run_policy(env.as_mut(), &policy, args.len, args.episodes, !args.norender, args.deterministic, &mut out)?;
+    Ok(0)
 }

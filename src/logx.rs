@@ -138,6 +138,11 @@ impl EpochLogger {
         self.epoch_dict.get(key).map(Vec::as_slice).unwrap_or(&[])
     }
 
+    /// Replace the values stored for `key` this epoch (e.g. by all workers' values).
+    pub fn set_stored(&mut self, key: &str, values: Vec<f64>) {
+        self.epoch_dict.insert(key.to_string(), values);
+    }
+
     /// Log one value for this epoch's row.
     pub fn log_value(&mut self, key: &str, val: f64) {
         if self.first_row {

@@ -1057,7 +1057,18 @@ fn help_lists_the_keys_of_the_new_screens() {
     app.apply(Action::Exercise("1.1".into()));
     key(&mut app, KeyCode::Char('?'));
     let s = screen(&mut app, 80, 24);
-    assert!(contains(&s, "show the next hint"), "{}", s.join("\n"));
+    assert!(contains(&s, "one more hint"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Esc);
+    // The experiments' keys do not fit at 80x24: the help scrolls.
+    app.apply(Action::OpenExperiments(ExpView::New(None)));
+    key(&mut app, KeyCode::Char('?'));
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "(↑↓ for more)"), "{}", s.join("\n"));
+    for _ in 0..20 {
+        key(&mut app, KeyCode::Down);
+    }
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "Esc, ? or Enter closes this help."), "{}", s.join("\n"));
 }
 
 #[test]

@@ -13,8 +13,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{Action, Env, Space};
 use crate::logx::{EpochLogger, RowHook};
-use crate::nn::{Activation, ParamSet};
+use crate::nn::{Activation, ParamSet, SeededRng};
+use checkpoint::Checkpoint;
+use comm::Comm;
 
+pub mod checkpoint;
+pub mod comm;
 pub mod ddpg;
 pub mod pg_math;
 pub mod policy;
@@ -71,6 +75,122 @@ impl RunOptions {
         }
         Ok(logger)
     }
+
+    /// The logger of a run that starts, or resumes from `resume`: then progress.txt is cut back
+    /// to the epochs the checkpoint records and continued, and the summary starts with them.
+    pub fn logger_for(&mut self, resume: Option<&Checkpoint>) -> anyhow::Result<EpochLogger> {
+        let (Some(ck), Some(dir)) = (resume, self.output_dir.clone()) else { return self.logger() };
+        if ck.info.epochs_done == 0 {
+            return self.logger();
+        }
+        let (headers, rows) = checkpoint::truncate_progress(&dir, ck.info.epochs_done)?;
+        let mut logger = EpochLogger::resume(&dir, &self.exp_name, headers)?;
+        logger.verbose = self.verbose;
+        logger.rows = rows;
+        for h in self.hooks.drain(..) {
+            logger.add_hook(h);
+        }
+        Ok(logger)
+    }
+}
+
+/// How a run is carried out: by how many workers, and whether it continues from a checkpoint
+/// (the `--cpu` and `--resume` flags of `spinup-tutor run`).
+#[derive(Clone, Copy, Default)]
+pub struct Exec<'a> {
+    /// Data-parallel workers as threads of this process (0 or 1: one worker).
+    pub cpu: usize,
+    /// The workers' communicator when the caller has one, e.g. MPI processes under `mpirun`;
+    /// it replaces `cpu`.
+    pub comm: Option<&'a dyn Comm>,
+    /// Continue the run in `RunOptions::output_dir` from its checkpoint.
+    pub resume: bool,
+    /// After every epoch, check that all workers hold identical parameters (for the tests).
+    pub check_sync: bool,
+    /// The environment name to record in checkpoints (as given to `env::make`, e.g.
+    /// `gym:CartPole-v1`); by default the environment's id.
+    pub env_name: Option<&'a str>,
+}
+
+/// What one worker's run of an algorithm gets besides its config.
+pub struct Worker<'a> {
+    pub comm: &'a dyn Comm,
+    /// The checkpoint to continue from.
+    pub resume: Option<&'a Checkpoint>,
+    pub check_sync: bool,
+    pub env_name: Option<&'a str>,
+}
+
+impl Worker<'static> {
+    /// A run by one worker, from the start.
+    pub fn single() -> Worker<'static> {
+        Worker { comm: &comm::SingleComm, resume: None, check_sync: false, env_name: None }
+    }
+}
+
+impl Worker<'_> {
+    /// The environment name checkpoints record.
+    pub fn env_name<'e>(&'e self, env: &'e dyn Env) -> &'e str {
+        self.env_name.unwrap_or(env.id())
+    }
+}
+
+/// Run `body` on the workers `exec` asks for. Worker 0 gets `opts` and alone writes files and
+/// prints; the others run quietly. With `exec.resume` every worker starts from the checkpoint in
+/// `opts.output_dir`, once it is checked to be of this very run: algorithm `algo`, the
+/// environment `env_fn` makes, the same number of workers and the same `config`.
+pub fn launch<F>(algo: &str, config: &serde_json::Value, env_fn: &EnvFn, opts: RunOptions, exec: &Exec, body: F) -> anyhow::Result<RunSummary>
+where
+    F: Fn(Worker<'_>, RunOptions) -> anyhow::Result<RunSummary> + Sync,
+{
+    let workers = match exec.comm {
+        Some(c) => c.size(),
+        None => exec.cpu.max(1),
+    };
+    let resume = match (exec.resume, &opts.output_dir) {
+        (false, _) => None,
+        (true, None) => anyhow::bail!("--resume needs the run's directory"),
+        (true, Some(dir)) => {
+            let ck = Checkpoint::load(dir)?.ok_or_else(|| anyhow::anyhow!("{} has no checkpoint to resume from", dir.display()))?;
+            let env_name = match exec.env_name {
+                Some(n) => n.to_string(),
+                None => env_fn()?.id().to_string(),
+            };
+            ck.check_matches(algo, &env_name, workers, config)?;
+            if ck.info.epochs_done >= ck.info.epochs {
+                anyhow::bail!("cannot resume: the run in {} has finished all its {} epochs", dir.display(), ck.info.epochs);
+            }
+            Some(ck)
+        }
+    };
+    let resume = resume.as_ref();
+    let worker = |comm: &dyn Comm| Worker { comm, resume, check_sync: exec.check_sync, env_name: exec.env_name };
+    if let Some(c) = exec.comm {
+        let opts = if c.rank() == 0 { opts } else { RunOptions::default() };
+        return body(worker(c), opts);
+    }
+    let root_opts = std::sync::Mutex::new(Some(opts));
+    comm::run_threads(workers, |c| {
+        let opts = if c.rank() == 0 { root_opts.lock().ok().and_then(|mut o| o.take()).unwrap_or_default() } else { RunOptions::default() };
+        body(worker(c), opts)
+    })
+}
+
+/// The seed of worker `rank`, as Spinning Up's `seed += 10000 * proc_id()`.
+pub fn worker_seed(seed: u64, rank: usize) -> u64 {
+    seed.wrapping_add(10_000 * rank as u64)
+}
+
+/// The random generator of one worker in one epoch of an on-policy algorithm.
+///
+/// Every random number worker `rank` draws in epoch `epoch` (its actions, and the seed of the
+/// environment's reset at the start of the epoch) comes from ChaCha stream `epoch + 1` of its
+/// seed `seed + 10000 * rank`; stream 0 initialises the networks. So no generator state has to be
+/// saved in a checkpoint: a resumed run draws exactly what the interrupted run would have drawn.
+pub fn epoch_rng(seed: u64, rank: usize, epoch: usize) -> SeededRng {
+    let mut rng = crate::nn::seeded_rng(worker_seed(seed, rank));
+    rng.set_stream(epoch as u64 + 1);
+    rng
 }
 
 /// The rows every run returns, for tests and callers that want the numbers.

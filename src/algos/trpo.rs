@@ -25,7 +25,14 @@ use anyhow::Result;
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-use super::{check_obs_space, discount_cumsum, obs_row, save_model, to_action, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions, RunSummary};
+use rand::Rng;
+
+use super::checkpoint::Checkpoint;
+use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
+use super::{
+    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
+    RunOptions, RunSummary, Worker,
+};
 use crate::nn::{self, Actor, Activation, Adam, DistParams, MlpActorCritic, MlpCritic};
 
 /// `trpo` (with the line search) or `npg` (without).
@@ -154,10 +161,11 @@ impl TrpoBuffer {
         self.rew.is_empty()
     }
 
-    /// The batch, with advantages normalised to mean 0 and std 1; empties the buffer.
-    pub fn get(&mut self) -> Result<TrpoBatch> {
+    /// The batch, with advantages normalised to mean 0 and std 1 over all workers' data
+    /// (Spinning Up's `mpi_statistics_scalar`); empties the buffer.
+    pub fn get(&mut self, comm: &dyn Comm) -> Result<TrpoBatch> {
         let n = self.len();
-        let (mean, std, _, _) = crate::logx::stats(&self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>());
+        let (mean, std) = statistics_scalar(comm, &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
         let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
         let dev = &Device::Cpu;
         // Always [n, act_dim]: a 1-D Box action of shape [n] would broadcast against the mean
@@ -262,15 +270,31 @@ pub fn compute_loss_v(v: &MlpCritic, data: &TrpoBatch) -> Result<Tensor> {
     Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
 }
 
-/// TRPO (or NPG) with Spinning Up's MLP actor-critic.
-pub fn trpo(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions) -> Result<RunSummary> {
-    // Logger.
-    let mut logger = opts.logger()?;
+/// TRPO (or NPG) with Spinning Up's MLP actor-critic, one worker.
+pub fn trpo(env_fn: &EnvFn, cfg: &TrpoConfig, opts: RunOptions) -> Result<RunSummary> {
+    trpo_worker(env_fn, cfg, opts, Worker::single())
+}
+
+/// TRPO on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming.
+pub fn trpo_exec(env_fn: &EnvFn, cfg: &TrpoConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
+    launch("trpo", &serde_json::to_value(cfg)?, env_fn, opts, exec, |w, opts| trpo_worker(env_fn, cfg, opts, w))
+}
+
+/// One worker's TRPO. With several workers, each collects `steps_per_epoch / N` steps; the
+/// policy gradient g, every Hessian-vector product, and the KL and surrogate values of the line
+/// search are averaged over the workers (as are the value function's gradients), so every
+/// worker computes the same step.
+fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker) -> Result<RunSummary> {
+    let comm = w.comm;
+
+    // Logger (worker 0 alone writes files; a resumed run continues its progress.txt).
+    let mut logger = opts.logger_for(w.resume)?;
     logger.save_config(&serde_json::to_value(cfg)?)?;
 
-    // Random seeds.
+    // Random seeds: stream 0 of this worker's seed initialises the networks; each epoch draws
+    // from its own stream (see `epoch_rng`).
     nn::single_threaded();
-    let mut rng = nn::seeded_rng(cfg.seed);
+    let mut rng = nn::seeded_rng(worker_seed(cfg.seed, comm.rank()));
 
     // Environment.
     let mut env = env_fn()?;
@@ -281,47 +305,76 @@ pub fn trpo(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions) -> Result<Ru
 
     // Actor-critic.
     let ac = MlpActorCritic::new(&obs_space, &act_space, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?;
+
+    // Sync params across workers.
+    sync_params(comm, &ac.params())?;
     if logger.verbose {
         println!("\nNumber of parameters: \t pi: {}, \t v: {}\n", ac.pi.params().numel(), ac.v.params.numel());
     }
 
-    // Experience buffer.
-    let local_steps = cfg.steps_per_epoch;
+    // Experience buffer: each worker collects its share of the epoch.
+    let local_steps = cfg.steps_per_epoch / comm.size();
+    if local_steps == 0 {
+        anyhow::bail!("trpo: steps_per_epoch ({}) must be at least the number of workers ({})", cfg.steps_per_epoch, comm.size());
+    }
     let mut buf = TrpoBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
 
     // Optimizer (the value function only: the policy step is computed by hand).
     let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
 
+    // Resuming: the parameters and optimizer as the checkpoint left them.
+    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
+    if let Some(ck) = w.resume {
+        ck.load_params("ac", &ac.params())?;
+        vf_optimizer = ck.adam("vf_optimizer")?;
+        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
+    }
+
     // Saving.
     let info = ModelInfo { algo: "trpo".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+    let checkpoint = |epochs_done: usize, elapsed: f64, vf_opt: &Adam| -> Result<Checkpoint> {
+        let mut ck = Checkpoint::new("trpo", w.env_name(env.as_ref()), comm.size(), epochs_done, cfg.epochs, elapsed, serde_json::to_value(cfg)?);
+        ck.put_params("ac", &ac.params())?;
+        ck.put_adam("vf_optimizer", vf_opt);
+        Ok(ck)
+    };
 
     // The update: natural gradient step with line search, then value-function regression.
     let update = |buf: &mut TrpoBuffer, vf_opt: &mut Adam, logger: &mut crate::logx::EpochLogger| -> Result<()> {
-        let data = buf.get()?;
+        let data = buf.get(comm)?;
         let pi = ac.pi.as_ref();
         let old = old_distribution(pi, &data.obs)?;
+        let avg = |x: f32| -> Result<f32> { Ok(comm.mean_f64(x as f64)? as f32) };
 
         // g = gradient of the surrogate loss at theta_k.
         let loss_pi = compute_loss_pi(pi, &data)?;
-        let pi_l_old = loss_pi.to_scalar::<f32>()?;
-        let g = pi.params().flat_grad(&loss_pi.backward()?)?;
-        let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+        let pi_l_old = avg(loss_pi.to_scalar::<f32>()?)?;
+        let mut g = pi.params().flat_grad(&loss_pi.backward()?)?;
+        comm.allreduce_mean(&mut g)?; // mpi_avg(g)
+        let v_l_old = avg(compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?)?;
+
+        // Hx = (H + damping I) x, averaged over the workers' data: mpi_avg(hvp(x)).
+        let hx = |v: &[f32]| -> Result<Vec<f32>> {
+            let mut hv = hessian_vector_product(pi, &data.obs, &old, v, cfg.damping_coeff)?;
+            comm.allreduce_mean(&mut hv)?;
+            Ok(hv)
+        };
 
         // x = H^{-1} g by conjugate gradient; the full step has KL about delta.
-        let x = conjugate_gradient(|v| hessian_vector_product(pi, &data.obs, &old, v, cfg.damping_coeff), &g, cfg.cg_iters)?;
-        let x_hx = dot(&x, &hessian_vector_product(pi, &data.obs, &old, &x, cfg.damping_coeff)?);
+        let x = conjugate_gradient(&hx, &g, cfg.cg_iters)?;
+        let x_hx = dot(&x, &hx(&x)?);
         let alpha = (2.0 * cfg.delta / (x_hx + 1e-8)).sqrt();
         let theta_old = pi.params().flat()?;
 
-        // theta = theta_old - alpha * coeff^j * x (the loss is the negative surrogate).
+        // theta = theta_old - alpha * coeff^j * x (the loss is the negative surrogate); KL and
+        // surrogate averaged over the workers.
         let set_and_eval = |step: f32| -> Result<(f32, f32)> {
             let theta: Vec<f32> = theta_old.iter().zip(&x).map(|(t, xi)| t - alpha * xi * step).collect();
             pi.params().set_flat(&theta)?;
             let kl = compute_kl(pi, &data.obs, &old)?.to_scalar::<f32>()?;
             let l = compute_loss_pi(pi, &data)?.to_scalar::<f32>()?;
-            Ok((kl, l))
+            Ok((avg(kl)?, avg(l)?))
         };
-
         let (kl, pi_l_new, backtrack_iters) = match cfg.algo {
             TrpoAlgo::Npg => {
                 let (kl, l) = set_and_eval(1.0)?;
@@ -356,24 +409,31 @@ pub fn trpo(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions) -> Result<Ru
         for _ in 0..cfg.train_v_iters {
             let loss_v = compute_loss_v(&ac.v, &data)?;
             loss_v_last = loss_v.to_scalar::<f32>()?;
-            let grads = loss_v.backward()?;
-            vf_opt.step(&ac.v.params, &ac.v.params.flat_grad(&grads)?)?;
+            let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
+            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
+            vf_opt.step(&ac.v.params, &g)?;
         }
 
         logger.log_value("LossPi", pi_l_old as f64);
         logger.log_value("LossV", v_l_old as f64);
         logger.log_value("KL", kl as f64);
         logger.log_value("DeltaLossPi", (pi_l_new - pi_l_old) as f64);
-        logger.log_value("DeltaLossV", (loss_v_last - v_l_old) as f64);
+        logger.log_value("DeltaLossV", comm.mean_f64(loss_v_last as f64)? - v_l_old as f64);
         logger.log_value("BacktrackIters", backtrack_iters as f64);
         Ok(())
     };
 
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
-    let mut o = env.reset(Some(cfg.seed))?;
-    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
-    for epoch in 0..cfg.epochs {
+    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
+        checkpoint(0, 0.0, &vf_optimizer)?.save(dir)?;
+    }
+    for epoch in start_epoch..cfg.epochs {
+        // This epoch's random numbers come from (seed, rank, epoch), so a resumed run repeats
+        // them; the environment starts the epoch with a reset seeded from them too.
+        let mut rng = epoch_rng(cfg.seed, comm.rank(), epoch);
+        let mut o = env.reset(Some(rng.random::<u32>() as u64))?;
+        let (mut ep_ret, mut ep_len) = (0f64, 0usize);
         let mut bar = ProgressBar::new(local_steps, logger.verbose);
         for t in 0..local_steps {
             let step = ac.step(&o, &mut rng)?;
@@ -413,17 +473,27 @@ pub fn trpo(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions) -> Result<Ru
 
         // TRPO update.
         update(&mut buf, &mut vf_optimizer, &mut logger)?;
+        if w.check_sync {
+            comm::check_in_sync(comm, &ac.params().flat()?, &format!("trpo parameters after epoch {epoch}"))?;
+        }
 
-        // Log info about the epoch.
+        // Log info about the epoch, with statistics over all workers' data.
+        share_stored(comm, &mut logger, &["EpRet", "EpLen", "VVals"])?;
+        let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
         logger.log_value("Epoch", epoch as f64);
         logger.log_tabular("EpRet", true, false);
         logger.log_tabular("EpLen", false, true);
         logger.log_tabular("VVals", true, false);
         logger.log_value("TotalEnvInteracts", ((epoch + 1) * cfg.steps_per_epoch) as f64);
-        logger.log_value("Time", start_time.elapsed().as_secs_f64());
+        logger.log_value("Time", elapsed);
         order_columns(&mut logger);
         logger.dump_tabular()?;
-        if opts.stop_requested() {
+
+        // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
+        if let Some(dir) = logger.output_dir() {
+            checkpoint(epoch + 1, elapsed, &vf_optimizer)?.save(dir)?;
+        }
+        if comm::any(comm, opts.stop_requested())? {
             break;
         }
     }

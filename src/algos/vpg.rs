@@ -15,7 +15,14 @@ use anyhow::Result;
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-use super::{check_obs_space, discount_cumsum, obs_row, save_model, to_action, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions, RunSummary};
+use rand::Rng;
+
+use super::checkpoint::Checkpoint;
+use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
+use super::{
+    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
+    RunOptions, RunSummary, Worker,
+};
 use crate::nn::{self, Actor, Activation, Adam, MlpActorCritic, MlpCritic};
 
 /// Hyperparameters, with Spinning Up's defaults.
@@ -126,10 +133,11 @@ impl VpgBuffer {
         self.rew.is_empty()
     }
 
-    /// The batch, with advantages normalised to mean 0 and std 1; empties the buffer.
-    pub fn get(&mut self) -> Result<VpgBatch> {
+    /// The batch, with advantages normalised to mean 0 and std 1 over all workers' data
+    /// (Spinning Up's `mpi_statistics_scalar`); empties the buffer.
+    pub fn get(&mut self, comm: &dyn Comm) -> Result<VpgBatch> {
         let n = self.len();
-        let (mean, std, _, _) = crate::logx::stats(&self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>());
+        let (mean, std) = statistics_scalar(comm, &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
         let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
         let dev = &Device::Cpu;
         // Always [n, act_dim]: a 1-D Box action of shape [n] would broadcast against the mean
@@ -171,15 +179,29 @@ pub fn compute_loss_v(v: &MlpCritic, data: &VpgBatch) -> Result<Tensor> {
     Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
 }
 
-/// VPG with Spinning Up's MLP actor-critic.
-pub fn vpg(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions) -> Result<RunSummary> {
-    // Logger.
-    let mut logger = opts.logger()?;
+/// VPG with Spinning Up's MLP actor-critic, one worker.
+pub fn vpg(env_fn: &EnvFn, cfg: &VpgConfig, opts: RunOptions) -> Result<RunSummary> {
+    vpg_worker(env_fn, cfg, opts, Worker::single())
+}
+
+/// VPG on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming.
+pub fn vpg_exec(env_fn: &EnvFn, cfg: &VpgConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
+    launch("vpg", &serde_json::to_value(cfg)?, env_fn, opts, exec, |w, opts| vpg_worker(env_fn, cfg, opts, w))
+}
+
+/// One worker's VPG. With several workers, each collects `steps_per_epoch / N` steps and the
+/// gradients are averaged before every step, so all keep the same parameters.
+fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) -> Result<RunSummary> {
+    let comm = w.comm;
+
+    // Logger (worker 0 alone writes files; a resumed run continues its progress.txt).
+    let mut logger = opts.logger_for(w.resume)?;
     logger.save_config(&serde_json::to_value(cfg)?)?;
 
-    // Random seeds.
+    // Random seeds: stream 0 of this worker's seed initialises the networks; each epoch draws
+    // from its own stream (see `epoch_rng`).
     nn::single_threaded();
-    let mut rng = nn::seeded_rng(cfg.seed);
+    let mut rng = nn::seeded_rng(worker_seed(cfg.seed, comm.rank()));
 
     // Environment.
     let mut env = env_fn()?;
@@ -190,54 +212,86 @@ pub fn vpg(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions) -> Result<RunS
 
     // Actor-critic.
     let ac = MlpActorCritic::new(&obs_space, &act_space, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?;
+
+    // Sync params across workers.
+    sync_params(comm, &ac.params())?;
     if logger.verbose {
         println!("\nNumber of parameters: \t pi: {}, \t v: {}\n", ac.pi.params().numel(), ac.v.params.numel());
     }
 
-    // Experience buffer.
-    let local_steps = cfg.steps_per_epoch;
+    // Experience buffer: each worker collects its share of the epoch.
+    let local_steps = cfg.steps_per_epoch / comm.size();
+    if local_steps == 0 {
+        anyhow::bail!("vpg: steps_per_epoch ({}) must be at least the number of workers ({})", cfg.steps_per_epoch, comm.size());
+    }
     let mut buf = VpgBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
 
     // Optimizers.
     let mut pi_optimizer = Adam::new(ac.pi.params(), cfg.pi_lr);
     let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
 
+    // Resuming: the parameters and optimizers as the checkpoint left them.
+    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
+    if let Some(ck) = w.resume {
+        ck.load_params("ac", &ac.params())?;
+        pi_optimizer = ck.adam("pi_optimizer")?;
+        vf_optimizer = ck.adam("vf_optimizer")?;
+        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
+    }
+
     // Saving.
     let info = ModelInfo { algo: "vpg".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+    let checkpoint = |epochs_done: usize, elapsed: f64, pi_opt: &Adam, vf_opt: &Adam| -> Result<Checkpoint> {
+        let mut ck = Checkpoint::new("vpg", w.env_name(env.as_ref()), comm.size(), epochs_done, cfg.epochs, elapsed, serde_json::to_value(cfg)?);
+        ck.put_params("ac", &ac.params())?;
+        ck.put_adam("pi_optimizer", pi_opt);
+        ck.put_adam("vf_optimizer", vf_opt);
+        Ok(ck)
+    };
 
-    // The update: one policy gradient step, then value-function regression.
+    // The update: one policy gradient step, then value-function regression; gradients and
+    // logged values are averaged over the workers.
     let update = |buf: &mut VpgBuffer, pi_opt: &mut Adam, vf_opt: &mut Adam, logger: &mut crate::logx::EpochLogger| -> Result<()> {
-        let data = buf.get()?;
+        let data = buf.get(comm)?;
         let (loss_pi, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data)?;
         let pi_l_old = loss_pi.to_scalar::<f32>()?;
         let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
 
-        let grads = loss_pi.backward()?;
-        pi_opt.step(ac.pi.params(), &ac.pi.params().flat_grad(&grads)?)?;
+        let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
+        comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
+        pi_opt.step(ac.pi.params(), &g)?;
 
         for _ in 0..cfg.train_v_iters {
             let loss_v = compute_loss_v(&ac.v, &data)?;
-            let grads = loss_v.backward()?;
-            vf_opt.step(&ac.v.params, &ac.v.params.flat_grad(&grads)?)?;
+            let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
+            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
+            vf_opt.step(&ac.v.params, &g)?;
         }
 
         // Losses after the update, for DeltaLossPi / DeltaLossV; KL of the new policy from the old.
         let (loss_pi_new, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data)?;
         let loss_v_new = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
-        logger.log_value("LossPi", pi_l_old as f64);
-        logger.log_value("LossV", v_l_old as f64);
-        logger.log_value("KL", pi_info.kl as f64);
-        logger.log_value("Entropy", pi_info_old.ent as f64);
-        logger.log_value("DeltaLossPi", (loss_pi_new.to_scalar::<f32>()? - pi_l_old) as f64);
-        logger.log_value("DeltaLossV", (loss_v_new - v_l_old) as f64);
+        let avg = |x: f32| comm.mean_f64(x as f64);
+        logger.log_value("LossPi", avg(pi_l_old)?);
+        logger.log_value("LossV", avg(v_l_old)?);
+        logger.log_value("KL", avg(pi_info.kl)?);
+        logger.log_value("Entropy", avg(pi_info_old.ent)?);
+        logger.log_value("DeltaLossPi", avg(loss_pi_new.to_scalar::<f32>()? - pi_l_old)?);
+        logger.log_value("DeltaLossV", avg(loss_v_new - v_l_old)?);
         Ok(())
     };
 
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
-    let mut o = env.reset(Some(cfg.seed))?;
-    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
-    for epoch in 0..cfg.epochs {
+    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
+        checkpoint(0, 0.0, &pi_optimizer, &vf_optimizer)?.save(dir)?;
+    }
+    for epoch in start_epoch..cfg.epochs {
+        // This epoch's random numbers come from (seed, rank, epoch), so a resumed run repeats
+        // them; the environment starts the epoch with a reset seeded from them too.
+        let mut rng = epoch_rng(cfg.seed, comm.rank(), epoch);
+        let mut o = env.reset(Some(rng.random::<u32>() as u64))?;
+        let (mut ep_ret, mut ep_len) = (0f64, 0usize);
         let mut bar = ProgressBar::new(local_steps, logger.verbose);
         for t in 0..local_steps {
             let step = ac.step(&o, &mut rng)?;
@@ -277,17 +331,27 @@ pub fn vpg(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions) -> Result<RunS
 
         // VPG update.
         update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
+        if w.check_sync {
+            comm::check_in_sync(comm, &ac.params().flat()?, &format!("vpg parameters after epoch {epoch}"))?;
+        }
 
-        // Log info about the epoch.
+        // Log info about the epoch, with statistics over all workers' data.
+        share_stored(comm, &mut logger, &["EpRet", "EpLen", "VVals"])?;
+        let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
         logger.log_value("Epoch", epoch as f64);
         logger.log_tabular("EpRet", true, false);
         logger.log_tabular("EpLen", false, true);
         logger.log_tabular("VVals", true, false);
         logger.log_value("TotalEnvInteracts", ((epoch + 1) * cfg.steps_per_epoch) as f64);
-        logger.log_value("Time", start_time.elapsed().as_secs_f64());
+        logger.log_value("Time", elapsed);
         order_columns(&mut logger);
         logger.dump_tabular()?;
-        if opts.stop_requested() {
+
+        // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
+        if let Some(dir) = logger.output_dir() {
+            checkpoint(epoch + 1, elapsed, &pi_optimizer, &vf_optimizer)?.save(dir)?;
+        }
+        if comm::any(comm, opts.stop_requested())? {
             break;
         }
     }

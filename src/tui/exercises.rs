@@ -33,7 +33,7 @@ pub const KEYS: &[(&str, &str)] = &[
     ("x", "stop the running check"),
     ("1 2 3 …", "answer the check's question (2.1, 2.2)"),
     ("n", "one more hint"),
-    ("r", "reset the file to its starting version (asks first; yours is backed up)"),
+    ("r", "reset the file to its starting version (asks; yours is kept)"),
     ("s", "show the worked solution (after a pass)"),
     ("PgUp PgDn  Home End", "scroll the output pane"),
     ("mouse wheel", "scroll the output pane, or move in the list"),

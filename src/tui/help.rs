@@ -13,8 +13,16 @@ pub const GLOBAL_KEYS: &[(&str, &str)] = &[
     ("Ctrl-C", "quit at once (progress is saved)"),
 ];
 
-/// Draw the help box centred in `area`.
-pub fn draw(frame: &mut Frame<'_>, area: Rect, title: &str, keys: &[(&str, &str)], theme: &Theme) {
+/// Draw the help box centred in `area`. When the keys do not fit, the box scrolls: `scroll`
+/// is the first line shown (clamped here).
+pub fn draw(
+    frame: &mut Frame<'_>,
+    area: Rect,
+    title: &str,
+    keys: &[(&str, &str)],
+    theme: &Theme,
+    scroll: &mut usize,
+) {
     let key_w = keys
         .iter()
         .chain(GLOBAL_KEYS)
@@ -29,7 +37,12 @@ pub fn draw(frame: &mut Frame<'_>, area: Rect, title: &str, keys: &[(&str, &str)
         ])
     };
     for (k, what) in keys {
-        lines.push(row(k, what));
+        if what.is_empty() {
+            // A heading between groups of keys.
+            lines.push(Line::from(Span::styled(format!(" {k}"), theme.h3)));
+        } else {
+            lines.push(row(k, what));
+        }
     }
     lines.push(Line::from(""));
     lines.push(Line::from(Span::styled(" Everywhere", theme.h3)));
@@ -50,10 +63,19 @@ pub fn draw(frame: &mut Frame<'_>, area: Rect, title: &str, keys: &[(&str, &str)
         width,
         height,
     };
+    let inner_h = height.saturating_sub(2) as usize;
+    let max_scroll = lines.len().saturating_sub(inner_h);
+    *scroll = (*scroll).min(max_scroll);
+    let more = if max_scroll > 0 { " (↑↓ for more)" } else { "" };
     let block = Block::default()
         .borders(Borders::ALL)
         .border_style(theme.h2)
-        .title(Span::styled(format!(" Keys: {title} "), theme.h2));
+        .title(Span::styled(format!(" Keys: {title}{more} "), theme.h2));
     frame.render_widget(Clear, rect);
-    frame.render_widget(Paragraph::new(lines).block(block), rect);
+    frame.render_widget(
+        Paragraph::new(lines)
+            .scroll((*scroll as u16, 0))
+            .block(block),
+        rect,
+    );
 }

@@ -249,6 +249,8 @@ pub struct App {
     saved: Progress,
     stack: Vec<Screen>,
     help: bool,
+    /// First line of the help box in view (it scrolls when the keys do not fit).
+    help_scroll: usize,
     status: Option<String>,
     quit: bool,
     /// Whether the last frame was too small to draw the screens.
@@ -282,6 +284,7 @@ impl App {
             store,
             stack: vec![Screen::Home(home)],
             help: false,
+            help_scroll: 0,
             status: None,
             quit: false,
             too_small: false,
@@ -342,11 +345,18 @@ impl App {
         }
         self.status = None;
         if self.help {
-            if matches!(
-                key.code,
-                KeyCode::Esc | KeyCode::Char('?') | KeyCode::Char('q') | KeyCode::Enter
-            ) {
-                self.help = false;
+            match key.code {
+                KeyCode::Esc | KeyCode::Char('?') | KeyCode::Char('q') | KeyCode::Enter => {
+                    self.help = false;
+                    self.help_scroll = 0;
+                }
+                KeyCode::Down | KeyCode::Char('j') => self.help_scroll += 1,
+                KeyCode::Up | KeyCode::Char('k') => {
+                    self.help_scroll = self.help_scroll.saturating_sub(1)
+                }
+                KeyCode::PageDown | KeyCode::Char(' ') => self.help_scroll += 10,
+                KeyCode::PageUp => self.help_scroll = self.help_scroll.saturating_sub(10),
+                _ => {}
             }
             return;
         }
@@ -530,6 +540,7 @@ impl App {
         };
         let mut ctx = ctx!(self);
         let (theme, course, help, status) = (&self.theme, &self.course, self.help, &self.status);
+        let help_scroll = &mut self.help_scroll;
         let Some(screen) = self.stack.last_mut() else {
             return;
         };
@@ -548,7 +559,7 @@ impl App {
             theme,
         );
         if help {
-            help::draw(frame, body, &title, screen.keys(), theme);
+            help::draw(frame, body, &title, screen.keys(), theme, help_scroll);
         }
     }
 }

@@ -1,0 +1,59 @@
+//! Learning through the Gymnasium bridge (MuJoCo tasks). Without Gymnasium and MuJoCo these
+//! tests print a note and pass; `scripts/test-all.sh` installs both into `.venv`.
+//!
+//! The TD3 HalfCheetah run takes a few minutes, so it is not in the default suite:
+//! `cargo test --release --test learn_gym -- --ignored`.
+
+#![cfg(feature = "gymnasium")]
+
+use spinup::algos::ppo::{ppo, PpoConfig};
+use spinup::algos::td3::{td3, Td3Config};
+use spinup::algos::{AcKwargs, RunOptions};
+use spinup::nn::Activation;
+
+fn mujoco_or_skip() -> bool {
+    match spinup::env::gym::mujoco_available() {
+        Ok(()) => true,
+        Err(why) => {
+            eprintln!("skipping: {why}");
+            false
+        }
+    }
+}
+
+fn make(id: &'static str) -> impl Fn() -> anyhow::Result<Box<dyn spinup::env::Env>> + Sync {
+    move || Ok(spinup::env::make(id)?)
+}
+
+#[test]
+fn ppo_inverted_pendulum_v5_through_the_bridge() {
+    if !mujoco_or_skip() {
+        return;
+    }
+    for seed in [0, 1] {
+        let cfg = PpoConfig { seed, epochs: 20, ..Default::default() };
+        let run = ppo(&make("InvertedPendulum-v5"), &cfg, RunOptions::quiet(None, "ppo")).unwrap();
+        let last5 = run.last_mean("AverageEpRet", 5);
+        eprintln!("PPO InvertedPendulum-v5 seed {seed}: last-5 mean AverageEpRet {last5:.1}");
+        assert!(last5 > 500.0, "seed {seed}: last-5 mean {last5}");
+    }
+}
+
+#[test]
+#[ignore = "minutes long: run with --ignored"]
+fn td3_half_cheetah_v5_through_the_bridge() {
+    if !mujoco_or_skip() {
+        return;
+    }
+    let cfg = Td3Config {
+        ac_kwargs: AcKwargs { hidden_sizes: vec![128, 128], activation: Activation::Relu },
+        max_ep_len: 150,
+        epochs: 10,
+        seed: 0,
+        ..Default::default()
+    };
+    let run = td3(&make("HalfCheetah-v5"), &cfg, RunOptions::quiet(None, "td3")).unwrap();
+    let last = *run.column("AverageTestEpRet").last().unwrap();
+    eprintln!("TD3 HalfCheetah-v5: last AverageTestEpRet {last:.1}");
+    assert!(last > 300.0, "last AverageTestEpRet {last}");
+}
