@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use candle_core::{Device, Tensor};
-use spinup::nn::{act, seeded_rng, Activation, MlpActorCritic};
 use spinup::env::Space;
+use spinup::nn::{act, seeded_rng, Activation, MlpActorCritic};
 
 fn time<F: FnMut()>(reps: usize, mut f: F) -> f64 {
     f();
@@ -26,12 +26,23 @@ fn main() {
     let fast = time(50, || {
         act::tanh(&x).unwrap();
     });
-    println!("tanh over {n} elements: candle {:.1} ns/elem, fast {:.2} ns/elem, ratio {:.1}x",
-        builtin * 1e9 / n as f64, fast * 1e9 / n as f64, builtin / fast);
+    println!(
+        "tanh over {n} elements: candle {:.1} ns/elem, fast {:.2} ns/elem, ratio {:.1}x",
+        builtin * 1e9 / n as f64,
+        fast * 1e9 / n as f64,
+        builtin / fast
+    );
 
     let mut rng = seeded_rng(0);
     for activation in [Activation::Tanh, Activation::Relu] {
-        let ac = MlpActorCritic::new(&Space::uniform_box(-1.0, 1.0, 4), &Space::Discrete(2), &[64, 64], activation, &mut rng).unwrap();
+        let ac = MlpActorCritic::new(
+            &Space::uniform_box(-1.0, 1.0, 4),
+            &Space::Discrete(2),
+            &[64, 64],
+            activation,
+            &mut rng,
+        )
+        .unwrap();
         let obs = [0.1f32, -0.2, 0.03, 0.4];
         let step = time(2000, || {
             ac.step(&obs, &mut rng).unwrap();

@@ -12,8 +12,13 @@ use spinup::algos::RunOptions;
 const SPINNING_UP_SECONDS: (f64, f64) = (48.0, 65.0);
 
 fn main() {
-    let env_fn = || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("CartPole-v1")?) };
-    let cfg = PpoConfig { seed: 0, epochs: 20, ..Default::default() };
+    let env_fn =
+        || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("CartPole-v1")?) };
+    let cfg = PpoConfig {
+        seed: 0,
+        epochs: 20,
+        ..Default::default()
+    };
     let t = Instant::now();
     let run = match ppo(&env_fn, &cfg, RunOptions::quiet(None, "bench")) {
         Ok(r) => r,

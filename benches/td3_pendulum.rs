@@ -11,21 +11,48 @@ use spinup::algos::RunOptions;
 
 const PYTORCH_SECONDS: f64 = 129.0;
 
+/// CPU time of this process: on a busy machine it shows what the wall time would be on an idle one.
+fn cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
 fn main() -> anyhow::Result<()> {
-    let pendulum = || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("Pendulum-v1")?) };
-    let cfg = Td3Config { epochs: 5, seed: 0, ..Default::default() };
-    let t = Instant::now();
+    let pendulum =
+        || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("Pendulum-v1")?) };
+    let cfg = Td3Config {
+        epochs: 5,
+        seed: 0,
+        ..Default::default()
+    };
+    let (t, cpu0) = (Instant::now(), cpu_seconds());
     let run = td3(&pendulum, &cfg, RunOptions::quiet(None, "td3-bench"))?;
-    let wall = t.elapsed().as_secs_f64();
+    let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
 
     // One round of update_every gradient steps every update_every env steps from update_after on.
     let total = cfg.steps_per_epoch * cfg.epochs;
-    let rounds = (cfg.update_after..total).filter(|t| t % cfg.update_every == 0).count();
+    let rounds = (cfg.update_after..total)
+        .filter(|t| t % cfg.update_every == 0)
+        .count();
     let updates = rounds * cfg.update_every;
     let test_ret = run.column("AverageTestEpRet");
-    println!("td3 Pendulum-v1 {}x{} seed 0: {wall:.1} s wall, {updates} updates", cfg.epochs, cfg.steps_per_epoch);
-    println!("  time per update (whole run / updates): {:.2} ms", wall * 1e3 / updates as f64);
-    println!("  ratio to Spinning Up's PyTorch TD3 ({PYTORCH_SECONDS:.0} s): {:.3} (target <= 0.333)", wall / PYTORCH_SECONDS);
+    println!(
+        "td3 Pendulum-v1 {}x{} seed 0: {wall:.1} s wall ({cpu:.1} s CPU), {updates} updates",
+        cfg.epochs, cfg.steps_per_epoch
+    );
+    println!(
+        "  time per update (whole run / updates): {:.2} ms",
+        wall * 1e3 / updates as f64
+    );
+    println!(
+        "  ratio to Spinning Up's PyTorch TD3 ({PYTORCH_SECONDS:.0} s): {:.3} (target <= 0.333)",
+        wall / PYTORCH_SECONDS
+    );
     println!("  AverageTestEpRet by epoch: {test_ret:.1?}");
     Ok(())
 }

@@ -94,9 +94,28 @@ fn main() {
         full.push(draw(&mut app));
     }
 
+    // The chart alone, for comparison: most of a frame is drawing the braille lines.
+    let curves = app.lab.experiments[index].curves();
+    let area = ratatui::layout::Rect::new(0, 0, 200, 30);
+    let mut chart_times = Vec::with_capacity(300);
+    for _ in 0..300 {
+        let mut buf = ratatui::buffer::Buffer::empty(area);
+        let t = Instant::now();
+        spinup::plot::render_chart(
+            area,
+            &mut buf,
+            &curves,
+            "TotalEnvInteracts",
+            "Performance",
+            "P",
+        );
+        chart_times.push(t.elapsed());
+    }
+
     println!("Experiments screen, 200x50, {} seeds:", SEEDS.len());
     let m1 = stats("growing 1..200 epochs", &growing);
     let m2 = stats("200 epochs", &full);
+    stats("the chart alone (200x30)", &chart_times);
     let worst = m1.max(m2);
     if worst > TARGET {
         println!(

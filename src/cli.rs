@@ -88,7 +88,9 @@ pub struct TestPolicyArgs {
 
 /// Spinning Up's `-nr` is a two-letter short flag, which clap cannot express.
 fn normalise_args(args: Vec<String>) -> Vec<String> {
-    let is_test_policy = args.iter().any(|a| a == "test-policy" || a == "test_policy");
+    let is_test_policy = args
+        .iter()
+        .any(|a| a == "test-policy" || a == "test_policy");
     args.into_iter()
         .map(|a| match a.as_str() {
             "-nr" if is_test_policy => "--norender".to_string(),
@@ -137,12 +139,12 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
                 print!("{}", crate::run::help_text(&cmd.algo)?);
                 return Ok(0);
             }
-            let runs = crate::run::plan(&cmd)?;
-            crate::run::execute(runs, cmd.parallel)?;
+            crate::run::run_command(&cmd)?;
             Ok(0)
         }
         Some(Command::Plot(args)) => {
-            let written = crate::plot::plot(&args).map_err(|e| anyhow::Error::new(UsageError(format!("{e:#}"))))?;
+            let written = crate::plot::plot(&args)
+                .map_err(|e| anyhow::Error::new(UsageError(format!("{e:#}"))))?;
             for p in written {
                 println!("wrote {}", p.display());
             }
@@ -168,6 +170,14 @@ fn test_policy(args: &TestPolicyArgs) -> anyhow::Result<i32> {
     let mut env = crate::env::make(policy.env_id()).map_err(|e| usage(e.into()))?;
     policy.check_env(env.as_ref()).map_err(usage)?;
     let mut out = std::io::stdout();
-    run_policy(env.as_mut(), &policy, args.len, args.episodes, !args.norender, args.deterministic, &mut out)?;
+    run_policy(
+        env.as_mut(),
+        &policy,
+        args.len,
+        args.episodes,
+        !args.norender,
+        args.deterministic,
+        &mut out,
+    )?;
     Ok(0)
 }

@@ -61,7 +61,11 @@ impl EpochLogger {
 
     /// Like [`EpochLogger::new`], but continues an existing `progress.txt` whose header is
     /// `headers` (used when resuming a run).
-    pub fn resume(output_dir: &Path, exp_name: &str, headers: Vec<String>) -> io::Result<EpochLogger> {
+    pub fn resume(
+        output_dir: &Path,
+        exp_name: &str,
+        headers: Vec<String>,
+    ) -> io::Result<EpochLogger> {
         let mut l = Self::open(Some(output_dir), exp_name, true)?;
         l.headers = headers;
         l.first_row = false;
@@ -116,10 +120,16 @@ impl EpochLogger {
     pub fn save_config(&self, config: &serde_json::Value) -> io::Result<()> {
         let mut config = config.clone();
         if let Some(obj) = config.as_object_mut() {
-            obj.insert("exp_name".into(), serde_json::Value::String(self.exp_name.clone()));
+            obj.insert(
+                "exp_name".into(),
+                serde_json::Value::String(self.exp_name.clone()),
+            );
         }
         if self.verbose {
-            println!("Saving config:\n{}", serde_json::to_string_pretty(&config).unwrap_or_default());
+            println!(
+                "Saving config:\n{}",
+                serde_json::to_string_pretty(&config).unwrap_or_default()
+            );
         }
         if let Some(dir) = &self.output_dir {
             let text = serde_json::to_string_pretty(&config).map_err(io::Error::other)?;
@@ -130,7 +140,10 @@ impl EpochLogger {
 
     /// Keep values of `key` for this epoch's statistics.
     pub fn store(&mut self, key: &str, values: &[f64]) {
-        self.epoch_dict.entry(key.to_string()).or_default().extend_from_slice(values);
+        self.epoch_dict
+            .entry(key.to_string())
+            .or_default()
+            .extend_from_slice(values);
     }
 
     /// The values stored for `key` this epoch.
@@ -151,7 +164,9 @@ impl EpochLogger {
             }
         } else if !self.headers.iter().any(|h| h == key) {
             // A key the header does not have would shift the columns; Spinning Up refuses it too.
-            eprintln!("logger: '{key}' was not logged in the first epoch and is left out of progress.txt");
+            eprintln!(
+                "logger: '{key}' was not logged in the first epoch and is left out of progress.txt"
+            );
             return;
         }
         self.current.insert(key.to_string(), val);
@@ -180,7 +195,11 @@ impl EpochLogger {
         if !self.first_row {
             return;
         }
-        let mut ordered: Vec<String> = order.iter().filter(|k| self.headers.iter().any(|h| h == *k)).map(|k| k.to_string()).collect();
+        let mut ordered: Vec<String> = order
+            .iter()
+            .filter(|k| self.headers.iter().any(|h| h == *k))
+            .map(|k| k.to_string())
+            .collect();
         for h in &self.headers {
             if !ordered.contains(h) {
                 ordered.push(h.clone());
@@ -300,7 +319,10 @@ mod tests {
         }
         let text = fs::read_to_string(dir.path().join("progress.txt")).unwrap();
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines[0], "Epoch\tAverageEpRet\tStdEpRet\tMaxEpRet\tMinEpRet\tVVals\tTime");
+        assert_eq!(
+            lines[0],
+            "Epoch\tAverageEpRet\tStdEpRet\tMaxEpRet\tMinEpRet\tVVals\tTime"
+        );
         assert_eq!(lines.len(), 4);
         assert_eq!(lines[3], "2\t2\t1\t3\t1\t0.5\t1.5");
     }
@@ -312,9 +334,14 @@ mod tests {
         lg.verbose = false;
         lg.save_config(&serde_json::json!({"gamma": 0.99})).unwrap();
         let v: serde_json::Value =
-            serde_json::from_str(&fs::read_to_string(dir.path().join("config.json")).unwrap()).unwrap();
+            serde_json::from_str(&fs::read_to_string(dir.path().join("config.json")).unwrap())
+                .unwrap();
         assert_eq!(v["exp_name"], "exp");
         assert_eq!(v["gamma"], 0.99);
-        assert!(fs::read_dir(dir.path()).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains(".tmp")));
+        assert!(fs::read_dir(dir.path()).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .contains(".tmp")));
     }
 }

@@ -31,8 +31,17 @@ fn ppo_inverted_pendulum_v5_through_the_bridge() {
         return;
     }
     for seed in [0, 1] {
-        let cfg = PpoConfig { seed, epochs: 20, ..Default::default() };
-        let run = ppo(&make("InvertedPendulum-v5"), &cfg, RunOptions::quiet(None, "ppo")).unwrap();
+        let cfg = PpoConfig {
+            seed,
+            epochs: 20,
+            ..Default::default()
+        };
+        let run = ppo(
+            &make("InvertedPendulum-v5"),
+            &cfg,
+            RunOptions::quiet(None, "ppo"),
+        )
+        .unwrap();
         let last5 = run.last_mean("AverageEpRet", 5);
         eprintln!("PPO InvertedPendulum-v5 seed {seed}: last-5 mean AverageEpRet {last5:.1}");
         assert!(last5 > 500.0, "seed {seed}: last-5 mean {last5}");
@@ -46,13 +55,21 @@ fn td3_half_cheetah_v5_through_the_bridge() {
         return;
     }
     let cfg = Td3Config {
-        ac_kwargs: AcKwargs { hidden_sizes: vec![128, 128], activation: Activation::Relu },
+        ac_kwargs: AcKwargs {
+            hidden_sizes: vec![128, 128],
+            activation: Activation::Relu,
+        },
         max_ep_len: 150,
         epochs: 10,
         seed: 0,
         ..Default::default()
     };
-    let run = td3(&make("HalfCheetah-v5"), &cfg, RunOptions::quiet(None, "td3")).unwrap();
+    let run = td3(
+        &make("HalfCheetah-v5"),
+        &cfg,
+        RunOptions::quiet(None, "td3"),
+    )
+    .unwrap();
     let last = *run.column("AverageTestEpRet").last().unwrap();
     eprintln!("TD3 HalfCheetah-v5: last AverageTestEpRet {last:.1}");
     assert!(last > 300.0, "last AverageTestEpRet {last}");

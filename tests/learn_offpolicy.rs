@@ -13,7 +13,10 @@ fn pendulum() -> anyhow::Result<Box<dyn spinup::env::Env>> {
 
 fn report(algo: &str, run: &RunSummary, t: std::time::Instant) -> f64 {
     let test_ret = run.column("AverageTestEpRet");
-    eprintln!("{algo}: AverageTestEpRet by epoch {test_ret:.1?} in {:.1}s", t.elapsed().as_secs_f64());
+    eprintln!(
+        "{algo}: AverageTestEpRet by epoch {test_ret:.1?} in {:.1}s",
+        t.elapsed().as_secs_f64()
+    );
     assert_eq!(test_ret.len(), 5, "{algo}: five epochs");
     test_ret[4]
 }
@@ -21,7 +24,10 @@ fn report(algo: &str, run: &RunSummary, t: std::time::Instant) -> f64 {
 #[test]
 fn td3_pendulum_learns() {
     let t = std::time::Instant::now();
-    let cfg = Td3Config { epochs: 5, ..Default::default() };
+    let cfg = Td3Config {
+        epochs: 5,
+        ..Default::default()
+    };
     let run = td3(&pendulum, &cfg, RunOptions::quiet(None, "td3")).unwrap();
     let last = report("td3", &run, t);
     assert!(last >= -250.0, "td3: last-epoch AverageTestEpRet {last}");
@@ -30,7 +36,10 @@ fn td3_pendulum_learns() {
 #[test]
 fn sac_pendulum_learns() {
     let t = std::time::Instant::now();
-    let cfg = SacConfig { epochs: 5, ..Default::default() };
+    let cfg = SacConfig {
+        epochs: 5,
+        ..Default::default()
+    };
     let run = sac(&pendulum, &cfg, RunOptions::quiet(None, "sac")).unwrap();
     let last = report("sac", &run, t);
     assert!(last >= -250.0, "sac: last-epoch AverageTestEpRet {last}");
@@ -39,7 +48,10 @@ fn sac_pendulum_learns() {
 #[test]
 fn ddpg_pendulum_learns() {
     let t = std::time::Instant::now();
-    let cfg = DdpgConfig { epochs: 5, ..Default::default() };
+    let cfg = DdpgConfig {
+        epochs: 5,
+        ..Default::default()
+    };
     let run = ddpg(&pendulum, &cfg, RunOptions::quiet(None, "ddpg")).unwrap();
     let last = report("ddpg", &run, t);
     assert!(last >= -300.0, "ddpg: last-epoch AverageTestEpRet {last}");

@@ -17,7 +17,15 @@ fn report(what: &str, col: &[f64]) {
 
 #[test]
 fn vpg_cartpole_50_epochs_reaches_40() {
-    let run = vpg(&make("CartPole-v1"), &VpgConfig { seed: 0, ..Default::default() }, RunOptions::quiet(None, "vpg")).unwrap();
+    let run = vpg(
+        &make("CartPole-v1"),
+        &VpgConfig {
+            seed: 0,
+            ..Default::default()
+        },
+        RunOptions::quiet(None, "vpg"),
+    )
+    .unwrap();
     let col = run.column("AverageEpRet");
     report("vpg seed 0", &col);
     let last5 = run.last_mean("AverageEpRet", 5);
@@ -27,21 +35,46 @@ fn vpg_cartpole_50_epochs_reaches_40() {
 #[test]
 fn trpo_cartpole_triples_its_first_epoch() {
     for seed in [0, 1, 2] {
-        let run = trpo(&make("CartPole-v1"), &TrpoConfig { seed, epochs: 20, ..Default::default() }, RunOptions::quiet(None, "trpo")).unwrap();
+        let run = trpo(
+            &make("CartPole-v1"),
+            &TrpoConfig {
+                seed,
+                epochs: 20,
+                ..Default::default()
+            },
+            RunOptions::quiet(None, "trpo"),
+        )
+        .unwrap();
         let col = run.column("AverageEpRet");
         report(&format!("trpo seed {seed}"), &col);
         let last5 = run.last_mean("AverageEpRet", 5);
-        assert!(last5 >= 3.0 * col[0], "TRPO seed {seed}: last-5 mean {last5} < 3 x first epoch {}", col[0]);
+        assert!(
+            last5 >= 3.0 * col[0],
+            "TRPO seed {seed}: last-5 mean {last5} < 3 x first epoch {}",
+            col[0]
+        );
     }
 }
 
 #[test]
 fn ppo_inverted_pendulum_rs_balances() {
     for seed in [0, 1, 2] {
-        let run = ppo(&make("InvertedPendulum-rs-v0"), &PpoConfig { seed, epochs: 20, ..Default::default() }, RunOptions::quiet(None, "ppo")).unwrap();
+        let run = ppo(
+            &make("InvertedPendulum-rs-v0"),
+            &PpoConfig {
+                seed,
+                epochs: 20,
+                ..Default::default()
+            },
+            RunOptions::quiet(None, "ppo"),
+        )
+        .unwrap();
         let col = run.column("AverageEpRet");
         report(&format!("ppo InvertedPendulum-rs seed {seed}"), &col);
         let last5 = run.last_mean("AverageEpRet", 5);
-        assert!(last5 > 500.0, "PPO InvertedPendulum-rs-v0 seed {seed}: last-5 mean {last5}");
+        assert!(
+            last5 > 500.0,
+            "PPO InvertedPendulum-rs-v0 seed {seed}: last-5 mean {last5}"
+        );
     }
 }

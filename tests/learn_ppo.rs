@@ -10,11 +10,19 @@ fn cartpole() -> anyhow::Result<Box<dyn spinup::env::Env>> {
 #[test]
 fn ppo_cartpole_learns_for_seeds_0_1_2() {
     for seed in [0, 1, 2] {
-        let cfg = PpoConfig { seed, epochs: 20, ..Default::default() };
+        let cfg = PpoConfig {
+            seed,
+            epochs: 20,
+            ..Default::default()
+        };
         let t = std::time::Instant::now();
         let run = ppo(&cartpole, &cfg, RunOptions::quiet(None, "ppo")).unwrap();
         let last5 = run.last_mean("AverageEpRet", 5);
-        eprintln!("seed {seed}: last-5 mean AverageEpRet {last5:.1} in {:.1}s; {:?}", t.elapsed().as_secs_f64(), run.column("AverageEpRet"));
+        eprintln!(
+            "seed {seed}: last-5 mean AverageEpRet {last5:.1} in {:.1}s; {:?}",
+            t.elapsed().as_secs_f64(),
+            run.column("AverageEpRet")
+        );
         assert!(last5 >= 450.0, "seed {seed}: last-5 mean {last5}");
     }
 }

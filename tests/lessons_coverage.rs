@@ -13,12 +13,16 @@ fn every_coverage_place_exists() {
         if !line.starts_with('|') {
             continue;
         }
-        for word in line.split(|c: char| c.is_whitespace() || c == '|' || c == '`' || c == '(' || c == ')' || c == ',') {
+        for word in line.split(|c: char| {
+            c.is_whitespace() || c == '|' || c == '`' || c == '(' || c == ')' || c == ','
+        }) {
             if word == "papers.toml" {
                 checked += 1;
                 continue;
             }
-            let Some((file, anchor)) = word.split_once(".md#") else { continue };
+            let Some((file, anchor)) = word.split_once(".md#") else {
+                continue;
+            };
             let file = format!("{file}.md");
             let Ok(text) = std::fs::read_to_string(dir.join(&file)) else {
                 missing.push(format!("line {}: no lesson {file}", n + 1));
@@ -31,6 +35,13 @@ fn every_coverage_place_exists() {
             checked += 1;
         }
     }
-    assert!(checked > 150, "only {checked} places found in lessons/README.md");
-    assert!(missing.is_empty(), "coverage map points at missing places:\n{}", missing.join("\n"));
+    assert!(
+        checked > 150,
+        "only {checked} places found in lessons/README.md"
+    );
+    assert!(
+        missing.is_empty(),
+        "coverage map points at missing places:\n{}",
+        missing.join("\n")
+    );
 }

@@ -2,7 +2,7 @@
 //! `send-keys` and read with `capture-pane`, as a learner would use it.
 //!
 //! It opens a lesson, scrolls, searches, goes back, filters the papers list, starts a short
-//! native PPO experiment (CartPole-v1, 2 epochs of 500 steps) and watches its epoch count
+//! native PPO experiment (CartPole-v1, 2 epochs of 2000 steps) and watches its epoch count
 //! advance, quits, and checks that the shell is usable again (`stty -a` shows `icanon echo`).
 //! Everything happens in a temporary folder (HOME, SPINUP_TUTOR_HOME, the data directory), so
 //! the test leaves nothing behind. Without tmux it is skipped with a note.
@@ -124,7 +124,17 @@ fn learner_session_in_tmux() {
         sh(&home)
     );
     let out = tmux.cmd(&[
-        "-f", "/dev/null", "new-session", "-d", "-s", "e2e", "-x", "100", "-y", "30", &shell,
+        "-f",
+        "/dev/null",
+        "new-session",
+        "-d",
+        "-s",
+        "e2e",
+        "-x",
+        "100",
+        "-y",
+        "30",
+        &shell,
     ]);
     assert!(out.status.success(), "tmux new-session: {out:?}");
     tmux.wait_text("E2E>", 10);
@@ -168,15 +178,16 @@ fn learner_session_in_tmux() {
     tmux.keys(&["Escape", "Escape"]);
     tmux.wait_text("course map", 10);
 
-    // A short native PPO experiment from the form: 2 epochs of 500 steps.
+    // A short native PPO experiment from the form: 2 epochs of 2000 steps (about a second
+    // each, long enough to see the count move).
     tmux.keys(&["e"]);
     tmux.wait_text("New experiment: ppo", 10);
     tmux.keys(&["Down", "Down", "Down", "Enter", "C-u"]);
     tmux.text("2");
     tmux.keys(&["Enter", "Down", "Enter", "C-u"]);
-    tmux.text("500");
+    tmux.text("2000");
     tmux.keys(&["Enter"]);
-    tmux.wait_text("--epochs 2 --steps_per_epoch 500", 10);
+    tmux.wait_text("--epochs 2 --steps_per_epoch 2000", 10);
     tmux.keys(&["r"]);
     tmux.wait_text("Runs (1 going)", 20);
 
@@ -199,12 +210,13 @@ fn learner_session_in_tmux() {
         if started.elapsed() > Duration::from_secs(300) {
             panic!("the run did not finish in time; epochs seen {seen:?}; screen:\n{s}");
         }
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(50));
     }
     assert!(
         seen.len() >= 2 && seen.windows(2).all(|w| w[0] < w[1]) && seen.last() == Some(&2),
         "the epoch count should advance to 2/2, saw {seen:?}"
     );
+    eprintln!("epoch counts seen on screen: {seen:?}");
     // Written exactly as `spinup-tutor run` writes it.
     let run_dir = work.join("data/cmd_ppo/cmd_ppo_s0");
     let progress = std::fs::read_to_string(run_dir.join("progress.txt")).expect("progress.txt");

@@ -597,8 +597,9 @@ fn lab_app(theme: Theme) -> (tempfile::TempDir, App) {
     app.lab.data_dir = dir.path().join("data");
     // No exercise files: the snapshots do not change as the exercises are written.
     app.lab.workspace = dir.path().to_path_buf();
-    app.lab
-        .set_gym(GymStatus::Unavailable("Gymnasium is not installed (test)".into()));
+    app.lab.set_gym(GymStatus::Unavailable(
+        "Gymnasium is not installed (test)".into(),
+    ));
     (dir, app)
 }
 
@@ -618,14 +619,27 @@ fn algorithms_screen_80x24_and_run_it() {
     key(&mut app, KeyCode::Char('a'));
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "Algorithms"), "{}", s.join("\n"));
-    for algo in ["vpg", "trpo", "ppo", "ddpg", "td3", "sac", "simple_pg", "rtg_pg"] {
+    for algo in [
+        "vpg",
+        "trpo",
+        "ppo",
+        "ddpg",
+        "td3",
+        "sac",
+        "simple_pg",
+        "rtg_pg",
+    ] {
         assert!(contains(&s, algo), "{algo} missing:\n{}", s.join("\n"));
     }
     // PPO: its hyperparameters with their defaults.
     key(&mut app, KeyCode::Down);
     key(&mut app, KeyCode::Down);
     let s = screen(&mut app, 80, 24);
-    assert!(contains(&s, "Proximal Policy Optimization (ppo)"), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "Proximal Policy Optimization (ppo)"),
+        "{}",
+        s.join("\n")
+    );
     assert!(contains(&s, "clip_ratio"), "{}", s.join("\n"));
     assert!(contains(&s, "0.2"));
     assert_snapshot("algorithms_80x24", &s);
@@ -669,7 +683,11 @@ fn algorithms_open_their_lessons() {
     key(&mut app, KeyCode::Enter);
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "Lesson 2/2 · Part 3"), "{}", s.join("\n"));
-    assert!(contains(&s, "Implementing reward-to-go"), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "Implementing reward-to-go"),
+        "{}",
+        s.join("\n")
+    );
 }
 
 #[test]
@@ -698,7 +716,11 @@ fn experiments_form_80x24_validates_like_the_command_line() {
     assert!(contains(&s, "ten█"), "{}", s.join("\n"));
     key(&mut app, KeyCode::Enter);
     let s = screen(&mut app, 80, 24);
-    assert!(contains(&s, "✗ ppo: a hyperparameter has a value of the wrong type"), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "✗ ppo: a hyperparameter has a value of the wrong type"),
+        "{}",
+        s.join("\n")
+    );
     assert!(contains(&s, "--epochs ten"));
     // r refuses to launch.
     key(&mut app, KeyCode::Char('r'));
@@ -733,7 +755,8 @@ fn experiment_chart_with_fixture_epochs_80x24() {
     assert!(contains(&s, "AverageEpRet"), "{text}");
     // Braille dots of the curves.
     assert!(
-        s.iter().any(|l| l.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c))),
+        s.iter()
+            .any(|l| l.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c))),
         "{text}"
     );
     assert_snapshot("experiments_chart_80x24", &s);
@@ -758,12 +781,16 @@ fn experiment_chart_with_fixture_epochs_80x24() {
 fn experiment_chart_120x40_with_a_failed_run() {
     let (_dir, mut app) = lab_app(Theme::plain());
     let mut exp = tui_fixture::experiment(&[0, 10], &[30, 4], 30);
-    exp.runs[1].status = RunStatus::Failed("the environment diverged: NaN in the observation".into());
+    exp.runs[1].status =
+        RunStatus::Failed("the environment diverged: NaN in the observation".into());
     let i = app.lab.push_experiment(exp);
     app.apply(Action::OpenExperiments(ExpView::Show(i)));
     let s = screen(&mut app, 120, 40);
     let text = s.join("\n");
-    assert!(contains(&s, "seed 10 failed: the environment diverged"), "{text}");
+    assert!(
+        contains(&s, "seed 10 failed: the environment diverged"),
+        "{text}"
+    );
     assert!(contains(&s, "1 done · 1 failed · finished"), "{text}");
     // The side list of experiments.
     assert!(contains(&s, "Experiments"), "{text}");
@@ -845,7 +872,11 @@ fn past_runs_are_grouped_and_compared() {
     // Enter zooms the chart; the legend names both experiments.
     key(&mut app, KeyCode::Enter);
     let s = screen(&mut app, 120, 40);
-    assert!(contains(&s, "ppo_a") && contains(&s, "vpg_b"), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "ppo_a") && contains(&s, "vpg_b"),
+        "{}",
+        s.join("\n")
+    );
 }
 
 #[test]
@@ -872,7 +903,11 @@ fn tryit_runs_become_one_experiment_with_distinct_folders() {
     assert_ne!(exp.runs[0].output_dir, exp.runs[1].output_dir);
     assert_eq!(exp.runs[0].exp_name, "cmd_ppo_target_kl0-01");
     assert_eq!(exp.runs[0].epochs, 20);
-    assert!(exp.commands[1].contains("--target_kl 1000 --data_dir"), "{:?}", exp.commands);
+    assert!(
+        exp.commands[1].contains("--target_kl 1000 --data_dir"),
+        "{:?}",
+        exp.commands
+    );
     // An impossible demo is refused with the command line's message.
     let bad = TryIt {
         title: "bad".into(),
@@ -891,13 +926,21 @@ fn exercise_links_and_tryit_open_the_exercise() {
     let (_dir, mut app) = lab_app(Theme::plain());
     app.apply(Action::Exercise("1.3".into()));
     let s = screen(&mut app, 80, 24);
-    assert!(contains(&s, "Exercise 1.3: The TD3 losses"), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "Exercise 1.3: The TD3 losses"),
+        "{}",
+        s.join("\n")
+    );
     app.apply(Action::TryIt(TryIt {
         title: "Exercise 1.1".into(),
         action: TryAction::Exercise("1.1".into()),
     }));
     let s = screen(&mut app, 80, 24);
-    assert!(contains(&s, "Exercise 1.1: Gaussian log-likelihood"), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "Exercise 1.1: Gaussian log-likelihood"),
+        "{}",
+        s.join("\n")
+    );
     assert!(matches!(app.screen(), Some(Screen::Exercises(_))));
     key(&mut app, KeyCode::Esc);
     assert!(matches!(app.screen(), Some(Screen::Home(_))));
@@ -917,7 +960,9 @@ fn exercises_list_80x24() {
     assert_snapshot("exercises_80x24", &s);
     // Without a grader program the keys explain instead of failing.
     key(&mut app, KeyCode::Char('c'));
-    assert!(app.status().is_some_and(|m| m.contains("no spinup-tutor program")));
+    assert!(app
+        .status()
+        .is_some_and(|m| m.contains("no spinup-tutor program")));
     key(&mut app, KeyCode::Char('s'));
     assert!(app.status().is_some_and(|m| m.contains("after a pass")));
     key(&mut app, KeyCode::Char('r'));
@@ -969,10 +1014,16 @@ fn exercise_result_with_learning_curve_80x24() {
     key(&mut app, KeyCode::Tab);
     key(&mut app, KeyCode::Home);
     let s = screen(&mut app, 80, 24);
-    assert!(contains(&s, "Compiling exercises v0.1.0"), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "Compiling exercises v0.1.0"),
+        "{}",
+        s.join("\n")
+    );
     // The solution is offered after a pass (here without a grader program to ask).
     key(&mut app, KeyCode::Char('s'));
-    assert!(app.status().is_some_and(|m| m.contains("no spinup-tutor program")));
+    assert!(app
+        .status()
+        .is_some_and(|m| m.contains("no spinup-tutor program")));
 }
 
 #[test]
@@ -987,8 +1038,11 @@ fn exercise_build_output_keeps_cargos_colours() {
     let buffer = terminal.backend().buffer().clone();
     let find = |word: &str| -> Option<(u16, u16)> {
         (0..40u16).find_map(|y| {
-            let line: String = (0..120u16).map(|x| buffer[(x, y)].symbol().to_string()).collect();
-            line.find(word).map(|b| (line[..b].chars().count() as u16, y))
+            let line: String = (0..120u16)
+                .map(|x| buffer[(x, y)].symbol().to_string())
+                .collect();
+            line.find(word)
+                .map(|b| (line[..b].chars().count() as u16, y))
         })
     };
     let (x, y) = find("Compiling").expect("the build line is shown");
@@ -1007,7 +1061,11 @@ fn quitting_with_runs_going_asks_first() {
     key(&mut app, KeyCode::Char('q'));
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "Quit?"), "{}", s.join("\n"));
-    assert!(contains(&s, "1 training run is still going"), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "1 training run is still going"),
+        "{}",
+        s.join("\n")
+    );
     assert_snapshot("quit_confirm_80x24", &s);
     key(&mut app, KeyCode::Char('n'));
     assert!(!app.should_quit());
@@ -1025,7 +1083,7 @@ fn new_screens_respect_no_color() {
         .lab
         .push_experiment(tui_fixture::experiment(&[0, 10], &[8, 8], 10));
     app.lab.checks.insert("1.2".into(), check_fixture());
-    let mut check = |app: &mut App, what: &str| {
+    let check = |app: &mut App, what: &str| {
         let mut terminal = Terminal::new(TestBackend::new(100, 30)).expect("a test terminal");
         terminal.draw(|f| app.draw(f)).expect("drawing works");
         for cell in terminal.backend().buffer().content() {
@@ -1068,7 +1126,11 @@ fn help_lists_the_keys_of_the_new_screens() {
         key(&mut app, KeyCode::Down);
     }
     let s = screen(&mut app, 80, 24);
-    assert!(contains(&s, "Esc, ? or Enter closes this help."), "{}", s.join("\n"));
+    assert!(
+        contains(&s, "Esc, ? or Enter closes this help."),
+        "{}",
+        s.join("\n")
+    );
 }
 
 #[test]

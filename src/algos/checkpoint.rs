@@ -55,7 +55,15 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
-    pub fn new(algo: &str, env: &str, cpu: usize, epochs_done: usize, epochs: usize, elapsed: f64, config: Json) -> Checkpoint {
+    pub fn new(
+        algo: &str,
+        env: &str,
+        cpu: usize,
+        epochs_done: usize,
+        epochs: usize,
+        elapsed: f64,
+        config: Json,
+    ) -> Checkpoint {
         let info = CheckpointInfo {
             version: VERSION,
             algo: algo.to_string(),
@@ -67,7 +75,10 @@ impl Checkpoint {
             config,
             state: BTreeMap::new(),
         };
-        Checkpoint { info, arrays: BTreeMap::new() }
+        Checkpoint {
+            info,
+            arrays: BTreeMap::new(),
+        }
     }
 
     pub fn put(&mut self, name: &str, values: Vec<f32>) {
@@ -75,7 +86,10 @@ impl Checkpoint {
     }
 
     pub fn get(&self, name: &str) -> Result<&[f32]> {
-        self.arrays.get(name).map(Vec::as_slice).ok_or_else(|| anyhow!("the checkpoint has no '{name}'"))
+        self.arrays
+            .get(name)
+            .map(Vec::as_slice)
+            .ok_or_else(|| anyhow!("the checkpoint has no '{name}'"))
     }
 
     /// All values of `params`, in their flat order.
@@ -86,7 +100,9 @@ impl Checkpoint {
 
     /// Load saved values into `params` (the network must have the same sizes).
     pub fn load_params(&self, name: &str, params: &ParamSet) -> Result<()> {
-        params.set_flat(self.get(name)?).with_context(|| format!("the checkpoint's '{name}' does not fit the network"))
+        params
+            .set_flat(self.get(name)?)
+            .with_context(|| format!("the checkpoint's '{name}' does not fit the network"))
     }
 
     /// An Adam optimizer's state: m and v as arrays, the rest as JSON.
@@ -99,13 +115,19 @@ impl Checkpoint {
 
     pub fn adam(&self, name: &str) -> Result<Adam> {
         let s = self.state(name)?;
-        let num = |k: &str| s.get(k).and_then(Json::as_f64).ok_or_else(|| anyhow!("the checkpoint's '{name}' has no {k}"));
+        let num = |k: &str| {
+            s.get(k)
+                .and_then(Json::as_f64)
+                .ok_or_else(|| anyhow!("the checkpoint's '{name}' has no {k}"))
+        };
         Ok(Adam {
             lr: num("lr")?,
             beta1: num("beta1")?,
             beta2: num("beta2")?,
             eps: num("eps")?,
-            t: s.get("t").and_then(Json::as_u64).ok_or_else(|| anyhow!("the checkpoint's '{name}' has no t"))?,
+            t: s.get("t")
+                .and_then(Json::as_u64)
+                .ok_or_else(|| anyhow!("the checkpoint's '{name}' has no t"))?,
             m: self.get(&format!("{name}.m"))?.to_vec(),
             v: self.get(&format!("{name}.v"))?.to_vec(),
         })
@@ -116,7 +138,10 @@ impl Checkpoint {
     }
 
     pub fn state(&self, name: &str) -> Result<&Json> {
-        self.info.state.get(name).ok_or_else(|| anyhow!("the checkpoint has no '{name}'"))
+        self.info
+            .state
+            .get(name)
+            .ok_or_else(|| anyhow!("the checkpoint has no '{name}'"))
     }
 
     /// A random generator's exact position (ChaCha: seed, stream, word position).
@@ -134,22 +159,38 @@ impl Checkpoint {
         let seed: [u8; 32] = seed.try_into().map_err(|_| bad())?;
         let mut rng = SeededRng::from_seed(seed);
         rng.set_stream(s.get("stream").and_then(Json::as_u64).ok_or_else(bad)?);
-        rng.set_word_pos(s.get("word_pos").and_then(Json::as_str).and_then(|w| w.parse().ok()).ok_or_else(bad)?);
+        rng.set_word_pos(
+            s.get("word_pos")
+                .and_then(Json::as_str)
+                .and_then(|w| w.parse().ok())
+                .ok_or_else(bad)?,
+        );
         Ok(rng)
     }
 
     /// Write `rs_save/checkpoint.safetensors` in `dir` atomically.
     pub fn save(&self, dir: &Path) -> Result<()> {
-        let bytes: BTreeMap<&str, Vec<u8>> = self.arrays.iter().map(|(k, v)| (k.as_str(), v.iter().flat_map(|x| x.to_le_bytes()).collect())).collect();
+        let bytes: BTreeMap<&str, Vec<u8>> = self
+            .arrays
+            .iter()
+            .map(|(k, v)| (k.as_str(), v.iter().flat_map(|x| x.to_le_bytes()).collect()))
+            .collect();
         let mut views = Vec::with_capacity(bytes.len());
         for (k, b) in &bytes {
-            let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, vec![b.len() / 4], b).map_err(|e| anyhow!("checkpoint array '{k}': {e}"))?;
+            let view =
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, vec![b.len() / 4], b)
+                    .map_err(|e| anyhow!("checkpoint array '{k}': {e}"))?;
             views.push((*k, view));
         }
-        let meta = HashMap::from([("spinup_checkpoint".to_string(), serde_json::to_string(&self.info)?)]);
-        let data = safetensors::tensor::serialize(views, Some(meta)).map_err(|e| anyhow!("cannot encode the checkpoint: {e}"))?;
+        let meta = HashMap::from([(
+            "spinup_checkpoint".to_string(),
+            serde_json::to_string(&self.info)?,
+        )]);
+        let data = safetensors::tensor::serialize(views, Some(meta))
+            .map_err(|e| anyhow!("cannot encode the checkpoint: {e}"))?;
         let p = path(dir);
-        crate::logx::write_atomic(&p, &data).with_context(|| format!("cannot write {}", p.display()))
+        crate::logx::write_atomic(&p, &data)
+            .with_context(|| format!("cannot write {}", p.display()))
     }
 
     /// The checkpoint of run directory `dir`, or `None` when it has none.
@@ -160,10 +201,19 @@ impl Checkpoint {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(anyhow!("cannot read {}: {e}", p.display())),
         };
-        let unreadable = |e: &dyn std::fmt::Display| anyhow!("{} is not a spinup-tutor checkpoint: {e}", p.display());
-        let (_, meta) = safetensors::SafeTensors::read_metadata(&data).map_err(|e| unreadable(&e))?;
-        let text = meta.metadata().as_ref().and_then(|m| m.get("spinup_checkpoint")).ok_or_else(|| unreadable(&"no description"))?;
-        let version = serde_json::from_str::<Json>(text).ok().and_then(|v| v.get("version").and_then(Json::as_u64));
+        let unreadable = |e: &dyn std::fmt::Display| {
+            anyhow!("{} is not a spinup-tutor checkpoint: {e}", p.display())
+        };
+        let (_, meta) =
+            safetensors::SafeTensors::read_metadata(&data).map_err(|e| unreadable(&e))?;
+        let text = meta
+            .metadata()
+            .as_ref()
+            .and_then(|m| m.get("spinup_checkpoint"))
+            .ok_or_else(|| unreadable(&"no description"))?;
+        let version = serde_json::from_str::<Json>(text)
+            .ok()
+            .and_then(|v| v.get("version").and_then(Json::as_u64));
         if version != Some(VERSION as u64) {
             bail!("{} was written by another version of spinup-tutor (format {version:?}, this one reads {VERSION}); it cannot be resumed", p.display());
         }
@@ -172,7 +222,11 @@ impl Checkpoint {
         let mut arrays = BTreeMap::new();
         for name in st.names() {
             let t = st.tensor(name).map_err(|e| unreadable(&e))?;
-            let v: Vec<f32> = t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+            let v: Vec<f32> = t
+                .data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect();
             arrays.insert(name.to_string(), v);
         }
         Ok(Some(Checkpoint { info, arrays }))
@@ -190,7 +244,10 @@ impl Checkpoint {
             diffs.push(format!("the run's environment is {}, not {env}", i.env));
         }
         if i.cpu != cpu {
-            diffs.push(format!("the run uses --cpu {}, not {cpu} (the workers' seeds and batches would change)", i.cpu));
+            diffs.push(format!(
+                "the run uses --cpu {}, not {cpu} (the workers' seeds and batches would change)",
+                i.cpu
+            ));
         }
         diffs.extend(config_differences(&i.config, config));
         if !diffs.is_empty() {
@@ -202,12 +259,19 @@ impl Checkpoint {
 
 /// The hyperparameters whose values differ, as `--key: the run has A, now B`.
 pub fn config_differences(run: &Json, now: &Json) -> Vec<String> {
-    let strip = |j: &Json| -> Vec<(String, Json)> { crate::run::flatten(j).into_iter().filter(|(k, _)| k != "exp_name").collect() };
+    let strip = |j: &Json| -> Vec<(String, Json)> {
+        crate::run::flatten(j)
+            .into_iter()
+            .filter(|(k, _)| k != "exp_name")
+            .collect()
+    };
     let (a, b) = (strip(run), strip(now));
     let mut diffs = Vec::new();
     for (k, va) in &a {
         match b.iter().find(|(kb, _)| kb == k) {
-            Some((_, vb)) if !same_value(va, vb) => diffs.push(format!("--{k}: the run has {va}, now {vb}")),
+            Some((_, vb)) if !same_value(va, vb) => {
+                diffs.push(format!("--{k}: the run has {va}, now {vb}"))
+            }
             None => diffs.push(format!("--{k}: the run has {va}, now nothing")),
             _ => {}
         }
@@ -220,10 +284,20 @@ pub fn config_differences(run: &Json, now: &Json) -> Vec<String> {
     diffs
 }
 
-/// JSON numbers compare by value (3 == 3.0).
-fn same_value(a: &Json, b: &Json) -> bool {
-    match (a.as_f64(), b.as_f64()) {
-        (Some(x), Some(y)) => x == y,
+/// JSON numbers compare by value (3 == 3.0), up to the last digits that a round trip through
+/// JSON text may change (serde_json's parser is not exact in the last bit).
+pub fn same_value(a: &Json, b: &Json) -> bool {
+    match (a, b) {
+        (Json::Number(_), Json::Number(_)) => {
+            let (x, y) = (
+                a.as_f64().unwrap_or(f64::NAN),
+                b.as_f64().unwrap_or(f64::NAN),
+            );
+            x == y || (x - y).abs() <= 1e-12 * x.abs().max(y.abs())
+        }
+        (Json::Array(xs), Json::Array(ys)) => {
+            xs.len() == ys.len() && xs.iter().zip(ys).all(|(x, y)| same_value(x, y))
+        }
         _ => a == b,
     }
 }
@@ -231,7 +305,10 @@ fn same_value(a: &Json, b: &Json) -> bool {
 /// Cut `dir/progress.txt` back to its header and its first `epochs` rows (atomically).
 /// Returns the header and those rows; with `epochs` = 0 the file is removed.
 #[allow(clippy::type_complexity)]
-pub fn truncate_progress(dir: &Path, epochs: usize) -> Result<(Vec<String>, Vec<Vec<(String, f64)>>)> {
+pub fn truncate_progress(
+    dir: &Path,
+    epochs: usize,
+) -> Result<(Vec<String>, Vec<Vec<(String, f64)>>)> {
     let p = dir.join("progress.txt");
     if epochs == 0 {
         match std::fs::remove_file(&p) {
@@ -241,11 +318,20 @@ pub fn truncate_progress(dir: &Path, epochs: usize) -> Result<(Vec<String>, Vec<
         }
         return Ok((Vec::new(), Vec::new()));
     }
-    let text = std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    let text =
+        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
     let mut lines = text.split('\n');
-    let header: Vec<String> = lines.next().unwrap_or("").split('\t').map(str::to_string).collect();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap_or("")
+        .split('\t')
+        .map(str::to_string)
+        .collect();
     if header.iter().all(|h| h.is_empty()) {
-        bail!("{} has no header, but the checkpoint records {epochs} epochs", p.display());
+        bail!(
+            "{} has no header, but the checkpoint records {epochs} epochs",
+            p.display()
+        );
     }
     let mut rows = Vec::with_capacity(epochs);
     let mut kept = format!("{}\n", header.join("\t"));
@@ -254,7 +340,16 @@ pub fn truncate_progress(dir: &Path, epochs: usize) -> Result<(Vec<String>, Vec<
         if vals.len() != header.len() {
             break;
         }
-        rows.push(header.iter().cloned().zip(vals.iter().map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN))).collect());
+        rows.push(
+            header
+                .iter()
+                .cloned()
+                .zip(
+                    vals.iter()
+                        .map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN)),
+                )
+                .collect(),
+        );
         kept.push_str(line);
         kept.push('\n');
     }
@@ -273,7 +368,15 @@ mod tests {
     #[test]
     fn a_checkpoint_round_trips() {
         let dir = tempfile::tempdir().unwrap();
-        let mut ck = Checkpoint::new("ppo", "CartPole-v1", 2, 3, 10, 1.5, serde_json::json!({"gamma": 0.99}));
+        let mut ck = Checkpoint::new(
+            "ppo",
+            "CartPole-v1",
+            2,
+            3,
+            10,
+            1.5,
+            serde_json::json!({"gamma": 0.99}),
+        );
         ck.put("theta", vec![1.0, -2.5, f32::MIN_POSITIVE]);
         ck.put("empty", vec![]);
         let mut ps = ParamSet::new();
@@ -291,19 +394,47 @@ mod tests {
         assert_eq!(back.info, ck.info);
         assert_eq!(back.arrays, ck.arrays);
         let opt2 = back.adam("opt").unwrap();
-        assert_eq!((opt2.t, opt2.m.clone(), opt2.v.clone(), opt2.lr), (opt.t, opt.m.clone(), opt.v.clone(), opt.lr));
+        assert_eq!(
+            (opt2.t, opt2.m.clone(), opt2.v.clone(), opt2.lr),
+            (opt.t, opt.m.clone(), opt.v.clone(), opt.lr)
+        );
         let mut rng2 = back.rng("rng").unwrap();
         assert_eq!(rng2.next_u64(), rng.next_u64());
-        assert!(Checkpoint::load(&dir.path().join("nothing")).unwrap().is_none());
+        assert!(Checkpoint::load(&dir.path().join("nothing"))
+            .unwrap()
+            .is_none());
         let _ = crate::nn::SeededRng::seed_from_u64(0);
     }
 
     #[test]
     fn differences_are_named() {
-        let ck = Checkpoint::new("ppo", "CartPole-v1", 1, 3, 10, 0.0, serde_json::json!({"gamma": 0.99, "epochs": 10, "ac_kwargs": {"hidden_sizes": [64, 64]}}));
-        assert!(ck.check_matches("ppo", "CartPole-v1", 1, &serde_json::json!({"gamma": 0.99, "epochs": 10.0, "ac_kwargs": {"hidden_sizes": [64, 64]}, "exp_name": "x"})).is_ok());
-        let err = ck.check_matches("vpg", "CartPole-v1", 2, &serde_json::json!({"gamma": 0.9, "epochs": 10, "ac_kwargs": {"hidden_sizes": [32]}})).unwrap_err().to_string();
-        for needle in ["the run is ppo, not vpg", "--cpu 1, not 2", "--gamma: the run has 0.99, now 0.9", "--ac_kwargs:hidden_sizes"] {
+        let ck = Checkpoint::new(
+            "ppo",
+            "CartPole-v1",
+            1,
+            3,
+            10,
+            0.0,
+            serde_json::json!({"gamma": 0.99, "epochs": 10, "ac_kwargs": {"hidden_sizes": [64, 64]}}),
+        );
+        assert!(ck
+            .check_matches(
+                "ppo",
+                "CartPole-v1",
+                1,
+                &serde_json::json!({"gamma": 0.99, "epochs": 10.0, "ac_kwargs": {"hidden_sizes": [64, 64]}, "exp_name": "x"})
+            )
+            .is_ok());
+        let err = ck
+            .check_matches("vpg", "CartPole-v1", 2, &serde_json::json!({"gamma": 0.9, "epochs": 10, "ac_kwargs": {"hidden_sizes": [32]}}))
+            .unwrap_err()
+            .to_string();
+        for needle in [
+            "the run is ppo, not vpg",
+            "--cpu 1, not 2",
+            "--gamma: the run has 0.99, now 0.9",
+            "--ac_kwargs:hidden_sizes",
+        ] {
             assert!(err.contains(needle), "{needle} missing: {err}");
         }
     }
@@ -316,7 +447,10 @@ mod tests {
         let (h, rows) = truncate_progress(dir.path(), 2).unwrap();
         assert_eq!(h, vec!["Epoch", "AverageEpRet"]);
         assert_eq!(rows[1][1], ("AverageEpRet".to_string(), 20.5));
-        assert_eq!(std::fs::read_to_string(&p).unwrap(), "Epoch\tAverageEpRet\n0\t10\n1\t20.5\n");
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "Epoch\tAverageEpRet\n0\t10\n1\t20.5\n"
+        );
         assert!(truncate_progress(dir.path(), 3).is_err());
         truncate_progress(dir.path(), 0).unwrap();
         assert!(!p.exists());

@@ -52,8 +52,9 @@ pub trait Comm {
             return Ok(());
         }
         let all = self.all_gather_f64(x)?;
+        let len = x.len();
         for (i, xi) in x.iter_mut().enumerate() {
-            *xi = (0..self.size()).map(|r| all[r * x.len() + i]).sum();
+            *xi = (0..self.size()).map(|r| all[r * len + i]).sum();
         }
         Ok(())
     }
@@ -98,7 +99,11 @@ pub fn statistics_scalar(comm: &dyn Comm, xs: &[f64]) -> Result<(f64, f64)> {
 
 /// Spinning Up's EpochLogger takes statistics over every worker's stored values: replace this
 /// worker's values of each key by all workers' (then `log_tabular` sees the whole batch).
-pub fn share_stored(comm: &dyn Comm, logger: &mut crate::logx::EpochLogger, keys: &[&str]) -> Result<()> {
+pub fn share_stored(
+    comm: &dyn Comm,
+    logger: &mut crate::logx::EpochLogger,
+    keys: &[&str],
+) -> Result<()> {
     if comm.size() == 1 {
         return Ok(());
     }
@@ -138,7 +143,11 @@ pub fn check_in_sync(comm: &dyn Comm, theta: &[f32], what: &str) -> Result<()> {
     let n = mine.len();
     for r in 1..comm.size() {
         if let Some(i) = (0..n).find(|&i| all[r * n + i].to_bits() != all[i].to_bits()) {
-            return Err(anyhow!("{what}: worker {r} has {} at position {i} where worker 0 has {}", all[r * n + i], all[i]));
+            return Err(anyhow!(
+                "{what}: worker {r} has {} at position {i} where worker 0 has {}",
+                all[r * n + i],
+                all[i]
+            ));
         }
     }
     Ok(())
@@ -204,10 +213,21 @@ impl ThreadComm {
         let n = n.max(1);
         let shared = Arc::new(Shared {
             size: n,
-            state: Mutex::new(Round { slots: vec![None; n], arrived: 0, generation: 0, result: Arc::new(Vec::new()), aborted: false }),
+            state: Mutex::new(Round {
+                slots: vec![None; n],
+                arrived: 0,
+                generation: 0,
+                result: Arc::new(Vec::new()),
+                aborted: false,
+            }),
             turn: Condvar::new(),
         });
-        (0..n).map(|rank| ThreadComm { rank, shared: Arc::clone(&shared) }).collect()
+        (0..n)
+            .map(|rank| ThreadComm {
+                rank,
+                shared: Arc::clone(&shared),
+            })
+            .collect()
     }
 
     /// Wake every waiting worker with [`PeerFailed`]: called when this worker stops with an error.
@@ -232,7 +252,11 @@ impl ThreadComm {
         st.slots[self.rank] = Some(xs);
         st.arrived += 1;
         if st.arrived == sh.size {
-            let all: Vec<Vec<f64>> = st.slots.iter_mut().map(|s| s.take().unwrap_or_default()).collect();
+            let all: Vec<Vec<f64>> = st
+                .slots
+                .iter_mut()
+                .map(|s| s.take().unwrap_or_default())
+                .collect();
             st.result = Arc::new(all);
             st.arrived = 0;
             st.generation += 1;
@@ -280,9 +304,16 @@ impl Comm for ThreadComm {
         if self.size() == 1 {
             return Ok(());
         }
-        let mine = if self.rank == root { x.iter().map(|&v| v as f64).collect() } else { Vec::new() };
+        let mine = if self.rank == root {
+            x.iter().map(|&v| v as f64).collect()
+        } else {
+            Vec::new()
+        };
         let all = self.exchange(mine)?;
-        let theirs = all.get(root).filter(|v| v.len() == x.len()).ok_or_else(|| anyhow!("broadcast from worker {root}: wrong length"))?;
+        let theirs = all
+            .get(root)
+            .filter(|v| v.len() == x.len())
+            .ok_or_else(|| anyhow!("broadcast from worker {root}: wrong length"))?;
         for (xi, v) in x.iter_mut().zip(theirs) {
             *xi = *v as f32;
         }
@@ -303,7 +334,9 @@ where
     // Worker threads must not each start a pool of matrix-product threads.
     crate::nn::single_threaded();
     let mut comms = ThreadComm::group(n).into_iter();
-    let Some(root) = comms.next() else { return body(&SingleComm) };
+    let Some(root) = comms.next() else {
+        return body(&SingleComm);
+    };
     let run = |c: &ThreadComm| -> Result<T> {
         let r = body(c);
         if r.is_err() {
@@ -348,7 +381,10 @@ where
             }
         };
         all_errors.extend(errors);
-        if let Some(i) = all_errors.iter().position(|e| e.downcast_ref::<PeerFailed>().is_none()) {
+        if let Some(i) = all_errors
+            .iter()
+            .position(|e| e.downcast_ref::<PeerFailed>().is_none())
+        {
             return Err(all_errors.swap_remove(i));
         }
         if let Some(e) = all_errors.pop() {
@@ -381,9 +417,19 @@ mod mpi_comm {
             if super::launched_processes().unwrap_or(1) <= 1 {
                 return Ok(None);
             }
-            let universe = mpi::initialize().ok_or_else(|| anyhow!("MPI was already initialised in this process"))?;
+            let universe = mpi::initialize()
+                .ok_or_else(|| anyhow!("MPI was already initialised in this process"))?;
             let world = universe.world();
-            Ok(Some(MpiComm { world, _universe: universe }))
+            Ok(Some(MpiComm {
+                world,
+                _universe: universe,
+            }))
+        }
+
+        /// Stop every process of the job: a worker that failed alone would leave the others
+        /// waiting in a collective operation for ever.
+        pub fn abort(&self, code: i32) -> ! {
+            self.world.abort(code)
         }
     }
 
@@ -447,7 +493,9 @@ mod tests {
         let out = run_threads(2, |c| {
             let mut acc = Vec::new();
             for k in 0..200 {
-                let mut g: Vec<f32> = (0..17).map(|i| ((i + k) as f32 * 0.37 + c.rank() as f32).sin()).collect();
+                let mut g: Vec<f32> = (0..17)
+                    .map(|i| ((i + k) as f32 * 0.37 + c.rank() as f32).sin())
+                    .collect();
                 c.allreduce_mean(&mut g)?;
                 acc.extend(g);
             }
@@ -460,13 +508,14 @@ mod tests {
 
     #[test]
     fn a_difference_between_workers_is_caught() {
-        let err = run_threads(2, |c| check_in_sync(c, &[1.0, c.rank() as f32], "params")).unwrap_err();
+        let err =
+            run_threads(2, |c| check_in_sync(c, &[1.0, c.rank() as f32], "params")).unwrap_err();
         assert!(err.to_string().contains("position 1"), "{err}");
     }
 
     #[test]
     fn a_failing_worker_releases_the_others_and_its_error_is_reported() {
-        let err = run_threads(3, |c| {
+        let err = run_threads(3, |c| -> Result<()> {
             if c.rank() == 1 {
                 anyhow::bail!("env exploded");
             }

@@ -27,9 +27,10 @@ use rand::Rng;
 use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint::Checkpoint;
 use super::{
-    check_obs_space, obs_row, save_model, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions,
-    RunSummary,
+    check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
+    RunOptions, RunSummary, Worker,
 };
 use crate::env::{Action, Space};
 use crate::logx::EpochLogger;
@@ -76,7 +77,10 @@ pub struct DdpgConfig {
 impl Default for DdpgConfig {
     fn default() -> Self {
         DdpgConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![256, 256], activation: Activation::Relu },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![256, 256],
+                activation: Activation::Relu,
+            },
             seed: 0,
             steps_per_epoch: 4000,
             epochs: 100,
@@ -112,7 +116,10 @@ impl DdpgConfig {
             }
         }
         if !(0.0..=1.0).contains(&self.polyak) {
-            bad.push(format!("polyak must be between 0 and 1, got {}", self.polyak));
+            bad.push(format!(
+                "polyak must be between 0 and 1, got {}",
+                self.polyak
+            ));
         }
         if !bad.is_empty() {
             bail!("ddpg: {}", bad.join("; "));
@@ -135,9 +142,20 @@ pub struct Batch {
 impl Batch {
     /// A batch from row-major slices (for tests and graders): `obs` and `obs2` hold
     /// `n * obs_dim` values, `act` holds `n * act_dim`, `rew` and `done` hold `n`.
-    pub fn from_slices(obs: &[f32], act: &[f32], rew: &[f32], obs2: &[f32], done: &[f32]) -> Result<Batch> {
+    pub fn from_slices(
+        obs: &[f32],
+        act: &[f32],
+        rew: &[f32],
+        obs2: &[f32],
+        done: &[f32],
+    ) -> Result<Batch> {
         let n = rew.len();
-        if n == 0 || done.len() != n || obs.len() % n != 0 || act.len() % n != 0 || obs2.len() != obs.len() {
+        if n == 0
+            || done.len() != n
+            || obs.len() % n != 0
+            || act.len() % n != 0
+            || obs2.len() != obs.len()
+        {
             bail!("batch slices do not fit together: {n} rewards, {} dones, {} obs, {} obs2, {} act values", done.len(), obs.len(), obs2.len(), act.len());
         }
         let dev = &Device::Cpu;
@@ -204,6 +222,54 @@ impl ReplayBuffer {
         self.size = (self.size + 1).min(self.max_size);
     }
 
+    /// Save the filled part and the write position into a checkpoint.
+    pub fn save_to(&self, ck: &mut Checkpoint) {
+        ck.put("replay.obs", self.obs_buf.clone());
+        ck.put("replay.obs2", self.obs2_buf.clone());
+        ck.put("replay.act", self.act_buf.clone());
+        ck.put("replay.rew", self.rew_buf.clone());
+        ck.put("replay.done", self.done_buf.clone());
+        ck.put_state(
+            "replay",
+            serde_json::json!({ "ptr": self.ptr, "size": self.size, "max_size": self.max_size }),
+        );
+    }
+
+    /// Load what [`ReplayBuffer::save_to`] saved, into a buffer of the same sizes.
+    pub fn restore(&mut self, ck: &Checkpoint) -> Result<()> {
+        let st = ck.state("replay")?;
+        let num = |k: &str| {
+            st.get(k)
+                .and_then(serde_json::Value::as_u64)
+                .map(|v| v as usize)
+        };
+        let (Some(ptr), Some(size), Some(max_size)) = (num("ptr"), num("size"), num("max_size"))
+        else {
+            bail!("the checkpoint's replay buffer is unreadable")
+        };
+        let (obs, obs2, act) = (
+            ck.get("replay.obs")?,
+            ck.get("replay.obs2")?,
+            ck.get("replay.act")?,
+        );
+        let (rew, done) = (ck.get("replay.rew")?, ck.get("replay.done")?);
+        if max_size != self.max_size
+            || ptr >= max_size
+            || size > max_size
+            || rew.len() != size
+            || done.len() != size
+            || obs.len() != size * self.obs_dim
+            || obs2.len() != obs.len()
+            || act.len() != size * self.act_dim
+        {
+            bail!("the checkpoint's replay buffer does not fit this run's sizes");
+        }
+        (self.obs_buf, self.obs2_buf, self.act_buf) = (obs.to_vec(), obs2.to_vec(), act.to_vec());
+        (self.rew_buf, self.done_buf, self.ptr, self.size) =
+            (rew.to_vec(), done.to_vec(), ptr, size);
+        Ok(())
+    }
+
     pub fn len(&self) -> usize {
         self.size
     }
@@ -258,7 +324,12 @@ pub trait DdpgModel {
 
 /// Builds an actor-critic from the observation space, the action space and `ac_kwargs`.
 /// Called twice per run: once for the networks, once for the targets (then overwritten by a copy).
-pub type DdpgAcFn = dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn DdpgModel>>;
+pub type DdpgAcFn = dyn Fn(
+    &Space,
+    &Space,
+    &AcKwargs,
+    &mut nn::SeededRng,
+) -> candle_core::Result<Box<dyn DdpgModel>>;
 
 /// Spinning Up's DDPG actor-critic: pi(o) = act_limit * tanh(MLP(o)), q(o, a) = MLP(concat(o, a)).
 pub struct DdpgActorCritic {
@@ -267,7 +338,13 @@ pub struct DdpgActorCritic {
 }
 
 impl DdpgActorCritic {
-    pub fn new(obs_dim: usize, act_dim: usize, act_limit: f64, ac_kwargs: &AcKwargs, rng: &mut dyn rand::RngCore) -> candle_core::Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        act_limit: f64,
+        ac_kwargs: &AcKwargs,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Self> {
         let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
         Ok(DdpgActorCritic {
             pi: MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
@@ -276,10 +353,18 @@ impl DdpgActorCritic {
     }
 
     /// The default [`DdpgAcFn`].
-    pub fn build(obs_space: &Space, act_space: &Space, ac_kwargs: &AcKwargs, rng: &mut nn::SeededRng) -> candle_core::Result<Box<dyn DdpgModel>> {
+    pub fn build(
+        obs_space: &Space,
+        act_space: &Space,
+        ac_kwargs: &AcKwargs,
+        rng: &mut nn::SeededRng,
+    ) -> candle_core::Result<Box<dyn DdpgModel>> {
         let obs_dim = nn::obs_dim(obs_space).map_err(candle_core::Error::msg)?;
-        let (act_dim, act_limit) = nn::box_action(act_space, "ddpg").map_err(candle_core::Error::msg)?;
-        Ok(Box::new(DdpgActorCritic::new(obs_dim, act_dim, act_limit, ac_kwargs, rng)?))
+        let (act_dim, act_limit) =
+            nn::box_action(act_space, "ddpg").map_err(candle_core::Error::msg)?;
+        Ok(Box::new(DdpgActorCritic::new(
+            obs_dim, act_dim, act_limit, ac_kwargs, rng,
+        )?))
     }
 
     /// All parameters, `pi.*` then `q.*` (the saved layout).
@@ -289,7 +374,10 @@ impl DdpgActorCritic {
 
     /// The deterministic action mu(o) for one observation, without noise.
     pub fn act(&self, obs: &[f32]) -> candle_core::Result<Vec<f32>> {
-        self.pi.forward(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()
+        self.pi
+            .forward(&obs_row(obs)?)?
+            .flatten_all()?
+            .to_vec1::<f32>()
     }
 }
 
@@ -325,7 +413,12 @@ pub struct QInfo {
 ///
 /// The arithmetic broadcasts like PyTorch's (shapes aligned from the right). Gradients flow into
 /// `ac`'s Q-function only: the backup is detached.
-pub fn compute_loss_q(ac: &dyn DdpgModel, ac_targ: &dyn DdpgModel, data: &Batch, cfg: &DdpgConfig) -> Result<(Tensor, QInfo)> {
+pub fn compute_loss_q(
+    ac: &dyn DdpgModel,
+    ac_targ: &dyn DdpgModel,
+    data: &Batch,
+    cfg: &DdpgConfig,
+) -> Result<(Tensor, QInfo)> {
     let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
 
     let q = ac.q(o, a)?;
@@ -333,12 +426,16 @@ pub fn compute_loss_q(ac: &dyn DdpgModel, ac_targ: &dyn DdpgModel, data: &Batch,
     // Bellman backup for the Q function.
     let q_pi_targ = ac_targ.q(o2, &ac_targ.pi(o2)?)?;
     let not_done = d.affine(-1.0, 1.0)?;
-    let backup = r.broadcast_add(&(not_done * cfg.gamma)?.broadcast_mul(&q_pi_targ)?)?.detach();
+    let backup = r
+        .broadcast_add(&(not_done * cfg.gamma)?.broadcast_mul(&q_pi_targ)?)?
+        .detach();
 
     // MSE loss against the Bellman backup.
     let loss_q = q.broadcast_sub(&backup)?.sqr()?.mean_all()?;
 
-    let info = QInfo { q_vals: q.flatten_all()?.to_vec1::<f32>()? };
+    let info = QInfo {
+        q_vals: q.flatten_all()?.to_vec1::<f32>()?,
+    };
     Ok((loss_q, info))
 }
 
@@ -357,7 +454,11 @@ fn action_bounds(space: &Space, algo: &str) -> Result<(usize, f64)> {
         if low.iter().chain(high).any(|x| !x.is_finite()) {
             bail!("{algo} needs a bounded action space (its actor is act_limit * tanh), but the bounds are low {low:?}, high {high:?}");
         }
-        if low.iter().chain(high).any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6) {
+        if low
+            .iter()
+            .chain(high)
+            .any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6)
+        {
             eprintln!("{algo}: warning: the actions are bounded by low {low:?}, high {high:?}; like Spinning Up, the actor uses [-{act_limit}, {act_limit}] in every dimension");
         }
     }
@@ -367,7 +468,11 @@ fn action_bounds(space: &Space, algo: &str) -> Result<(usize, f64)> {
 /// A uniform-random action from a Box (Spinning Up's `env.action_space.sample()`).
 fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
     match space {
-        Space::Box { low, high, .. } => low.iter().zip(high).map(|(l, h)| l + (h - l) * rng.random::<f32>()).collect(),
+        Space::Box { low, high, .. } => low
+            .iter()
+            .zip(high)
+            .map(|(l, h)| l + (h - l) * rng.random::<f32>())
+            .collect(),
         Space::Discrete(_) => vec![0.0],
     }
 }
@@ -383,15 +488,51 @@ pub fn ddpg(env_fn: &EnvFn, cfg: &DdpgConfig, opts: RunOptions) -> Result<RunSum
 }
 
 /// DDPG whose actor-critic (and target) is built by `ac_fn` (exercise 2.2 plugs in its own).
-pub fn ddpg_with_ac(env_fn: &EnvFn, cfg: &DdpgConfig, mut opts: RunOptions, ac_fn: &DdpgAcFn) -> Result<RunSummary> {
-    cfg.validate()?;
+pub fn ddpg_with_ac(
+    env_fn: &EnvFn,
+    cfg: &DdpgConfig,
+    opts: RunOptions,
+    ac_fn: &DdpgAcFn,
+) -> Result<RunSummary> {
+    ddpg_worker(env_fn, cfg, opts, ac_fn, Worker::single())
+}
 
-    // Logger.
-    let mut logger = opts.logger()?;
+/// DDPG that may resume from a checkpoint (`exec.resume`); it runs on one worker.
+pub fn ddpg_exec(
+    env_fn: &EnvFn,
+    cfg: &DdpgConfig,
+    opts: RunOptions,
+    exec: &Exec,
+) -> Result<RunSummary> {
+    launch(
+        "ddpg",
+        &serde_json::to_value(cfg)?,
+        env_fn,
+        opts,
+        exec,
+        |w, opts| ddpg_worker(env_fn, cfg, opts, &DdpgActorCritic::build, w),
+    )
+}
+
+fn ddpg_worker(
+    env_fn: &EnvFn,
+    cfg: &DdpgConfig,
+    mut opts: RunOptions,
+    ac_fn: &DdpgAcFn,
+    w: Worker,
+) -> Result<RunSummary> {
+    cfg.validate()?;
+    if w.comm.size() > 1 {
+        bail!("ddpg is off-policy and runs in one process, as in Spinning Up");
+    }
+
+    // Logger (a resumed run continues its progress.txt).
+    let mut logger = opts.logger_for(w.resume)?;
     logger.save_config(&serde_json::to_value(cfg)?)?;
 
-    // Random seeds.
+    // Random seeds (and speed: one thread, subnormal floats flushed to zero).
     nn::single_threaded();
+    let _flush = nn::flush_denormals();
     let mut rng = nn::seeded_rng(cfg.seed);
 
     // Environment: one for training, one for testing.
@@ -411,7 +552,11 @@ pub fn ddpg_with_ac(env_fn: &EnvFn, cfg: &DdpgConfig, mut opts: RunOptions, ac_f
     }
     targ_params.copy_from(&ac_params)?;
     if logger.verbose {
-        println!("\nNumber of parameters: \t pi: {}, \t q: {}\n", ac.pi_params().numel(), ac.q_params().numel());
+        println!(
+            "\nNumber of parameters: \t pi: {}, \t q: {}\n",
+            ac.pi_params().numel(),
+            ac.q_params().numel()
+        );
     }
 
     // Experience buffer.
@@ -422,10 +567,58 @@ pub fn ddpg_with_ac(env_fn: &EnvFn, cfg: &DdpgConfig, mut opts: RunOptions, ac_f
     let mut q_optimizer = Adam::new(ac.q_params(), cfg.q_lr);
 
     // Saving.
-    let info = ModelInfo { algo: "ddpg".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+    let info = ModelInfo {
+        algo: "ddpg".into(),
+        env: env.id().to_string(),
+        observation_space: obs_space.clone(),
+        action_space: act_space.clone(),
+        ac_kwargs: cfg.ac_kwargs.clone(),
+        epoch: 0,
+    };
+
+    // Resuming: networks, optimizers, replay buffer and generator as the checkpoint left them.
+    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
+    if let Some(ck) = w.resume {
+        ck.load_params("ac", &ac_params)?;
+        ck.load_params("ac_targ", &targ_params)?;
+        pi_optimizer = ck.adam("pi_optimizer")?;
+        q_optimizer = ck.adam("q_optimizer")?;
+        replay_buffer.restore(ck)?;
+        rng = ck.rng("rng")?;
+        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
+    }
+    let env_name = w.env_name(env.as_ref()).to_string();
+    let checkpoint = |epochs_done: usize,
+                      elapsed: f64,
+                      pi_opt: &Adam,
+                      q_opt: &Adam,
+                      buf: &ReplayBuffer,
+                      rng: &nn::SeededRng|
+     -> Result<Checkpoint> {
+        let mut ck = Checkpoint::new(
+            "ddpg",
+            &env_name,
+            1,
+            epochs_done,
+            cfg.epochs,
+            elapsed,
+            serde_json::to_value(cfg)?,
+        );
+        ck.put_params("ac", &ac_params)?;
+        ck.put_params("ac_targ", &targ_params)?;
+        ck.put_adam("pi_optimizer", pi_opt);
+        ck.put_adam("q_optimizer", q_opt);
+        buf.save_to(&mut ck);
+        ck.put_rng("rng", rng);
+        Ok(ck)
+    };
 
     // One gradient step for Q, one for pi, then the target update.
-    let update = |data: &Batch, pi_opt: &mut Adam, q_opt: &mut Adam, logger: &mut EpochLogger| -> Result<()> {
+    let update = |data: &Batch,
+                  pi_opt: &mut Adam,
+                  q_opt: &mut Adam,
+                  logger: &mut EpochLogger|
+     -> Result<()> {
         // First run one gradient descent step for Q.
         let (loss_q, q_info) = compute_loss_q(ac.as_ref(), ac_targ.as_ref(), data, cfg)?;
         let grads = loss_q.backward()?;
@@ -437,7 +630,10 @@ pub fn ddpg_with_ac(env_fn: &EnvFn, cfg: &DdpgConfig, mut opts: RunOptions, ac_f
         pi_opt.step(ac.pi_params(), &ac.pi_params().flat_grad(&grads)?)?;
 
         logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
-        logger.store("QVals", &q_info.q_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+        logger.store(
+            "QVals",
+            &q_info.q_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+        );
         logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
 
         // Finally, update the target networks by polyak averaging.
@@ -469,10 +665,14 @@ pub fn ddpg_with_ac(env_fn: &EnvFn, cfg: &DdpgConfig, mut opts: RunOptions, ac_f
     // Main loop: collect experience in env and update/log each epoch.
     let total_steps = cfg.steps_per_epoch * cfg.epochs;
     let start_time = Instant::now();
-    let mut o = env.reset(Some(cfg.seed))?;
+    // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
+    let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
+    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
+        checkpoint(0, 0.0, &pi_optimizer, &q_optimizer, &replay_buffer, &rng)?.save(dir)?;
+    }
     let (mut ep_ret, mut ep_len) = (0f64, 0usize);
     let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
-    for t in 0..total_steps {
+    for t in start_epoch * cfg.steps_per_epoch..total_steps {
         // Uniform-random actions for the first start_steps steps, for better exploration;
         // afterwards the learned policy plus Gaussian noise, clipped to the action limits.
         let a = if t >= cfg.start_steps {
@@ -514,7 +714,10 @@ pub fn ddpg_with_ac(env_fn: &EnvFn, cfg: &DdpgConfig, mut opts: RunOptions, ac_f
                 update(&batch, &mut pi_optimizer, &mut q_optimizer, &mut logger)?;
             }
         }
-        bar.set(t % cfg.steps_per_epoch + 1, &format!("epoch {}", t / cfg.steps_per_epoch + 1));
+        bar.set(
+            t % cfg.steps_per_epoch + 1,
+            &format!("epoch {}", t / cfg.steps_per_epoch + 1),
+        );
 
         // End of epoch handling.
         if (t + 1) % cfg.steps_per_epoch == 0 {
@@ -522,7 +725,15 @@ pub fn ddpg_with_ac(env_fn: &EnvFn, cfg: &DdpgConfig, mut opts: RunOptions, ac_f
 
             // Save the model.
             if epoch % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs {
-                save_model(&logger, &ac_params, &ModelInfo { epoch, ..info.clone() }, None)?;
+                save_model(
+                    &logger,
+                    &ac_params,
+                    &ModelInfo {
+                        epoch,
+                        ..info.clone()
+                    },
+                    None,
+                )?;
             }
 
             // Test the performance of the deterministic version of the agent.
@@ -538,23 +749,55 @@ pub fn ddpg_with_ac(env_fn: &EnvFn, cfg: &DdpgConfig, mut opts: RunOptions, ac_f
             logger.log_tabular("QVals", true, false);
             logger.log_tabular("LossPi", false, true);
             logger.log_tabular("LossQ", false, true);
-            logger.log_value("Time", start_time.elapsed().as_secs_f64());
+            let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
+            logger.log_value("Time", elapsed);
             logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
+
+            // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
+            if let Some(dir) = logger.output_dir() {
+                checkpoint(
+                    epoch,
+                    elapsed,
+                    &pi_optimizer,
+                    &q_optimizer,
+                    &replay_buffer,
+                    &rng,
+                )?
+                .save(dir)?;
+            }
             if opts.stop_requested() {
                 break;
             }
             bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
         }
     }
-    Ok(RunSummary { rows: logger.rows.clone() })
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
 }
 
 /// Spinning Up's column order for DDPG's progress.txt.
 pub const COLUMNS: &[&str] = &[
-    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "AverageTestEpRet", "StdTestEpRet", "MaxTestEpRet",
-    "MinTestEpRet", "EpLen", "TestEpLen", "TotalEnvInteracts", "AverageQVals", "StdQVals", "MaxQVals", "MinQVals",
-    "LossPi", "LossQ", "Time",
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQVals",
+    "StdQVals",
+    "MaxQVals",
+    "MinQVals",
+    "LossPi",
+    "LossQ",
+    "Time",
 ];
 
 #[cfg(test)]
@@ -563,7 +806,10 @@ mod tests {
 
     /// pi(o) = 2 tanh(w o + b), q(o, a) = wo o + wa a + b on 1-d observations and actions.
     fn linear_ac(pi: [f32; 2], q: [f32; 3]) -> DdpgActorCritic {
-        let kw = AcKwargs { hidden_sizes: vec![], activation: Activation::Relu };
+        let kw = AcKwargs {
+            hidden_sizes: vec![],
+            activation: Activation::Relu,
+        };
         let ac = DdpgActorCritic::new(1, 1, 2.0, &kw, &mut nn::seeded_rng(0)).unwrap();
         ac.params().set_flat(&[&pi[..], &q[..]].concat()).unwrap();
         ac
@@ -619,8 +865,17 @@ mod tests {
         assert!((got - want).abs() < 1e-5 * want.max(1.0), "{got} vs {want}");
         // The targets get no gradient.
         let grads = loss.backward().unwrap();
-        assert!(ac_targ.params().vars().iter().all(|v| grads.get(v.as_tensor()).is_none()));
-        assert!(ac.q.params.vars().iter().all(|v| grads.get(v.as_tensor()).is_some()));
+        assert!(ac_targ
+            .params()
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_none()));
+        assert!(ac
+            .q
+            .params
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_some()));
     }
 
     #[test]
@@ -644,8 +899,14 @@ mod tests {
         let (right, _) = compute_loss_q(&ac.0, &ac_targ.0, &batch, &DdpgConfig::default()).unwrap();
         assert!((right.to_scalar::<f32>().unwrap() as f64 - got).abs() > 1e-2);
         // The policy loss does not notice.
-        let l_bug = compute_loss_pi(&ac, &batch).unwrap().to_scalar::<f32>().unwrap();
-        let l_ok = compute_loss_pi(&ac.0, &batch).unwrap().to_scalar::<f32>().unwrap();
+        let l_bug = compute_loss_pi(&ac, &batch)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
+        let l_ok = compute_loss_pi(&ac.0, &batch)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
         assert!((l_bug - l_ok).abs() < 1e-6);
     }
 
@@ -654,11 +915,20 @@ mod tests {
         let ac = linear_ac([0.7, 0.1], [0.3, -0.2, 0.1]);
         let batch = Batch::from_slices(&O, &A, &R, &O2, &D).unwrap();
         let loss = compute_loss_pi(&ac, &batch).unwrap();
-        let want = -O.iter().map(|&o| q_by_hand(o as f64, 2.0 * (0.7 * o as f64 + 0.1).tanh())).sum::<f64>() / 3.0;
+        let want = -O
+            .iter()
+            .map(|&o| q_by_hand(o as f64, 2.0 * (0.7 * o as f64 + 0.1).tanh()))
+            .sum::<f64>()
+            / 3.0;
         assert!((loss.to_scalar::<f32>().unwrap() as f64 - want).abs() < 1e-6);
         // Q's parameters get gradients too (held fixed by stepping pi's only).
         let grads = loss.backward().unwrap();
-        assert!(ac.pi.params.vars().iter().all(|v| grads.get(v.as_tensor()).is_some()));
+        assert!(ac
+            .pi
+            .params
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_some()));
     }
 
     #[test]
@@ -672,8 +942,14 @@ mod tests {
         assert_eq!(buf.obs_buf, vec![2.0, 1.0]);
         assert_eq!(buf.act_buf, vec![2.0, -2.0, 1.0, -1.0]);
         let b = buf.sample_batch(5, &mut nn::seeded_rng(0)).unwrap();
-        assert_eq!((b.obs.dims(), b.act.dims(), b.rew.dims()), (&[5, 1][..], &[5, 2][..], &[5][..]));
-        let (o, a) = (b.obs.to_vec2::<f32>().unwrap(), b.act.to_vec2::<f32>().unwrap());
+        assert_eq!(
+            (b.obs.dims(), b.act.dims(), b.rew.dims()),
+            (&[5, 1][..], &[5, 2][..], &[5][..])
+        );
+        let (o, a) = (
+            b.obs.to_vec2::<f32>().unwrap(),
+            b.act.to_vec2::<f32>().unwrap(),
+        );
         for k in 0..5 {
             assert_eq!(a[k], vec![o[k][0], -o[k][0]]);
         }
@@ -682,14 +958,24 @@ mod tests {
     #[test]
     fn a_learner_model_runs_and_saves_pi_and_q() {
         let dir = tempfile::tempdir().unwrap();
-        let pendulum = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
-        let bugged = |o: &Space, a: &Space, kw: &AcKwargs, rng: &mut nn::SeededRng| -> candle_core::Result<Box<dyn DdpgModel>> {
+        let pendulum =
+            || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
+        let bugged = |o: &Space,
+                      a: &Space,
+                      kw: &AcKwargs,
+                      rng: &mut nn::SeededRng|
+         -> candle_core::Result<Box<dyn DdpgModel>> {
             let od = nn::obs_dim(o).map_err(candle_core::Error::msg)?;
             let (ad, lim) = nn::box_action(a, "t").map_err(candle_core::Error::msg)?;
-            Ok(Box::new(UnflattenedQ(DdpgActorCritic::new(od, ad, lim, kw, rng)?)))
+            Ok(Box::new(UnflattenedQ(DdpgActorCritic::new(
+                od, ad, lim, kw, rng,
+            )?)))
         };
         let cfg = DdpgConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![8], activation: Activation::Relu },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![8],
+                activation: Activation::Relu,
+            },
             steps_per_epoch: 100,
             epochs: 1,
             start_steps: 50,
@@ -700,27 +986,63 @@ mod tests {
             max_ep_len: 20,
             ..Default::default()
         };
-        let run = ddpg_with_ac(&pendulum, &cfg, RunOptions::quiet(Some(dir.path()), "t"), &bugged).unwrap();
+        let run = ddpg_with_ac(
+            &pendulum,
+            &cfg,
+            RunOptions::quiet(Some(dir.path()), "t"),
+            &bugged,
+        )
+        .unwrap();
         assert!(run.column("LossQ")[0].is_finite());
         let header = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
-        assert_eq!(header.lines().next().unwrap().split('\t').collect::<Vec<_>>(), COLUMNS);
-        let saved = candle_core::safetensors::load(dir.path().join("rs_save/model.safetensors"), &Device::Cpu).unwrap();
+        assert_eq!(
+            header
+                .lines()
+                .next()
+                .unwrap()
+                .split('\t')
+                .collect::<Vec<_>>(),
+            COLUMNS
+        );
+        let saved = candle_core::safetensors::load(
+            dir.path().join("rs_save/model.safetensors"),
+            &Device::Cpu,
+        )
+        .unwrap();
         let mut names: Vec<&String> = saved.keys().collect();
         names.sort();
-        let want = DdpgActorCritic::new(3, 1, 2.0, &cfg.ac_kwargs, &mut nn::seeded_rng(0)).unwrap().params();
+        let want = DdpgActorCritic::new(3, 1, 2.0, &cfg.ac_kwargs, &mut nn::seeded_rng(0))
+            .unwrap()
+            .params();
         let mut want: Vec<&String> = want.names().iter().collect();
         want.sort();
         assert_eq!(names, want);
-        assert!(names.iter().any(|n| n.starts_with("pi.")) && names.iter().any(|n| n.starts_with("q.")));
-        assert!(names.iter().all(|n| n.starts_with("pi.") || n.starts_with("q.")));
+        assert!(
+            names.iter().any(|n| n.starts_with("pi.")) && names.iter().any(|n| n.starts_with("q."))
+        );
+        assert!(names
+            .iter()
+            .all(|n| n.starts_with("pi.") || n.starts_with("q.")));
     }
 
     #[test]
     fn defaults_are_spinning_ups() {
         let c = DdpgConfig::default();
-        assert_eq!((c.steps_per_epoch, c.epochs, c.replay_size, c.batch_size), (4000, 100, 1_000_000, 100));
-        assert_eq!((c.start_steps, c.update_after, c.update_every), (10000, 1000, 50));
-        assert_eq!((c.gamma, c.polyak, c.pi_lr, c.q_lr, c.act_noise), (0.99, 0.995, 1e-3, 1e-3, 0.1));
-        assert_eq!((c.num_test_episodes, c.max_ep_len, c.save_freq), (10, 1000, 1));
+        assert_eq!(
+            (c.steps_per_epoch, c.epochs, c.replay_size, c.batch_size),
+            (4000, 100, 1_000_000, 100)
+        );
+        assert_eq!(
+            (c.start_steps, c.update_after, c.update_every),
+            (10000, 1000, 50)
+        );
+        assert_eq!(
+            (c.gamma, c.polyak, c.pi_lr, c.q_lr, c.act_noise),
+            (0.99, 0.995, 1e-3, 1e-3, 0.1)
+        );
+        assert_eq!(
+            (c.num_test_episodes, c.max_ep_len, c.save_freq),
+            (10, 1000, 1)
+        );
     }
 }

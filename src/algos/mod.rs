@@ -63,7 +63,9 @@ impl RunOptions {
     }
 
     pub fn stop_requested(&self) -> bool {
-        self.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed))
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
     }
 
     /// The run's logger, with the hooks moved into it.
@@ -79,7 +81,9 @@ impl RunOptions {
     /// The logger of a run that starts, or resumes from `resume`: then progress.txt is cut back
     /// to the epochs the checkpoint records and continued, and the summary starts with them.
     pub fn logger_for(&mut self, resume: Option<&Checkpoint>) -> anyhow::Result<EpochLogger> {
-        let (Some(ck), Some(dir)) = (resume, self.output_dir.clone()) else { return self.logger() };
+        let (Some(ck), Some(dir)) = (resume, self.output_dir.clone()) else {
+            return self.logger();
+        };
         if ck.info.epochs_done == 0 {
             return self.logger();
         }
@@ -124,7 +128,12 @@ pub struct Worker<'a> {
 impl Worker<'static> {
     /// A run by one worker, from the start.
     pub fn single() -> Worker<'static> {
-        Worker { comm: &comm::SingleComm, resume: None, check_sync: false, env_name: None }
+        Worker {
+            comm: &comm::SingleComm,
+            resume: None,
+            check_sync: false,
+            env_name: None,
+        }
     }
 }
 
@@ -139,7 +148,14 @@ impl Worker<'_> {
 /// prints; the others run quietly. With `exec.resume` every worker starts from the checkpoint in
 /// `opts.output_dir`, once it is checked to be of this very run: algorithm `algo`, the
 /// environment `env_fn` makes, the same number of workers and the same `config`.
-pub fn launch<F>(algo: &str, config: &serde_json::Value, env_fn: &EnvFn, opts: RunOptions, exec: &Exec, body: F) -> anyhow::Result<RunSummary>
+pub fn launch<F>(
+    algo: &str,
+    config: &serde_json::Value,
+    env_fn: &EnvFn,
+    opts: RunOptions,
+    exec: &Exec,
+    body: F,
+) -> anyhow::Result<RunSummary>
 where
     F: Fn(Worker<'_>, RunOptions) -> anyhow::Result<RunSummary> + Sync,
 {
@@ -151,28 +167,61 @@ where
         (false, _) => None,
         (true, None) => anyhow::bail!("--resume needs the run's directory"),
         (true, Some(dir)) => {
-            let ck = Checkpoint::load(dir)?.ok_or_else(|| anyhow::anyhow!("{} has no checkpoint to resume from", dir.display()))?;
+            let ck = Checkpoint::load(dir)?.ok_or_else(|| {
+                anyhow::anyhow!("{} has no checkpoint to resume from", dir.display())
+            })?;
             let env_name = match exec.env_name {
                 Some(n) => n.to_string(),
                 None => env_fn()?.id().to_string(),
             };
             ck.check_matches(algo, &env_name, workers, config)?;
             if ck.info.epochs_done >= ck.info.epochs {
-                anyhow::bail!("cannot resume: the run in {} has finished all its {} epochs", dir.display(), ck.info.epochs);
+                anyhow::bail!(
+                    "cannot resume: the run in {} has finished all its {} epochs",
+                    dir.display(),
+                    ck.info.epochs
+                );
             }
             Some(ck)
         }
     };
-    let resume = resume.as_ref();
-    let worker = |comm: &dyn Comm| Worker { comm, resume, check_sync: exec.check_sync, env_name: exec.env_name };
-    if let Some(c) = exec.comm {
-        let opts = if c.rank() == 0 { opts } else { RunOptions::default() };
-        return body(worker(c), opts);
+    let (resume, check_sync, env_name) = (resume.as_ref(), exec.check_sync, exec.env_name);
+    if let Some(comm) = exec.comm {
+        let opts = if comm.rank() == 0 {
+            opts
+        } else {
+            RunOptions::default()
+        };
+        return body(
+            Worker {
+                comm,
+                resume,
+                check_sync,
+                env_name,
+            },
+            opts,
+        );
     }
     let root_opts = std::sync::Mutex::new(Some(opts));
-    comm::run_threads(workers, |c| {
-        let opts = if c.rank() == 0 { root_opts.lock().ok().and_then(|mut o| o.take()).unwrap_or_default() } else { RunOptions::default() };
-        body(worker(c), opts)
+    comm::run_threads(workers, |comm| {
+        let opts = if comm.rank() == 0 {
+            root_opts
+                .lock()
+                .ok()
+                .and_then(|mut o| o.take())
+                .unwrap_or_default()
+        } else {
+            RunOptions::default()
+        };
+        body(
+            Worker {
+                comm,
+                resume,
+                check_sync,
+                env_name,
+            },
+            opts,
+        )
     })
 }
 
@@ -194,6 +243,7 @@ pub fn epoch_rng(seed: u64, rank: usize, epoch: usize) -> SeededRng {
 }
 
 /// The rows every run returns, for tests and callers that want the numbers.
+#[derive(Clone, Debug, Default)]
 pub struct RunSummary {
     pub rows: Vec<Vec<(String, f64)>>,
 }
@@ -229,8 +279,15 @@ pub struct ModelInfo {
 
 /// Save `params` as `rs_save/model.safetensors` plus `rs_save/model.json`, both atomically.
 /// With `itr`, the files are `model{itr}.*` and are kept beside the latest.
-pub fn save_model(logger: &EpochLogger, params: &ParamSet, info: &ModelInfo, itr: Option<usize>) -> anyhow::Result<()> {
-    let Some(dir) = logger.output_dir() else { return Ok(()) };
+pub fn save_model(
+    logger: &EpochLogger,
+    params: &ParamSet,
+    info: &ModelInfo,
+    itr: Option<usize>,
+) -> anyhow::Result<()> {
+    let Some(dir) = logger.output_dir() else {
+        return Ok(());
+    };
     let save_dir = dir.join("rs_save");
     std::fs::create_dir_all(&save_dir)?;
     let stem = match itr {
@@ -240,7 +297,10 @@ pub fn save_model(logger: &EpochLogger, params: &ParamSet, info: &ModelInfo, itr
     let tmp = save_dir.join(format!(".{stem}.safetensors.tmp"));
     params.save(&tmp)?;
     std::fs::rename(&tmp, save_dir.join(format!("{stem}.safetensors")))?;
-    crate::logx::write_atomic(&save_dir.join(format!("{stem}.json")), serde_json::to_string_pretty(info)?.as_bytes())?;
+    crate::logx::write_atomic(
+        &save_dir.join(format!("{stem}.json")),
+        serde_json::to_string_pretty(info)?.as_bytes(),
+    )?;
     Ok(())
 }
 
@@ -283,7 +343,11 @@ pub struct ProgressBar {
 impl ProgressBar {
     pub fn new(total: usize, verbose: bool) -> ProgressBar {
         use std::io::IsTerminal;
-        ProgressBar { enabled: verbose && std::io::stderr().is_terminal(), total, last_drawn: 0 }
+        ProgressBar {
+            enabled: verbose && std::io::stderr().is_terminal(),
+            total,
+            last_drawn: 0,
+        }
     }
 
     pub fn set(&mut self, done: usize, label: &str) {
@@ -296,7 +360,12 @@ impl ProgressBar {
             return;
         }
         self.last_drawn = filled;
-        eprint!("\r{label} [{}{}] {done}/{}", "#".repeat(filled), ".".repeat(width - filled), self.total);
+        eprint!(
+            "\r{label} [{}{}] {done}/{}",
+            "#".repeat(filled),
+            ".".repeat(width - filled),
+            self.total
+        );
         if done >= self.total {
             eprint!("\r{}\r", " ".repeat(width + label.len() + 24));
         }

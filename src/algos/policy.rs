@@ -73,7 +73,12 @@ impl LoadedPolicy {
 
     /// The action for one observation. `deterministic` takes the distribution's mode (the mean
     /// action act_limit tanh(mu) for SAC); DDPG and TD3 policies are deterministic anyway.
-    pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut dyn RngCore) -> anyhow::Result<Vec<f32>> {
+    pub fn act(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut dyn RngCore,
+    ) -> anyhow::Result<Vec<f32>> {
         if obs.len() != self.obs_dim {
             return Err(PolicyError::DoesNotFit(format!(
                 "the {} policy takes observations of {} values, got {}",
@@ -85,10 +90,17 @@ impl LoadedPolicy {
         }
         let a = match &self.net {
             PolicyNet::OnPolicy(ac) => ac.act(obs, deterministic, rng)?,
-            PolicyNet::Deterministic(pi) => pi.forward(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()?,
+            PolicyNet::Deterministic(pi) => pi
+                .forward(&obs_row(obs)?)?
+                .flatten_all()?
+                .to_vec1::<f32>()?,
             PolicyNet::Sac(pi) => {
                 let dist = pi.distribution(&obs_row(obs)?)?;
-                let a = if deterministic { dist.mean_action()? } else { dist.rsample(rng)?.0 };
+                let a = if deterministic {
+                    dist.mean_action()?
+                } else {
+                    dist.rsample(rng)?.0
+                };
                 a.flatten_all()?.to_vec1::<f32>()?
             }
         };
@@ -101,7 +113,9 @@ impl LoadedPolicy {
         let obs_ok = !o.is_discrete() && o.flat_dim() == self.obs_dim;
         let act_ok = match (&self.info.action_space, a) {
             (Space::Discrete(n), Space::Discrete(m)) => n == m,
-            (Space::Box { .. }, Space::Box { .. }) => self.info.action_space.flat_dim() == a.flat_dim(),
+            (Space::Box { .. }, Space::Box { .. }) => {
+                self.info.action_space.flat_dim() == a.flat_dim()
+            }
             _ => false,
         };
         if !obs_ok || !act_ok {
@@ -131,17 +145,31 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
     }
     let save_dir = run_dir.join("rs_save");
     if !save_dir.is_dir() {
-        let mut msg = format!("{} has no saved model (no rs_save/ folder in it).", run_dir.display());
+        let mut msg = format!(
+            "{} has no saved model (no rs_save/ folder in it).",
+            run_dir.display()
+        );
         let runs = runs_below(run_dir);
         if !runs.is_empty() {
-            let names: Vec<String> = runs.iter().take(5).map(|p| p.display().to_string()).collect();
-            msg.push_str(&format!(" Runs with a saved model below it: {}", names.join(", ")));
+            let names: Vec<String> = runs
+                .iter()
+                .take(5)
+                .map(|p| p.display().to_string())
+                .collect();
+            msg.push_str(&format!(
+                " Runs with a saved model below it: {}",
+                names.join(", ")
+            ));
         } else {
             msg.push_str(" A run saves its model after its first epoch.");
         }
         return Err(PolicyError::MissingModel(msg).into());
     }
-    let stem = if itr >= 0 { format!("model{itr}") } else { "model".to_string() };
+    let stem = if itr >= 0 {
+        format!("model{itr}")
+    } else {
+        "model".to_string()
+    };
     let json_path = save_dir.join(format!("{stem}.json"));
     let st_path = save_dir.join(format!("{stem}.safetensors"));
     for p in [&json_path, &st_path] {
@@ -150,7 +178,10 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
             let itrs = snapshot_itrs(&save_dir);
             if !itrs.is_empty() {
                 let list: Vec<String> = itrs.iter().map(|i| i.to_string()).collect();
-                msg.push_str(&format!(" Snapshots saved in this run: --itr {}", list.join(", ")));
+                msg.push_str(&format!(
+                    " Snapshots saved in this run: --itr {}",
+                    list.join(", ")
+                ));
             }
             if itr >= 0 && save_dir.join("model.json").is_file() {
                 msg.push_str(" (the latest model is loaded without --itr)");
@@ -159,12 +190,22 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
         }
     }
 
-    let text = std::fs::read_to_string(&json_path)
-        .map_err(|e| PolicyError::CorruptModel(format!("cannot read {}: {e}", json_path.display())))?;
-    let info = parse_model_info(&text)
-        .map_err(|e| PolicyError::CorruptModel(format!("{} is not a valid model description: {e}", json_path.display())))?;
+    let text = std::fs::read_to_string(&json_path).map_err(|e| {
+        PolicyError::CorruptModel(format!("cannot read {}: {e}", json_path.display()))
+    })?;
+    let info = parse_model_info(&text).map_err(|e| {
+        PolicyError::CorruptModel(format!(
+            "{} is not a valid model description: {e}",
+            json_path.display()
+        ))
+    })?;
 
-    let does_not_fit = |why: String| PolicyError::DoesNotFit(format!("the model in {} does not fit: {why}", save_dir.display()));
+    let does_not_fit = |why: String| {
+        PolicyError::DoesNotFit(format!(
+            "the model in {} does not fit: {why}",
+            save_dir.display()
+        ))
+    };
     let obs_dim = nn::obs_dim(&info.observation_space).map_err(does_not_fit)?;
     let hid = &info.ac_kwargs.hidden_sizes;
     let act = info.ac_kwargs.activation;
@@ -224,9 +265,17 @@ fn parse_model_info(text: &str) -> serde_json::Result<ModelInfo> {
 
 /// Fill `params` from a safetensors file: every name must be there with the same shape.
 fn load_params(params: &ParamSet, path: &Path, info: &ModelInfo) -> Result<(), PolicyError> {
-    let map: HashMap<String, Tensor> = candle_core::safetensors::load(path, &Device::Cpu)
-        .map_err(|e| PolicyError::CorruptModel(format!("cannot read the parameters in {}: {e}", path.display())))?;
-    let sizes = format!("{} with hidden sizes {:?}", info.algo, info.ac_kwargs.hidden_sizes);
+    let map: HashMap<String, Tensor> =
+        candle_core::safetensors::load(path, &Device::Cpu).map_err(|e| {
+            PolicyError::CorruptModel(format!(
+                "cannot read the parameters in {}: {e}",
+                path.display()
+            ))
+        })?;
+    let sizes = format!(
+        "{} with hidden sizes {:?}",
+        info.algo, info.ac_kwargs.hidden_sizes
+    );
     for (name, var) in params.names().iter().zip(params.vars()) {
         let t = map.get(name).ok_or_else(|| {
             PolicyError::DoesNotFit(format!(
@@ -242,8 +291,12 @@ fn load_params(params: &ParamSet, path: &Path, info: &ModelInfo) -> Result<(), P
                 var.dims()
             )));
         }
-        let t = t.to_dtype(candle_core::DType::F32).and_then(|t| var.set(&t));
-        t.map_err(|e| PolicyError::CorruptModel(format!("parameter '{name}' in {}: {e}", path.display())))?;
+        let t = t
+            .to_dtype(candle_core::DType::F32)
+            .and_then(|t| var.set(&t));
+        t.map_err(|e| {
+            PolicyError::CorruptModel(format!("parameter '{name}' in {}: {e}", path.display()))
+        })?;
     }
     Ok(())
 }
@@ -256,7 +309,10 @@ fn snapshot_itrs(save_dir: &Path) -> Vec<u64> {
         .flatten()
         .filter_map(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
-            name.strip_prefix("model")?.strip_suffix(".json")?.parse().ok()
+            name.strip_prefix("model")?
+                .strip_suffix(".json")?
+                .parse()
+                .ok()
         })
         .collect();
     itrs.sort_unstable();
@@ -268,7 +324,13 @@ fn snapshot_itrs(save_dir: &Path) -> Vec<u64> {
 fn runs_below(dir: &Path) -> Vec<PathBuf> {
     let mut found = Vec::new();
     let subdirs = |d: &Path| -> Vec<PathBuf> {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(d).into_iter().flatten().flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
+        let mut v: Vec<PathBuf> = std::fs::read_dir(d)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.is_dir())
+            .collect();
         v.sort();
         v
     };
@@ -328,7 +390,15 @@ pub fn run_policy(
         let mut next_frame = Instant::now();
         loop {
             if animate {
-                draw_frame(out, env, &format!("episode {}/{num_episodes}  step {ep_len}  return {ep_ret:.2}", n + 1), &lines)?;
+                draw_frame(
+                    out,
+                    env,
+                    &format!(
+                        "episode {}/{num_episodes}  step {ep_len}  return {ep_ret:.2}",
+                        n + 1
+                    ),
+                    &lines,
+                )?;
                 next_frame += dt;
                 std::thread::sleep(next_frame.saturating_duration_since(Instant::now()));
             }
@@ -344,7 +414,15 @@ pub fn run_policy(
         let line = format!("Episode {n} \t EpRet {ep_ret:.3} \t EpLen {ep_len}");
         if animate {
             lines.push(line);
-            draw_frame(out, env, &format!("episode {}/{num_episodes}  done: return {ep_ret:.2} in {ep_len} steps", n + 1), &lines)?;
+            draw_frame(
+                out,
+                env,
+                &format!(
+                    "episode {}/{num_episodes}  done: return {ep_ret:.2} in {ep_len} steps",
+                    n + 1
+                ),
+                &lines,
+            )?;
             std::thread::sleep(dt * 10);
         } else {
             writeln!(out, "{line}")?;
@@ -362,10 +440,16 @@ pub fn run_policy(
         let rets: Vec<f64> = results.iter().map(|r| r.0).collect();
         let (mean, std, min, max) = crate::logx::stats(&rets);
         let ep_len = results.iter().map(|r| r.1 as f64).sum::<f64>() / results.len() as f64;
-        let row: Vec<(String, f64)> = [("AverageEpRet", mean), ("StdEpRet", std), ("MaxEpRet", max), ("MinEpRet", min), ("EpLen", ep_len)]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect();
+        let row: Vec<(String, f64)> = [
+            ("AverageEpRet", mean),
+            ("StdEpRet", std),
+            ("MaxEpRet", max),
+            ("MinEpRet", min),
+            ("EpLen", ep_len),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
         writeln!(out, "{}", crate::logx::format_table(&row))?;
     }
     out.flush()?;
@@ -373,7 +457,12 @@ pub fn run_policy(
 }
 
 /// Redraw in place: a status line, the frame, then the last episode lines.
-fn draw_frame(out: &mut dyn Write, env: &dyn Env, status: &str, lines: &[String]) -> std::io::Result<()> {
+fn draw_frame(
+    out: &mut dyn Write,
+    env: &dyn Env,
+    status: &str,
+    lines: &[String],
+) -> std::io::Result<()> {
     let mut s = format!("\x1b[H{}  {status}\x1b[K\n", env.id());
     for l in env.render_text().lines() {
         s.push_str(l);
@@ -404,17 +493,27 @@ mod tests {
     }
 
     fn small() -> AcKwargs {
-        AcKwargs { hidden_sizes: vec![16, 16], activation: Activation::Relu }
+        AcKwargs {
+            hidden_sizes: vec![16, 16],
+            activation: Activation::Relu,
+        }
     }
 
     fn kind(e: &anyhow::Error) -> &PolicyError {
-        e.downcast_ref::<PolicyError>().unwrap_or_else(|| panic!("not a PolicyError: {e:#}"))
+        e.downcast_ref::<PolicyError>()
+            .unwrap_or_else(|| panic!("not a PolicyError: {e:#}"))
     }
 
     #[test]
     fn ppo_run_is_loaded_and_run() {
         let dir = tempfile::tempdir().unwrap();
-        let cfg = ppo::PpoConfig { steps_per_epoch: 200, epochs: 1, train_pi_iters: 2, train_v_iters: 2, ..Default::default() };
+        let cfg = ppo::PpoConfig {
+            steps_per_epoch: 200,
+            epochs: 1,
+            train_pi_iters: 2,
+            train_v_iters: 2,
+            ..Default::default()
+        };
         ppo::ppo(&cartpole, &cfg, RunOptions::quiet(Some(dir.path()), "ppo")).unwrap();
         let policy = load_policy(dir.path(), -1).unwrap();
         assert_eq!(policy.env_id(), "CartPole-v1");
@@ -426,13 +525,28 @@ mod tests {
         let text = String::from_utf8(out).unwrap();
         assert!(text.contains("Episode 0 \t EpRet "), "{text}");
         assert!(text.contains("Episode 2 \t EpRet "), "{text}");
-        assert!(text.contains("AverageEpRet") && text.contains("EpLen"), "{text}");
-        assert!(!text.contains("\x1b["), "no animation when stdout is not a terminal");
+        assert!(
+            text.contains("AverageEpRet") && text.contains("EpLen"),
+            "{text}"
+        );
+        assert!(
+            !text.contains("\x1b["),
+            "no animation when stdout is not a terminal"
+        );
         // max_ep_len cuts episodes.
         let res = run_policy(env.as_mut(), &policy, 5, 2, false, false, &mut Vec::new()).unwrap();
         assert!(res.iter().all(|r| r.1 <= 5));
         // Model and environment must agree.
-        let err = run_policy(pendulum().unwrap().as_mut(), &policy, 0, 1, false, false, &mut Vec::new()).unwrap_err();
+        let err = run_policy(
+            pendulum().unwrap().as_mut(),
+            &policy,
+            0,
+            1,
+            false,
+            false,
+            &mut Vec::new(),
+        )
+        .unwrap_err();
         assert!(matches!(kind(&err), PolicyError::DoesNotFit(_)), "{err}");
         assert!(err.to_string().contains("does not fit"), "{err}");
     }
@@ -445,15 +559,45 @@ mod tests {
             let (spe, start, after, every, batch, tests) = (150, 50, 50, 50, 16, 1);
             match algo {
                 "ddpg" => {
-                    let cfg = ddpg::DdpgConfig { ac_kwargs: small(), steps_per_epoch: spe, epochs: 1, start_steps: start, update_after: after, update_every: every, batch_size: batch, num_test_episodes: tests, ..Default::default() };
+                    let cfg = ddpg::DdpgConfig {
+                        ac_kwargs: small(),
+                        steps_per_epoch: spe,
+                        epochs: 1,
+                        start_steps: start,
+                        update_after: after,
+                        update_every: every,
+                        batch_size: batch,
+                        num_test_episodes: tests,
+                        ..Default::default()
+                    };
                     ddpg::ddpg(&pendulum, &cfg, opts).unwrap();
                 }
                 "td3" => {
-                    let cfg = td3::Td3Config { ac_kwargs: small(), steps_per_epoch: spe, epochs: 1, start_steps: start, update_after: after, update_every: every, batch_size: batch, num_test_episodes: tests, ..Default::default() };
+                    let cfg = td3::Td3Config {
+                        ac_kwargs: small(),
+                        steps_per_epoch: spe,
+                        epochs: 1,
+                        start_steps: start,
+                        update_after: after,
+                        update_every: every,
+                        batch_size: batch,
+                        num_test_episodes: tests,
+                        ..Default::default()
+                    };
                     td3::td3(&pendulum, &cfg, opts).unwrap();
                 }
                 _ => {
-                    let cfg = sac::SacConfig { ac_kwargs: small(), steps_per_epoch: spe, epochs: 1, start_steps: start, update_after: after, update_every: every, batch_size: batch, num_test_episodes: tests, ..Default::default() };
+                    let cfg = sac::SacConfig {
+                        ac_kwargs: small(),
+                        steps_per_epoch: spe,
+                        epochs: 1,
+                        start_steps: start,
+                        update_after: after,
+                        update_every: every,
+                        batch_size: batch,
+                        num_test_episodes: tests,
+                        ..Default::default()
+                    };
                     sac::sac(&pendulum, &cfg, opts).unwrap();
                 }
             }
@@ -469,13 +613,42 @@ mod tests {
             assert_eq!(a, policy.act(&o, true, &mut rng).unwrap(), "{algo}");
             assert!(policy.act(&[0.0; 4], true, &mut rng).is_err());
             let mut out = Vec::new();
-            let res = run_policy(pendulum().unwrap().as_mut(), &policy, 20, 2, false, false, &mut out).unwrap();
-            assert_eq!(res.iter().map(|r| r.1).collect::<Vec<_>>(), vec![20, 20], "{algo}");
+            let res = run_policy(
+                pendulum().unwrap().as_mut(),
+                &policy,
+                20,
+                2,
+                false,
+                false,
+                &mut out,
+            )
+            .unwrap();
+            assert_eq!(
+                res.iter().map(|r| r.1).collect::<Vec<_>>(),
+                vec![20, 20],
+                "{algo}"
+            );
             let text = String::from_utf8(out).unwrap();
-            assert_eq!(text.lines().filter(|l| l.starts_with("Episode ")).count(), 2, "{text}");
+            assert_eq!(
+                text.lines().filter(|l| l.starts_with("Episode ")).count(),
+                2,
+                "{text}"
+            );
             // A discrete-action env does not fit.
-            let err = run_policy(cartpole().unwrap().as_mut(), &policy, 0, 1, false, false, &mut Vec::new()).unwrap_err();
-            assert!(matches!(kind(&err), PolicyError::DoesNotFit(_)), "{algo}: {err}");
+            let err = run_policy(
+                cartpole().unwrap().as_mut(),
+                &policy,
+                0,
+                1,
+                false,
+                false,
+                &mut Vec::new(),
+            )
+            .unwrap_err();
+            assert!(
+                matches!(kind(&err), PolicyError::DoesNotFit(_)),
+                "{algo}: {err}"
+            );
         }
     }
 
@@ -492,7 +665,13 @@ mod tests {
 
         // A real run to break in different ways.
         let run = dir.path().join("exp").join("exp_s0");
-        let cfg = ppo::PpoConfig { steps_per_epoch: 100, epochs: 1, train_pi_iters: 1, train_v_iters: 1, ..Default::default() };
+        let cfg = ppo::PpoConfig {
+            steps_per_epoch: 100,
+            epochs: 1,
+            train_pi_iters: 1,
+            train_v_iters: 1,
+            ..Default::default()
+        };
         ppo::ppo(&cartpole, &cfg, RunOptions::quiet(Some(&run), "exp")).unwrap();
         // The experiment's folder instead of the run's: the run is suggested.
         let err = load_policy(&dir.path().join("exp"), -1).err().unwrap();
@@ -504,7 +683,11 @@ mod tests {
         // Snapshots are found by number.
         let save = run.join("rs_save");
         std::fs::copy(save.join("model.json"), save.join("model3.json")).unwrap();
-        std::fs::copy(save.join("model.safetensors"), save.join("model3.safetensors")).unwrap();
+        std::fs::copy(
+            save.join("model.safetensors"),
+            save.join("model3.safetensors"),
+        )
+        .unwrap();
         assert!(load_policy(&run, 3).is_ok());
         let err = load_policy(&run, 4).err().unwrap();
         assert!(err.to_string().contains("--itr 3"), "{err}");
@@ -516,21 +699,37 @@ mod tests {
         assert!(matches!(kind(&err), PolicyError::CorruptModel(_)), "{err}");
         // Other sizes than the saved tensors.
         let mut info = parse_model_info(&good_json).unwrap();
-        assert_eq!(info.observation_space, cartpole().unwrap().observation_space().clone(), "infinite bounds survive");
+        assert_eq!(
+            info.observation_space,
+            cartpole().unwrap().observation_space().clone(),
+            "infinite bounds survive"
+        );
         info.ac_kwargs.hidden_sizes = vec![7];
-        std::fs::write(save.join("model.json"), serde_json::to_string(&info).unwrap()).unwrap();
+        std::fs::write(
+            save.join("model.json"),
+            serde_json::to_string(&info).unwrap(),
+        )
+        .unwrap();
         let err = load_policy(&run, -1).err().unwrap();
         assert!(matches!(kind(&err), PolicyError::DoesNotFit(_)), "{err}");
         assert!(err.to_string().contains("does not fit"), "{err}");
         // Another algorithm's layout: names are missing.
         info.ac_kwargs.hidden_sizes = vec![64, 64];
         info.algo = "td3".into();
-        std::fs::write(save.join("model.json"), serde_json::to_string(&info).unwrap()).unwrap();
+        std::fs::write(
+            save.join("model.json"),
+            serde_json::to_string(&info).unwrap(),
+        )
+        .unwrap();
         let err = load_policy(&run, -1).err().unwrap();
         assert!(matches!(kind(&err), PolicyError::DoesNotFit(_)), "{err}");
         // An unknown algorithm.
         info.algo = "dqn".into();
-        std::fs::write(save.join("model.json"), serde_json::to_string(&info).unwrap()).unwrap();
+        std::fs::write(
+            save.join("model.json"),
+            serde_json::to_string(&info).unwrap(),
+        )
+        .unwrap();
         let err = load_policy(&run, -1).err().unwrap();
         assert!(err.to_string().contains("dqn"), "{err}");
         // Corrupt parameters.

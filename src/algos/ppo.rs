@@ -22,11 +22,11 @@ use rand::Rng;
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, Worker,
+    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action,
+    worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
 use crate::env::Space;
-use crate::nn::{self, Actor, Activation, Adam, MlpActorCritic, MlpCritic};
+use crate::nn::{self, Activation, Actor, Adam, MlpActorCritic, MlpCritic};
 
 /// Hyperparameters, with Spinning Up's defaults.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -51,7 +51,10 @@ pub struct PpoConfig {
 impl Default for PpoConfig {
     fn default() -> Self {
         PpoConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![64, 64], activation: Activation::Tanh },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![64, 64],
+                activation: Activation::Tanh,
+            },
             seed: 0,
             steps_per_epoch: 4000,
             epochs: 50,
@@ -125,10 +128,21 @@ impl PpoBuffer {
     /// delta_t = r_t + gamma V(s_{t+1}) - V(s_t),  A_t = sum_l (gamma lam)^l delta_{t+l},
     /// and the rewards-to-go R_t = sum_l gamma^l r_{t+l} (with last_val appended), V's targets.
     pub fn finish_path(&mut self, last_val: f32) {
-        let rews: Vec<f32> = self.rew[self.path_start..].iter().copied().chain([last_val]).collect();
-        let vals: Vec<f32> = self.val[self.path_start..].iter().copied().chain([last_val]).collect();
-        let deltas: Vec<f32> = (0..rews.len() - 1).map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t]).collect();
-        self.adv.extend(discount_cumsum(&deltas, self.gamma * self.lam));
+        let rews: Vec<f32> = self.rew[self.path_start..]
+            .iter()
+            .copied()
+            .chain([last_val])
+            .collect();
+        let vals: Vec<f32> = self.val[self.path_start..]
+            .iter()
+            .copied()
+            .chain([last_val])
+            .collect();
+        let deltas: Vec<f32> = (0..rews.len() - 1)
+            .map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t])
+            .collect();
+        self.adv
+            .extend(discount_cumsum(&deltas, self.gamma * self.lam));
         let rtg = discount_cumsum(&rews, self.gamma);
         self.ret.extend_from_slice(&rtg[..rtg.len() - 1]);
         self.path_start = self.rew.len();
@@ -146,8 +160,15 @@ impl PpoBuffer {
     /// (Spinning Up's `mpi_statistics_scalar`); empties the buffer.
     pub fn get(&mut self, comm: &dyn Comm) -> Result<PpoBatch> {
         let n = self.len();
-        let (mean, std) = statistics_scalar(comm, &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
-        let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
+        let (mean, std) = statistics_scalar(
+            comm,
+            &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>(),
+        )?;
+        let adv: Vec<f32> = self
+            .adv
+            .iter()
+            .map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32)
+            .collect();
         let dev = &Device::Cpu;
         // Always [n, act_dim]: a 1-D Box action of shape [n] would broadcast against the mean
         // [n, 1] into [n, n] (Categorical::log_prob flattens its indices, so [n, 1] suits it too).
@@ -159,7 +180,15 @@ impl PpoBuffer {
             adv: Tensor::from_vec(adv, n, dev)?,
             logp_old: Tensor::from_slice(&self.logp, n, dev)?,
         };
-        for v in [&mut self.obs, &mut self.act, &mut self.rew, &mut self.val, &mut self.logp, &mut self.adv, &mut self.ret] {
+        for v in [
+            &mut self.obs,
+            &mut self.act,
+            &mut self.rew,
+            &mut self.val,
+            &mut self.logp,
+            &mut self.adv,
+            &mut self.ret,
+        ] {
             v.clear();
         }
         self.path_start = 0;
@@ -168,7 +197,8 @@ impl PpoBuffer {
 }
 
 /// Builds the policy network; lets exercise 1.2 plug in the learner's actor.
-pub type ActorFn = dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn Actor>>;
+pub type ActorFn =
+    dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn Actor>>;
 
 /// Diagnostics of one policy loss evaluation.
 pub struct PiInfo {
@@ -178,18 +208,36 @@ pub struct PiInfo {
 }
 
 /// L^CLIP: -mean(min(r A, clip(r, 1-eps, 1+eps) A)), with approximate KL, entropy and clip fraction.
-pub fn compute_loss_pi(pi: &dyn Actor, data: &PpoBatch, clip_ratio: f32) -> Result<(Tensor, PiInfo)> {
+pub fn compute_loss_pi(
+    pi: &dyn Actor,
+    data: &PpoBatch,
+    clip_ratio: f32,
+) -> Result<(Tensor, PiInfo)> {
     let dist = pi.distribution(&data.obs)?;
     let logp = dist.log_prob(&data.act)?;
     let ratio = (&logp - &data.logp_old)?.exp()?;
     let clip_adv = (ratio.clamp(1.0 - clip_ratio, 1.0 + clip_ratio)? * &data.adv)?;
-    let loss_pi = (ratio.mul(&data.adv)?.minimum(&clip_adv)?).mean_all()?.neg()?;
+    let loss_pi = (ratio.mul(&data.adv)?.minimum(&clip_adv)?)
+        .mean_all()?
+        .neg()?;
 
     let approx_kl = (&data.logp_old - &logp)?.mean_all()?.to_scalar::<f32>()?;
     let ent = dist.entropy()?.mean_all()?.to_scalar::<f32>()?;
-    let clipped = (ratio.gt(1.0 + clip_ratio)?.to_dtype(candle_core::DType::F32)? + ratio.lt(1.0 - clip_ratio)?.to_dtype(candle_core::DType::F32)?)?;
+    let clipped = (ratio
+        .gt(1.0 + clip_ratio)?
+        .to_dtype(candle_core::DType::F32)?
+        + ratio
+            .lt(1.0 - clip_ratio)?
+            .to_dtype(candle_core::DType::F32)?)?;
     let clipfrac = clipped.mean_all()?.to_scalar::<f32>()?;
-    Ok((loss_pi, PiInfo { kl: approx_kl, ent, clipfrac }))
+    Ok((
+        loss_pi,
+        PiInfo {
+            kl: approx_kl,
+            ent,
+            clipfrac,
+        },
+    ))
 }
 
 /// Mean squared error of V against the rewards-to-go.
@@ -203,18 +251,41 @@ pub fn ppo(env_fn: &EnvFn, cfg: &PpoConfig, opts: RunOptions) -> Result<RunSumma
 }
 
 /// PPO whose policy network is built by `actor_fn` (the critic is always an MLP), one worker.
-pub fn ppo_with_actor(env_fn: &EnvFn, cfg: &PpoConfig, opts: RunOptions, actor_fn: Option<&ActorFn>) -> Result<RunSummary> {
+pub fn ppo_with_actor(
+    env_fn: &EnvFn,
+    cfg: &PpoConfig,
+    opts: RunOptions,
+    actor_fn: Option<&ActorFn>,
+) -> Result<RunSummary> {
     ppo_worker(env_fn, cfg, opts, actor_fn, Worker::single())
 }
 
 /// PPO on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming.
-pub fn ppo_exec(env_fn: &EnvFn, cfg: &PpoConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
-    launch("ppo", &serde_json::to_value(cfg)?, env_fn, opts, exec, |w, opts| ppo_worker(env_fn, cfg, opts, None, w))
+pub fn ppo_exec(
+    env_fn: &EnvFn,
+    cfg: &PpoConfig,
+    opts: RunOptions,
+    exec: &Exec,
+) -> Result<RunSummary> {
+    launch(
+        "ppo",
+        &serde_json::to_value(cfg)?,
+        env_fn,
+        opts,
+        exec,
+        |w, opts| ppo_worker(env_fn, cfg, opts, None, w),
+    )
 }
 
 /// One worker's PPO. With several workers, each collects `steps_per_epoch / N` steps and the
 /// gradients are averaged before every step, so all keep the same parameters.
-fn ppo_worker(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: Option<&ActorFn>, w: Worker) -> Result<RunSummary> {
+fn ppo_worker(
+    env_fn: &EnvFn,
+    cfg: &PpoConfig,
+    mut opts: RunOptions,
+    actor_fn: Option<&ActorFn>,
+    w: Worker,
+) -> Result<RunSummary> {
     let comm = w.comm;
 
     // Logger (worker 0 alone writes files; a resumed run continues its progress.txt).
@@ -235,10 +306,21 @@ fn ppo_worker(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: O
 
     // Actor-critic.
     let ac = match actor_fn {
-        None => MlpActorCritic::new(&obs_space, &act_space, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?,
+        None => MlpActorCritic::new(
+            &obs_space,
+            &act_space,
+            &cfg.ac_kwargs.hidden_sizes,
+            cfg.ac_kwargs.activation,
+            &mut rng,
+        )?,
         Some(f) => MlpActorCritic {
             pi: f(&obs_space, &act_space, &cfg.ac_kwargs, &mut rng)?,
-            v: MlpCritic::new(obs_dim, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?,
+            v: MlpCritic::new(
+                obs_dim,
+                &cfg.ac_kwargs.hidden_sizes,
+                cfg.ac_kwargs.activation,
+                &mut rng,
+            )?,
         },
     };
 
@@ -254,7 +336,11 @@ fn ppo_worker(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: O
     // Experience buffer: each worker collects its share of the epoch.
     let local_steps = cfg.steps_per_epoch / comm.size();
     if local_steps == 0 {
-        anyhow::bail!("ppo: steps_per_epoch ({}) must be at least the number of workers ({})", cfg.steps_per_epoch, comm.size());
+        anyhow::bail!(
+            "ppo: steps_per_epoch ({}) must be at least the number of workers ({})",
+            cfg.steps_per_epoch,
+            comm.size()
+        );
     }
     let mut buf = PpoBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
 
@@ -272,25 +358,53 @@ fn ppo_worker(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: O
     }
 
     // Saving.
-    let info = ModelInfo { algo: "ppo".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
-    let checkpoint = |epochs_done: usize, elapsed: f64, pi_opt: &Adam, vf_opt: &Adam| -> Result<Checkpoint> {
-        let mut ck = Checkpoint::new("ppo", w.env_name(env.as_ref()), comm.size(), epochs_done, cfg.epochs, elapsed, serde_json::to_value(cfg)?);
-        ck.put_params("ac", &ac.params())?;
-        ck.put_adam("pi_optimizer", pi_opt);
-        ck.put_adam("vf_optimizer", vf_opt);
-        Ok(ck)
+    let info = ModelInfo {
+        algo: "ppo".into(),
+        env: env.id().to_string(),
+        observation_space: obs_space.clone(),
+        action_space: act_space.clone(),
+        ac_kwargs: cfg.ac_kwargs.clone(),
+        epoch: 0,
     };
+    let env_name = w.env_name(env.as_ref()).to_string();
+    let checkpoint =
+        |epochs_done: usize, elapsed: f64, pi_opt: &Adam, vf_opt: &Adam| -> Result<Checkpoint> {
+            let mut ck = Checkpoint::new(
+                "ppo",
+                &env_name,
+                comm.size(),
+                epochs_done,
+                cfg.epochs,
+                elapsed,
+                serde_json::to_value(cfg)?,
+            );
+            ck.put_params("ac", &ac.params())?;
+            ck.put_adam("pi_optimizer", pi_opt);
+            ck.put_adam("vf_optimizer", vf_opt);
+            Ok(ck)
+        };
 
     // The update: policy steps with early stopping on KL, then value steps; gradients and
     // logged values are averaged over the workers.
-    let update = |buf: &mut PpoBuffer, pi_opt: &mut Adam, vf_opt: &mut Adam, logger: &mut crate::logx::EpochLogger| -> Result<()> {
+    let update = |buf: &mut PpoBuffer,
+                  pi_opt: &mut Adam,
+                  vf_opt: &mut Adam,
+                  logger: &mut crate::logx::EpochLogger|
+     -> Result<()> {
         let data = buf.get(comm)?;
         let (pi_l_old, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data, cfg.clip_ratio)?;
         let pi_l_old = pi_l_old.to_scalar::<f32>()?;
         let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
 
         let mut stop_iter = cfg.train_pi_iters.saturating_sub(1);
-        let mut last = (pi_l_old, PiInfo { kl: 0.0, ent: pi_info_old.ent, clipfrac: 0.0 });
+        let mut last = (
+            pi_l_old,
+            PiInfo {
+                kl: 0.0,
+                ent: pi_info_old.ent,
+                clipfrac: 0.0,
+            },
+        );
         for i in 0..cfg.train_pi_iters {
             let (loss_pi, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data, cfg.clip_ratio)?;
             let kl = comm.mean_f64(pi_info.kl as f64)? as f32; // mpi_avg(pi_info['kl'])
@@ -359,7 +473,11 @@ fn ppo_worker(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: O
                     println!("Warning: trajectory cut off by epoch at {ep_len} steps.");
                 }
                 // Bootstrap with V(s_T) unless the episode really ended.
-                let last_val = if s.terminated { 0.0 } else { ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0] };
+                let last_val = if s.terminated {
+                    0.0
+                } else {
+                    ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0]
+                };
                 buf.finish_path(last_val);
                 if terminal {
                     logger.store("EpRet", &[ep_ret]);
@@ -374,13 +492,25 @@ fn ppo_worker(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: O
 
         // Save the model.
         if (epoch + 1) % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs - 1 {
-            save_model(&logger, &ac.params(), &ModelInfo { epoch, ..info.clone() }, None)?;
+            save_model(
+                &logger,
+                &ac.params(),
+                &ModelInfo {
+                    epoch,
+                    ..info.clone()
+                },
+                None,
+            )?;
         }
 
         // PPO update.
         update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
         if w.check_sync {
-            comm::check_in_sync(comm, &ac.params().flat()?, &format!("ppo parameters after epoch {epoch}"))?;
+            comm::check_in_sync(
+                comm,
+                &ac.params().flat()?,
+                &format!("ppo parameters after epoch {epoch}"),
+            )?;
         }
 
         // Log info about the epoch, with statistics over all workers' data.
@@ -390,7 +520,10 @@ fn ppo_worker(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: O
         logger.log_tabular("EpRet", true, false);
         logger.log_tabular("EpLen", false, true);
         logger.log_tabular("VVals", true, false);
-        logger.log_value("TotalEnvInteracts", ((epoch + 1) * cfg.steps_per_epoch) as f64);
+        logger.log_value(
+            "TotalEnvInteracts",
+            ((epoch + 1) * cfg.steps_per_epoch) as f64,
+        );
         logger.log_value("Time", elapsed);
         order_columns(&mut logger);
         logger.dump_tabular()?;
@@ -403,14 +536,33 @@ fn ppo_worker(env_fn: &EnvFn, cfg: &PpoConfig, mut opts: RunOptions, actor_fn: O
             break;
         }
     }
-    Ok(RunSummary { rows: logger.rows.clone() })
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
 }
 
 /// Spinning Up's column order for PPO's progress.txt.
 pub const COLUMNS: &[&str] = &[
-    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "EpLen", "AverageVVals", "StdVVals", "MaxVVals",
-    "MinVVals", "TotalEnvInteracts", "LossPi", "LossV", "DeltaLossPi", "DeltaLossV", "Entropy", "KL", "ClipFrac",
-    "StopIter", "Time",
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "EpLen",
+    "AverageVVals",
+    "StdVVals",
+    "MaxVVals",
+    "MinVVals",
+    "TotalEnvInteracts",
+    "LossPi",
+    "LossV",
+    "DeltaLossPi",
+    "DeltaLossV",
+    "Entropy",
+    "KL",
+    "ClipFrac",
+    "StopIter",
+    "Time",
 ];
 
 fn order_columns(logger: &mut crate::logx::EpochLogger) {

@@ -31,9 +31,10 @@ use candle_core::{Device, Tensor, Var};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint::Checkpoint;
 use super::{
-    check_obs_space, obs_row, save_model, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions,
-    RunSummary,
+    check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
+    RunOptions, RunSummary, Worker,
 };
 use crate::env::{Action, Space};
 use crate::logx::EpochLogger;
@@ -65,7 +66,9 @@ impl std::str::FromStr for Alpha {
         }
         match s.parse::<f64>() {
             Ok(x) if x.is_finite() => Ok(Alpha::Fixed(x)),
-            _ => Err(format!("alpha must be a number (e.g. 0.2) or \"auto\", got '{s}'")),
+            _ => Err(format!(
+                "alpha must be a number (e.g. 0.2) or \"auto\", got '{s}'"
+            )),
         }
     }
 }
@@ -146,7 +149,10 @@ pub struct SacConfig {
 impl Default for SacConfig {
     fn default() -> Self {
         SacConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![256, 256], activation: Activation::Relu },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![256, 256],
+                activation: Activation::Relu,
+            },
             seed: 0,
             steps_per_epoch: 4000,
             epochs: 100,
@@ -181,7 +187,10 @@ impl SacConfig {
             }
         }
         if !(0.0..=1.0).contains(&self.polyak) {
-            bad.push(format!("polyak must be between 0 and 1, got {}", self.polyak));
+            bad.push(format!(
+                "polyak must be between 0 and 1, got {}",
+                self.polyak
+            ));
         }
         if !bad.is_empty() {
             bail!("sac: {}", bad.join("; "));
@@ -204,9 +213,20 @@ pub struct Batch {
 impl Batch {
     /// A batch from row-major slices (for tests and graders): `obs` and `obs2` hold
     /// `n * obs_dim` values, `act` holds `n * act_dim`, `rew` and `done` hold `n`.
-    pub fn from_slices(obs: &[f32], act: &[f32], rew: &[f32], obs2: &[f32], done: &[f32]) -> Result<Batch> {
+    pub fn from_slices(
+        obs: &[f32],
+        act: &[f32],
+        rew: &[f32],
+        obs2: &[f32],
+        done: &[f32],
+    ) -> Result<Batch> {
         let n = rew.len();
-        if n == 0 || done.len() != n || obs.len() % n != 0 || act.len() % n != 0 || obs2.len() != obs.len() {
+        if n == 0
+            || done.len() != n
+            || obs.len() % n != 0
+            || act.len() % n != 0
+            || obs2.len() != obs.len()
+        {
             bail!("batch slices do not fit together: {n} rewards, {} dones, {} obs, {} obs2, {} act values", done.len(), obs.len(), obs2.len(), act.len());
         }
         let dev = &Device::Cpu;
@@ -273,6 +293,54 @@ impl ReplayBuffer {
         self.size = (self.size + 1).min(self.max_size);
     }
 
+    /// Save the filled part and the write position into a checkpoint.
+    pub fn save_to(&self, ck: &mut Checkpoint) {
+        ck.put("replay.obs", self.obs_buf.clone());
+        ck.put("replay.obs2", self.obs2_buf.clone());
+        ck.put("replay.act", self.act_buf.clone());
+        ck.put("replay.rew", self.rew_buf.clone());
+        ck.put("replay.done", self.done_buf.clone());
+        ck.put_state(
+            "replay",
+            serde_json::json!({ "ptr": self.ptr, "size": self.size, "max_size": self.max_size }),
+        );
+    }
+
+    /// Load what [`ReplayBuffer::save_to`] saved, into a buffer of the same sizes.
+    pub fn restore(&mut self, ck: &Checkpoint) -> Result<()> {
+        let st = ck.state("replay")?;
+        let num = |k: &str| {
+            st.get(k)
+                .and_then(serde_json::Value::as_u64)
+                .map(|v| v as usize)
+        };
+        let (Some(ptr), Some(size), Some(max_size)) = (num("ptr"), num("size"), num("max_size"))
+        else {
+            bail!("the checkpoint's replay buffer is unreadable")
+        };
+        let (obs, obs2, act) = (
+            ck.get("replay.obs")?,
+            ck.get("replay.obs2")?,
+            ck.get("replay.act")?,
+        );
+        let (rew, done) = (ck.get("replay.rew")?, ck.get("replay.done")?);
+        if max_size != self.max_size
+            || ptr >= max_size
+            || size > max_size
+            || rew.len() != size
+            || done.len() != size
+            || obs.len() != size * self.obs_dim
+            || obs2.len() != obs.len()
+            || act.len() != size * self.act_dim
+        {
+            bail!("the checkpoint's replay buffer does not fit this run's sizes");
+        }
+        (self.obs_buf, self.obs2_buf, self.act_buf) = (obs.to_vec(), obs2.to_vec(), act.to_vec());
+        (self.rew_buf, self.done_buf, self.ptr, self.size) =
+            (rew.to_vec(), done.to_vec(), ptr, size);
+        Ok(())
+    }
+
     pub fn len(&self) -> usize {
         self.size
     }
@@ -321,7 +389,13 @@ pub struct SacActorCritic {
 }
 
 impl SacActorCritic {
-    pub fn new(obs_dim: usize, act_dim: usize, act_limit: f64, ac_kwargs: &AcKwargs, rng: &mut dyn rand::RngCore) -> candle_core::Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        act_limit: f64,
+        ac_kwargs: &AcKwargs,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Self> {
         let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
         Ok(SacActorCritic {
             pi: SquashedGaussianActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
@@ -350,9 +424,18 @@ impl SacActorCritic {
 
     /// An action for one observation: the mean act_limit tanh(mu) when `deterministic`, else a
     /// sample a ~ pi(.|o).
-    pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut dyn rand::RngCore) -> candle_core::Result<Vec<f32>> {
+    pub fn act(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Vec<f32>> {
         let dist = self.pi.distribution(&obs_row(obs)?)?;
-        let a = if deterministic { dist.mean_action()? } else { dist.rsample(rng)?.0 };
+        let a = if deterministic {
+            dist.mean_action()?
+        } else {
+            dist.rsample(rng)?.0
+        };
         a.flatten_all()?.to_vec1::<f32>()
     }
 }
@@ -376,7 +459,14 @@ pub struct PiInfo {
 /// `noise` is xi ~ N(0, I) of shape [batch, act_dim] for sampling a~' (drawn by the caller so that
 /// a test can fix it). Gradients flow into `ac.q1` and `ac.q2` only; only `ac_targ`'s Q-functions
 /// are used.
-pub fn compute_loss_q(ac: &SacActorCritic, ac_targ: &SacActorCritic, data: &Batch, noise: &Tensor, alpha: f64, cfg: &SacConfig) -> Result<(Tensor, QInfo)> {
+pub fn compute_loss_q(
+    ac: &SacActorCritic,
+    ac_targ: &SacActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    alpha: f64,
+    cfg: &SacConfig,
+) -> Result<(Tensor, QInfo)> {
     let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
 
     let q1 = ac.q1.forward(o, a)?;
@@ -402,14 +492,22 @@ pub fn compute_loss_q(ac: &SacActorCritic, ac_targ: &SacActorCritic, data: &Batc
     let loss_q2 = (&q2 - &backup)?.sqr()?.mean_all()?;
     let loss_q = (loss_q1 + loss_q2)?;
 
-    let info = QInfo { q1_vals: q1.flatten_all()?.to_vec1::<f32>()?, q2_vals: q2.flatten_all()?.to_vec1::<f32>()? };
+    let info = QInfo {
+        q1_vals: q1.flatten_all()?.to_vec1::<f32>()?,
+        q2_vals: q2.flatten_all()?.to_vec1::<f32>()?,
+    };
     Ok((loss_q, info))
 }
 
 /// SAC's policy loss, mean(alpha log pi(a~|s) - min_j Q_j(s, a~)), a~ = act_limit tanh(mu + sigma xi)
 /// reparameterised with `noise` = xi ~ N(0, I) of shape [batch, act_dim]. Its gradient reaches the
 /// Q parameters too; the caller steps only the policy's.
-pub fn compute_loss_pi(ac: &SacActorCritic, data: &Batch, noise: &Tensor, alpha: f64) -> Result<(Tensor, PiInfo)> {
+pub fn compute_loss_pi(
+    ac: &SacActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    alpha: f64,
+) -> Result<(Tensor, PiInfo)> {
     let o = &data.obs;
     let (pi, logp_pi) = ac.pi.distribution(o)?.rsample_with_noise(noise)?;
     let q1_pi = ac.q1.forward(o, &pi)?;
@@ -418,15 +516,27 @@ pub fn compute_loss_pi(ac: &SacActorCritic, data: &Batch, noise: &Tensor, alpha:
 
     // Entropy-regularised policy loss.
     let loss_pi = ((&logp_pi * alpha)? - q_pi)?.mean_all()?;
-    Ok((loss_pi, PiInfo { logp_pi: logp_pi.detach() }))
+    Ok((
+        loss_pi,
+        PiInfo {
+            logp_pi: logp_pi.detach(),
+        },
+    ))
 }
 
 /// The loss for a learned alpha: -mean(log_alpha (log pi(a~|s) + target_entropy)), with log pi
 /// held constant. Its gradient is -mean(log pi + target_entropy): alpha grows while the policy's
 /// entropy is below the target, and shrinks while above.
-pub fn compute_loss_alpha(log_alpha: &Var, logp_pi: &Tensor, target_entropy: f64) -> Result<Tensor> {
+pub fn compute_loss_alpha(
+    log_alpha: &Var,
+    logp_pi: &Tensor,
+    target_entropy: f64,
+) -> Result<Tensor> {
     let slack = (logp_pi.detach() + target_entropy)?;
-    Ok(slack.broadcast_mul(log_alpha.as_tensor())?.mean_all()?.neg()?)
+    Ok(slack
+        .broadcast_mul(log_alpha.as_tensor())?
+        .mean_all()?
+        .neg()?)
 }
 
 /// The action space's dimension and limit; the actor's tanh output is scaled by the limit.
@@ -436,7 +546,11 @@ fn action_bounds(space: &Space, algo: &str) -> Result<(usize, f64)> {
         if low.iter().chain(high).any(|x| !x.is_finite()) {
             bail!("{algo} needs a bounded action space (its actor is act_limit * tanh), but the bounds are low {low:?}, high {high:?}");
         }
-        if low.iter().chain(high).any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6) {
+        if low
+            .iter()
+            .chain(high)
+            .any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6)
+        {
             eprintln!("{algo}: warning: the actions are bounded by low {low:?}, high {high:?}; like Spinning Up, the actor uses [-{act_limit}, {act_limit}] in every dimension");
         }
     }
@@ -446,21 +560,55 @@ fn action_bounds(space: &Space, algo: &str) -> Result<(usize, f64)> {
 /// A uniform-random action from a Box (Spinning Up's `env.action_space.sample()`).
 fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
     match space {
-        Space::Box { low, high, .. } => low.iter().zip(high).map(|(l, h)| l + (h - l) * rng.random::<f32>()).collect(),
+        Space::Box { low, high, .. } => low
+            .iter()
+            .zip(high)
+            .map(|(l, h)| l + (h - l) * rng.random::<f32>())
+            .collect(),
         Space::Discrete(_) => vec![0.0],
     }
 }
 
 /// SAC with Spinning Up's MLP actor-critic.
-pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunSummary> {
-    cfg.validate()?;
+pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, opts: RunOptions) -> Result<RunSummary> {
+    sac_worker(env_fn, cfg, opts, Worker::single())
+}
 
-    // Logger.
-    let mut logger = opts.logger()?;
+/// SAC that may resume from a checkpoint (`exec.resume`); it runs on one worker.
+pub fn sac_exec(
+    env_fn: &EnvFn,
+    cfg: &SacConfig,
+    opts: RunOptions,
+    exec: &Exec,
+) -> Result<RunSummary> {
+    launch(
+        "sac",
+        &serde_json::to_value(cfg)?,
+        env_fn,
+        opts,
+        exec,
+        |w, opts| sac_worker(env_fn, cfg, opts, w),
+    )
+}
+
+fn sac_worker(
+    env_fn: &EnvFn,
+    cfg: &SacConfig,
+    mut opts: RunOptions,
+    w: Worker,
+) -> Result<RunSummary> {
+    cfg.validate()?;
+    if w.comm.size() > 1 {
+        bail!("sac is off-policy and runs in one process, as in Spinning Up");
+    }
+
+    // Logger (a resumed run continues its progress.txt).
+    let mut logger = opts.logger_for(w.resume)?;
     logger.save_config(&serde_json::to_value(cfg)?)?;
 
-    // Random seeds.
+    // Random seeds (and speed: one thread, subnormal floats flushed to zero).
     nn::single_threaded();
+    let _flush = nn::flush_denormals();
     let mut rng = nn::seeded_rng(cfg.seed);
 
     // Environment: one for training, one for testing.
@@ -480,7 +628,12 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
     // One list for both Q-networks' parameters, and its target counterpart.
     let (q_params, q_targ_params) = (ac.q_params(), ac_targ.q_params());
     if logger.verbose {
-        println!("\nNumber of parameters: \t pi: {}, \t q1: {}, \t q2: {}\n", ac.pi.params.numel(), ac.q1.params.numel(), ac.q2.params.numel());
+        println!(
+            "\nNumber of parameters: \t pi: {}, \t q1: {}, \t q2: {}\n",
+            ac.pi.params.numel(),
+            ac.q1.params.numel(),
+            ac.q2.params.numel()
+        );
     }
 
     // The entropy coefficient; with `auto`, log_alpha is a parameter with its own optimizer.
@@ -497,10 +650,64 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
     let mut alpha_optimizer = Adam::new(&alpha_params, cfg.lr);
 
     // Saving.
-    let info = ModelInfo { algo: "sac".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+    let info = ModelInfo {
+        algo: "sac".into(),
+        env: env.id().to_string(),
+        observation_space: obs_space.clone(),
+        action_space: act_space.clone(),
+        ac_kwargs: cfg.ac_kwargs.clone(),
+        epoch: 0,
+    };
+
+    // Resuming: networks, optimizers, alpha, replay buffer and generator as the checkpoint left them.
+    let (ac_params, targ_params) = (ac.params(), ac_targ.params());
+    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
+    if let Some(ck) = w.resume {
+        ck.load_params("ac", &ac_params)?;
+        ck.load_params("ac_targ", &targ_params)?;
+        ck.load_params("log_alpha", &alpha_params)?;
+        pi_optimizer = ck.adam("pi_optimizer")?;
+        q_optimizer = ck.adam("q_optimizer")?;
+        alpha_optimizer = ck.adam("alpha_optimizer")?;
+        replay_buffer.restore(ck)?;
+        rng = ck.rng("rng")?;
+        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
+    }
+    let env_name = w.env_name(env.as_ref()).to_string();
+    let checkpoint = |epochs_done: usize,
+                      elapsed: f64,
+                      optimizers: [&Adam; 3],
+                      buf: &ReplayBuffer,
+                      rng: &nn::SeededRng|
+     -> Result<Checkpoint> {
+        let mut ck = Checkpoint::new(
+            "sac",
+            &env_name,
+            1,
+            epochs_done,
+            cfg.epochs,
+            elapsed,
+            serde_json::to_value(cfg)?,
+        );
+        ck.put_params("ac", &ac_params)?;
+        ck.put_params("ac_targ", &targ_params)?;
+        ck.put_params("log_alpha", &alpha_params)?;
+        ck.put_adam("pi_optimizer", optimizers[0]);
+        ck.put_adam("q_optimizer", optimizers[1]);
+        ck.put_adam("alpha_optimizer", optimizers[2]);
+        buf.save_to(&mut ck);
+        ck.put_rng("rng", rng);
+        Ok(ck)
+    };
 
     // One gradient step for Q1 and Q2, one for pi (and alpha), then the target update.
-    let mut update = |data: &Batch, pi_opt: &mut Adam, q_opt: &mut Adam, logger: &mut EpochLogger, rng: &mut nn::SeededRng| -> Result<()> {
+    let update = |data: &Batch,
+                  pi_opt: &mut Adam,
+                  q_opt: &mut Adam,
+                  alpha_opt: &mut Adam,
+                  logger: &mut EpochLogger,
+                  rng: &mut nn::SeededRng|
+     -> Result<()> {
         let alpha = match cfg.alpha {
             Alpha::Fixed(a) => a,
             Alpha::Auto => log_alpha.as_tensor().exp()?.to_vec1::<f32>()?[0] as f64,
@@ -512,8 +719,14 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
         let grads = loss_q.backward()?;
         q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
         logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
-        logger.store("Q1Vals", &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
-        logger.store("Q2Vals", &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+        logger.store(
+            "Q1Vals",
+            &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+        );
+        logger.store(
+            "Q2Vals",
+            &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+        );
 
         // Next run one gradient descent step for pi; the Q-networks are held fixed (their
         // gradients are computed but not used).
@@ -523,13 +736,16 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
         pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
         logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
         let logp_pi = pi_info.logp_pi.to_vec1::<f32>()?;
-        logger.store("LogPi", &logp_pi.iter().map(|&l| l as f64).collect::<Vec<_>>());
+        logger.store(
+            "LogPi",
+            &logp_pi.iter().map(|&l| l as f64).collect::<Vec<_>>(),
+        );
 
         // With a learned alpha, one step on log_alpha too.
         if cfg.alpha == Alpha::Auto {
             let loss_alpha = compute_loss_alpha(&log_alpha, &pi_info.logp_pi, target_entropy)?;
             let grads = loss_alpha.backward()?;
-            alpha_optimizer.step(&alpha_params, &alpha_params.flat_grad(&grads)?)?;
+            alpha_opt.step(&alpha_params, &alpha_params.flat_grad(&grads)?)?;
             logger.store("Alpha", &[alpha]);
         }
 
@@ -540,7 +756,10 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
 
     // Run the mean-action policy on the test environment.
     test_env.reset(Some(cfg.seed.wrapping_add(10_000)))?;
-    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger, rng: &mut nn::SeededRng| -> Result<()> {
+    let test_agent = |test_env: &mut dyn crate::env::Env,
+                      logger: &mut EpochLogger,
+                      rng: &mut nn::SeededRng|
+     -> Result<()> {
         for _ in 0..cfg.num_test_episodes {
             let mut o = test_env.reset(None)?;
             let (mut ep_ret, mut ep_len) = (0f64, 0usize);
@@ -562,13 +781,28 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
     // Main loop: collect experience in env and update/log each epoch.
     let total_steps = cfg.steps_per_epoch * cfg.epochs;
     let start_time = Instant::now();
-    let mut o = env.reset(Some(cfg.seed))?;
+    // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
+    let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
+    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
+        checkpoint(
+            0,
+            0.0,
+            [&pi_optimizer, &q_optimizer, &alpha_optimizer],
+            &replay_buffer,
+            &rng,
+        )?
+        .save(dir)?;
+    }
     let (mut ep_ret, mut ep_len) = (0f64, 0usize);
     let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
-    for t in 0..total_steps {
+    for t in start_epoch * cfg.steps_per_epoch..total_steps {
         // Uniform-random actions for the first start_steps steps, for better exploration;
         // afterwards samples from the learned policy.
-        let a = if t >= cfg.start_steps { ac.act(&o, false, &mut rng)? } else { random_action(&act_space, &mut rng) };
+        let a = if t >= cfg.start_steps {
+            ac.act(&o, false, &mut rng)?
+        } else {
+            random_action(&act_space, &mut rng)
+        };
 
         // Step the env.
         let s = env.step(&Action::Continuous(a.clone()))?;
@@ -595,10 +829,20 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
         if t >= cfg.update_after && t % cfg.update_every == 0 {
             for _ in 0..cfg.update_every {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(&batch, &mut pi_optimizer, &mut q_optimizer, &mut logger, &mut rng)?;
+                update(
+                    &batch,
+                    &mut pi_optimizer,
+                    &mut q_optimizer,
+                    &mut alpha_optimizer,
+                    &mut logger,
+                    &mut rng,
+                )?;
             }
         }
-        bar.set(t % cfg.steps_per_epoch + 1, &format!("epoch {}", t / cfg.steps_per_epoch + 1));
+        bar.set(
+            t % cfg.steps_per_epoch + 1,
+            &format!("epoch {}", t / cfg.steps_per_epoch + 1),
+        );
 
         // End of epoch handling.
         if (t + 1) % cfg.steps_per_epoch == 0 {
@@ -606,7 +850,15 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
 
             // Save the model.
             if epoch % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs {
-                save_model(&logger, &ac.params(), &ModelInfo { epoch, ..info.clone() }, None)?;
+                save_model(
+                    &logger,
+                    &ac.params(),
+                    &ModelInfo {
+                        epoch,
+                        ..info.clone()
+                    },
+                    None,
+                )?;
             }
 
             // Test the performance of the deterministic version of the agent.
@@ -627,25 +879,64 @@ pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, mut opts: RunOptions) -> Result<RunS
             if cfg.alpha == Alpha::Auto {
                 logger.log_tabular("Alpha", false, true);
             }
-            logger.log_value("Time", start_time.elapsed().as_secs_f64());
+            let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
+            logger.log_value("Time", elapsed);
             logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
+
+            // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
+            if let Some(dir) = logger.output_dir() {
+                checkpoint(
+                    epoch,
+                    elapsed,
+                    [&pi_optimizer, &q_optimizer, &alpha_optimizer],
+                    &replay_buffer,
+                    &rng,
+                )?
+                .save(dir)?;
+            }
             if opts.stop_requested() {
                 break;
             }
             bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
         }
     }
-    Ok(RunSummary { rows: logger.rows.clone() })
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
 }
 
 /// Spinning Up's column order for SAC's progress.txt (`Alpha`, the epoch's mean alpha, only
 /// with `alpha = "auto"`).
 pub const COLUMNS: &[&str] = &[
-    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "AverageTestEpRet", "StdTestEpRet", "MaxTestEpRet",
-    "MinTestEpRet", "EpLen", "TestEpLen", "TotalEnvInteracts", "AverageQ1Vals", "StdQ1Vals", "MaxQ1Vals", "MinQ1Vals",
-    "AverageQ2Vals", "StdQ2Vals", "MaxQ2Vals", "MinQ2Vals", "AverageLogPi", "StdLogPi", "MaxLogPi", "MinLogPi",
-    "LossPi", "LossQ", "Alpha", "Time",
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQ1Vals",
+    "StdQ1Vals",
+    "MaxQ1Vals",
+    "MinQ1Vals",
+    "AverageQ2Vals",
+    "StdQ2Vals",
+    "MaxQ2Vals",
+    "MinQ2Vals",
+    "AverageLogPi",
+    "StdLogPi",
+    "MaxLogPi",
+    "MinLogPi",
+    "LossPi",
+    "LossQ",
+    "Alpha",
+    "Time",
 ];
 
 #[cfg(test)]
@@ -661,9 +952,15 @@ mod tests {
 
     /// pi: h = relu(o), mu = 0.5 h + 0.1, log_std = -0.5 h, act_limit 2; q_i(o, a) linear.
     fn small_ac(pi: [f32; 6], q1: [f32; 3], q2: [f32; 3]) -> SacActorCritic {
-        let actor = SquashedGaussianActor::new(1, 1, &[1], Activation::Relu, 2.0, &mut nn::seeded_rng(0)).unwrap();
+        let actor =
+            SquashedGaussianActor::new(1, 1, &[1], Activation::Relu, 2.0, &mut nn::seeded_rng(0))
+                .unwrap();
         actor.params.set_flat(&pi).unwrap();
-        SacActorCritic { pi: actor, q1: linear_q(q1), q2: linear_q(q2) }
+        SacActorCritic {
+            pi: actor,
+            q1: linear_q(q1),
+            q2: linear_q(q2),
+        }
     }
 
     const PI_W: [f32; 6] = [1.0, 0.0, 0.5, 0.1, -0.5, 0.0];
@@ -673,7 +970,8 @@ mod tests {
         let h = o.max(0.0);
         let (mu, log_std) = (0.5 * h + 0.1, -0.5 * h);
         let u = mu + log_std.exp() * eps;
-        let logp = -0.5 * eps * eps - log_std - 0.5 * (2.0 * PI).ln() - (1.0 - u.tanh().powi(2)).ln();
+        let logp =
+            -0.5 * eps * eps - log_std - 0.5 * (2.0 * PI).ln() - (1.0 - u.tanh().powi(2)).ln();
         (2.0 * u.tanh(), logp)
     }
 
@@ -682,12 +980,19 @@ mod tests {
         let ac = small_ac(PI_W, [0.3, -0.2, 0.1], [-0.1, 0.4, 0.0]);
         // The target's policy is never used: give it other weights.
         let ac_targ = small_ac([9.0; 6], [1.0, 1.0, 0.0], [0.5, 2.0, -0.1]);
-        let (o, a, r, o2, d) = ([0.1f32, -0.4, 0.9], [0.5f32, -1.0, 1.5], [1.0f32, -2.0, 0.5], [1.0f32, 0.0, 2.0], [0.0f32, 1.0, 0.0]);
+        let (o, a, r, o2, d) = (
+            [0.1f32, -0.4, 0.9],
+            [0.5f32, -1.0, 1.5],
+            [1.0f32, -2.0, 0.5],
+            [1.0f32, 0.0, 2.0],
+            [0.0f32, 1.0, 0.0],
+        );
         let eps = [0.3f32, -1.2, 0.8];
         let batch = Batch::from_slices(&o, &a, &r, &o2, &d).unwrap();
         let noise = Tensor::from_slice(&eps, (3, 1), &Device::Cpu).unwrap();
         let alpha = 0.2;
-        let (loss, info) = compute_loss_q(&ac, &ac_targ, &batch, &noise, alpha, &SacConfig::default()).unwrap();
+        let (loss, info) =
+            compute_loss_q(&ac, &ac_targ, &batch, &noise, alpha, &SacConfig::default()).unwrap();
         let mut want = 0.0;
         for i in 0..3 {
             let (a2, logp_a2) = sample_by_hand(o2[i] as f64, eps[i] as f64);
@@ -696,15 +1001,28 @@ mod tests {
             let y = r[i] as f64 + 0.99 * (1.0 - d[i] as f64) * (q_pi_targ - alpha * logp_a2);
             let (oi, ai) = (o[i] as f64, a[i] as f64);
             let (q1, q2) = (0.3 * oi - 0.2 * ai + 0.1, -0.1 * oi + 0.4 * ai);
-            assert!((info.q1_vals[i] as f64 - q1).abs() < 1e-6 && (info.q2_vals[i] as f64 - q2).abs() < 1e-6);
+            assert!(
+                (info.q1_vals[i] as f64 - q1).abs() < 1e-6
+                    && (info.q2_vals[i] as f64 - q2).abs() < 1e-6
+            );
             want += ((q1 - y).powi(2) + (q2 - y).powi(2)) / 3.0;
         }
         let got = loss.to_scalar::<f32>().unwrap() as f64;
         assert!((got - want).abs() < 1e-4 * want.max(1.0), "{got} vs {want}");
         // Only the Q-functions get gradients.
         let grads = loss.backward().unwrap();
-        assert!(ac.pi.params.vars().iter().chain(ac_targ.params().vars()).all(|v| grads.get(v.as_tensor()).is_none()));
-        assert!(ac.q_params().vars().iter().all(|v| grads.get(v.as_tensor()).is_some()));
+        assert!(ac
+            .pi
+            .params
+            .vars()
+            .iter()
+            .chain(ac_targ.params().vars())
+            .all(|v| grads.get(v.as_tensor()).is_none()));
+        assert!(ac
+            .q_params()
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_some()));
     }
 
     #[test]
@@ -727,7 +1045,12 @@ mod tests {
         let got = loss.to_scalar::<f32>().unwrap() as f64;
         assert!((got - want).abs() < 1e-5, "{got} vs {want}");
         let grads = loss.backward().unwrap();
-        assert!(ac.pi.params.vars().iter().all(|v| grads.get(v.as_tensor()).is_some()));
+        assert!(ac
+            .pi
+            .params
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_some()));
     }
 
     #[test]
@@ -750,24 +1073,39 @@ mod tests {
         assert_eq!(c.alpha, Alpha::Fixed(0.05));
         let c: SacConfig = serde_json::from_str(r#"{"alpha": "0.1"}"#).unwrap();
         assert_eq!(c.alpha, Alpha::Fixed(0.1));
-        let err = serde_json::from_str::<SacConfig>(r#"{"alpha": "often"}"#).unwrap_err().to_string();
+        let err = serde_json::from_str::<SacConfig>(r#"{"alpha": "often"}"#)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("auto"), "{err}");
-        assert_eq!(serde_json::to_value(SacConfig::default()).unwrap()["alpha"], 0.2);
+        assert_eq!(
+            serde_json::to_value(SacConfig::default()).unwrap()["alpha"],
+            0.2
+        );
         assert_eq!(serde_json::to_value(Alpha::Auto).unwrap(), "auto");
         assert_eq!("AUTO".parse::<Alpha>().unwrap(), Alpha::Auto);
         assert_eq!("0.2".parse::<Alpha>().unwrap().to_string(), "0.2");
         assert!(ALPHA_HELP.contains("auto"));
         let c = SacConfig::default();
-        assert_eq!((c.lr, c.alpha, c.polyak, c.gamma, c.batch_size), (1e-3, Alpha::Fixed(0.2), 0.995, 0.99, 100));
-        assert_eq!((c.start_steps, c.update_after, c.update_every, c.epochs), (10000, 1000, 50, 100));
+        assert_eq!(
+            (c.lr, c.alpha, c.polyak, c.gamma, c.batch_size),
+            (1e-3, Alpha::Fixed(0.2), 0.995, 0.99, 100)
+        );
+        assert_eq!(
+            (c.start_steps, c.update_after, c.update_every, c.epochs),
+            (10000, 1000, 50, 100)
+        );
     }
 
     #[test]
     fn auto_alpha_runs_and_logs_alpha_before_time() {
         let dir = tempfile::tempdir().unwrap();
-        let pendulum = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
+        let pendulum =
+            || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
         let cfg = SacConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![8], activation: Activation::Relu },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![8],
+                activation: Activation::Relu,
+            },
             alpha: Alpha::Auto,
             steps_per_epoch: 100,
             epochs: 2,
@@ -785,13 +1123,27 @@ mod tests {
         let want: Vec<&str> = COLUMNS.to_vec();
         assert_eq!(header, want);
         let alpha = run.column("Alpha");
-        assert!(alpha[0] < 1.0 && alpha[1] < alpha[0], "alpha moves from 1: {alpha:?}");
-        let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("config.json")).unwrap()).unwrap();
+        assert!(
+            alpha[0] < 1.0 && alpha[1] < alpha[0],
+            "alpha moves from 1: {alpha:?}"
+        );
+        let config: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join("config.json")).unwrap())
+                .unwrap();
         assert_eq!(config["alpha"], "auto");
 
         // A fixed alpha has no Alpha column.
         let dir = tempfile::tempdir().unwrap();
-        sac(&pendulum, &SacConfig { alpha: Alpha::Fixed(0.2), epochs: 1, ..cfg }, RunOptions::quiet(Some(dir.path()), "s")).unwrap();
+        sac(
+            &pendulum,
+            &SacConfig {
+                alpha: Alpha::Fixed(0.2),
+                epochs: 1,
+                ..cfg
+            },
+            RunOptions::quiet(Some(dir.path()), "s"),
+        )
+        .unwrap();
         let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
         let header: Vec<&str> = text.lines().next().unwrap().split('\t').collect();
         let want: Vec<&str> = COLUMNS.iter().copied().filter(|c| *c != "Alpha").collect();
@@ -800,8 +1152,16 @@ mod tests {
 
     #[test]
     fn discrete_actions_are_refused() {
-        let cartpole = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("CartPole-v1")?) };
-        let err = sac(&cartpole, &SacConfig::default(), RunOptions::quiet(None, "s")).err().unwrap().to_string();
+        let cartpole =
+            || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("CartPole-v1")?) };
+        let err = sac(
+            &cartpole,
+            &SacConfig::default(),
+            RunOptions::quiet(None, "s"),
+        )
+        .err()
+        .unwrap()
+        .to_string();
         assert!(err.contains("continuous"), "{err}");
     }
 }

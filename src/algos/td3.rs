@@ -25,9 +25,10 @@ use rand::Rng;
 use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint::Checkpoint;
 use super::{
-    check_obs_space, obs_row, save_model, AcKwargs, EnvFn, ModelInfo, ProgressBar, RunOptions,
-    RunSummary,
+    check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
+    RunOptions, RunSummary, Worker,
 };
 use crate::env::{Action, Space};
 use crate::logx::EpochLogger;
@@ -82,7 +83,10 @@ pub struct Td3Config {
 impl Default for Td3Config {
     fn default() -> Self {
         Td3Config {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![256, 256], activation: Activation::Relu },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![256, 256],
+                activation: Activation::Relu,
+            },
             seed: 0,
             steps_per_epoch: 4000,
             epochs: 100,
@@ -122,7 +126,10 @@ impl Td3Config {
             }
         }
         if !(0.0..=1.0).contains(&self.polyak) {
-            bad.push(format!("polyak must be between 0 and 1, got {}", self.polyak));
+            bad.push(format!(
+                "polyak must be between 0 and 1, got {}",
+                self.polyak
+            ));
         }
         if !bad.is_empty() {
             bail!("td3: {}", bad.join("; "));
@@ -145,9 +152,20 @@ pub struct Batch {
 impl Batch {
     /// A batch from row-major slices (for tests and graders): `obs` and `obs2` hold
     /// `n * obs_dim` values, `act` holds `n * act_dim`, `rew` and `done` hold `n`.
-    pub fn from_slices(obs: &[f32], act: &[f32], rew: &[f32], obs2: &[f32], done: &[f32]) -> Result<Batch> {
+    pub fn from_slices(
+        obs: &[f32],
+        act: &[f32],
+        rew: &[f32],
+        obs2: &[f32],
+        done: &[f32],
+    ) -> Result<Batch> {
         let n = rew.len();
-        if n == 0 || done.len() != n || obs.len() % n != 0 || act.len() % n != 0 || obs2.len() != obs.len() {
+        if n == 0
+            || done.len() != n
+            || obs.len() % n != 0
+            || act.len() % n != 0
+            || obs2.len() != obs.len()
+        {
             bail!("batch slices do not fit together: {n} rewards, {} dones, {} obs, {} obs2, {} act values", done.len(), obs.len(), obs2.len(), act.len());
         }
         let dev = &Device::Cpu;
@@ -214,6 +232,54 @@ impl ReplayBuffer {
         self.size = (self.size + 1).min(self.max_size);
     }
 
+    /// Save the filled part and the write position into a checkpoint.
+    pub fn save_to(&self, ck: &mut Checkpoint) {
+        ck.put("replay.obs", self.obs_buf.clone());
+        ck.put("replay.obs2", self.obs2_buf.clone());
+        ck.put("replay.act", self.act_buf.clone());
+        ck.put("replay.rew", self.rew_buf.clone());
+        ck.put("replay.done", self.done_buf.clone());
+        ck.put_state(
+            "replay",
+            serde_json::json!({ "ptr": self.ptr, "size": self.size, "max_size": self.max_size }),
+        );
+    }
+
+    /// Load what [`ReplayBuffer::save_to`] saved, into a buffer of the same sizes.
+    pub fn restore(&mut self, ck: &Checkpoint) -> Result<()> {
+        let st = ck.state("replay")?;
+        let num = |k: &str| {
+            st.get(k)
+                .and_then(serde_json::Value::as_u64)
+                .map(|v| v as usize)
+        };
+        let (Some(ptr), Some(size), Some(max_size)) = (num("ptr"), num("size"), num("max_size"))
+        else {
+            bail!("the checkpoint's replay buffer is unreadable")
+        };
+        let (obs, obs2, act) = (
+            ck.get("replay.obs")?,
+            ck.get("replay.obs2")?,
+            ck.get("replay.act")?,
+        );
+        let (rew, done) = (ck.get("replay.rew")?, ck.get("replay.done")?);
+        if max_size != self.max_size
+            || ptr >= max_size
+            || size > max_size
+            || rew.len() != size
+            || done.len() != size
+            || obs.len() != size * self.obs_dim
+            || obs2.len() != obs.len()
+            || act.len() != size * self.act_dim
+        {
+            bail!("the checkpoint's replay buffer does not fit this run's sizes");
+        }
+        (self.obs_buf, self.obs2_buf, self.act_buf) = (obs.to_vec(), obs2.to_vec(), act.to_vec());
+        (self.rew_buf, self.done_buf, self.ptr, self.size) =
+            (rew.to_vec(), done.to_vec(), ptr, size);
+        Ok(())
+    }
+
     pub fn len(&self) -> usize {
         self.size
     }
@@ -263,7 +329,13 @@ pub struct Td3ActorCritic {
 
 impl Td3ActorCritic {
     /// pi(o) = act_limit * tanh(MLP(o)); q1, q2 (o, a) = MLP(concat(o, a)), shape [batch].
-    pub fn new(obs_dim: usize, act_dim: usize, act_limit: f64, ac_kwargs: &AcKwargs, rng: &mut dyn rand::RngCore) -> candle_core::Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        act_limit: f64,
+        ac_kwargs: &AcKwargs,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Self> {
         let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
         Ok(Td3ActorCritic {
             pi: MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
@@ -291,7 +363,10 @@ impl Td3ActorCritic {
 
     /// The deterministic action mu(o) for one observation, without noise.
     pub fn act(&self, obs: &[f32]) -> candle_core::Result<Vec<f32>> {
-        self.pi.forward(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()
+        self.pi
+            .forward(&obs_row(obs)?)?
+            .flatten_all()?
+            .to_vec1::<f32>()
     }
 }
 
@@ -307,7 +382,13 @@ pub struct QInfo {
 ///
 /// `noise` is eps ~ N(0, I) of shape [batch, act_dim], drawn by the caller (so that a test can fix
 /// it); it is scaled by `cfg.target_noise` here. Gradients flow into `ac.q1` and `ac.q2` only.
-pub fn compute_loss_q(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batch, noise: &Tensor, cfg: &Td3Config) -> Result<(Tensor, QInfo)> {
+pub fn compute_loss_q(
+    ac: &Td3ActorCritic,
+    ac_targ: &Td3ActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    cfg: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
     let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
 
     let q1 = ac.q1.forward(o, a)?;
@@ -336,7 +417,10 @@ pub fn compute_loss_q(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batc
     let loss_q2 = (&q2 - &backup)?.sqr()?.mean_all()?;
     let loss_q = (loss_q1 + loss_q2)?;
 
-    let info = QInfo { q1_vals: q1.flatten_all()?.to_vec1::<f32>()?, q2_vals: q2.flatten_all()?.to_vec1::<f32>()? };
+    let info = QInfo {
+        q1_vals: q1.flatten_all()?.to_vec1::<f32>()?,
+        q2_vals: q2.flatten_all()?.to_vec1::<f32>()?,
+    };
     Ok((loss_q, info))
 }
 
@@ -355,7 +439,11 @@ fn action_bounds(space: &Space, algo: &str) -> Result<(usize, f64)> {
         if low.iter().chain(high).any(|x| !x.is_finite()) {
             bail!("{algo} needs a bounded action space (its actor is act_limit * tanh), but the bounds are low {low:?}, high {high:?}");
         }
-        if low.iter().chain(high).any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6) {
+        if low
+            .iter()
+            .chain(high)
+            .any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6)
+        {
             eprintln!("{algo}: warning: the actions are bounded by low {low:?}, high {high:?}; like Spinning Up, the actor uses [-{act_limit}, {act_limit}] in every dimension");
         }
     }
@@ -365,21 +453,89 @@ fn action_bounds(space: &Space, algo: &str) -> Result<(usize, f64)> {
 /// A uniform-random action from a Box (Spinning Up's `env.action_space.sample()`).
 fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
     match space {
-        Space::Box { low, high, .. } => low.iter().zip(high).map(|(l, h)| l + (h - l) * rng.random::<f32>()).collect(),
+        Space::Box { low, high, .. } => low
+            .iter()
+            .zip(high)
+            .map(|(l, h)| l + (h - l) * rng.random::<f32>())
+            .collect(),
         Space::Discrete(_) => vec![0.0],
     }
 }
 
 /// TD3 with Spinning Up's MLP actor-critic.
-pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions) -> Result<RunSummary> {
-    cfg.validate()?;
+pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, opts: RunOptions) -> Result<RunSummary> {
+    td3_worker(env_fn, cfg, opts, Worker::single(), Td3Losses::default())
+}
 
-    // Logger.
-    let mut logger = opts.logger()?;
+/// TD3 that may resume from a checkpoint (`exec.resume`); it runs on one worker.
+pub fn td3_exec(
+    env_fn: &EnvFn,
+    cfg: &Td3Config,
+    opts: RunOptions,
+    exec: &Exec,
+) -> Result<RunSummary> {
+    launch(
+        "td3",
+        &serde_json::to_value(cfg)?,
+        env_fn,
+        opts,
+        exec,
+        |w, opts| td3_worker(env_fn, cfg, opts, w, Td3Losses::default()),
+    )
+}
+
+/// The two loss functions TD3 minimises, with the signatures of [`compute_loss_q`] and
+/// [`compute_loss_pi`]; exercise 1.3 runs TD3 with a learner's.
+#[derive(Clone, Copy)]
+pub struct Td3Losses {
+    pub loss_q: fn(
+        &Td3ActorCritic,
+        &Td3ActorCritic,
+        &Batch,
+        &Tensor,
+        &Td3Config,
+    ) -> Result<(Tensor, QInfo)>,
+    pub loss_pi: fn(&Td3ActorCritic, &Batch) -> Result<Tensor>,
+}
+
+impl Default for Td3Losses {
+    fn default() -> Self {
+        Td3Losses {
+            loss_q: compute_loss_q,
+            loss_pi: compute_loss_pi,
+        }
+    }
+}
+
+/// TD3 with Spinning Up's MLP actor-critic and the loss functions in `losses`.
+pub fn td3_with_losses(
+    env_fn: &EnvFn,
+    cfg: &Td3Config,
+    opts: RunOptions,
+    losses: Td3Losses,
+) -> Result<RunSummary> {
+    td3_worker(env_fn, cfg, opts, Worker::single(), losses)
+}
+
+fn td3_worker(
+    env_fn: &EnvFn,
+    cfg: &Td3Config,
+    mut opts: RunOptions,
+    w: Worker,
+    losses: Td3Losses,
+) -> Result<RunSummary> {
+    cfg.validate()?;
+    if w.comm.size() > 1 {
+        bail!("td3 is off-policy and runs in one process, as in Spinning Up");
+    }
+
+    // Logger (a resumed run continues its progress.txt).
+    let mut logger = opts.logger_for(w.resume)?;
     logger.save_config(&serde_json::to_value(cfg)?)?;
 
-    // Random seeds.
+    // Random seeds (and speed: one thread, subnormal floats flushed to zero).
     nn::single_threaded();
+    let _flush = nn::flush_denormals();
     let mut rng = nn::seeded_rng(cfg.seed);
 
     // Environment: one for training, one for testing.
@@ -398,7 +554,12 @@ pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions) -> Result<RunS
     // One list for both Q-networks' parameters.
     let q_params = ac.q_params();
     if logger.verbose {
-        println!("\nNumber of parameters: \t pi: {}, \t q1: {}, \t q2: {}\n", ac.pi.params.numel(), ac.q1.params.numel(), ac.q2.params.numel());
+        println!(
+            "\nNumber of parameters: \t pi: {}, \t q1: {}, \t q2: {}\n",
+            ac.pi.params.numel(),
+            ac.q1.params.numel(),
+            ac.q2.params.numel()
+        );
     }
 
     // Experience buffer.
@@ -409,23 +570,79 @@ pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions) -> Result<RunS
     let mut q_optimizer = Adam::new(&q_params, cfg.q_lr);
 
     // Saving.
-    let info = ModelInfo { algo: "td3".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+    let info = ModelInfo {
+        algo: "td3".into(),
+        env: env.id().to_string(),
+        observation_space: obs_space.clone(),
+        action_space: act_space.clone(),
+        ac_kwargs: cfg.ac_kwargs.clone(),
+        epoch: 0,
+    };
+
+    // Resuming: networks, optimizers, replay buffer and generator as the checkpoint left them.
+    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
+    if let Some(ck) = w.resume {
+        ck.load_params("ac", &ac_params)?;
+        ck.load_params("ac_targ", &targ_params)?;
+        pi_optimizer = ck.adam("pi_optimizer")?;
+        q_optimizer = ck.adam("q_optimizer")?;
+        replay_buffer.restore(ck)?;
+        rng = ck.rng("rng")?;
+        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
+    }
+    let env_name = w.env_name(env.as_ref()).to_string();
+    let checkpoint = |epochs_done: usize,
+                      elapsed: f64,
+                      pi_opt: &Adam,
+                      q_opt: &Adam,
+                      buf: &ReplayBuffer,
+                      rng: &nn::SeededRng|
+     -> Result<Checkpoint> {
+        let mut ck = Checkpoint::new(
+            "td3",
+            &env_name,
+            1,
+            epochs_done,
+            cfg.epochs,
+            elapsed,
+            serde_json::to_value(cfg)?,
+        );
+        ck.put_params("ac", &ac_params)?;
+        ck.put_params("ac_targ", &targ_params)?;
+        ck.put_adam("pi_optimizer", pi_opt);
+        ck.put_adam("q_optimizer", q_opt);
+        buf.save_to(&mut ck);
+        ck.put_rng("rng", rng);
+        Ok(ck)
+    };
 
     // One Q step, and every `policy_delay`-th time a policy step and the target update.
-    let update = |data: &Batch, timer: usize, pi_opt: &mut Adam, q_opt: &mut Adam, logger: &mut EpochLogger, rng: &mut nn::SeededRng| -> Result<()> {
+    let update = |data: &Batch,
+                  timer: usize,
+                  pi_opt: &mut Adam,
+                  q_opt: &mut Adam,
+                  logger: &mut EpochLogger,
+                  rng: &mut nn::SeededRng|
+     -> Result<()> {
         // First run one gradient descent step for Q1 and Q2.
         let noise = standard_normal(data.act.dims(), rng)?;
-        let (loss_q, q_info) = compute_loss_q(&ac, &ac_targ, data, &noise, cfg)?;
+        let (loss_q, q_info) = (losses.loss_q)(&ac, &ac_targ, data, &noise, cfg)?;
         let grads = loss_q.backward()?;
         q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
         logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
-        logger.store("Q1Vals", &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
-        logger.store("Q2Vals", &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+        logger.store(
+            "Q1Vals",
+            &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+        );
+        logger.store(
+            "Q2Vals",
+            &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+        );
 
         // Possibly update pi and the target networks.
         if timer % cfg.policy_delay == 0 {
             // The Q-networks are held fixed: their gradients are computed but not used.
-            let loss_pi = compute_loss_pi(&ac, data)?;
+            let loss_pi = (losses.loss_pi)(&ac, data)?;
             let grads = loss_pi.backward()?;
             pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
             logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
@@ -461,10 +678,14 @@ pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions) -> Result<RunS
     // Main loop: collect experience in env and update/log each epoch.
     let total_steps = cfg.steps_per_epoch * cfg.epochs;
     let start_time = Instant::now();
-    let mut o = env.reset(Some(cfg.seed))?;
+    // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
+    let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
+    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
+        checkpoint(0, 0.0, &pi_optimizer, &q_optimizer, &replay_buffer, &rng)?.save(dir)?;
+    }
     let (mut ep_ret, mut ep_len) = (0f64, 0usize);
     let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
-    for t in 0..total_steps {
+    for t in start_epoch * cfg.steps_per_epoch..total_steps {
         // Uniform-random actions for the first start_steps steps, for better exploration;
         // afterwards the learned policy plus Gaussian noise, clipped to the action limits.
         let a = if t >= cfg.start_steps {
@@ -503,10 +724,20 @@ pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions) -> Result<RunS
         if t >= cfg.update_after && t % cfg.update_every == 0 {
             for j in 0..cfg.update_every {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(&batch, j, &mut pi_optimizer, &mut q_optimizer, &mut logger, &mut rng)?;
+                update(
+                    &batch,
+                    j,
+                    &mut pi_optimizer,
+                    &mut q_optimizer,
+                    &mut logger,
+                    &mut rng,
+                )?;
             }
         }
-        bar.set(t % cfg.steps_per_epoch + 1, &format!("epoch {}", t / cfg.steps_per_epoch + 1));
+        bar.set(
+            t % cfg.steps_per_epoch + 1,
+            &format!("epoch {}", t / cfg.steps_per_epoch + 1),
+        );
 
         // End of epoch handling.
         if (t + 1) % cfg.steps_per_epoch == 0 {
@@ -514,7 +745,15 @@ pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions) -> Result<RunS
 
             // Save the model.
             if epoch % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs {
-                save_model(&logger, &ac_params, &ModelInfo { epoch, ..info.clone() }, None)?;
+                save_model(
+                    &logger,
+                    &ac_params,
+                    &ModelInfo {
+                        epoch,
+                        ..info.clone()
+                    },
+                    None,
+                )?;
             }
 
             // Test the performance of the deterministic version of the agent.
@@ -531,23 +770,59 @@ pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions) -> Result<RunS
             logger.log_tabular("Q2Vals", true, false);
             logger.log_tabular("LossPi", false, true);
             logger.log_tabular("LossQ", false, true);
-            logger.log_value("Time", start_time.elapsed().as_secs_f64());
+            let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
+            logger.log_value("Time", elapsed);
             logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
+
+            // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
+            if let Some(dir) = logger.output_dir() {
+                checkpoint(
+                    epoch,
+                    elapsed,
+                    &pi_optimizer,
+                    &q_optimizer,
+                    &replay_buffer,
+                    &rng,
+                )?
+                .save(dir)?;
+            }
             if opts.stop_requested() {
                 break;
             }
             bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
         }
     }
-    Ok(RunSummary { rows: logger.rows.clone() })
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
 }
 
 /// Spinning Up's column order for TD3's progress.txt.
 pub const COLUMNS: &[&str] = &[
-    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "AverageTestEpRet", "StdTestEpRet", "MaxTestEpRet",
-    "MinTestEpRet", "EpLen", "TestEpLen", "TotalEnvInteracts", "AverageQ1Vals", "StdQ1Vals", "MaxQ1Vals", "MinQ1Vals",
-    "AverageQ2Vals", "StdQ2Vals", "MaxQ2Vals", "MinQ2Vals", "LossPi", "LossQ", "Time",
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQ1Vals",
+    "StdQ1Vals",
+    "MaxQ1Vals",
+    "MinQ1Vals",
+    "AverageQ2Vals",
+    "StdQ2Vals",
+    "MaxQ2Vals",
+    "MinQ2Vals",
+    "LossPi",
+    "LossQ",
+    "Time",
 ];
 
 #[cfg(test)]
@@ -555,14 +830,19 @@ mod tests {
     use super::*;
 
     fn linear_kwargs() -> AcKwargs {
-        AcKwargs { hidden_sizes: vec![], activation: Activation::Relu }
+        AcKwargs {
+            hidden_sizes: vec![],
+            activation: Activation::Relu,
+        }
     }
 
     /// An actor-critic on 1-d observations and actions whose networks are linear:
     /// pi(o) = 2 tanh(w o + b), q_i(o, a) = wo o + wa a + b.
     fn linear_ac(pi: [f32; 2], q1: [f32; 3], q2: [f32; 3]) -> Td3ActorCritic {
         let ac = Td3ActorCritic::new(1, 1, 2.0, &linear_kwargs(), &mut nn::seeded_rng(0)).unwrap();
-        ac.params().set_flat(&[&pi[..], &q1[..], &q2[..]].concat()).unwrap();
+        ac.params()
+            .set_flat(&[&pi[..], &q1[..], &q2[..]].concat())
+            .unwrap();
         ac
     }
 
@@ -573,7 +853,13 @@ mod tests {
         assert!(buf.sample_batch(4, &mut nn::seeded_rng(0)).is_err());
         for i in 0..5 {
             let x = i as f32;
-            buf.store(&[x, -x], &[10.0 + x], 100.0 + x, &[x + 0.5, -x - 0.5], i == 4);
+            buf.store(
+                &[x, -x],
+                &[10.0 + x],
+                100.0 + x,
+                &[x + 0.5, -x - 0.5],
+                i == 4,
+            );
         }
         // Capacity 3: transitions 2, 3, 4 are kept, the 4th and 5th overwrote the oldest.
         assert_eq!(buf.len(), 3);
@@ -588,8 +874,15 @@ mod tests {
         assert_eq!(batch.rew.dims(), &[64]);
         assert_eq!(batch.done.dims(), &[64]);
         // Every row is one stored transition, its parts kept together.
-        let (o, o2, a) = (batch.obs.to_vec2::<f32>().unwrap(), batch.obs2.to_vec2::<f32>().unwrap(), batch.act.to_vec2::<f32>().unwrap());
-        let (r, d) = (batch.rew.to_vec1::<f32>().unwrap(), batch.done.to_vec1::<f32>().unwrap());
+        let (o, o2, a) = (
+            batch.obs.to_vec2::<f32>().unwrap(),
+            batch.obs2.to_vec2::<f32>().unwrap(),
+            batch.act.to_vec2::<f32>().unwrap(),
+        );
+        let (r, d) = (
+            batch.rew.to_vec1::<f32>().unwrap(),
+            batch.done.to_vec1::<f32>().unwrap(),
+        );
         let mut seen = std::collections::HashSet::new();
         for k in 0..64 {
             let x = o[k][0];
@@ -610,7 +903,13 @@ mod tests {
         let ac_targ = linear_ac([1.0, 0.0], [1.0, 1.0, 0.0], [0.5, 2.0, -0.1]);
         // Current Q-functions: q1 = 0.3 o - 0.2 a + 0.1, q2 = -0.1 o + 0.4 a.
         let ac = linear_ac([0.7, 0.1], [0.3, -0.2, 0.1], [-0.1, 0.4, 0.0]);
-        let (o, a, r, o2, d) = ([0.1f32, -0.4, 0.9], [0.5f32, -1.0, 1.5], [1.0f32, -2.0, 0.5], [3.0f32, 0.5, -0.2], [0.0f32, 1.0, 0.0]);
+        let (o, a, r, o2, d) = (
+            [0.1f32, -0.4, 0.9],
+            [0.5f32, -1.0, 1.5],
+            [1.0f32, -2.0, 0.5],
+            [3.0f32, 0.5, -0.2],
+            [0.0f32, 1.0, 0.0],
+        );
         let batch = Batch::from_slices(&o, &a, &r, &o2, &d).unwrap();
         // eps * 0.2: 1.0 (clipped to 0.5), -0.2, 0.
         let noise = Tensor::new(&[[5.0f32], [-1.0], [0.0]], &Device::Cpu).unwrap();
@@ -620,8 +919,15 @@ mod tests {
         // By hand. Row 0: 2 tanh(3) + 0.5 = 2.49 is clipped to the limit 2; q1_targ = 5 < q2_targ = 5.4.
         // Row 1: terminal, y = r. Row 2: a2 = 2 tanh(-0.2); q2_targ < q1_targ.
         let a2_2 = 2.0 * (-0.2f64).tanh();
-        let y = [1.0 + 0.99 * 5.0, -2.0, 0.5 + 0.99 * (0.5 * -0.2 + 2.0 * a2_2 - 0.1)];
-        assert!((-0.2 + a2_2) > (0.5 * -0.2 + 2.0 * a2_2 - 0.1), "row 2 takes q2");
+        let y = [
+            1.0 + 0.99 * 5.0,
+            -2.0,
+            0.5 + 0.99 * (0.5 * -0.2 + 2.0 * a2_2 - 0.1),
+        ];
+        assert!(
+            (-0.2 + a2_2) > (0.5 * -0.2 + 2.0 * a2_2 - 0.1),
+            "row 2 takes q2"
+        );
         let mut want = 0.0;
         for i in 0..3 {
             let (oi, ai) = (o[i] as f64, a[i] as f64);
@@ -632,7 +938,10 @@ mod tests {
             want += ((q1 - y[i]).powi(2) + (q2 - y[i]).powi(2)) / 3.0;
         }
         let got = loss.to_scalar::<f32>().unwrap() as f64;
-        assert!((got - want).abs() < 1e-4 * want.abs().max(1.0), "{got} vs {want}");
+        assert!(
+            (got - want).abs() < 1e-4 * want.abs().max(1.0),
+            "{got} vs {want}"
+        );
 
         // Gradients reach the Q-functions only: never the policy nor the targets.
         let grads = loss.backward().unwrap();
@@ -654,7 +963,10 @@ mod tests {
         // pi_targ = 0; a2 = clip(clip(0.2 eps, -0.5, 0.5), -2, 2).
         let eps = [1.0f32, -1.0, 10.0, -10.0];
         let noise = Tensor::from_slice(&eps, (4, 1), &Device::Cpu).unwrap();
-        let cfg = Td3Config { gamma: 1.0, ..Default::default() };
+        let cfg = Td3Config {
+            gamma: 1.0,
+            ..Default::default()
+        };
         let (loss, _) = compute_loss_q(&ac, &ac_targ, &batch, &noise, &cfg).unwrap();
         // loss = 2 mean(y^2) with y = a2 = [0.2, -0.2, 0.5, -0.5].
         let want = 2.0 * (0.04 + 0.04 + 0.25 + 0.25) / 4.0;
@@ -667,8 +979,18 @@ mod tests {
         let ac = linear_ac([0.7, 0.1], [0.3, -0.2, 0.1], [5.0, 5.0, 5.0]);
         let o = [0.1f32, -0.4, 0.9];
         let batch = Batch::from_slices(&o, &[0.0; 3], &[0.0; 3], &o, &[0.0; 3]).unwrap();
-        let loss = compute_loss_pi(&ac, &batch).unwrap().to_scalar::<f32>().unwrap() as f64;
-        let want = -o.iter().map(|&x| { let x = x as f64; 0.3 * x - 0.2 * 2.0 * (0.7 * x + 0.1).tanh() + 0.1 }).sum::<f64>() / 3.0;
+        let loss = compute_loss_pi(&ac, &batch)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap() as f64;
+        let want = -o
+            .iter()
+            .map(|&x| {
+                let x = x as f64;
+                0.3 * x - 0.2 * 2.0 * (0.7 * x + 0.1).tanh() + 0.1
+            })
+            .sum::<f64>()
+            / 3.0;
         assert!((loss - want).abs() < 1e-6, "{loss} vs {want}");
     }
 
@@ -691,45 +1013,155 @@ mod tests {
 
     #[test]
     fn saved_names_are_documented() {
-        let ac = Td3ActorCritic::new(3, 1, 2.0, &Td3Config::default().ac_kwargs, &mut nn::seeded_rng(0)).unwrap();
+        let ac = Td3ActorCritic::new(
+            3,
+            1,
+            2.0,
+            &Td3Config::default().ac_kwargs,
+            &mut nn::seeded_rng(0),
+        )
+        .unwrap();
         let ps = ac.params();
         for prefix in ["pi.", "q1.", "q2."] {
-            assert!(ps.names().iter().any(|n| n.starts_with(prefix)), "{prefix}: {:?}", ps.names());
+            assert!(
+                ps.names().iter().any(|n| n.starts_with(prefix)),
+                "{prefix}: {:?}",
+                ps.names()
+            );
         }
-        assert!(ps.names().iter().all(|n| n.starts_with("pi.") || n.starts_with("q1.") || n.starts_with("q2.")));
+        assert!(ps
+            .names()
+            .iter()
+            .all(|n| n.starts_with("pi.") || n.starts_with("q1.") || n.starts_with("q2.")));
         // q(o, a) takes concat(o, a): 3 + 1 inputs.
-        assert_eq!(ac.q1.params.numel(), 4 * 256 + 256 + 256 * 256 + 256 + 256 + 1);
-        assert_eq!(ac.pi.params.numel(), 3 * 256 + 256 + 256 * 256 + 256 + 256 + 1);
+        assert_eq!(
+            ac.q1.params.numel(),
+            4 * 256 + 256 + 256 * 256 + 256 + 256 + 1
+        );
+        assert_eq!(
+            ac.pi.params.numel(),
+            3 * 256 + 256 + 256 * 256 + 256 + 256 + 1
+        );
     }
 
     #[test]
     fn defaults_are_spinning_ups_and_configs_are_strict() {
         let c = Td3Config::default();
-        assert_eq!((c.steps_per_epoch, c.epochs, c.replay_size, c.batch_size), (4000, 100, 1_000_000, 100));
-        assert_eq!((c.start_steps, c.update_after, c.update_every, c.policy_delay), (10000, 1000, 50, 2));
-        assert_eq!((c.gamma, c.polyak, c.pi_lr, c.q_lr), (0.99, 0.995, 1e-3, 1e-3));
+        assert_eq!(
+            (c.steps_per_epoch, c.epochs, c.replay_size, c.batch_size),
+            (4000, 100, 1_000_000, 100)
+        );
+        assert_eq!(
+            (
+                c.start_steps,
+                c.update_after,
+                c.update_every,
+                c.policy_delay
+            ),
+            (10000, 1000, 50, 2)
+        );
+        assert_eq!(
+            (c.gamma, c.polyak, c.pi_lr, c.q_lr),
+            (0.99, 0.995, 1e-3, 1e-3)
+        );
         assert_eq!((c.act_noise, c.target_noise, c.noise_clip), (0.1, 0.2, 0.5));
-        assert_eq!((c.num_test_episodes, c.max_ep_len, c.save_freq), (10, 1000, 1));
+        assert_eq!(
+            (c.num_test_episodes, c.max_ep_len, c.save_freq),
+            (10, 1000, 1)
+        );
         assert_eq!(c.ac_kwargs.hidden_sizes, vec![256, 256]);
         let c: Td3Config = serde_json::from_str(r#"{"policy_delay": 3}"#).unwrap();
         assert_eq!(c.policy_delay, 3);
         assert!(serde_json::from_str::<Td3Config>(r#"{"policy_dalay": 3}"#).is_err());
-        assert!(Td3Config { update_every: 0, ..Default::default() }.validate().is_err());
+        assert!(Td3Config {
+            update_every: 0,
+            ..Default::default()
+        }
+        .validate()
+        .is_err());
+    }
+
+    #[test]
+    fn td3_with_losses_uses_the_given_loss_functions() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        static Q_CALLS: AtomicUsize = AtomicUsize::new(0);
+        static PI_CALLS: AtomicUsize = AtomicUsize::new(0);
+        fn loss_q(
+            ac: &Td3ActorCritic,
+            targ: &Td3ActorCritic,
+            b: &Batch,
+            noise: &Tensor,
+            cfg: &Td3Config,
+        ) -> Result<(Tensor, QInfo)> {
+            Q_CALLS.fetch_add(1, Ordering::Relaxed);
+            compute_loss_q(ac, targ, b, noise, cfg)
+        }
+        fn loss_pi(ac: &Td3ActorCritic, b: &Batch) -> Result<Tensor> {
+            PI_CALLS.fetch_add(1, Ordering::Relaxed);
+            compute_loss_pi(ac, b)
+        }
+        let pendulum =
+            || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
+        let cfg = Td3Config {
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![8],
+                activation: Activation::Relu,
+            },
+            steps_per_epoch: 100,
+            epochs: 1,
+            start_steps: 50,
+            update_after: 50,
+            update_every: 50,
+            batch_size: 8,
+            num_test_episodes: 1,
+            max_ep_len: 20,
+            ..Default::default()
+        };
+        td3_with_losses(
+            &pendulum,
+            &cfg,
+            RunOptions::quiet(None, "t"),
+            Td3Losses { loss_q, loss_pi },
+        )
+        .unwrap();
+        // Updates at t = 50 only: 50 Q steps, 25 policy steps (policy_delay 2).
+        assert_eq!(
+            (
+                Q_CALLS.load(Ordering::Relaxed),
+                PI_CALLS.load(Ordering::Relaxed)
+            ),
+            (50, 25)
+        );
     }
 
     #[test]
     fn discrete_actions_are_refused() {
-        let cartpole = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("CartPole-v1")?) };
-        let err = td3(&cartpole, &Td3Config::default(), RunOptions::quiet(None, "t")).err().unwrap().to_string();
-        assert!(err.contains("continuous") && err.contains("Discrete(2)"), "{err}");
+        let cartpole =
+            || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("CartPole-v1")?) };
+        let err = td3(
+            &cartpole,
+            &Td3Config::default(),
+            RunOptions::quiet(None, "t"),
+        )
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(
+            err.contains("continuous") && err.contains("Discrete(2)"),
+            "{err}"
+        );
     }
 
     #[test]
     fn progress_columns_are_in_spinning_ups_order() {
         let dir = tempfile::tempdir().unwrap();
-        let pendulum = || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
+        let pendulum =
+            || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("Pendulum-v1")?) };
         let cfg = Td3Config {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![8], activation: Activation::Relu },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![8],
+                activation: Activation::Relu,
+            },
             steps_per_epoch: 100,
             epochs: 2,
             start_steps: 50,
@@ -757,10 +1189,14 @@ mod tests {
 mod speed {
     //! `cargo test --release --lib td3::speed -- --ignored --nocapture`: CPU time of the parts
     //! of one update (thread CPU time, so other processes on the machine do not count).
+    //! With `TD3_LOOP_ONLY=1`, only 2000 whole updates run (for a profiler).
     use super::*;
 
     fn cpu_now() -> f64 {
-        let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
         // SAFETY: clock_gettime writes into the timespec we own.
         unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
         ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
@@ -772,13 +1208,18 @@ mod speed {
         for _ in 0..reps {
             f();
         }
-        println!("{label:>40}: {:8.1} us", (cpu_now() - t) * 1e6 / reps as f64);
+        println!(
+            "{label:>40}: {:8.1} us",
+            (cpu_now() - t) * 1e6 / reps as f64
+        );
     }
 
     #[test]
     #[ignore]
     fn update_parts() {
         nn::single_threaded();
+        let _flush = nn::flush_denormals();
+        let loop_only = std::env::var_os("TD3_LOOP_ONLY").is_some();
         let cfg = Td3Config::default();
         let mut rng = nn::seeded_rng(0);
         let ac = Td3ActorCritic::new(3, 1, 2.0, &cfg.ac_kwargs, &mut rng).unwrap();
@@ -790,42 +1231,88 @@ mod speed {
             let x = (i as f32 * 0.01).sin();
             buf.store(&[x, -x, 0.5 * x], &[x], -x * x, &[x, x, x], false);
         }
-        let data = buf.sample_batch(100, &mut rng).unwrap();
-        let noise = standard_normal(&[100, 1], &mut rng).unwrap();
         let mut q_opt = Adam::new(&q_params, 1e-3);
         let mut pi_opt = Adam::new(&ac.pi.params, 1e-3);
         let reps = 300;
-        time("sample_batch", reps, || { buf.sample_batch(100, &mut rng).unwrap(); });
-        time("q1 forward", reps, || { ac.q1.forward(&data.obs, &data.act).unwrap(); });
-        time("compute_loss_q", reps, || { compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap(); });
-        time("compute_loss_q + backward", reps, || { compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap().0.backward().unwrap(); });
-        let (lq, _) = compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap();
-        let grads = lq.backward().unwrap();
-        time("q flat_grad", reps, || { q_params.flat_grad(&grads).unwrap(); });
-        let g = q_params.flat_grad(&grads).unwrap();
-        time("q adam step", reps, || { q_opt.step(&q_params, &g).unwrap(); });
-        time("compute_loss_pi + backward", reps, || { compute_loss_pi(&ac, &data).unwrap().backward().unwrap(); });
-        let grads = compute_loss_pi(&ac, &data).unwrap().backward().unwrap();
-        let g = ac.pi.params.flat_grad(&grads).unwrap();
-        time("pi flat_grad + adam", reps, || { pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads).unwrap()).unwrap(); });
-        let _ = g;
-        time("polyak (all targets)", reps, || { targ.polyak_from(&params, 0.995).unwrap(); });
-        time("act (one observation)", reps, || { ac.act(&[0.1, 0.2, 0.3]).unwrap(); });
+        if !loop_only {
+            let x = Tensor::randn(0f32, 1.0, (100, 256), &Device::Cpu).unwrap();
+            let w = Tensor::randn(0f32, 1.0, (256, 256), &Device::Cpu).unwrap();
+            time("matmul [100,256]x[256,256]", reps, || {
+                x.matmul(&w).unwrap();
+            });
+            time("matmul [256,100]x[100,256]", reps, || {
+                x.t().unwrap().matmul(&x).unwrap();
+            });
+            let data = buf.sample_batch(100, &mut rng).unwrap();
+            let noise = standard_normal(&[100, 1], &mut rng).unwrap();
+            time("sample_batch", reps, || {
+                buf.sample_batch(100, &mut rng).unwrap();
+            });
+            time("q1 forward", reps, || {
+                ac.q1.forward(&data.obs, &data.act).unwrap();
+            });
+            time("compute_loss_q", reps, || {
+                compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap();
+            });
+            time("compute_loss_q + backward", reps, || {
+                compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg)
+                    .unwrap()
+                    .0
+                    .backward()
+                    .unwrap();
+            });
+            let grads = compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg)
+                .unwrap()
+                .0
+                .backward()
+                .unwrap();
+            time("q flat_grad", reps, || {
+                q_params.flat_grad(&grads).unwrap();
+            });
+            let g = q_params.flat_grad(&grads).unwrap();
+            time("q adam step", reps, || {
+                q_opt.step(&q_params, &g).unwrap();
+            });
+            time("compute_loss_pi + backward", reps, || {
+                compute_loss_pi(&ac, &data).unwrap().backward().unwrap();
+            });
+            let grads = compute_loss_pi(&ac, &data).unwrap().backward().unwrap();
+            time("pi flat_grad + adam", reps, || {
+                pi_opt
+                    .step(&ac.pi.params, &ac.pi.params.flat_grad(&grads).unwrap())
+                    .unwrap();
+            });
+            time("polyak (all targets)", reps, || {
+                targ.polyak_from(&params, 0.995).unwrap();
+            });
+            time("act (one observation)", reps, || {
+                ac.act(&[0.1, 0.2, 0.3]).unwrap();
+            });
+        }
+        let reps = if loop_only { 2000 } else { reps };
         let t = cpu_now();
         for j in 0..reps {
             let data = buf.sample_batch(100, &mut rng).unwrap();
             let noise = standard_normal(&[100, 1], &mut rng).unwrap();
             let (loss_q, info) = compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap();
             let grads = loss_q.backward().unwrap();
-            q_opt.step(&q_params, &q_params.flat_grad(&grads).unwrap()).unwrap();
+            q_opt
+                .step(&q_params, &q_params.flat_grad(&grads).unwrap())
+                .unwrap();
             let _ = (loss_q.to_scalar::<f32>().unwrap(), info);
             if j % 2 == 0 {
                 let loss_pi = compute_loss_pi(&ac, &data).unwrap();
                 let grads = loss_pi.backward().unwrap();
-                pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads).unwrap()).unwrap();
+                pi_opt
+                    .step(&ac.pi.params, &ac.pi.params.flat_grad(&grads).unwrap())
+                    .unwrap();
                 targ.polyak_from(&params, 0.995).unwrap();
             }
         }
-        println!("{:>40}: {:8.1} us", "whole update (average)", (cpu_now() - t) * 1e6 / reps as f64);
+        println!(
+            "{:>40}: {:8.1} us",
+            "whole update (average)",
+            (cpu_now() - t) * 1e6 / reps as f64
+        );
     }
 }

@@ -30,10 +30,10 @@ use rand::Rng;
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, Worker,
+    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action,
+    worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
-use crate::nn::{self, Actor, Activation, Adam, DistParams, MlpActorCritic, MlpCritic};
+use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpActorCritic, MlpCritic};
 
 /// `trpo` (with the line search) or `npg` (without).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -68,7 +68,10 @@ pub struct TrpoConfig {
 impl Default for TrpoConfig {
     fn default() -> Self {
         TrpoConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![64, 64], activation: Activation::Tanh },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![64, 64],
+                activation: Activation::Tanh,
+            },
             seed: 0,
             steps_per_epoch: 4000,
             epochs: 50,
@@ -144,10 +147,21 @@ impl TrpoBuffer {
     /// delta_t = r_t + gamma V(s_{t+1}) - V(s_t),  A_t = sum_l (gamma lam)^l delta_{t+l},
     /// and the rewards-to-go R_t = sum_l gamma^l r_{t+l} (with last_val appended), V's targets.
     pub fn finish_path(&mut self, last_val: f32) {
-        let rews: Vec<f32> = self.rew[self.path_start..].iter().copied().chain([last_val]).collect();
-        let vals: Vec<f32> = self.val[self.path_start..].iter().copied().chain([last_val]).collect();
-        let deltas: Vec<f32> = (0..rews.len() - 1).map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t]).collect();
-        self.adv.extend(discount_cumsum(&deltas, self.gamma * self.lam));
+        let rews: Vec<f32> = self.rew[self.path_start..]
+            .iter()
+            .copied()
+            .chain([last_val])
+            .collect();
+        let vals: Vec<f32> = self.val[self.path_start..]
+            .iter()
+            .copied()
+            .chain([last_val])
+            .collect();
+        let deltas: Vec<f32> = (0..rews.len() - 1)
+            .map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t])
+            .collect();
+        self.adv
+            .extend(discount_cumsum(&deltas, self.gamma * self.lam));
         let rtg = discount_cumsum(&rews, self.gamma);
         self.ret.extend_from_slice(&rtg[..rtg.len() - 1]);
         self.path_start = self.rew.len();
@@ -165,8 +179,15 @@ impl TrpoBuffer {
     /// (Spinning Up's `mpi_statistics_scalar`); empties the buffer.
     pub fn get(&mut self, comm: &dyn Comm) -> Result<TrpoBatch> {
         let n = self.len();
-        let (mean, std) = statistics_scalar(comm, &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
-        let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
+        let (mean, std) = statistics_scalar(
+            comm,
+            &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>(),
+        )?;
+        let adv: Vec<f32> = self
+            .adv
+            .iter()
+            .map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32)
+            .collect();
         let dev = &Device::Cpu;
         // Always [n, act_dim]: a 1-D Box action of shape [n] would broadcast against the mean
         // [n, 1] into [n, n] (Categorical::log_prob flattens its indices, so [n, 1] suits it too).
@@ -178,7 +199,15 @@ impl TrpoBuffer {
             adv: Tensor::from_vec(adv, n, dev)?,
             logp_old: Tensor::from_slice(&self.logp, n, dev)?,
         };
-        for v in [&mut self.obs, &mut self.act, &mut self.rew, &mut self.val, &mut self.logp, &mut self.adv, &mut self.ret] {
+        for v in [
+            &mut self.obs,
+            &mut self.act,
+            &mut self.rew,
+            &mut self.val,
+            &mut self.logp,
+            &mut self.adv,
+            &mut self.ret,
+        ] {
             v.clear();
         }
         self.path_start = 0;
@@ -202,17 +231,36 @@ pub fn compute_kl(pi: &dyn Actor, obs: &Tensor, old: &DistParams) -> Result<Tens
     Ok(nn::kl(old, &new)?.mean_all()?)
 }
 
-/// The detached parameters of pi_old on the batch.
+/// The parameters of pi_old on the batch, as constants.
+///
+/// They are copied, not only detached: the Gaussian's `log_std` is the parameter tensor itself,
+/// and a detached view shares its storage, so it would move with every `set_flat` below (the
+/// finite-difference Hessian and the line search) and the KL would not see log_std change.
 pub fn old_distribution(pi: &dyn Actor, obs: &Tensor) -> Result<DistParams> {
-    let p = pi.distribution(obs)?.params().ok_or_else(|| anyhow::anyhow!("trpo needs an analytic KL"))?;
+    let p = pi
+        .distribution(obs)?
+        .params()
+        .ok_or_else(|| anyhow::anyhow!("trpo needs an analytic KL"))?;
     Ok(match p {
-        DistParams::Categorical { logp_all } => DistParams::Categorical { logp_all: logp_all.detach() },
-        DistParams::Gaussian { mu, log_std } => DistParams::Gaussian { mu: mu.detach(), log_std: log_std.detach() },
+        DistParams::Categorical { logp_all } => DistParams::Categorical {
+            logp_all: logp_all.copy()?.detach(),
+        },
+        DistParams::Gaussian { mu, log_std } => DistParams::Gaussian {
+            mu: mu.copy()?.detach(),
+            log_std: log_std.copy()?.detach(),
+        },
     })
 }
 
 /// The gradient of the mean KL at the policy's parameters theta + shift.
-fn kl_grad_at(pi: &dyn Actor, obs: &Tensor, old: &DistParams, theta: &[f32], shift: &[f32], eps: f32) -> Result<Vec<f32>> {
+fn kl_grad_at(
+    pi: &dyn Actor,
+    obs: &Tensor,
+    old: &DistParams,
+    theta: &[f32],
+    shift: &[f32],
+    eps: f32,
+) -> Result<Vec<f32>> {
     let moved: Vec<f32> = theta.iter().zip(shift).map(|(t, s)| t + eps * s).collect();
     pi.params().set_flat(&moved)?;
     let grads = compute_kl(pi, obs, old)?.backward()?;
@@ -221,7 +269,13 @@ fn kl_grad_at(pi: &dyn Actor, obs: &Tensor, old: &DistParams, theta: &[f32], shi
 
 /// Hessian-vector product of the mean KL at theta (where the policy must currently be), plus
 /// damping: (H + damping I) v. Leaves the parameters at theta.
-pub fn hessian_vector_product(pi: &dyn Actor, obs: &Tensor, old: &DistParams, v: &[f32], damping: f32) -> Result<Vec<f32>> {
+pub fn hessian_vector_product(
+    pi: &dyn Actor,
+    obs: &Tensor,
+    old: &DistParams,
+    v: &[f32],
+    damping: f32,
+) -> Result<Vec<f32>> {
     let theta = pi.params().flat()?;
     let norm = v.iter().map(|x| x * x).sum::<f32>().sqrt();
     if norm == 0.0 {
@@ -232,7 +286,12 @@ pub fn hessian_vector_product(pi: &dyn Actor, obs: &Tensor, old: &DistParams, v:
     let gp = kl_grad_at(pi, obs, old, &theta, v, eps)?;
     let gm = kl_grad_at(pi, obs, old, &theta, v, -eps)?;
     pi.params().set_flat(&theta)?;
-    Ok(gp.iter().zip(&gm).zip(v).map(|((p, m), vi)| (p - m) / (2.0 * eps) + damping * vi).collect())
+    Ok(gp
+        .iter()
+        .zip(&gm)
+        .zip(v)
+        .map(|((p, m), vi)| (p - m) / (2.0 * eps) + damping * vi)
+        .collect())
 }
 
 fn dot(a: &[f32], b: &[f32]) -> f32 {
@@ -240,7 +299,11 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 }
 
 /// Conjugate gradient: approximately solve A x = b with `iters` steps, using only products A v.
-pub fn conjugate_gradient(mut a_times: impl FnMut(&[f32]) -> Result<Vec<f32>>, b: &[f32], iters: usize) -> Result<Vec<f32>> {
+pub fn conjugate_gradient(
+    mut a_times: impl FnMut(&[f32]) -> Result<Vec<f32>>,
+    b: &[f32],
+    iters: usize,
+) -> Result<Vec<f32>> {
     let mut x = vec![0f32; b.len()];
     let mut r = b.to_vec(); // residual b - A x, with x = 0
     let mut p = b.to_vec();
@@ -276,15 +339,32 @@ pub fn trpo(env_fn: &EnvFn, cfg: &TrpoConfig, opts: RunOptions) -> Result<RunSum
 }
 
 /// TRPO on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming.
-pub fn trpo_exec(env_fn: &EnvFn, cfg: &TrpoConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
-    launch("trpo", &serde_json::to_value(cfg)?, env_fn, opts, exec, |w, opts| trpo_worker(env_fn, cfg, opts, w))
+pub fn trpo_exec(
+    env_fn: &EnvFn,
+    cfg: &TrpoConfig,
+    opts: RunOptions,
+    exec: &Exec,
+) -> Result<RunSummary> {
+    launch(
+        "trpo",
+        &serde_json::to_value(cfg)?,
+        env_fn,
+        opts,
+        exec,
+        |w, opts| trpo_worker(env_fn, cfg, opts, w),
+    )
 }
 
 /// One worker's TRPO. With several workers, each collects `steps_per_epoch / N` steps; the
 /// policy gradient g, every Hessian-vector product, and the KL and surrogate values of the line
 /// search are averaged over the workers (as are the value function's gradients), so every
 /// worker computes the same step.
-fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker) -> Result<RunSummary> {
+fn trpo_worker(
+    env_fn: &EnvFn,
+    cfg: &TrpoConfig,
+    mut opts: RunOptions,
+    w: Worker,
+) -> Result<RunSummary> {
     let comm = w.comm;
 
     // Logger (worker 0 alone writes files; a resumed run continues its progress.txt).
@@ -304,18 +384,32 @@ fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker
     let act_dim = act_space.flat_dim();
 
     // Actor-critic.
-    let ac = MlpActorCritic::new(&obs_space, &act_space, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?;
+    let ac = MlpActorCritic::new(
+        &obs_space,
+        &act_space,
+        &cfg.ac_kwargs.hidden_sizes,
+        cfg.ac_kwargs.activation,
+        &mut rng,
+    )?;
 
     // Sync params across workers.
     sync_params(comm, &ac.params())?;
     if logger.verbose {
-        println!("\nNumber of parameters: \t pi: {}, \t v: {}\n", ac.pi.params().numel(), ac.v.params.numel());
+        println!(
+            "\nNumber of parameters: \t pi: {}, \t v: {}\n",
+            ac.pi.params().numel(),
+            ac.v.params.numel()
+        );
     }
 
     // Experience buffer: each worker collects its share of the epoch.
     let local_steps = cfg.steps_per_epoch / comm.size();
     if local_steps == 0 {
-        anyhow::bail!("trpo: steps_per_epoch ({}) must be at least the number of workers ({})", cfg.steps_per_epoch, comm.size());
+        anyhow::bail!(
+            "trpo: steps_per_epoch ({}) must be at least the number of workers ({})",
+            cfg.steps_per_epoch,
+            comm.size()
+        );
     }
     let mut buf = TrpoBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
 
@@ -331,16 +425,35 @@ fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker
     }
 
     // Saving.
-    let info = ModelInfo { algo: "trpo".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
+    let info = ModelInfo {
+        algo: "trpo".into(),
+        env: env.id().to_string(),
+        observation_space: obs_space.clone(),
+        action_space: act_space.clone(),
+        ac_kwargs: cfg.ac_kwargs.clone(),
+        epoch: 0,
+    };
+    let env_name = w.env_name(env.as_ref()).to_string();
     let checkpoint = |epochs_done: usize, elapsed: f64, vf_opt: &Adam| -> Result<Checkpoint> {
-        let mut ck = Checkpoint::new("trpo", w.env_name(env.as_ref()), comm.size(), epochs_done, cfg.epochs, elapsed, serde_json::to_value(cfg)?);
+        let mut ck = Checkpoint::new(
+            "trpo",
+            &env_name,
+            comm.size(),
+            epochs_done,
+            cfg.epochs,
+            elapsed,
+            serde_json::to_value(cfg)?,
+        );
         ck.put_params("ac", &ac.params())?;
         ck.put_adam("vf_optimizer", vf_opt);
         Ok(ck)
     };
 
     // The update: natural gradient step with line search, then value-function regression.
-    let update = |buf: &mut TrpoBuffer, vf_opt: &mut Adam, logger: &mut crate::logx::EpochLogger| -> Result<()> {
+    let update = |buf: &mut TrpoBuffer,
+                  vf_opt: &mut Adam,
+                  logger: &mut crate::logx::EpochLogger|
+     -> Result<()> {
         let data = buf.get(comm)?;
         let pi = ac.pi.as_ref();
         let old = old_distribution(pi, &data.obs)?;
@@ -369,7 +482,11 @@ fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker
         // theta = theta_old - alpha * coeff^j * x (the loss is the negative surrogate); KL and
         // surrogate averaged over the workers.
         let set_and_eval = |step: f32| -> Result<(f32, f32)> {
-            let theta: Vec<f32> = theta_old.iter().zip(&x).map(|(t, xi)| t - alpha * xi * step).collect();
+            let theta: Vec<f32> = theta_old
+                .iter()
+                .zip(&x)
+                .map(|(t, xi)| t - alpha * xi * step)
+                .collect();
             pi.params().set_flat(&theta)?;
             let kl = compute_kl(pi, &data.obs, &old)?.to_scalar::<f32>()?;
             let l = compute_loss_pi(pi, &data)?.to_scalar::<f32>()?;
@@ -418,7 +535,10 @@ fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker
         logger.log_value("LossV", v_l_old as f64);
         logger.log_value("KL", kl as f64);
         logger.log_value("DeltaLossPi", (pi_l_new - pi_l_old) as f64);
-        logger.log_value("DeltaLossV", comm.mean_f64(loss_v_last as f64)? - v_l_old as f64);
+        logger.log_value(
+            "DeltaLossV",
+            comm.mean_f64(loss_v_last as f64)? - v_l_old as f64,
+        );
         logger.log_value("BacktrackIters", backtrack_iters as f64);
         Ok(())
     };
@@ -453,7 +573,11 @@ fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker
                     println!("Warning: trajectory cut off by epoch at {ep_len} steps.");
                 }
                 // Bootstrap with V(s_T) unless the episode really ended.
-                let last_val = if s.terminated { 0.0 } else { ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0] };
+                let last_val = if s.terminated {
+                    0.0
+                } else {
+                    ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0]
+                };
                 buf.finish_path(last_val);
                 if terminal {
                     logger.store("EpRet", &[ep_ret]);
@@ -468,13 +592,25 @@ fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker
 
         // Save the model.
         if (epoch + 1) % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs - 1 {
-            save_model(&logger, &ac.params(), &ModelInfo { epoch, ..info.clone() }, None)?;
+            save_model(
+                &logger,
+                &ac.params(),
+                &ModelInfo {
+                    epoch,
+                    ..info.clone()
+                },
+                None,
+            )?;
         }
 
         // TRPO update.
         update(&mut buf, &mut vf_optimizer, &mut logger)?;
         if w.check_sync {
-            comm::check_in_sync(comm, &ac.params().flat()?, &format!("trpo parameters after epoch {epoch}"))?;
+            comm::check_in_sync(
+                comm,
+                &ac.params().flat()?,
+                &format!("trpo parameters after epoch {epoch}"),
+            )?;
         }
 
         // Log info about the epoch, with statistics over all workers' data.
@@ -484,7 +620,10 @@ fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker
         logger.log_tabular("EpRet", true, false);
         logger.log_tabular("EpLen", false, true);
         logger.log_tabular("VVals", true, false);
-        logger.log_value("TotalEnvInteracts", ((epoch + 1) * cfg.steps_per_epoch) as f64);
+        logger.log_value(
+            "TotalEnvInteracts",
+            ((epoch + 1) * cfg.steps_per_epoch) as f64,
+        );
         logger.log_value("Time", elapsed);
         order_columns(&mut logger);
         logger.dump_tabular()?;
@@ -497,13 +636,31 @@ fn trpo_worker(env_fn: &EnvFn, cfg: &TrpoConfig, mut opts: RunOptions, w: Worker
             break;
         }
     }
-    Ok(RunSummary { rows: logger.rows.clone() })
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
 }
 
 /// Spinning Up's column order for TRPO's progress.txt.
 pub const COLUMNS: &[&str] = &[
-    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "EpLen", "AverageVVals", "StdVVals", "MaxVVals",
-    "MinVVals", "TotalEnvInteracts", "LossPi", "LossV", "DeltaLossPi", "DeltaLossV", "KL", "BacktrackIters", "Time",
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "EpLen",
+    "AverageVVals",
+    "StdVVals",
+    "MaxVVals",
+    "MinVVals",
+    "TotalEnvInteracts",
+    "LossPi",
+    "LossV",
+    "DeltaLossPi",
+    "DeltaLossV",
+    "KL",
+    "BacktrackIters",
+    "Time",
 ];
 
 fn order_columns(logger: &mut crate::logx::EpochLogger) {
@@ -521,9 +678,18 @@ mod tests {
     #[test]
     fn hessian_vector_product_matches_dense_fisher() {
         let mut rng = nn::seeded_rng(3);
-        let ac = MlpActorCritic::new(&Space::uniform_box(-1.0, 1.0, 3), &Space::Discrete(3), &[4], Activation::Tanh, &mut rng).unwrap();
+        let ac = MlpActorCritic::new(
+            &Space::uniform_box(-1.0, 1.0, 3),
+            &Space::Discrete(3),
+            &[4],
+            Activation::Tanh,
+            &mut rng,
+        )
+        .unwrap();
         let pi = ac.pi.as_ref();
-        let obs_v: Vec<f32> = (0..15).map(|i| ((i * 37 % 11) as f32 - 5.0) / 4.0).collect();
+        let obs_v: Vec<f32> = (0..15)
+            .map(|i| ((i * 37 % 11) as f32 - 5.0) / 4.0)
+            .collect();
         let obs = Tensor::from_slice(&obs_v, (5, 3), &Device::Cpu).unwrap();
         let old = old_distribution(pi, &obs).unwrap();
         let n = pi.params().numel();
@@ -531,16 +697,26 @@ mod tests {
         // Dense Fisher from per-(s, a) score vectors.
         let mut fisher = vec![0f64; n * n];
         let probs = pi.distribution(&obs).unwrap().params().unwrap();
-        let DistParams::Categorical { logp_all } = probs else { panic!("categorical expected") };
+        let DistParams::Categorical { logp_all } = probs else {
+            panic!("categorical expected")
+        };
         let p = logp_all.exp().unwrap().to_vec2::<f32>().unwrap();
         for s in 0..5 {
             let o = obs.narrow(0, s, 1).unwrap();
             for a in 0..3 {
-                let lp = pi.distribution(&o).unwrap().log_prob(&Tensor::new(&[a as f32], &Device::Cpu).unwrap()).unwrap();
-                let score = pi.params().flat_grad(&lp.sum_all().unwrap().backward().unwrap()).unwrap();
+                let lp = pi
+                    .distribution(&o)
+                    .unwrap()
+                    .log_prob(&Tensor::new(&[a as f32], &Device::Cpu).unwrap())
+                    .unwrap();
+                let score = pi
+                    .params()
+                    .flat_grad(&lp.sum_all().unwrap().backward().unwrap())
+                    .unwrap();
                 for i in 0..n {
                     for j in 0..n {
-                        fisher[i * n + j] += p[s][a] as f64 * score[i] as f64 * score[j] as f64 / 5.0;
+                        fisher[i * n + j] +=
+                            p[s][a] as f64 * score[i] as f64 * score[j] as f64 / 5.0;
                     }
                 }
             }
@@ -554,7 +730,38 @@ mod tests {
             max_err = max_err.max((fv - hv[i] as f64).abs());
             max_val = max_val.max(fv.abs());
         }
-        assert!(max_err < 2e-3 * max_val + 1e-5, "max error {max_err}, max |Fv| {max_val}");
+        assert!(
+            max_err < 2e-3 * max_val + 1e-5,
+            "max error {max_err}, max |Fv| {max_val}"
+        );
+    }
+
+    /// pi_old must stay put while the parameters move: the KL of a Gaussian policy whose
+    /// log_std alone changes is then positive.
+    #[test]
+    fn the_old_distribution_does_not_move_with_the_parameters() {
+        let mut rng = nn::seeded_rng(0);
+        let ac = MlpActorCritic::new(
+            &Space::uniform_box(-1.0, 1.0, 2),
+            &Space::uniform_box(-1.0, 1.0, 1),
+            &[4],
+            Activation::Tanh,
+            &mut rng,
+        )
+        .unwrap();
+        let pi = ac.pi.as_ref();
+        let obs = Tensor::new(&[[0.1f32, -0.3], [0.5, 0.2]], &Device::Cpu).unwrap();
+        let old = old_distribution(pi, &obs).unwrap();
+        let mut theta = pi.params().flat().unwrap();
+        theta[0] += 0.5; // log_std comes first in the Gaussian actor's parameters
+        pi.params().set_flat(&theta).unwrap();
+        let kl = compute_kl(pi, &obs, &old)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
+        // KL between N(0, s^2) and N(0, (s e^0.5)^2) per dimension: 0.5 + (e^-1 - 1) / 2.
+        let want = 0.5 + ((-1f32).exp() - 1.0) / 2.0;
+        assert!((kl - want).abs() < 1e-5, "{kl} vs {want}");
     }
 
     #[test]
@@ -562,6 +769,9 @@ mod tests {
         // A = [[4, 1], [1, 3]], b = [1, 2] -> x = [1/11, 7/11]
         let a = |v: &[f32]| -> Result<Vec<f32>> { Ok(vec![4.0 * v[0] + v[1], v[0] + 3.0 * v[1]]) };
         let x = conjugate_gradient(a, &[1.0, 2.0], 10).unwrap();
-        assert!((x[0] - 1.0 / 11.0).abs() < 1e-5 && (x[1] - 7.0 / 11.0).abs() < 1e-5, "{x:?}");
+        assert!(
+            (x[0] - 1.0 / 11.0).abs() < 1e-5 && (x[1] - 7.0 / 11.0).abs() < 1e-5,
+            "{x:?}"
+        );
     }
 }

@@ -20,10 +20,10 @@ use rand::Rng;
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, Worker,
+    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action,
+    worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
-use crate::nn::{self, Actor, Activation, Adam, MlpActorCritic, MlpCritic};
+use crate::nn::{self, Activation, Actor, Adam, MlpActorCritic, MlpCritic};
 
 /// Hyperparameters, with Spinning Up's defaults.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -45,7 +45,10 @@ pub struct VpgConfig {
 impl Default for VpgConfig {
     fn default() -> Self {
         VpgConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![64, 64], activation: Activation::Tanh },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![64, 64],
+                activation: Activation::Tanh,
+            },
             seed: 0,
             steps_per_epoch: 4000,
             epochs: 50,
@@ -116,10 +119,21 @@ impl VpgBuffer {
     /// delta_t = r_t + gamma V(s_{t+1}) - V(s_t),  A_t = sum_l (gamma lam)^l delta_{t+l},
     /// and the rewards-to-go R_t = sum_l gamma^l r_{t+l} (with last_val appended), V's targets.
     pub fn finish_path(&mut self, last_val: f32) {
-        let rews: Vec<f32> = self.rew[self.path_start..].iter().copied().chain([last_val]).collect();
-        let vals: Vec<f32> = self.val[self.path_start..].iter().copied().chain([last_val]).collect();
-        let deltas: Vec<f32> = (0..rews.len() - 1).map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t]).collect();
-        self.adv.extend(discount_cumsum(&deltas, self.gamma * self.lam));
+        let rews: Vec<f32> = self.rew[self.path_start..]
+            .iter()
+            .copied()
+            .chain([last_val])
+            .collect();
+        let vals: Vec<f32> = self.val[self.path_start..]
+            .iter()
+            .copied()
+            .chain([last_val])
+            .collect();
+        let deltas: Vec<f32> = (0..rews.len() - 1)
+            .map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t])
+            .collect();
+        self.adv
+            .extend(discount_cumsum(&deltas, self.gamma * self.lam));
         let rtg = discount_cumsum(&rews, self.gamma);
         self.ret.extend_from_slice(&rtg[..rtg.len() - 1]);
         self.path_start = self.rew.len();
@@ -137,8 +151,15 @@ impl VpgBuffer {
     /// (Spinning Up's `mpi_statistics_scalar`); empties the buffer.
     pub fn get(&mut self, comm: &dyn Comm) -> Result<VpgBatch> {
         let n = self.len();
-        let (mean, std) = statistics_scalar(comm, &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
-        let adv: Vec<f32> = self.adv.iter().map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32).collect();
+        let (mean, std) = statistics_scalar(
+            comm,
+            &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>(),
+        )?;
+        let adv: Vec<f32> = self
+            .adv
+            .iter()
+            .map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32)
+            .collect();
         let dev = &Device::Cpu;
         // Always [n, act_dim]: a 1-D Box action of shape [n] would broadcast against the mean
         // [n, 1] into [n, n] (Categorical::log_prob flattens its indices, so [n, 1] suits it too).
@@ -150,7 +171,15 @@ impl VpgBuffer {
             adv: Tensor::from_vec(adv, n, dev)?,
             logp_old: Tensor::from_slice(&self.logp, n, dev)?,
         };
-        for v in [&mut self.obs, &mut self.act, &mut self.rew, &mut self.val, &mut self.logp, &mut self.adv, &mut self.ret] {
+        for v in [
+            &mut self.obs,
+            &mut self.act,
+            &mut self.rew,
+            &mut self.val,
+            &mut self.logp,
+            &mut self.adv,
+            &mut self.ret,
+        ] {
             v.clear();
         }
         self.path_start = 0;
@@ -185,13 +214,30 @@ pub fn vpg(env_fn: &EnvFn, cfg: &VpgConfig, opts: RunOptions) -> Result<RunSumma
 }
 
 /// VPG on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming.
-pub fn vpg_exec(env_fn: &EnvFn, cfg: &VpgConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
-    launch("vpg", &serde_json::to_value(cfg)?, env_fn, opts, exec, |w, opts| vpg_worker(env_fn, cfg, opts, w))
+pub fn vpg_exec(
+    env_fn: &EnvFn,
+    cfg: &VpgConfig,
+    opts: RunOptions,
+    exec: &Exec,
+) -> Result<RunSummary> {
+    launch(
+        "vpg",
+        &serde_json::to_value(cfg)?,
+        env_fn,
+        opts,
+        exec,
+        |w, opts| vpg_worker(env_fn, cfg, opts, w),
+    )
 }
 
 /// One worker's VPG. With several workers, each collects `steps_per_epoch / N` steps and the
 /// gradients are averaged before every step, so all keep the same parameters.
-fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) -> Result<RunSummary> {
+fn vpg_worker(
+    env_fn: &EnvFn,
+    cfg: &VpgConfig,
+    mut opts: RunOptions,
+    w: Worker,
+) -> Result<RunSummary> {
     let comm = w.comm;
 
     // Logger (worker 0 alone writes files; a resumed run continues its progress.txt).
@@ -211,18 +257,32 @@ fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) 
     let act_dim = act_space.flat_dim();
 
     // Actor-critic.
-    let ac = MlpActorCritic::new(&obs_space, &act_space, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?;
+    let ac = MlpActorCritic::new(
+        &obs_space,
+        &act_space,
+        &cfg.ac_kwargs.hidden_sizes,
+        cfg.ac_kwargs.activation,
+        &mut rng,
+    )?;
 
     // Sync params across workers.
     sync_params(comm, &ac.params())?;
     if logger.verbose {
-        println!("\nNumber of parameters: \t pi: {}, \t v: {}\n", ac.pi.params().numel(), ac.v.params.numel());
+        println!(
+            "\nNumber of parameters: \t pi: {}, \t v: {}\n",
+            ac.pi.params().numel(),
+            ac.v.params.numel()
+        );
     }
 
     // Experience buffer: each worker collects its share of the epoch.
     let local_steps = cfg.steps_per_epoch / comm.size();
     if local_steps == 0 {
-        anyhow::bail!("vpg: steps_per_epoch ({}) must be at least the number of workers ({})", cfg.steps_per_epoch, comm.size());
+        anyhow::bail!(
+            "vpg: steps_per_epoch ({}) must be at least the number of workers ({})",
+            cfg.steps_per_epoch,
+            comm.size()
+        );
     }
     let mut buf = VpgBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
 
@@ -240,18 +300,39 @@ fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) 
     }
 
     // Saving.
-    let info = ModelInfo { algo: "vpg".into(), env: env.id().to_string(), observation_space: obs_space.clone(), action_space: act_space.clone(), ac_kwargs: cfg.ac_kwargs.clone(), epoch: 0 };
-    let checkpoint = |epochs_done: usize, elapsed: f64, pi_opt: &Adam, vf_opt: &Adam| -> Result<Checkpoint> {
-        let mut ck = Checkpoint::new("vpg", w.env_name(env.as_ref()), comm.size(), epochs_done, cfg.epochs, elapsed, serde_json::to_value(cfg)?);
-        ck.put_params("ac", &ac.params())?;
-        ck.put_adam("pi_optimizer", pi_opt);
-        ck.put_adam("vf_optimizer", vf_opt);
-        Ok(ck)
+    let info = ModelInfo {
+        algo: "vpg".into(),
+        env: env.id().to_string(),
+        observation_space: obs_space.clone(),
+        action_space: act_space.clone(),
+        ac_kwargs: cfg.ac_kwargs.clone(),
+        epoch: 0,
     };
+    let env_name = w.env_name(env.as_ref()).to_string();
+    let checkpoint =
+        |epochs_done: usize, elapsed: f64, pi_opt: &Adam, vf_opt: &Adam| -> Result<Checkpoint> {
+            let mut ck = Checkpoint::new(
+                "vpg",
+                &env_name,
+                comm.size(),
+                epochs_done,
+                cfg.epochs,
+                elapsed,
+                serde_json::to_value(cfg)?,
+            );
+            ck.put_params("ac", &ac.params())?;
+            ck.put_adam("pi_optimizer", pi_opt);
+            ck.put_adam("vf_optimizer", vf_opt);
+            Ok(ck)
+        };
 
     // The update: one policy gradient step, then value-function regression; gradients and
     // logged values are averaged over the workers.
-    let update = |buf: &mut VpgBuffer, pi_opt: &mut Adam, vf_opt: &mut Adam, logger: &mut crate::logx::EpochLogger| -> Result<()> {
+    let update = |buf: &mut VpgBuffer,
+                  pi_opt: &mut Adam,
+                  vf_opt: &mut Adam,
+                  logger: &mut crate::logx::EpochLogger|
+     -> Result<()> {
         let data = buf.get(comm)?;
         let (loss_pi, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data)?;
         let pi_l_old = loss_pi.to_scalar::<f32>()?;
@@ -276,7 +357,10 @@ fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) 
         logger.log_value("LossV", avg(v_l_old)?);
         logger.log_value("KL", avg(pi_info.kl)?);
         logger.log_value("Entropy", avg(pi_info_old.ent)?);
-        logger.log_value("DeltaLossPi", avg(loss_pi_new.to_scalar::<f32>()? - pi_l_old)?);
+        logger.log_value(
+            "DeltaLossPi",
+            avg(loss_pi_new.to_scalar::<f32>()? - pi_l_old)?,
+        );
         logger.log_value("DeltaLossV", avg(loss_v_new - v_l_old)?);
         Ok(())
     };
@@ -311,7 +395,11 @@ fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) 
                     println!("Warning: trajectory cut off by epoch at {ep_len} steps.");
                 }
                 // Bootstrap with V(s_T) unless the episode really ended.
-                let last_val = if s.terminated { 0.0 } else { ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0] };
+                let last_val = if s.terminated {
+                    0.0
+                } else {
+                    ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0]
+                };
                 buf.finish_path(last_val);
                 if terminal {
                     logger.store("EpRet", &[ep_ret]);
@@ -326,13 +414,25 @@ fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) 
 
         // Save the model.
         if (epoch + 1) % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs - 1 {
-            save_model(&logger, &ac.params(), &ModelInfo { epoch, ..info.clone() }, None)?;
+            save_model(
+                &logger,
+                &ac.params(),
+                &ModelInfo {
+                    epoch,
+                    ..info.clone()
+                },
+                None,
+            )?;
         }
 
         // VPG update.
         update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
         if w.check_sync {
-            comm::check_in_sync(comm, &ac.params().flat()?, &format!("vpg parameters after epoch {epoch}"))?;
+            comm::check_in_sync(
+                comm,
+                &ac.params().flat()?,
+                &format!("vpg parameters after epoch {epoch}"),
+            )?;
         }
 
         // Log info about the epoch, with statistics over all workers' data.
@@ -342,7 +442,10 @@ fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) 
         logger.log_tabular("EpRet", true, false);
         logger.log_tabular("EpLen", false, true);
         logger.log_tabular("VVals", true, false);
-        logger.log_value("TotalEnvInteracts", ((epoch + 1) * cfg.steps_per_epoch) as f64);
+        logger.log_value(
+            "TotalEnvInteracts",
+            ((epoch + 1) * cfg.steps_per_epoch) as f64,
+        );
         logger.log_value("Time", elapsed);
         order_columns(&mut logger);
         logger.dump_tabular()?;
@@ -355,13 +458,31 @@ fn vpg_worker(env_fn: &EnvFn, cfg: &VpgConfig, mut opts: RunOptions, w: Worker) 
             break;
         }
     }
-    Ok(RunSummary { rows: logger.rows.clone() })
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
 }
 
 /// Spinning Up's column order for VPG's progress.txt.
 pub const COLUMNS: &[&str] = &[
-    "Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "EpLen", "AverageVVals", "StdVVals", "MaxVVals",
-    "MinVVals", "TotalEnvInteracts", "LossPi", "LossV", "DeltaLossPi", "DeltaLossV", "Entropy", "KL", "Time",
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "EpLen",
+    "AverageVVals",
+    "StdVVals",
+    "MaxVVals",
+    "MinVVals",
+    "TotalEnvInteracts",
+    "LossPi",
+    "LossV",
+    "DeltaLossPi",
+    "DeltaLossV",
+    "Entropy",
+    "KL",
+    "Time",
 ];
 
 fn order_columns(logger: &mut crate::logx::EpochLogger) {

@@ -84,24 +84,65 @@ impl<'de> Deserialize<'de> for Row {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Event {
-    Start { exercise: String, title: String, detail: String },
-    Build { line: String },
-    Section { title: String },
-    Check { name: String, passed: bool, message: String },
-    Info { message: String },
-    Output { line: String },
-    RunStart { run: String, env: String, epochs: usize, columns: Vec<String> },
-    Epoch { run: String, row: Row },
-    Plot { path: String, title: String },
-    Question { id: usize, question: String, choices: Vec<String> },
-    Answer { id: usize, choice: Option<usize>, correct: bool, message: String },
-    Verdict { passed: bool, message: String },
+    Start {
+        exercise: String,
+        title: String,
+        detail: String,
+    },
+    Build {
+        line: String,
+    },
+    Section {
+        title: String,
+    },
+    Check {
+        name: String,
+        passed: bool,
+        message: String,
+    },
+    Info {
+        message: String,
+    },
+    Output {
+        line: String,
+    },
+    RunStart {
+        run: String,
+        env: String,
+        epochs: usize,
+        columns: Vec<String>,
+    },
+    Epoch {
+        run: String,
+        row: Row,
+    },
+    Plot {
+        path: String,
+        title: String,
+    },
+    Question {
+        id: usize,
+        question: String,
+        choices: Vec<String>,
+    },
+    Answer {
+        id: usize,
+        choice: Option<usize>,
+        correct: bool,
+        message: String,
+    },
+    Verdict {
+        passed: bool,
+        message: String,
+    },
 }
 
 impl Event {
     /// The event as one line of JSON (no newline).
     pub fn to_json(&self) -> String {
-        serde_json::to_string(self).unwrap_or_else(|e| format!("{{\"type\":\"info\",\"message\":\"unprintable event: {e}\"}}"))
+        serde_json::to_string(self).unwrap_or_else(|e| {
+            format!("{{\"type\":\"info\",\"message\":\"unprintable event: {e}\"}}")
+        })
     }
 
     /// Parse one line printed by an exercise binary: an event, or `None` for any other text.
@@ -125,7 +166,9 @@ pub struct Reporter {
 
 impl Reporter {
     pub fn new(sink: impl FnMut(&Event) + Send + 'static) -> Reporter {
-        Reporter { sink: Arc::new(Mutex::new(Box::new(sink))) }
+        Reporter {
+            sink: Arc::new(Mutex::new(Box::new(sink))),
+        }
     }
 
     /// Prints every event as one JSON line on stdout (what the exercise binaries do).
@@ -164,16 +207,24 @@ impl Reporter {
     }
 
     pub fn section(&self, title: impl Into<String>) {
-        self.emit(Event::Section { title: title.into() });
+        self.emit(Event::Section {
+            title: title.into(),
+        });
     }
 
     pub fn info(&self, message: impl Into<String>) {
-        self.emit(Event::Info { message: message.into() });
+        self.emit(Event::Info {
+            message: message.into(),
+        });
     }
 
     /// Report one check; returns `passed` so callers can write `ok &= r.check(...)`.
     pub fn check(&self, name: impl Into<String>, passed: bool, message: impl Into<String>) -> bool {
-        self.emit(Event::Check { name: name.into(), passed, message: message.into() });
+        self.emit(Event::Check {
+            name: name.into(),
+            passed,
+            message: message.into(),
+        });
         passed
     }
 
@@ -196,11 +247,17 @@ pub struct Outcome {
 
 impl Outcome {
     pub fn pass(message: impl Into<String>) -> Outcome {
-        Outcome { passed: true, message: message.into() }
+        Outcome {
+            passed: true,
+            message: message.into(),
+        }
     }
 
     pub fn fail(message: impl Into<String>) -> Outcome {
-        Outcome { passed: false, message: message.into() }
+        Outcome {
+            passed: false,
+            message: message.into(),
+        }
     }
 }
 
@@ -211,12 +268,39 @@ mod tests {
     #[test]
     fn events_round_trip_through_json() {
         let events = vec![
-            Event::Start { exercise: "1.1".into(), title: "t".into(), detail: "d".into() },
-            Event::Check { name: "shape".into(), passed: false, message: "[4, 1]".into() },
-            Event::Epoch { run: "r".into(), row: Row(vec![("Epoch".into(), 0.0), ("AverageEpRet".into(), f64::NAN), ("Time".into(), 1.5)]) },
-            Event::Question { id: 0, question: "q".into(), choices: vec!["a".into(), "b".into()] },
-            Event::Answer { id: 0, choice: None, correct: false, message: "no answer".into() },
-            Event::Verdict { passed: true, message: "PASSED".into() },
+            Event::Start {
+                exercise: "1.1".into(),
+                title: "t".into(),
+                detail: "d".into(),
+            },
+            Event::Check {
+                name: "shape".into(),
+                passed: false,
+                message: "[4, 1]".into(),
+            },
+            Event::Epoch {
+                run: "r".into(),
+                row: Row(vec![
+                    ("Epoch".into(), 0.0),
+                    ("AverageEpRet".into(), f64::NAN),
+                    ("Time".into(), 1.5),
+                ]),
+            },
+            Event::Question {
+                id: 0,
+                question: "q".into(),
+                choices: vec!["a".into(), "b".into()],
+            },
+            Event::Answer {
+                id: 0,
+                choice: None,
+                correct: false,
+                message: "no answer".into(),
+            },
+            Event::Verdict {
+                passed: true,
+                message: "PASSED".into(),
+            },
         ];
         for e in events {
             let line = e.to_json();
@@ -225,7 +309,10 @@ mod tests {
             match (&e, &back) {
                 (Event::Epoch { row: a, .. }, Event::Epoch { row: b, .. }) => {
                     // NaN != NaN: compare the keys and the finite values.
-                    assert_eq!(a.0.iter().map(|(k, _)| k).collect::<Vec<_>>(), b.0.iter().map(|(k, _)| k).collect::<Vec<_>>());
+                    assert_eq!(
+                        a.0.iter().map(|(k, _)| k).collect::<Vec<_>>(),
+                        b.0.iter().map(|(k, _)| k).collect::<Vec<_>>()
+                    );
                     assert!(b.get("AverageEpRet").is_some_and(f64::is_nan));
                     assert_eq!(b.get("Time"), Some(1.5));
                 }
@@ -236,10 +323,16 @@ mod tests {
 
     #[test]
     fn json_uses_a_type_tag_and_keeps_row_order() {
-        let e = Event::Epoch { run: "x".into(), row: Row(vec![("Epoch".into(), 3.0), ("AverageEpRet".into(), 2.0)]) };
+        let e = Event::Epoch {
+            run: "x".into(),
+            row: Row(vec![("Epoch".into(), 3.0), ("AverageEpRet".into(), 2.0)]),
+        };
         let j = e.to_json();
         assert!(j.starts_with(r#"{"type":"epoch""#), "{j}");
-        assert!(j.find("Epoch\"").unwrap_or(0) < j.find("AverageEpRet").unwrap_or(0), "{j}");
+        assert!(
+            j.find("Epoch\"").unwrap_or(0) < j.find("AverageEpRet").unwrap_or(0),
+            "{j}"
+        );
         assert_eq!(Event::parse("   Compiling foo"), None);
     }
 
@@ -247,7 +340,9 @@ mod tests {
     fn collecting_reporter_keeps_events_from_clones() {
         let (r, events) = Reporter::collecting();
         let r2 = r.clone();
-        std::thread::spawn(move || r2.info("from a thread")).join().unwrap();
+        std::thread::spawn(move || r2.info("from a thread"))
+            .join()
+            .unwrap();
         assert!(r.check("c", true, ""));
         assert_eq!(events.lock().unwrap().len(), 2);
     }

@@ -48,27 +48,55 @@ impl Case {
     /// the distribution itself and some rows up to 4 standard deviations away.
     pub fn random(batch: usize, dim: usize, per_row: bool, rng: &mut impl Rng) -> Case {
         let n_ls = if per_row { batch * dim } else { dim };
-        let mu: Vec<f32> = (0..batch * dim).map(|_| rng.random_range(-10.0..10.0)).collect();
+        let mu: Vec<f32> = (0..batch * dim)
+            .map(|_| rng.random_range(-10.0..10.0))
+            .collect();
         let log_std: Vec<f32> = (0..n_ls).map(|_| rng.random_range(-5.0..2.0)).collect();
         let mut x = Vec::with_capacity(batch * dim);
         for i in 0..batch {
             let far = rng.random_bool(0.1);
             for j in 0..dim {
-                let z: f32 = if far { rng.random_range(-4.0..4.0) } else { StandardNormal.sample(rng) };
-                let ls = if per_row { log_std[i * dim + j] } else { log_std[j] };
+                let z: f32 = if far {
+                    rng.random_range(-4.0..4.0)
+                } else {
+                    StandardNormal.sample(rng)
+                };
+                let ls = if per_row {
+                    log_std[i * dim + j]
+                } else {
+                    log_std[j]
+                };
                 x.push(mu[i * dim + j] + ls.exp() * z);
             }
         }
-        Case { batch, dim, per_row, x, mu, log_std }
+        Case {
+            batch,
+            dim,
+            per_row,
+            x,
+            mu,
+            log_std,
+        }
     }
 
     pub fn name(&self) -> String {
-        let ls = if self.per_row { "[batch, dim]" } else { "[dim]" };
-        format!("batch {} x dim {}, log_std of shape {ls}", self.batch, self.dim)
+        let ls = if self.per_row {
+            "[batch, dim]"
+        } else {
+            "[dim]"
+        };
+        format!(
+            "batch {} x dim {}, log_std of shape {ls}",
+            self.batch, self.dim
+        )
     }
 
     fn ls(&self, i: usize, j: usize) -> f64 {
-        (if self.per_row { self.log_std[i * self.dim + j] } else { self.log_std[j] }) as f64
+        (if self.per_row {
+            self.log_std[i * self.dim + j]
+        } else {
+            self.log_std[j]
+        }) as f64
     }
 
     fn at(&self, v: &[f32], i: usize, j: usize) -> f64 {
@@ -91,7 +119,16 @@ impl Case {
     /// Per row: the sum over dimensions of `term(x - mu, log_std)`, in f64.
     fn row_sums(&self, term: impl Fn(f64, f64) -> f64) -> Vec<f64> {
         (0..self.batch)
-            .map(|i| (0..self.dim).map(|j| term(self.at(&self.x, i, j) - self.at(&self.mu, i, j), self.ls(i, j))).sum())
+            .map(|i| {
+                (0..self.dim)
+                    .map(|j| {
+                        term(
+                            self.at(&self.x, i, j) - self.at(&self.mu, i, j),
+                            self.ls(i, j),
+                        )
+                    })
+                    .sum()
+            })
             .collect()
     }
 
@@ -99,7 +136,11 @@ impl Case {
     pub fn reference(&self) -> (Vec<f64>, Vec<f64>) {
         let want = self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls + LOG_2PI));
         let mags = self.row_sums(|d, ls| 0.5 * (d / ls.exp()).powi(2) + ls.abs() + 0.5 * LOG_2PI);
-        let scale = want.iter().zip(&mags).map(|(w, m)| w.abs().max(*m)).collect();
+        let scale = want
+            .iter()
+            .zip(&mags)
+            .map(|(w, m)| w.abs().max(*m))
+            .collect();
         (want, scale)
     }
 
@@ -108,22 +149,61 @@ impl Case {
         let k = self.dim as f64;
         let correct = |d: f64, ls: f64| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls + LOG_2PI);
         let mut out = vec![
-            (Mistake::NoConstant, self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls))),
-            (Mistake::ConstantOnce, self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls)).iter().map(|v| v - 0.5 * LOG_2PI).collect()),
-            (Mistake::DividedByLogStd, self.row_sums(|d, ls| -0.5 * ((d / ls).powi(2) + 2.0 * ls + LOG_2PI))),
-            (Mistake::StdInLogTerm, self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls.exp() + LOG_2PI))),
-            (Mistake::StdNotSquared, self.row_sums(|d, ls| -0.5 * (d * d / ls.exp() + 2.0 * ls + LOG_2PI))),
-            (Mistake::NotDividedBySigma, self.row_sums(|d, ls| -0.5 * (d * d + 2.0 * ls + LOG_2PI))),
-            (Mistake::LogTermFactor2, self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + ls + LOG_2PI))),
-            (Mistake::LogTermNoHalf, self.row_sums(|d, ls| -0.5 * (d / ls.exp()).powi(2) - 2.0 * ls - 0.5 * LOG_2PI)),
+            (
+                Mistake::NoConstant,
+                self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls)),
+            ),
+            (
+                Mistake::ConstantOnce,
+                self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls))
+                    .iter()
+                    .map(|v| v - 0.5 * LOG_2PI)
+                    .collect(),
+            ),
+            (
+                Mistake::DividedByLogStd,
+                self.row_sums(|d, ls| -0.5 * ((d / ls).powi(2) + 2.0 * ls + LOG_2PI)),
+            ),
+            (
+                Mistake::StdInLogTerm,
+                self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls.exp() + LOG_2PI)),
+            ),
+            (
+                Mistake::StdNotSquared,
+                self.row_sums(|d, ls| -0.5 * (d * d / ls.exp() + 2.0 * ls + LOG_2PI)),
+            ),
+            (
+                Mistake::NotDividedBySigma,
+                self.row_sums(|d, ls| -0.5 * (d * d + 2.0 * ls + LOG_2PI)),
+            ),
+            (
+                Mistake::LogTermFactor2,
+                self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + ls + LOG_2PI)),
+            ),
+            (
+                Mistake::LogTermNoHalf,
+                self.row_sums(|d, ls| -0.5 * (d / ls.exp()).powi(2) - 2.0 * ls - 0.5 * LOG_2PI),
+            ),
             (Mistake::SignFlipped, self.row_sums(|d, ls| -correct(d, ls))),
-            (Mistake::MeanOverDims, self.row_sums(correct).iter().map(|v| v / k).collect()),
+            (
+                Mistake::MeanOverDims,
+                self.row_sums(correct).iter().map(|v| v / k).collect(),
+            ),
         ];
         // Summing over the batch instead of the dimensions gives one number per dimension; it
         // has the right shape only when batch == dim.
         if self.batch == self.dim {
             let by_dim: Vec<f64> = (0..self.dim)
-                .map(|j| (0..self.batch).map(|i| correct(self.at(&self.x, i, j) - self.at(&self.mu, i, j), self.ls(i, j))).sum())
+                .map(|j| {
+                    (0..self.batch)
+                        .map(|i| {
+                            correct(
+                                self.at(&self.x, i, j) - self.at(&self.mu, i, j),
+                                self.ls(i, j),
+                            )
+                        })
+                        .sum()
+                })
                 .collect();
             out.push((Mistake::WrongAxis, by_dim));
         }
@@ -189,10 +269,19 @@ fn shape_mistake(case: &Case, dims: &[usize]) -> Option<Mistake> {
 /// about the first failure is easy to read.
 pub fn cases(seed: u64) -> Vec<Case> {
     let mut rng = crate::nn::seeded_rng(seed.wrapping_mul(0x9E37_79B9).wrapping_add(11));
-    [(4, 2, false), (1, 1, false), (16, 3, true), (7, 7, false), (64, 6, true), (256, 10, false), (12, 12, true), (1000, 4, true)]
-        .into_iter()
-        .map(|(b, d, per_row)| Case::random(b, d, per_row, &mut rng))
-        .collect()
+    [
+        (4, 2, false),
+        (1, 1, false),
+        (16, 3, true),
+        (7, 7, false),
+        (64, 6, true),
+        (256, 10, false),
+        (12, 12, true),
+        (1000, 4, true),
+    ]
+    .into_iter()
+    .map(|(b, d, per_row)| Case::random(b, d, per_row, &mut rng))
+    .collect()
 }
 
 /// What one case found.
@@ -221,28 +310,42 @@ where
             Some(m) => m.message().to_string(),
             None => "the result must have one number per row of x.".to_string(),
         };
-        return CaseResult::Failed(format!("the result has shape {}, expected {}: {why}", shape_str(&dims), shape_str(&want_shape)));
+        return CaseResult::Failed(format!(
+            "the result has shape {}, expected {}: {why}",
+            shape_str(&dims),
+            shape_str(&want_shape)
+        ));
     }
     let got = match report::values(&out) {
         Ok(v) => v,
         Err(e) => return CaseResult::Failed(format!("cannot read the result as numbers: {e}")),
     };
     let (want, scale) = case.reference();
-    let bad: Vec<usize> = (0..case.batch).filter(|&i| !report::close(got[i], want[i], 0.0, ATOL + RTOL * scale[i])).collect();
+    let bad: Vec<usize> = (0..case.batch)
+        .filter(|&i| !report::close(got[i], want[i], 0.0, ATOL + RTOL * scale[i]))
+        .collect();
     if bad.is_empty() {
         return CaseResult::Ok;
     }
     let mut msg = String::new();
-    let named = case.mistakes().into_iter().find(|(_, v)| v.len() == got.len() && (0..got.len()).all(|i| report::close(got[i], v[i], 1e-4, 1e-4 * (1.0 + scale[i]))));
+    let named = case.mistakes().into_iter().find(|(_, v)| {
+        v.len() == got.len()
+            && (0..got.len()).all(|i| report::close(got[i], v[i], 1e-4, 1e-4 * (1.0 + scale[i])))
+    });
     match named {
         Some((m, _)) => msg.push_str(&format!("Looks like {}\n", m.message())),
         None if got.iter().all(|v| *v == 0.0) => msg.push_str("Every value is 0: is the function still the stub? Replace the placeholder under YOUR CODE HERE.\n"),
         None if got.iter().any(|v| !v.is_finite()) => msg.push_str("Some values are NaN or infinite: look for a log of a negative number, or a division by zero.\n"),
         None => {}
     }
-    msg.push_str(&format!("{} of {} rows differ. The first ones:", bad.len(), case.batch));
+    msg.push_str(&format!(
+        "{} of {} rows differ. The first ones:",
+        bad.len(),
+        case.batch
+    ));
     for &i in bad.iter().take(3) {
-        let row = |v: &[f32]| -> Vec<f64> { (0..case.dim).map(|j| v[i * case.dim + j] as f64).collect() };
+        let row =
+            |v: &[f32]| -> Vec<f64> { (0..case.dim).map(|j| v[i * case.dim + j] as f64).collect() };
         let ls: Vec<f64> = (0..case.dim).map(|j| case.ls(i, j)).collect();
         msg.push_str(&format!(
             "\n  row {i}: x = {}, mu = {}, log_std = {}\n          expected {}, got {}",
@@ -265,12 +368,16 @@ where
     let (x, mu, ls) = case.tensors().map_err(|e| e.to_string())?;
     let mu = Var::from_tensor(&mu).map_err(|e| e.to_string())?;
     let ls = Var::from_tensor(&ls).map_err(|e| e.to_string())?;
-    let out = report::call(|| f(&x, mu.as_tensor(), ls.as_tensor())).map_err(|m| format!("gaussian_likelihood {m}"))?;
+    let out = report::call(|| f(&x, mu.as_tensor(), ls.as_tensor()))
+        .map_err(|m| format!("gaussian_likelihood {m}"))?;
     let grads = report::call(|| out.sum_all()?.backward())?;
     let (Some(g_mu), Some(g_ls)) = (grads.get(mu.as_tensor()), grads.get(ls.as_tensor())) else {
         return Err("no gradient reaches mu or log_std: the result must be computed with tensor operations all the way (going through a Vec and back cuts the gradient), otherwise PPO cannot learn from it".into());
     };
-    let (g_mu, g_ls) = (report::values(g_mu).map_err(|e| e.to_string())?, report::values(g_ls).map_err(|e| e.to_string())?);
+    let (g_mu, g_ls) = (
+        report::values(g_mu).map_err(|e| e.to_string())?,
+        report::values(g_ls).map_err(|e| e.to_string())?,
+    );
     for i in 0..case.batch {
         for j in 0..case.dim {
             let sigma = case.ls(i, j).exp();
@@ -278,14 +385,32 @@ where
             let want_mu = z / sigma;
             let got_mu = g_mu[i * case.dim + j];
             if !report::close(got_mu, want_mu, 1e-3, 1e-3) {
-                return Err(format!("the gradient with respect to mu[{i}][{j}] is {}, expected {}", format_num(got_mu), format_num(want_mu)));
+                return Err(format!(
+                    "the gradient with respect to mu[{i}][{j}] is {}, expected {}",
+                    format_num(got_mu),
+                    format_num(want_mu)
+                ));
             }
         }
     }
-    let want_ls: f64 = (0..case.batch).map(|i| (0..case.dim).map(|j| ((case.at(&case.x, i, j) - case.at(&case.mu, i, j)) / case.ls(i, j).exp()).powi(2) - 1.0).sum::<f64>()).sum();
+    let want_ls: f64 = (0..case.batch)
+        .map(|i| {
+            (0..case.dim)
+                .map(|j| {
+                    ((case.at(&case.x, i, j) - case.at(&case.mu, i, j)) / case.ls(i, j).exp())
+                        .powi(2)
+                        - 1.0
+                })
+                .sum::<f64>()
+        })
+        .sum();
     let got_ls: f64 = g_ls.iter().sum();
     if !report::close(got_ls, want_ls, 1e-3, 1e-3) {
-        return Err(format!("the gradients with respect to log_std sum to {}, expected {}", format_num(got_ls), format_num(want_ls)));
+        return Err(format!(
+            "the gradients with respect to log_std sum to {}, expected {}",
+            format_num(got_ls),
+            format_num(want_ls)
+        ));
     }
     Ok(())
 }
@@ -317,7 +442,10 @@ where
     }
     if failed > 0 {
         let head = first.unwrap_or_default();
-        return Outcome::fail(format!("{failed} of {} batches differ from the reference. {head}", cases.len()));
+        return Outcome::fail(format!(
+            "{failed} of {} batches differ from the reference. {head}",
+            cases.len()
+        ));
     }
     r.section("Gradients");
     match check_gradients(f, &cases[0]) {
@@ -344,8 +472,19 @@ mod tests {
     fn the_reference_passes_on_several_seeds() {
         for seed in 0..4 {
             let (r, events) = Reporter::collecting();
-            let out = grade(&reference, &Request { seed, ..Default::default() }, &r);
-            assert!(out.passed, "seed {seed}: {out:?}\n{:?}", events.lock().unwrap());
+            let out = grade(
+                &reference,
+                &Request {
+                    seed,
+                    ..Default::default()
+                },
+                &r,
+            );
+            assert!(
+                out.passed,
+                "seed {seed}: {out:?}\n{:?}",
+                events.lock().unwrap()
+            );
         }
     }
 
@@ -356,7 +495,11 @@ mod tests {
             let got = report::values(&reference(&x, &mu, &ls).unwrap()).unwrap();
             let (want, scale) = case.reference();
             for i in 0..case.batch {
-                assert!((got[i] - want[i]).abs() <= ATOL + RTOL * scale[i], "{}: row {i}", case.name());
+                assert!(
+                    (got[i] - want[i]).abs() <= ATOL + RTOL * scale[i],
+                    "{}: row {i}",
+                    case.name()
+                );
             }
         }
     }
@@ -366,7 +509,8 @@ mod tests {
         for case in cases(0).iter().filter(|c| c.batch > 1) {
             let (want, scale) = case.reference();
             for (m, v) in case.mistakes() {
-                let same = (0..case.batch).all(|i| report::close(v[i], want[i], 1e-4, 1e-4 * (1.0 + scale[i])));
+                let same = (0..case.batch)
+                    .all(|i| report::close(v[i], want[i], 1e-4, 1e-4 * (1.0 + scale[i])));
                 assert!(!same, "{m:?} is indistinguishable on {}", case.name());
             }
         }

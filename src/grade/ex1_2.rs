@@ -27,7 +27,15 @@ pub const BAR: f64 = 500.0;
 pub const MAX_RETURN: f64 = 1000.0;
 
 /// The columns of the live epoch table.
-const COLUMNS: &[&str] = &["Epoch", "AverageEpRet", "MaxEpRet", "EpLen", "Entropy", "KL", "Time"];
+const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "MaxEpRet",
+    "EpLen",
+    "Entropy",
+    "KL",
+    "Time",
+];
 
 /// The exercise binary's `main`: grade the learner's `mlp`, `DiagonalGaussian::new` and
 /// `MlpGaussianActor::new`, and exit.
@@ -36,7 +44,14 @@ where
     M: Module,
     D: Distribution,
     A: Actor + 'static,
-    FM: Fn(&mut ParamSet, &str, &[usize], Activation, Activation, &mut SeededRng) -> candle_core::Result<M>,
+    FM: Fn(
+        &mut ParamSet,
+        &str,
+        &[usize],
+        Activation,
+        Activation,
+        &mut SeededRng,
+    ) -> candle_core::Result<M>,
     FD: Fn(Tensor, Tensor) -> D,
     FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A> + 'static,
 {
@@ -63,7 +78,12 @@ pub fn default_env(req: &Request) -> String {
 /// y = x W + b through `ps`'s parameters taken as (weight [in, out], bias [out]) pairs, with
 /// `hidden` between layers and `out` after the last. `None` if the parameters are not laid out
 /// that way.
-fn manual_forward(ps: &ParamSet, x: &Tensor, hidden: Activation, out: Activation) -> Option<Tensor> {
+fn manual_forward(
+    ps: &ParamSet,
+    x: &Tensor,
+    hidden: Activation,
+    out: Activation,
+) -> Option<Tensor> {
     let vars = ps.vars();
     if vars.is_empty() || vars.len() % 2 != 0 {
         return None;
@@ -72,37 +92,67 @@ fn manual_forward(ps: &ParamSet, x: &Tensor, hidden: Activation, out: Activation
     let mut h = x.clone();
     for (j, pair) in vars.chunks(2).enumerate() {
         let (w, b) = (pair[0].as_tensor(), pair[1].as_tensor());
-        if w.rank() != 2 || b.rank() != 1 || w.dims()[1] != b.dims()[0] || h.dims().last() != Some(&w.dims()[0]) {
+        if w.rank() != 2
+            || b.rank() != 1
+            || w.dims()[1] != b.dims()[0]
+            || h.dims().last() != Some(&w.dims()[0])
+        {
             return None;
         }
         h = h.matmul(w).ok()?.broadcast_add(b).ok()?;
-        h = if j + 1 < n { hidden.apply(&h).ok()? } else { out.apply(&h).ok()? };
+        h = if j + 1 < n {
+            hidden.apply(&h).ok()?
+        } else {
+            out.apply(&h).ok()?
+        };
     }
     Some(h)
 }
 
 fn same(a: &Tensor, b: &Tensor) -> bool {
     match (report::values(a), report::values(b)) {
-        (Ok(x), Ok(y)) => x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| report::close(*p, *q, 1e-4, 1e-5)),
+        (Ok(x), Ok(y)) => {
+            x.len() == y.len()
+                && x.iter()
+                    .zip(&y)
+                    .all(|(p, q)| report::close(*p, *q, 1e-4, 1e-5))
+        }
         _ => false,
     }
 }
 
 /// One call of the learner's `mlp`, checked. Returns an error message or nothing.
-fn check_mlp_case<M, FM>(mlp: &FM, sizes: &[usize], hidden: Activation, out_act: Activation, seed: u64) -> Result<(), String>
+fn check_mlp_case<M, FM>(
+    mlp: &FM,
+    sizes: &[usize],
+    hidden: Activation,
+    out_act: Activation,
+    seed: u64,
+) -> Result<(), String>
 where
     M: Module,
-    FM: Fn(&mut ParamSet, &str, &[usize], Activation, Activation, &mut SeededRng) -> candle_core::Result<M>,
+    FM: Fn(
+        &mut ParamSet,
+        &str,
+        &[usize],
+        Activation,
+        Activation,
+        &mut SeededRng,
+    ) -> candle_core::Result<M>,
 {
     let mut ps = ParamSet::new();
     let mut rng = crate::nn::seeded_rng(seed);
-    let net = report::call(|| mlp(&mut ps, "net", sizes, hidden, out_act, &mut rng)).map_err(|m| format!("mlp {m}"))?;
+    let net = report::call(|| mlp(&mut ps, "net", sizes, hidden, out_act, &mut rng))
+        .map_err(|m| format!("mlp {m}"))?;
     let want_numel: usize = sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
     if ps.numel() == 0 {
         return Err("no parameters were registered in `params`: create each layer with `Linear::new(params, ...)` so the optimizer can find its weights".into());
     }
     if ps.numel() != want_numel {
-        let layers: Vec<String> = sizes.windows(2).map(|w| format!("{}x{} + {}", w[0], w[1], w[1])).collect();
+        let layers: Vec<String> = sizes
+            .windows(2)
+            .map(|w| format!("{}x{} + {}", w[0], w[1], w[1]))
+            .collect();
         return Err(format!(
             "the network has {} parameters, expected {want_numel} (one Linear layer per pair of neighbouring sizes: {}). Its parameters: {}",
             ps.numel(),
@@ -112,12 +162,19 @@ where
     }
     // Inputs large enough that tanh saturates somewhere, so missing activations show.
     let batch = 5;
-    let xs: Vec<f32> = (0..batch * sizes[0]).map(|i| ((i * 7919 % 23) as f32 - 11.0) * 0.6).collect();
+    let xs: Vec<f32> = (0..batch * sizes[0])
+        .map(|i| ((i * 7919 % 23) as f32 - 11.0) * 0.6)
+        .collect();
     let x = Tensor::from_vec(xs, (batch, sizes[0]), &Device::Cpu).map_err(|e| e.to_string())?;
     let y = report::call(|| net.forward(&x)).map_err(|m| format!("forward {m}"))?;
     let want_shape = [batch, sizes[sizes.len() - 1]];
     if y.dims() != want_shape {
-        return Err(format!("forward on a batch of shape {} returned shape {}, expected {}", shape_str(x.dims()), shape_str(y.dims()), shape_str(&want_shape)));
+        return Err(format!(
+            "forward on a batch of shape {} returned shape {}, expected {}",
+            shape_str(x.dims()),
+            shape_str(y.dims()),
+            shape_str(&want_shape)
+        ));
     }
     if let Some(want) = manual_forward(&ps, &x, hidden, out_act) {
         if !same(&y, &want) {
@@ -133,7 +190,9 @@ where
                 if (h, o) != (hidden, out_act) {
                     if let Some(v) = manual_forward(&ps, &x, h, o) {
                         if same(&y, &v) {
-                            return Err(format!("the output does not match x W + b layer by layer: {msg}"));
+                            return Err(format!(
+                                "the output does not match x W + b layer by layer: {msg}"
+                            ));
                         }
                     }
                 }
@@ -145,7 +204,9 @@ where
     let grads = report::call(|| y.sum_all()?.backward())?;
     for (n, v) in ps.names().iter().zip(ps.vars()) {
         if grads.get(v.as_tensor()).is_none() {
-            return Err(format!("parameter '{n}' gets no gradient from the output: is it used in forward?"));
+            return Err(format!(
+                "parameter '{n}' gets no gradient from the output: is it used in forward?"
+            ));
         }
     }
     Ok(())
@@ -164,7 +225,9 @@ where
     let mu_row = [1.0f32, -2.0];
     let ls = [-0.5f32, 0.3];
     let dev = &Device::Cpu;
-    let mu = Tensor::from_slice(&mu_row, (1, 2), dev).and_then(|t| t.broadcast_as((n, 2))?.contiguous()).map_err(|e| e.to_string())?;
+    let mu = Tensor::from_slice(&mu_row, (1, 2), dev)
+        .and_then(|t| t.broadcast_as((n, 2))?.contiguous())
+        .map_err(|e| e.to_string())?;
     let log_std = Tensor::from_slice(&ls, 2, dev).map_err(|e| e.to_string())?;
     let dist = report::guard(|| gaussian(mu.clone(), log_std.clone()))?;
     let mut rng = crate::nn::seeded_rng(seed);
@@ -188,7 +251,11 @@ where
                 ((2.0 * ls[j] as f64).exp(), "the noise was scaled by the variance exp(2 log_std); scale it by the standard deviation exp(log_std)"),
                 (1.0, "the noise is not scaled: multiply z by the standard deviation exp(log_std)"),
             ];
-            let why = named.iter().find(|(s, _)| rel(std, *s) < 0.04).map(|(_, m)| *m).unwrap_or("the spread must be exp(log_std)");
+            let why = named
+                .iter()
+                .find(|(s, _)| rel(std, *s) < 0.04)
+                .map(|(_, m)| *m)
+                .unwrap_or("the spread must be exp(log_std)");
             return Err(format!(
                 "in dimension {j} (log_std {}), the samples have standard deviation {}, expected {}: {why}",
                 ls[j],
@@ -215,13 +282,20 @@ where
 // The actor
 // ---------------------------------------------------------------------------------------------
 
-fn check_actor<A, FA>(actor: &FA, obs_dim: usize, act_dim: usize, hidden: &[usize], seed: u64) -> Result<(), String>
+fn check_actor<A, FA>(
+    actor: &FA,
+    obs_dim: usize,
+    act_dim: usize,
+    hidden: &[usize],
+    seed: u64,
+) -> Result<(), String>
 where
     A: Actor,
     FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A>,
 {
     let mut rng = crate::nn::seeded_rng(seed);
-    let pi = report::call(|| actor(obs_dim, act_dim, hidden, Activation::Tanh, &mut rng)).map_err(|m| format!("MlpGaussianActor::new {m}"))?;
+    let pi = report::call(|| actor(obs_dim, act_dim, hidden, Activation::Tanh, &mut rng))
+        .map_err(|m| format!("MlpGaussianActor::new {m}"))?;
     let sizes = [&[obs_dim][..], hidden, &[act_dim]].concat();
     let net_numel: usize = sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
     let want = net_numel + act_dim;
@@ -236,10 +310,15 @@ where
         } else {
             format!("expected the mean network {sizes:?} ({net_numel} values) plus log_std ({act_dim} values)")
         };
-        return Err(format!("the actor has {} trainable values, expected {want}: {why}", ps.numel()));
+        return Err(format!(
+            "the actor has {} trainable values, expected {want}: {why}",
+            ps.numel()
+        ));
     }
     let batch = 6;
-    let obs: Vec<f32> = (0..batch * obs_dim).map(|i| ((i * 31 % 17) as f32 - 8.0) * 0.25).collect();
+    let obs: Vec<f32> = (0..batch * obs_dim)
+        .map(|i| ((i * 31 % 17) as f32 - 8.0) * 0.25)
+        .collect();
     let obs = Tensor::from_vec(obs, (batch, obs_dim), &Device::Cpu).map_err(|e| e.to_string())?;
     let dist = report::call(|| pi.distribution(&obs)).map_err(|m| format!("distribution {m}"))?;
     let Some(DistParams::Gaussian { mu, log_std }) = dist.params() else {
@@ -262,11 +341,17 @@ where
     let mut rng = crate::nn::seeded_rng(seed + 1);
     let a = report::call(|| dist.sample(&mut rng)).map_err(|m| format!("sample {m}"))?;
     if a.dims() != [batch, act_dim] {
-        return Err(format!("the actor's sample has shape {}, expected [{batch}, {act_dim}]", shape_str(a.dims())));
+        return Err(format!(
+            "the actor's sample has shape {}, expected [{batch}, {act_dim}]",
+            shape_str(a.dims())
+        ));
     }
     let logp = report::call(|| dist.log_prob(&a)).map_err(|m| format!("log_prob {m}"))?;
     if logp.dims() != [batch] {
-        return Err(format!("log_prob of the sampled actions has shape {}, expected [{batch}]", shape_str(logp.dims())));
+        return Err(format!(
+            "log_prob of the sampled actions has shape {}, expected [{batch}]",
+            shape_str(logp.dims())
+        ));
     }
     let grads = report::call(|| logp.sum_all()?.backward())?;
     for (n, v) in ps.names().iter().zip(ps.vars()) {
@@ -282,20 +367,48 @@ where
 // ---------------------------------------------------------------------------------------------
 
 /// Grade the learner's three pieces; `actor` is then trained by PPO unless `req.quick`.
-pub fn grade<M, D, A, FM, FD, FA>(mlp: &FM, gaussian: &FD, actor: FA, req: &Request, r: &Reporter) -> Outcome
+pub fn grade<M, D, A, FM, FD, FA>(
+    mlp: &FM,
+    gaussian: &FD,
+    actor: FA,
+    req: &Request,
+    r: &Reporter,
+) -> Outcome
 where
     M: Module,
     D: Distribution,
     A: Actor + 'static,
-    FM: Fn(&mut ParamSet, &str, &[usize], Activation, Activation, &mut SeededRng) -> candle_core::Result<M>,
+    FM: Fn(
+        &mut ParamSet,
+        &str,
+        &[usize],
+        Activation,
+        Activation,
+        &mut SeededRng,
+    ) -> candle_core::Result<M>,
     FD: Fn(Tensor, Tensor) -> D,
     FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A> + 'static,
 {
     r.section("Quick checks of the pieces");
     let mlp_cases: [(&[usize], Activation, Activation, &str); 3] = [
-        (&[3, 16, 8, 2], Activation::Tanh, Activation::Identity, "mlp([3, 16, 8, 2], tanh, identity)"),
-        (&[4, 10, 3], Activation::Relu, Activation::Tanh, "mlp([4, 10, 3], relu, tanh)"),
-        (&[2, 5], Activation::Tanh, Activation::Identity, "mlp([2, 5]): one layer, no hidden"),
+        (
+            &[3, 16, 8, 2],
+            Activation::Tanh,
+            Activation::Identity,
+            "mlp([3, 16, 8, 2], tanh, identity)",
+        ),
+        (
+            &[4, 10, 3],
+            Activation::Relu,
+            Activation::Tanh,
+            "mlp([4, 10, 3], relu, tanh)",
+        ),
+        (
+            &[2, 5],
+            Activation::Tanh,
+            Activation::Identity,
+            "mlp([2, 5]): one layer, no hidden",
+        ),
     ];
     for (i, (sizes, h, o, name)) in mlp_cases.iter().enumerate() {
         if let Err(msg) = check_mlp_case(mlp, sizes, *h, *o, req.seed + i as u64) {
@@ -322,7 +435,10 @@ where
             r.fail(&name, msg.clone());
             return Outcome::fail(format!("the actor: {msg}"));
         }
-        r.pass(name, "parameters registered, log_std starts at -0.5, gradients flow");
+        r.pass(
+            name,
+            "parameters registered, log_std starts at -0.5, gradients flow",
+        );
     }
     if req.quick {
         return Outcome::pass("the quick checks pass (the learning run was skipped)");
@@ -337,7 +453,9 @@ where
     FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A> + 'static,
 {
     let env_name = default_env(req);
-    r.section(format!("Training PPO with your actor: {EPOCHS} epochs x {STEPS_PER_EPOCH} steps on {env_name}"));
+    r.section(format!(
+        "Training PPO with your actor: {EPOCHS} epochs x {STEPS_PER_EPOCH} steps on {env_name}"
+    ));
     r.info(format!(
         "passes when the mean AverageEpRet of the last 5 epochs is above {BAR}, or one of them reaches {MAX_RETURN} (the most an episode can score)"
     ));
@@ -348,25 +466,54 @@ where
     if let Err(e) = make_env() {
         return Outcome::fail(format!("cannot make the environment {env_name}: {e}"));
     }
-    let cfg = PpoConfig { seed: req.seed, epochs: EPOCHS, steps_per_epoch: STEPS_PER_EPOCH, ..Default::default() };
-    let build: Box<ActorFn> = Box::new(move |obs: &Space, act: &Space, kw: &AcKwargs, rng: &mut SeededRng| {
-        let obs_dim = crate::nn::obs_dim(obs).map_err(candle_core::Error::msg)?;
-        if act.is_discrete() {
-            candle_core::bail!("exercise 1.2's Gaussian actor needs a continuous (Box) action space; pick an environment like InvertedPendulum-rs-v0");
-        }
-        let a = actor(obs_dim, act.flat_dim(), &kw.hidden_sizes, kw.activation, rng)?;
-        Ok(Box::new(a) as Box<dyn Actor>)
-    });
+    let cfg = PpoConfig {
+        seed: req.seed,
+        epochs: EPOCHS,
+        steps_per_epoch: STEPS_PER_EPOCH,
+        ..Default::default()
+    };
+    let build: Box<ActorFn> = Box::new(
+        move |obs: &Space, act: &Space, kw: &AcKwargs, rng: &mut SeededRng| {
+            let obs_dim = crate::nn::obs_dim(obs).map_err(candle_core::Error::msg)?;
+            if act.is_discrete() {
+                candle_core::bail!("exercise 1.2's Gaussian actor needs a continuous (Box) action space; pick an environment like InvertedPendulum-rs-v0");
+            }
+            let a = actor(
+                obs_dim,
+                act.flat_dim(),
+                &kw.hidden_sizes,
+                kw.activation,
+                rng,
+            )?;
+            Ok(Box::new(a) as Box<dyn Actor>)
+        },
+    );
     let run = "ppo with your actor".to_string();
-    r.emit(Event::RunStart { run: run.clone(), env: env_name.clone(), epochs: EPOCHS, columns: COLUMNS.iter().map(|s| s.to_string()).collect() });
+    r.emit(Event::RunStart {
+        run: run.clone(),
+        env: env_name.clone(),
+        epochs: EPOCHS,
+        columns: COLUMNS.iter().map(|s| s.to_string()).collect(),
+    });
     let (hook_r, hook_run) = (r.clone(), run.clone());
     let mut opts = RunOptions::quiet(None, "ex1_2");
-    opts.hooks.push(Box::new(move |row| hook_r.emit(Event::Epoch { run: hook_run.clone(), row: report::row_of(row) })));
-    let summary = match report::guard(|| ppo_with_actor(&make_env, &cfg, opts, Some(build.as_ref()))) {
-        Ok(Ok(s)) => s,
-        Ok(Err(e)) => return Outcome::fail(format!("PPO stopped with an error from your actor: {}", report::first_line(&format!("{e:#}")))),
-        Err(msg) => return Outcome::fail(format!("PPO stopped: {msg}")),
-    };
+    opts.hooks.push(Box::new(move |row| {
+        hook_r.emit(Event::Epoch {
+            run: hook_run.clone(),
+            row: report::row_of(row),
+        })
+    }));
+    let summary =
+        match report::guard(|| ppo_with_actor(&make_env, &cfg, opts, Some(build.as_ref()))) {
+            Ok(Ok(s)) => s,
+            Ok(Err(e)) => {
+                return Outcome::fail(format!(
+                    "PPO stopped with an error from your actor: {}",
+                    report::first_line(&format!("{e:#}"))
+                ))
+            }
+            Err(msg) => return Outcome::fail(format!("PPO stopped: {msg}")),
+        };
     judge(&summary.column("AverageEpRet"), r)
 }
 
@@ -380,7 +527,12 @@ pub fn judge(returns: &[f64], r: &Reporter) -> Outcome {
     let best = tail.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let reached_max = best >= MAX_RETURN - 1e-6;
     let ok = mean > BAR || reached_max;
-    let detail = format!("mean AverageEpRet of the last {} epochs {}, best {}", tail.len(), format_num(mean), format_num(best));
+    let detail = format!(
+        "mean AverageEpRet of the last {} epochs {}, best {}",
+        tail.len(),
+        format_num(mean),
+        format_num(best)
+    );
     r.check("learning: last 5 epochs", ok, detail.clone());
     if ok {
         Outcome::pass(format!("PPO learns with your policy: {detail}."))
@@ -403,17 +555,39 @@ mod tests {
             self.0.forward(x)
         }
     }
-    fn ref_mlp(ps: &mut ParamSet, name: &str, sizes: &[usize], a: Activation, o: Activation, rng: &mut SeededRng) -> candle_core::Result<RefMlp> {
+    fn ref_mlp(
+        ps: &mut ParamSet,
+        name: &str,
+        sizes: &[usize],
+        a: Activation,
+        o: Activation,
+        rng: &mut SeededRng,
+    ) -> candle_core::Result<RefMlp> {
         Ok(RefMlp(Mlp::new(ps, name, sizes, a, o, rng)?))
     }
-    fn ref_actor(o: usize, a: usize, h: &[usize], act: Activation, rng: &mut SeededRng) -> candle_core::Result<MlpGaussianActor> {
+    fn ref_actor(
+        o: usize,
+        a: usize,
+        h: &[usize],
+        act: Activation,
+        rng: &mut SeededRng,
+    ) -> candle_core::Result<MlpGaussianActor> {
         MlpGaussianActor::new(o, a, h, act, rng)
     }
 
     #[test]
     fn the_reference_pieces_pass_the_quick_checks() {
         let (r, events) = Reporter::collecting();
-        let out = grade(&ref_mlp, &DiagGaussian::new, ref_actor, &Request { quick: true, ..Default::default() }, &r);
+        let out = grade(
+            &ref_mlp,
+            &DiagGaussian::new,
+            ref_actor,
+            &Request {
+                quick: true,
+                ..Default::default()
+            },
+            &r,
+        );
         assert!(out.passed, "{out:?}\n{:?}", events.lock().unwrap());
     }
 
@@ -429,11 +603,32 @@ mod tests {
                 Ok(h)
             }
         }
-        let plain = |ps: &mut ParamSet, name: &str, sizes: &[usize], _a: Activation, _o: Activation, rng: &mut SeededRng| -> candle_core::Result<Plain> {
-            sizes.windows(2).enumerate().map(|(j, w)| Linear::new(ps, &format!("{name}.{j}"), w[0], w[1], rng)).collect::<candle_core::Result<Vec<_>>>().map(Plain)
+        let plain = |ps: &mut ParamSet,
+                     name: &str,
+                     sizes: &[usize],
+                     _a: Activation,
+                     _o: Activation,
+                     rng: &mut SeededRng|
+         -> candle_core::Result<Plain> {
+            sizes
+                .windows(2)
+                .enumerate()
+                .map(|(j, w)| Linear::new(ps, &format!("{name}.{j}"), w[0], w[1], rng))
+                .collect::<candle_core::Result<Vec<_>>>()
+                .map(Plain)
         };
-        let err = check_mlp_case(&plain, &[3, 16, 8, 2], Activation::Tanh, Activation::Identity, 0).unwrap_err();
-        assert!(err.contains("no activation is applied between the layers"), "{err}");
+        let err = check_mlp_case(
+            &plain,
+            &[3, 16, 8, 2],
+            Activation::Tanh,
+            Activation::Identity,
+            0,
+        )
+        .unwrap_err();
+        assert!(
+            err.contains("no activation is applied between the layers"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -442,7 +637,9 @@ mod tests {
         impl Distribution for Bad {
             fn sample(&self, rng: &mut dyn RngCore) -> candle_core::Result<Tensor> {
                 let z = crate::nn::distributions::standard_normal(self.0.mu.dims(), rng)?;
-                self.0.mu.broadcast_add(&z.broadcast_mul(&self.0.log_std.abs()?)?)
+                self.0
+                    .mu
+                    .broadcast_add(&z.broadcast_mul(&self.0.log_std.abs()?)?)
             }
             fn log_prob(&self, a: &Tensor) -> candle_core::Result<Tensor> {
                 self.0.log_prob(a)

@@ -38,12 +38,26 @@ pub const MAX_EP_LEN: usize = 150;
 pub const EPOCHS: usize = 10;
 
 /// The columns of the live epoch table.
-const COLUMNS: &[&str] = &["Epoch", "AverageEpRet", "AverageTestEpRet", "AverageQ1Vals", "LossPi", "LossQ", "Time"];
+const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "AverageTestEpRet",
+    "AverageQ1Vals",
+    "LossPi",
+    "LossQ",
+    "Time",
+];
 
 /// The exercise binary's `main`: grade the learner's two losses and exit.
 pub fn serve<FQ, FP>(loss_q: FQ, loss_pi: FP) -> !
 where
-    FQ: Fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> candle_core::Result<(Tensor, QInfo)>,
+    FQ: Fn(
+        &Td3ActorCritic,
+        &Td3ActorCritic,
+        &Batch,
+        &Tensor,
+        &Td3Config,
+    ) -> candle_core::Result<(Tensor, QInfo)>,
     FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
 {
     report::serve("1.3", |req, r| grade(&loss_q, &loss_pi, req, r))
@@ -181,9 +195,20 @@ fn q_mistakes() -> Vec<Mistake> {
 }
 
 /// The Q loss computed the way `v` says.
-fn loss_q_variant(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batch, noise: &Tensor, cfg: &Td3Config, v: &QVariant) -> candle_core::Result<Tensor> {
+fn loss_q_variant(
+    ac: &Td3ActorCritic,
+    ac_targ: &Td3ActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    cfg: &Td3Config,
+    v: &QVariant,
+) -> candle_core::Result<Tensor> {
     let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
-    let (gamma, sigma, c) = if v.defaults { (0.99, 0.2, 0.5) } else { (cfg.gamma, cfg.target_noise, cfg.noise_clip) };
+    let (gamma, sigma, c) = if v.defaults {
+        (0.99, 0.2, 0.5)
+    } else {
+        (cfg.gamma, cfg.target_noise, cfg.noise_clip)
+    };
     let q1 = ac.q1.forward(o, a)?;
     let q2 = ac.q2.forward(o, a)?;
     let pi = if v.targ_pi { &ac_targ.pi } else { &ac.pi };
@@ -238,7 +263,12 @@ enum PiVariant {
     Summed,
 }
 
-fn loss_pi_variant(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batch, v: PiVariant) -> candle_core::Result<Tensor> {
+fn loss_pi_variant(
+    ac: &Td3ActorCritic,
+    ac_targ: &Td3ActorCritic,
+    data: &Batch,
+    v: PiVariant,
+) -> candle_core::Result<Tensor> {
     let o = &data.obs;
     let a = match v {
         PiVariant::TargetPolicy => ac_targ.pi.forward(o)?,
@@ -289,18 +319,32 @@ pub struct Fixture {
 impl Fixture {
     pub fn new(seed: u64) -> candle_core::Result<Fixture> {
         let mut rng = nn::seeded_rng(seed.wrapping_add(1313));
-        let kw = AcKwargs { hidden_sizes: vec![32, 32], activation: Activation::Relu };
+        let kw = AcKwargs {
+            hidden_sizes: vec![32, 32],
+            activation: Activation::Relu,
+        };
         let ac = Td3ActorCritic::new(OBS_DIM, ACT_DIM, ACT_LIMIT, &kw, &mut rng)?;
         let ac_targ = Td3ActorCritic::new(OBS_DIM, ACT_DIM, ACT_LIMIT, &kw, &mut rng)?;
         // The two target Qs close to each other, so that neither is above the other on every
         // sample: then the minimum differs from Q1, Q2, their maximum and their mean.
-        let near: Vec<f32> = ac_targ.q1.params.flat()?.iter().map(|w| {
-            let z: f32 = StandardNormal.sample(&mut rng);
-            w + 0.05 * z
-        }).collect();
+        let near: Vec<f32> = ac_targ
+            .q1
+            .params
+            .flat()?
+            .iter()
+            .map(|w| {
+                let z: f32 = StandardNormal.sample(&mut rng);
+                w + 0.05 * z
+            })
+            .collect();
         ac_targ.q2.params.set_flat(&near)?;
         // Not the defaults, so that hard-coded values show.
-        let cfg = Td3Config { gamma: 0.9, target_noise: 0.3, noise_clip: 0.4, ..Default::default() };
+        let cfg = Td3Config {
+            gamma: 0.9,
+            target_noise: 0.3,
+            noise_clip: 0.4,
+            ..Default::default()
+        };
         Ok(Fixture { ac, ac_targ, cfg })
     }
 }
@@ -316,18 +360,42 @@ pub struct QCase {
 /// Observation scale, noise scale and fraction of terminal states of each case.
 pub fn q_cases(seed: u64) -> candle_core::Result<Vec<QCase>> {
     let mut rng = nn::seeded_rng(seed.wrapping_add(77));
-    let mut make = |name, part, obs2_scale: f32, noise_scale: f32, done_frac: f64| -> candle_core::Result<QCase> {
+    let mut make = |name,
+                    part,
+                    obs2_scale: f32,
+                    noise_scale: f32,
+                    done_frac: f64|
+     -> candle_core::Result<QCase> {
         let n = BATCH;
-        let normal = |rng: &mut nn::SeededRng, k: usize, s: f32| -> Vec<f32> { (0..k).map(|_| { let z: f32 = StandardNormal.sample(&mut *rng); s * z }).collect() };
+        let normal = |rng: &mut nn::SeededRng, k: usize, s: f32| -> Vec<f32> {
+            (0..k)
+                .map(|_| {
+                    let z: f32 = StandardNormal.sample(&mut *rng);
+                    s * z
+                })
+                .collect()
+        };
         let obs = normal(&mut rng, n * OBS_DIM, 1.0);
-        let act: Vec<f32> = (0..n * ACT_DIM).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let act: Vec<f32> = (0..n * ACT_DIM)
+            .map(|_| rng.random_range(-2.0..2.0))
+            .collect();
         let rew = normal(&mut rng, n, 1.0);
         let obs2 = normal(&mut rng, n * OBS_DIM, obs2_scale);
-        let done: Vec<f32> = (0..n).map(|_| if rng.random_bool(done_frac) { 1.0 } else { 0.0 }).collect();
+        let done: Vec<f32> = (0..n)
+            .map(|_| if rng.random_bool(done_frac) { 1.0 } else { 0.0 })
+            .collect();
         // Uniform in [-6, 6]: well past the clip limit after scaling.
-        let noise: Vec<f32> = (0..n * ACT_DIM).map(|_| noise_scale * rng.random_range(-6.0f32..6.0)).collect();
-        let batch = Batch::from_slices(&obs, &act, &rew, &obs2, &done).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
-        Ok(QCase { name, part, batch, noise: Tensor::from_vec(noise, (n, ACT_DIM), &Device::Cpu)? })
+        let noise: Vec<f32> = (0..n * ACT_DIM)
+            .map(|_| noise_scale * rng.random_range(-6.0f32..6.0))
+            .collect();
+        let batch = Batch::from_slices(&obs, &act, &rew, &obs2, &done)
+            .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        Ok(QCase {
+            name,
+            part,
+            batch,
+            noise: Tensor::from_vec(noise, (n, ACT_DIM), &Device::Cpu)?,
+        })
     };
     Ok(vec![
         make("Q loss, no noise and no terminal states", "the clipped double-Q backup (gamma, min of the two target Qs, target networks) and the two MSE losses", 1.0, 0.0, 0.0)?,
@@ -344,42 +412,76 @@ fn flat_grad(loss: &Tensor, params: &ParamSet) -> candle_core::Result<Vec<f32>> 
 /// `Err(message)` when the gradients differ.
 fn compare_grads(got: &[f32], want: &[f32]) -> Result<(), String> {
     let scale = want.iter().fold(0f32, |m, g| m.max(g.abs())) as f64;
-    let worst = got.iter().zip(want).map(|(a, b)| (*a as f64 - *b as f64).abs()).fold(0.0, f64::max);
+    let worst = got
+        .iter()
+        .zip(want)
+        .map(|(a, b)| (*a as f64 - *b as f64).abs())
+        .fold(0.0, f64::max);
     if got.len() != want.len() || worst > 1e-5 + 2e-3 * scale {
-        return Err(format!("the largest gradient entry differs by {} (largest reference entry {})", format_num(worst), format_num(scale)));
+        return Err(format!(
+            "the largest gradient entry differs by {} (largest reference entry {})",
+            format_num(worst),
+            format_num(scale)
+        ));
     }
     Ok(())
 }
 
 fn scalar(t: &Tensor) -> Result<f64, String> {
-    report::values(t).map_err(|e| e.to_string()).and_then(|v| v.first().copied().ok_or_else(|| "an empty tensor".to_string()))
+    report::values(t).map_err(|e| e.to_string()).and_then(|v| {
+        v.first()
+            .copied()
+            .ok_or_else(|| "an empty tensor".to_string())
+    })
 }
 
 /// Check the learner's Q loss on one case. `Err` is the message.
 fn check_q_case<FQ>(loss_q: &FQ, fx: &Fixture, case: &QCase) -> Result<(), String>
 where
-    FQ: Fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> candle_core::Result<(Tensor, QInfo)>,
+    FQ: Fn(
+        &Td3ActorCritic,
+        &Td3ActorCritic,
+        &Batch,
+        &Tensor,
+        &Td3Config,
+    ) -> candle_core::Result<(Tensor, QInfo)>,
 {
     let (ac, ac_targ, cfg) = (&fx.ac, &fx.ac_targ, &fx.cfg);
-    let (loss, info) = report::call(|| loss_q(ac, ac_targ, &case.batch, &case.noise, cfg)).map_err(|m| format!("compute_loss_q {m}"))?;
+    let (loss, info) = report::call(|| loss_q(ac, ac_targ, &case.batch, &case.noise, cfg))
+        .map_err(|m| format!("compute_loss_q {m}"))?;
     if !loss.dims().is_empty() {
         let hint = match loss.dims() {
             [a, b] if *a == BATCH && *b == BATCH => " The loss has shape [batch, batch]: two tensors of shapes [batch] and [batch, 1] broadcast against each other. Check the shapes of q1, q2 and the backup; all should be [batch].",
             _ => " Take the mean of the squared errors over the batch (`mean_all`).",
         };
-        return Err(format!("loss_q has shape {}, expected a single number (shape []).{hint}", shape_str(loss.dims())));
+        return Err(format!(
+            "loss_q has shape {}, expected a single number (shape []).{hint}",
+            shape_str(loss.dims())
+        ));
     }
     let got = scalar(&loss)?;
-    let want_t = loss_q_variant(ac, ac_targ, &case.batch, &case.noise, cfg, &REFERENCE).map_err(|e| e.to_string())?;
+    let want_t = loss_q_variant(ac, ac_targ, &case.batch, &case.noise, cfg, &REFERENCE)
+        .map_err(|e| e.to_string())?;
     let want = scalar(&want_t)?;
     if got == 0.0 && want != 0.0 {
         return Err(format!("loss_q is 0 (the reference is {}): is compute_loss_q still the stub? Write the parts under YOUR CODE HERE.", format_num(want)));
     }
     if !report::close(got, want, 1e-4, 1e-6) {
         let mistakes = q_mistakes();
-        let matches = |v: &QVariant| loss_q_variant(ac, ac_targ, &case.batch, &case.noise, cfg, v).ok().and_then(|t| scalar(&t).ok()).is_some_and(|x| report::close(got, x, 1e-4, 1e-6));
+        let matches = |v: &QVariant| {
+            loss_q_variant(ac, ac_targ, &case.batch, &case.noise, cfg, v)
+                .ok()
+                .and_then(|t| scalar(&t).ok())
+                .is_some_and(|x| report::close(got, x, 1e-4, 1e-6))
+        };
         if let Some(m) = mistakes.iter().find(|m| matches(&m.variant)) {
-            return Err(format!("loss_q is {}, the reference {}. The part that differs: {}. {}.", format_num(got), format_num(want), m.part, m.fix));
+            return Err(format!(
+                "loss_q is {}, the reference {}. The part that differs: {}. {}.",
+                format_num(got),
+                format_num(want),
+                m.part,
+                m.fix
+            ));
         }
         // Two mistakes at once?
         for (i, a) in mistakes.iter().enumerate() {
@@ -402,8 +504,19 @@ where
         return Err(format!("loss_q is {}, the reference {}. This case tests {}; compare that part with the TD3 pseudocode.", format_num(got), format_num(want), case.part));
     }
     // The Q values reported for logging.
-    let q1 = report::values(&ac.q1.forward(&case.batch.obs, &case.batch.act).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
-    if info.q1_vals.len() != BATCH || info.q1_vals.iter().zip(&q1).any(|(a, b)| !report::close(*a as f64, *b, 1e-4, 1e-5)) {
+    let q1 = report::values(
+        &ac.q1
+            .forward(&case.batch.obs, &case.batch.act)
+            .map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| e.to_string())?;
+    if info.q1_vals.len() != BATCH
+        || info
+            .q1_vals
+            .iter()
+            .zip(&q1)
+            .any(|(a, b)| !report::close(*a as f64, *b, 1e-4, 1e-5))
+    {
         return Err("the QInfo's q1_vals are not Q1(s, a) of the batch (keep the given `QInfo { q1_vals, q2_vals }` lines)".into());
     }
     // Gradients with respect to the Q-functions' parameters.
@@ -442,24 +555,45 @@ fn check_pi<FP>(loss_pi: &FP, fx: &Fixture, batch: &Batch) -> Result<(), String>
 where
     FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
 {
-    let loss = report::call(|| loss_pi(&fx.ac, batch)).map_err(|m| format!("compute_loss_pi {m}"))?;
+    let loss =
+        report::call(|| loss_pi(&fx.ac, batch)).map_err(|m| format!("compute_loss_pi {m}"))?;
     if !loss.dims().is_empty() {
-        return Err(format!("loss_pi has shape {}, expected a single number: take the mean over the batch", shape_str(loss.dims())));
+        return Err(format!(
+            "loss_pi has shape {}, expected a single number: take the mean over the batch",
+            shape_str(loss.dims())
+        ));
     }
     let got = scalar(&loss)?;
-    let want_t = loss_pi_variant(&fx.ac, &fx.ac_targ, batch, PiVariant::Reference).map_err(|e| e.to_string())?;
+    let want_t = loss_pi_variant(&fx.ac, &fx.ac_targ, batch, PiVariant::Reference)
+        .map_err(|e| e.to_string())?;
     let want = scalar(&want_t)?;
     if got == 0.0 && want != 0.0 {
-        return Err(format!("loss_pi is 0 (the reference is {}): is compute_loss_pi still the stub?", format_num(want)));
+        return Err(format!(
+            "loss_pi is 0 (the reference is {}): is compute_loss_pi still the stub?",
+            format_num(want)
+        ));
     }
     if !report::close(got, want, 1e-4, 1e-6) {
         use PiVariant::*;
         for v in [UsesQ2, MinOfQs, Ascent, TargetPolicy, StoredAction, Summed] {
-            if loss_pi_variant(&fx.ac, &fx.ac_targ, batch, v).ok().and_then(|t| scalar(&t).ok()).is_some_and(|x| report::close(got, x, 1e-4, 1e-6)) {
-                return Err(format!("loss_pi is {}, the reference {}: {}.", format_num(got), format_num(want), pi_fix(v)));
+            if loss_pi_variant(&fx.ac, &fx.ac_targ, batch, v)
+                .ok()
+                .and_then(|t| scalar(&t).ok())
+                .is_some_and(|x| report::close(got, x, 1e-4, 1e-6))
+            {
+                return Err(format!(
+                    "loss_pi is {}, the reference {}: {}.",
+                    format_num(got),
+                    format_num(want),
+                    pi_fix(v)
+                ));
             }
         }
-        return Err(format!("loss_pi is {}, the reference {}: it should be -mean Q1(s, pi(s)).", format_num(got), format_num(want)));
+        return Err(format!(
+            "loss_pi is {}, the reference {}: it should be -mean Q1(s, pi(s)).",
+            format_num(got),
+            format_num(want)
+        ));
     }
     let params = &fx.ac.pi.params;
     let g_got = flat_grad(&loss, params).map_err(|e| e.to_string())?;
@@ -473,7 +607,13 @@ where
 
 pub fn grade<FQ, FP>(loss_q: &FQ, loss_pi: &FP, req: &Request, r: &Reporter) -> Outcome
 where
-    FQ: Fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> candle_core::Result<(Tensor, QInfo)>,
+    FQ: Fn(
+        &Td3ActorCritic,
+        &Td3ActorCritic,
+        &Batch,
+        &Tensor,
+        &Td3Config,
+    ) -> candle_core::Result<(Tensor, QInfo)>,
     FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
 {
     r.section("Stage 1: your losses on fixed networks and batches");
@@ -482,12 +622,20 @@ where
     ));
     let (fx, cases) = match (Fixture::new(req.seed), q_cases(req.seed)) {
         (Ok(f), Ok(c)) => (f, c),
-        (Err(e), _) | (_, Err(e)) => return Outcome::fail(format!("internal error: cannot build the fixed checks: {e}")),
+        (Err(e), _) | (_, Err(e)) => {
+            return Outcome::fail(format!(
+                "internal error: cannot build the fixed checks: {e}"
+            ))
+        }
     };
     for case in &cases {
         if let Err(msg) = check_q_case(loss_q, &fx, case) {
             r.fail(case.name, msg.clone());
-            return Outcome::fail(format!("{}: {}", case.name, msg.lines().next().unwrap_or("")));
+            return Outcome::fail(format!(
+                "{}: {}",
+                case.name,
+                msg.lines().next().unwrap_or("")
+            ));
         }
         r.pass(case.name, "value and gradients match");
     }
@@ -503,35 +651,70 @@ where
     let (env_name, bar) = env_and_bar(req);
     r.section(format!("Stage 2: TD3 with your losses on {env_name}: hidden {HIDDEN:?}, episodes of at most {MAX_EP_LEN} steps, {EPOCHS} epochs"));
     match bar {
-        Some(b) => r.info(format!("passes when the last epoch's AverageTestEpRet is above {b}")),
-        None => r.info(format!("there is no bar for {env_name}: stage 1 decides, and the curve is for you to judge")),
+        Some(b) => r.info(format!(
+            "passes when the last epoch's AverageTestEpRet is above {b}"
+        )),
+        None => r.info(format!(
+            "there is no bar for {env_name}: stage 1 decides, and the curve is for you to judge"
+        )),
     }
     let cfg = Td3Config {
         seed: req.seed,
         epochs: EPOCHS,
         max_ep_len: MAX_EP_LEN,
-        ac_kwargs: AcKwargs { hidden_sizes: HIDDEN.to_vec(), ..Td3Config::default().ac_kwargs },
+        ac_kwargs: AcKwargs {
+            hidden_sizes: HIDDEN.to_vec(),
+            ..Td3Config::default().ac_kwargs
+        },
         ..Default::default()
     };
-    let run = if req.use_soln { "td3 (reference losses)" } else { "td3 with your losses" }.to_string();
-    r.emit(Event::RunStart { run: run.clone(), env: env_name.clone(), epochs: EPOCHS, columns: COLUMNS.iter().map(|s| s.to_string()).collect() });
+    let run = if req.use_soln {
+        "td3 (reference losses)"
+    } else {
+        "td3 with your losses"
+    }
+    .to_string();
+    r.emit(Event::RunStart {
+        run: run.clone(),
+        env: env_name.clone(),
+        epochs: EPOCHS,
+        columns: COLUMNS.iter().map(|s| s.to_string()).collect(),
+    });
     let (hook_r, hook_run) = (r.clone(), run.clone());
     let mut opts = RunOptions::quiet(None, "ex1_3");
-    opts.hooks.push(Box::new(move |row| hook_r.emit(Event::Epoch { run: hook_run.clone(), row: report::row_of(row) })));
+    opts.hooks.push(Box::new(move |row| {
+        hook_r.emit(Event::Epoch {
+            run: hook_run.clone(),
+            row: report::row_of(row),
+        })
+    }));
     let make_env = {
         let name = env_name.clone();
         move || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make(&name)?) }
     };
     let summary = match report::guard(|| td3_with_losses(&make_env, &cfg, opts, loss_q, loss_pi)) {
         Ok(Ok(s)) => s,
-        Ok(Err(e)) => return Outcome::fail(format!("TD3 stopped with an error: {}", report::first_line(&format!("{e:#}")))),
+        Ok(Err(e)) => {
+            return Outcome::fail(format!(
+                "TD3 stopped with an error: {}",
+                report::first_line(&format!("{e:#}"))
+            ))
+        }
         Err(msg) => return Outcome::fail(format!("TD3 stopped: {msg}")),
     };
-    let last = summary.column("AverageTestEpRet").last().copied().unwrap_or(f64::NAN);
+    let last = summary
+        .column("AverageTestEpRet")
+        .last()
+        .copied()
+        .unwrap_or(f64::NAN);
     match bar {
         Some(b) => {
             let ok = last > b;
-            r.check("learning: last epoch's AverageTestEpRet", ok, format!("{} (bar {b})", format_num(last)));
+            r.check(
+                "learning: last epoch's AverageTestEpRet",
+                ok,
+                format!("{} (bar {b})", format_num(last)),
+            );
             if ok {
                 Outcome::pass(format!("your losses match the reference and TD3 learns with them: AverageTestEpRet {} after {EPOCHS} epochs.", format_num(last)))
             } else {
@@ -541,7 +724,10 @@ where
                 ))
             }
         }
-        None => Outcome::pass(format!("your losses match the reference; the run on {env_name} ended at AverageTestEpRet {}.", format_num(last))),
+        None => Outcome::pass(format!(
+            "your losses match the reference; the run on {env_name} ended at AverageTestEpRet {}.",
+            format_num(last)
+        )),
     }
 }
 
@@ -552,16 +738,32 @@ where
 /// A uniform-random action from a Box.
 fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
     match space {
-        Space::Box { low, high, .. } => low.iter().zip(high).map(|(l, h)| l + (h - l) * rng.random::<f32>()).collect(),
+        Space::Box { low, high, .. } => low
+            .iter()
+            .zip(high)
+            .map(|(l, h)| l + (h - l) * rng.random::<f32>())
+            .collect(),
         Space::Discrete(_) => vec![0.0],
     }
 }
 
 /// TD3 exactly as [`crate::algos::td3::td3`] runs it, with the two loss functions supplied by
 /// the caller (exercise 1.3 plugs in the learner's).
-pub fn td3_with_losses<FQ, FP>(env_fn: &EnvFn, cfg: &Td3Config, mut opts: RunOptions, compute_loss_q: &FQ, compute_loss_pi: &FP) -> anyhow::Result<RunSummary>
+pub fn td3_with_losses<FQ, FP>(
+    env_fn: &EnvFn,
+    cfg: &Td3Config,
+    mut opts: RunOptions,
+    compute_loss_q: &FQ,
+    compute_loss_pi: &FP,
+) -> anyhow::Result<RunSummary>
 where
-    FQ: Fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> candle_core::Result<(Tensor, QInfo)>,
+    FQ: Fn(
+        &Td3ActorCritic,
+        &Td3ActorCritic,
+        &Batch,
+        &Tensor,
+        &Td3Config,
+    ) -> candle_core::Result<(Tensor, QInfo)>,
     FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
 {
     cfg.validate()?;
@@ -578,7 +780,9 @@ where
     let (act_dim, act_limit) = nn::box_action(&act_space, "td3").map_err(anyhow::Error::msg)?;
     if let Space::Box { low, high, .. } = &act_space {
         if low.iter().chain(high).any(|x| !x.is_finite()) {
-            bail!("td3 needs a bounded action space, but the bounds are low {low:?}, high {high:?}");
+            bail!(
+                "td3 needs a bounded action space, but the bounds are low {low:?}, high {high:?}"
+            );
         }
     }
 
@@ -594,46 +798,72 @@ where
     let mut q_optimizer = Adam::new(&q_params, cfg.q_lr);
 
     // One Q step, and every `policy_delay`-th time a policy step and the target update.
-    let update = |data: &Batch, timer: usize, pi_opt: &mut Adam, q_opt: &mut Adam, logger: &mut EpochLogger, rng: &mut nn::SeededRng| -> anyhow::Result<()> {
+    let update = |data: &Batch,
+                  timer: usize,
+                  pi_opt: &mut Adam,
+                  q_opt: &mut Adam,
+                  logger: &mut EpochLogger,
+                  rng: &mut nn::SeededRng|
+     -> anyhow::Result<()> {
         let noise = standard_normal(data.act.dims(), rng)?;
         let (loss_q, q_info) = compute_loss_q(&ac, &ac_targ, data, &noise, cfg)?;
         if !loss_q.dims().is_empty() {
-            bail!("compute_loss_q returned shape {:?}; the loss must be a single number", loss_q.dims());
+            bail!(
+                "compute_loss_q returned shape {:?}; the loss must be a single number",
+                loss_q.dims()
+            );
         }
         let grads = loss_q.backward()?;
         q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
-        logger.store("LossQ", &[loss_q.to_dtype(candle_core::DType::F64)?.to_scalar::<f64>()?]);
-        logger.store("Q1Vals", &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
-        logger.store("Q2Vals", &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>());
+        logger.store(
+            "LossQ",
+            &[loss_q
+                .to_dtype(candle_core::DType::F64)?
+                .to_scalar::<f64>()?],
+        );
+        logger.store(
+            "Q1Vals",
+            &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+        );
+        logger.store(
+            "Q2Vals",
+            &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+        );
         if timer % cfg.policy_delay == 0 {
             let loss_pi = compute_loss_pi(&ac, data)?;
             let grads = loss_pi.backward()?;
             pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
-            logger.store("LossPi", &[loss_pi.to_dtype(candle_core::DType::F64)?.to_scalar::<f64>()?]);
+            logger.store(
+                "LossPi",
+                &[loss_pi
+                    .to_dtype(candle_core::DType::F64)?
+                    .to_scalar::<f64>()?],
+            );
             targ_params.polyak_from(&ac_params, cfg.polyak)?;
         }
         Ok(())
     };
 
     test_env.reset(Some(cfg.seed.wrapping_add(10_000)))?;
-    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> anyhow::Result<()> {
-        for _ in 0..cfg.num_test_episodes {
-            let mut o = test_env.reset(None)?;
-            let (mut ep_ret, mut ep_len) = (0f64, 0usize);
-            loop {
-                let s = test_env.step(&Action::Continuous(ac.act(&o)?))?;
-                ep_ret += s.reward;
-                ep_len += 1;
-                o = s.obs;
-                if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
-                    break;
+    let test_agent =
+        |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> anyhow::Result<()> {
+            for _ in 0..cfg.num_test_episodes {
+                let mut o = test_env.reset(None)?;
+                let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+                loop {
+                    let s = test_env.step(&Action::Continuous(ac.act(&o)?))?;
+                    ep_ret += s.reward;
+                    ep_len += 1;
+                    o = s.obs;
+                    if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+                        break;
+                    }
                 }
+                logger.store("TestEpRet", &[ep_ret]);
+                logger.store("TestEpLen", &[ep_len as f64]);
             }
-            logger.store("TestEpRet", &[ep_ret]);
-            logger.store("TestEpLen", &[ep_len as f64]);
-        }
-        Ok(())
-    };
+            Ok(())
+        };
 
     let total_steps = cfg.steps_per_epoch * cfg.epochs;
     let start_time = Instant::now();
@@ -666,10 +896,20 @@ where
         if t >= cfg.update_after && t % cfg.update_every == 0 {
             for j in 0..cfg.update_every {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(&batch, j, &mut pi_optimizer, &mut q_optimizer, &mut logger, &mut rng)?;
+                update(
+                    &batch,
+                    j,
+                    &mut pi_optimizer,
+                    &mut q_optimizer,
+                    &mut logger,
+                    &mut rng,
+                )?;
             }
         }
-        bar.set(t % cfg.steps_per_epoch + 1, &format!("epoch {}", t / cfg.steps_per_epoch + 1));
+        bar.set(
+            t % cfg.steps_per_epoch + 1,
+            &format!("epoch {}", t / cfg.steps_per_epoch + 1),
+        );
         if (t + 1) % cfg.steps_per_epoch == 0 {
             let epoch = (t + 1) / cfg.steps_per_epoch;
             test_agent(test_env.as_mut(), &mut logger)?;
@@ -692,7 +932,9 @@ where
             bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
         }
     }
-    Ok(RunSummary { rows: logger.rows.clone() })
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
 }
 
 #[cfg(test)]
@@ -700,7 +942,13 @@ mod tests {
     use super::*;
     use crate::algos::td3;
 
-    fn ref_q(ac: &Td3ActorCritic, t: &Td3ActorCritic, b: &Batch, n: &Tensor, c: &Td3Config) -> candle_core::Result<(Tensor, QInfo)> {
+    fn ref_q(
+        ac: &Td3ActorCritic,
+        t: &Td3ActorCritic,
+        b: &Batch,
+        n: &Tensor,
+        c: &Td3Config,
+    ) -> candle_core::Result<(Tensor, QInfo)> {
         td3::compute_loss_q(ac, t, b, n, c).map_err(|e| candle_core::Error::Msg(e.to_string()))
     }
     fn ref_pi(ac: &Td3ActorCritic, b: &Batch) -> candle_core::Result<Tensor> {
@@ -711,8 +959,21 @@ mod tests {
     fn the_reference_passes_stage_one() {
         for seed in 0..3 {
             let (r, events) = Reporter::collecting();
-            let out = grade(&ref_q, &ref_pi, &Request { seed, quick: true, ..Default::default() }, &r);
-            assert!(out.passed, "seed {seed}: {out:?}\n{:?}", events.lock().unwrap());
+            let out = grade(
+                &ref_q,
+                &ref_pi,
+                &Request {
+                    seed,
+                    quick: true,
+                    ..Default::default()
+                },
+                &r,
+            );
+            assert!(
+                out.passed,
+                "seed {seed}: {out:?}\n{:?}",
+                events.lock().unwrap()
+            );
         }
     }
 
@@ -720,8 +981,24 @@ mod tests {
     fn the_variant_reference_is_the_reference() {
         let fx = Fixture::new(0).unwrap();
         for case in q_cases(0).unwrap() {
-            let a = scalar(&loss_q_variant(&fx.ac, &fx.ac_targ, &case.batch, &case.noise, &fx.cfg, &REFERENCE).unwrap()).unwrap();
-            let b = scalar(&ref_q(&fx.ac, &fx.ac_targ, &case.batch, &case.noise, &fx.cfg).unwrap().0).unwrap();
+            let a = scalar(
+                &loss_q_variant(
+                    &fx.ac,
+                    &fx.ac_targ,
+                    &case.batch,
+                    &case.noise,
+                    &fx.cfg,
+                    &REFERENCE,
+                )
+                .unwrap(),
+            )
+            .unwrap();
+            let b = scalar(
+                &ref_q(&fx.ac, &fx.ac_targ, &case.batch, &case.noise, &fx.cfg)
+                    .unwrap()
+                    .0,
+            )
+            .unwrap();
             assert!(report::close(a, b, 1e-6, 1e-7), "{}: {a} vs {b}", case.name);
         }
     }
@@ -733,13 +1010,26 @@ mod tests {
         for m in q_mistakes() {
             // The first case where the mistake changes the loss must name this mistake's part.
             let v = m.variant;
-            let mistaken = |ac: &Td3ActorCritic, t: &Td3ActorCritic, b: &Batch, n: &Tensor, c: &Td3Config| -> candle_core::Result<(Tensor, QInfo)> {
+            let mistaken = |ac: &Td3ActorCritic,
+                            t: &Td3ActorCritic,
+                            b: &Batch,
+                            n: &Tensor,
+                            c: &Td3Config|
+             -> candle_core::Result<(Tensor, QInfo)> {
                 let l = loss_q_variant(ac, t, b, n, c, &v)?;
                 let q1 = ac.q1.forward(&b.obs, &b.act)?.to_vec1::<f32>()?;
                 let q2 = ac.q2.forward(&b.obs, &b.act)?.to_vec1::<f32>()?;
-                Ok((l, QInfo { q1_vals: q1, q2_vals: q2 }))
+                Ok((
+                    l,
+                    QInfo {
+                        q1_vals: q1,
+                        q2_vals: q2,
+                    },
+                ))
             };
-            let failure = cases.iter().find_map(|c| check_q_case(&mistaken, &fx, c).err());
+            let failure = cases
+                .iter()
+                .find_map(|c| check_q_case(&mistaken, &fx, c).err());
             let msg = failure.unwrap_or_else(|| panic!("{:?} passes every case", m.variant));
             assert!(msg.contains(m.fix), "{:?}: {msg}", m.variant);
         }

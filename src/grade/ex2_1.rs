@@ -26,9 +26,21 @@ pub struct Setting {
 /// Spinning Up's setting for Hopper (MuJoCo), else the native one; `--env` picks the
 /// environment (Hopper-* gets Spinning Up's 250 epochs, any other 30).
 pub fn setting(env_override: Option<&str>, mujoco: bool) -> Setting {
-    let env = env_override.map(str::to_string).unwrap_or_else(|| if mujoco { "Hopper-v5".into() } else { "CartPole-v1".into() });
+    let env = env_override.map(str::to_string).unwrap_or_else(|| {
+        if mujoco {
+            "Hopper-v5".into()
+        } else {
+            "CartPole-v1".into()
+        }
+    });
     let epochs = if env.contains("Hopper") { 250 } else { 30 };
-    Setting { env, epochs, steps_per_epoch: 4000, seeds: vec![0, 10, 20], v_iters: [0, 80] }
+    Setting {
+        env,
+        epochs,
+        steps_per_epoch: 4000,
+        seeds: vec![0, 10, 20],
+        v_iters: [0, 80],
+    }
 }
 
 pub fn group(v_iters: usize) -> String {
@@ -36,19 +48,43 @@ pub fn group(v_iters: usize) -> String {
 }
 
 pub fn experiment(s: &Setting) -> Experiment {
-    let runs = s.v_iters.iter().flat_map(|&v| s.seeds.iter().map(move |&seed| RunSpec { group: group(v), seed })).collect();
+    let runs = s
+        .v_iters
+        .iter()
+        .flat_map(|&v| {
+            s.seeds.iter().map(move |&seed| RunSpec {
+                group: group(v),
+                seed,
+            })
+        })
+        .collect();
     let settings = serde_json::json!({
         "version": 1, "env": s.env, "epochs": s.epochs, "steps_per_epoch": s.steps_per_epoch, "seeds": s.seeds, "v_iters": s.v_iters,
     });
-    Experiment { name: "ex2_1".into(), settings, runs }
+    Experiment {
+        name: "ex2_1".into(),
+        settings,
+        runs,
+    }
 }
 
 /// One run of the experiment.
 pub fn train(s: &Setting, run: &RunSpec, opts: RunOptions) -> anyhow::Result<RunSummary> {
-    let v_iters = if run.group == group(s.v_iters[0]) { s.v_iters[0] } else { s.v_iters[1] };
-    let cfg = TrpoConfig { seed: run.seed, epochs: s.epochs, steps_per_epoch: s.steps_per_epoch, train_v_iters: v_iters, ..Default::default() };
+    let v_iters = if run.group == group(s.v_iters[0]) {
+        s.v_iters[0]
+    } else {
+        s.v_iters[1]
+    };
+    let cfg = TrpoConfig {
+        seed: run.seed,
+        epochs: s.epochs,
+        steps_per_epoch: s.steps_per_epoch,
+        train_v_iters: v_iters,
+        ..Default::default()
+    };
     let name = s.env.clone();
-    let env_fn = move || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make(&name)?) };
+    let env_fn =
+        move || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make(&name)?) };
     trpo(&env_fn, &cfg, opts)
 }
 

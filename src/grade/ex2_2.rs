@@ -49,14 +49,38 @@ pub struct BuggedActorCritic {
 }
 
 impl BuggedActorCritic {
-    pub fn build(obs_space: &Space, act_space: &Space, kw: &AcKwargs, rng: &mut SeededRng) -> candle_core::Result<Box<dyn DdpgModel>> {
+    pub fn build(
+        obs_space: &Space,
+        act_space: &Space,
+        kw: &AcKwargs,
+        rng: &mut SeededRng,
+    ) -> candle_core::Result<Box<dyn DdpgModel>> {
         let obs_dim = nn::obs_dim(obs_space).map_err(candle_core::Error::msg)?;
-        let (act_dim, act_limit) = nn::box_action(act_space, "ddpg").map_err(candle_core::Error::msg)?;
-        let pi = MlpDetActor::new(obs_dim, act_dim, &kw.hidden_sizes, kw.activation, act_limit, rng)?;
+        let (act_dim, act_limit) =
+            nn::box_action(act_space, "ddpg").map_err(candle_core::Error::msg)?;
+        let pi = MlpDetActor::new(
+            obs_dim,
+            act_dim,
+            &kw.hidden_sizes,
+            kw.activation,
+            act_limit,
+            rng,
+        )?;
         let mut q_params = ParamSet::new();
         let sizes = [&[obs_dim + act_dim][..], &kw.hidden_sizes, &[1]].concat();
-        let q_net = Mlp::new(&mut q_params, "q_net", &sizes, kw.activation, Activation::Identity, rng)?;
-        Ok(Box::new(BuggedActorCritic { pi, q_net, q_params }))
+        let q_net = Mlp::new(
+            &mut q_params,
+            "q_net",
+            &sizes,
+            kw.activation,
+            Activation::Identity,
+            rng,
+        )?;
+        Ok(Box::new(BuggedActorCritic {
+            pi,
+            q_net,
+            q_params,
+        }))
     }
 }
 
@@ -88,12 +112,23 @@ pub struct Setting {
 }
 
 pub fn setting(env_override: Option<&str>, mujoco: bool) -> Setting {
-    let mujoco_env = |e: &str| e.contains("Cheetah") || e.contains("Hopper") || e.contains("Walker") || e.contains("Ant");
-    let env = env_override.map(str::to_string).unwrap_or_else(|| if mujoco { "HalfCheetah-v5".into() } else { "Pendulum-v1".into() });
+    let mujoco_env = |e: &str| {
+        e.contains("Cheetah") || e.contains("Hopper") || e.contains("Walker") || e.contains("Ant")
+    };
+    let env = env_override.map(str::to_string).unwrap_or_else(|| {
+        if mujoco {
+            "HalfCheetah-v5".into()
+        } else {
+            "Pendulum-v1".into()
+        }
+    });
     let cfg = if mujoco_env(&env) {
         // Spinning Up's exercise: HalfCheetah, hid [300], 10 epochs of 5000 steps.
         DdpgConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![300], activation: Activation::Relu },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![300],
+                activation: Activation::Relu,
+            },
             steps_per_epoch: 5000,
             epochs: 10,
             max_ep_len: 150,
@@ -105,7 +140,10 @@ pub fn setting(env_override: Option<&str>, mujoco: bool) -> Setting {
     } else {
         // Native: Pendulum-v1, the same networks and batches, shorter.
         DdpgConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![300], activation: Activation::Relu },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![300],
+                activation: Activation::Relu,
+            },
             steps_per_epoch: 3000,
             epochs: 6,
             max_ep_len: 150,
@@ -116,23 +154,44 @@ pub fn setting(env_override: Option<&str>, mujoco: bool) -> Setting {
             ..Default::default()
         }
     };
-    Setting { env, cfg, seeds: vec![0, 10, 20] }
+    Setting {
+        env,
+        cfg,
+        seeds: vec![0, 10, 20],
+    }
 }
 
 pub const GROUPS: [&str; 2] = ["bugged", "correct"];
 
 /// The six runs of the setting, and the settings that key the cache.
 pub fn experiment(s: &Setting) -> Experiment {
-    let runs = GROUPS.iter().flat_map(|g| s.seeds.iter().map(move |&seed| RunSpec { group: g.to_string(), seed })).collect();
-    let settings = serde_json::json!({ "version": 1, "env": s.env, "ddpg": s.cfg, "seeds": s.seeds });
-    Experiment { name: "ex2_2".into(), settings, runs }
+    let runs = GROUPS
+        .iter()
+        .flat_map(|g| {
+            s.seeds.iter().map(move |&seed| RunSpec {
+                group: g.to_string(),
+                seed,
+            })
+        })
+        .collect();
+    let settings =
+        serde_json::json!({ "version": 1, "env": s.env, "ddpg": s.cfg, "seeds": s.seeds });
+    Experiment {
+        name: "ex2_2".into(),
+        settings,
+        runs,
+    }
 }
 
 /// One run of the experiment.
 pub fn train(s: &Setting, run: &RunSpec, opts: RunOptions) -> anyhow::Result<RunSummary> {
-    let cfg = DdpgConfig { seed: run.seed, ..s.cfg.clone() };
+    let cfg = DdpgConfig {
+        seed: run.seed,
+        ..s.cfg.clone()
+    };
     let name = s.env.clone();
-    let env_fn = move || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make(&name)?) };
+    let env_fn =
+        move || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make(&name)?) };
     if run.group == "bugged" {
         ddpg::ddpg_with_ac(&env_fn, &cfg, opts, &BuggedActorCritic::build)
     } else {
@@ -144,21 +203,38 @@ pub fn train(s: &Setting, run: &RunSpec, opts: RunOptions) -> anyhow::Result<Run
 // Checking the learner's fix
 // ---------------------------------------------------------------------------------------------
 
-fn random_batch(n: usize, obs_dim: usize, act_dim: usize, rng: &mut SeededRng) -> anyhow::Result<Batch> {
-    let mut normal = |k: usize| -> Vec<f32> { (0..k).map(|_| StandardNormal.sample(&mut *rng)).collect() };
+fn random_batch(
+    n: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    rng: &mut SeededRng,
+) -> anyhow::Result<Batch> {
+    let mut normal =
+        |k: usize| -> Vec<f32> { (0..k).map(|_| StandardNormal.sample(&mut *rng)).collect() };
     let obs = normal(n * obs_dim);
     let obs2 = normal(n * obs_dim);
     let rew = normal(n);
-    let act: Vec<f32> = (0..n * act_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let done: Vec<f32> = (0..n).map(|_| if rng.random_bool(0.3) { 1.0 } else { 0.0 }).collect();
+    let act: Vec<f32> = (0..n * act_dim)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let done: Vec<f32> = (0..n)
+        .map(|_| if rng.random_bool(0.3) { 1.0 } else { 0.0 })
+        .collect();
     Batch::from_slices(&obs, &act, &rew, &obs2, &done)
 }
 
 /// The mean squared Bellman error of `ac` against `ac_targ` on `data`, every Q value taken as
 /// one number per sample whatever the shape the critic returns.
-fn reference_loss(ac: &dyn DdpgModel, ac_targ: &dyn DdpgModel, data: &Batch, gamma: f64) -> candle_core::Result<Tensor> {
+fn reference_loss(
+    ac: &dyn DdpgModel,
+    ac_targ: &dyn DdpgModel,
+    data: &Batch,
+    gamma: f64,
+) -> candle_core::Result<Tensor> {
     let q = ac.q(&data.obs, &data.act)?.flatten_all()?;
-    let q_targ = ac_targ.q(&data.obs2, &ac_targ.pi(&data.obs2)?)?.flatten_all()?;
+    let q_targ = ac_targ
+        .q(&data.obs2, &ac_targ.pi(&data.obs2)?)?
+        .flatten_all()?;
     let backup = (&data.rew + (data.done.affine(-1.0, 1.0)? * gamma)?.mul(&q_targ)?)?.detach();
     (q - backup)?.sqr()?.mean_all()
 }
@@ -169,25 +245,46 @@ where
 {
     let obs_space = Space::uniform_box(f32::NEG_INFINITY, f32::INFINITY, obs_dim);
     let act_space = Space::uniform_box(-2.0, 2.0, act_dim);
-    let kw = AcKwargs { hidden_sizes: vec![16, 16], activation: Activation::Relu };
+    let kw = AcKwargs {
+        hidden_sizes: vec![16, 16],
+        activation: Activation::Relu,
+    };
     let mut rng = nn::seeded_rng(seed.wrapping_add(2202));
-    let ac = report::call(|| build(&obs_space, &act_space, &kw, &mut rng)).map_err(|m| format!("building the actor-critic: {m}"))?;
-    let ac_targ = report::call(|| build(&obs_space, &act_space, &kw, &mut rng)).map_err(|m| format!("building the actor-critic: {m}"))?;
+    let ac = report::call(|| build(&obs_space, &act_space, &kw, &mut rng))
+        .map_err(|m| format!("building the actor-critic: {m}"))?;
+    let ac_targ = report::call(|| build(&obs_space, &act_space, &kw, &mut rng))
+        .map_err(|m| format!("building the actor-critic: {m}"))?;
     let n = 8;
     let data = random_batch(n, obs_dim, act_dim, &mut rng).map_err(|e| e.to_string())?;
     let a = report::call(|| ac.pi(&data.obs)).map_err(|m| format!("pi {m}"))?;
     if a.dims() != [n, act_dim] {
-        return Err(format!("pi returns shape {} for {n} observations, expected [{n}, {act_dim}]", shape_str(a.dims())));
+        return Err(format!(
+            "pi returns shape {} for {n} observations, expected [{n}, {act_dim}]",
+            shape_str(a.dims())
+        ));
     }
     let cfg = DdpgConfig::default();
-    let (loss, _) = match report::guard(|| ddpg::compute_loss_q(ac.as_ref(), ac_targ.as_ref(), &data, &cfg)) {
-        Ok(Ok(x)) => x,
-        Ok(Err(e)) => return Err(format!("DDPG's Q loss fails with your actor-critic: {}", report::first_line(&e.to_string()))),
-        Err(m) => return Err(m),
-    };
-    let want = reference_loss(ac.as_ref(), ac_targ.as_ref(), &data, cfg.gamma).map_err(|e| e.to_string())?;
-    let (got_v, want_v) = (report::values(&loss).map_err(|e| e.to_string())?, report::values(&want).map_err(|e| e.to_string())?);
-    let (g, w) = (got_v.first().copied().unwrap_or(f64::NAN), want_v.first().copied().unwrap_or(f64::NAN));
+    let (loss, _) =
+        match report::guard(|| ddpg::compute_loss_q(ac.as_ref(), ac_targ.as_ref(), &data, &cfg)) {
+            Ok(Ok(x)) => x,
+            Ok(Err(e)) => {
+                return Err(format!(
+                    "DDPG's Q loss fails with your actor-critic: {}",
+                    report::first_line(&e.to_string())
+                ))
+            }
+            Err(m) => return Err(m),
+        };
+    let want = reference_loss(ac.as_ref(), ac_targ.as_ref(), &data, cfg.gamma)
+        .map_err(|e| e.to_string())?;
+    let (got_v, want_v) = (
+        report::values(&loss).map_err(|e| e.to_string())?,
+        report::values(&want).map_err(|e| e.to_string())?,
+    );
+    let (g, w) = (
+        got_v.first().copied().unwrap_or(f64::NAN),
+        want_v.first().copied().unwrap_or(f64::NAN),
+    );
     if !report::close(g, w, 1e-4, 1e-6) {
         return Err(format!(
             "on a fixed batch of {n} transitions, DDPG's Q loss with your actor-critic is {}, but the mean squared Bellman error of these very networks is {}. \
@@ -201,10 +298,19 @@ where
         return Err(format!("the critic returns shape {} for a batch of {n}; DDPG needs one number per sample, shape [{n}]", shape_str(q.dims())));
     }
     let params = ac.q_params();
-    let grads = |t: &Tensor| t.backward().and_then(|g| params.flat_grad(&g)).map_err(|e| e.to_string());
+    let grads = |t: &Tensor| {
+        t.backward()
+            .and_then(|g| params.flat_grad(&g))
+            .map_err(|e| e.to_string())
+    };
     let (gg, gw) = (grads(&loss)?, grads(&want)?);
     let scale = gw.iter().fold(0f32, |m, x| m.max(x.abs())) as f64;
-    if gg.len() != gw.len() || gg.iter().zip(&gw).any(|(a, b)| (*a as f64 - *b as f64).abs() > 1e-5 + 2e-3 * scale) {
+    if gg.len() != gw.len()
+        || gg
+            .iter()
+            .zip(&gw)
+            .any(|(a, b)| (*a as f64 - *b as f64).abs() > 1e-5 + 2e-3 * scale)
+    {
         return Err("the loss value is right but its gradient with respect to the critic is not: is the critic's output detached?".into());
     }
     Ok(())
@@ -217,12 +323,17 @@ where
 {
     r.section("Your actor-critic in DDPG's loss, on fixed batches");
     for (obs_dim, act_dim) in [(3usize, 1usize), (5, 2)] {
-        let name = format!("obs_dim {obs_dim}, act_dim {act_dim}: Q loss equals the mean squared Bellman error");
+        let name = format!(
+            "obs_dim {obs_dim}, act_dim {act_dim}: Q loss equals the mean squared Bellman error"
+        );
         if let Err(msg) = check_fix(build, obs_dim, act_dim, req.seed) {
             r.fail(&name, msg.clone());
             return Outcome::fail(msg.lines().next().unwrap_or("").to_string());
         }
-        r.pass(name, "critic output of shape [batch], value and gradients match");
+        r.pass(
+            name,
+            "critic output of shape [batch], value and gradients match",
+        );
     }
     Outcome::pass("the bug is fixed: DDPG's loss now sees one Q value per sample.")
 }
@@ -269,23 +380,34 @@ mod tests {
         assert!(grade(&DdpgActorCritic::build, &req, &r).passed);
         let out = grade(&BuggedActorCritic::build, &req, &r);
         assert!(!out.passed);
-        assert!(out.message.contains("mean squared Bellman error"), "{}", out.message);
+        assert!(
+            out.message.contains("mean squared Bellman error"),
+            "{}",
+            out.message
+        );
     }
 
     #[test]
     fn the_bug_broadcasts_to_batch_by_batch_and_vanishes_at_batch_size_one() {
         let obs_space = Space::uniform_box(f32::NEG_INFINITY, f32::INFINITY, 3);
         let act_space = Space::uniform_box(-2.0, 2.0, 1);
-        let kw = AcKwargs { hidden_sizes: vec![8], activation: Activation::Relu };
+        let kw = AcKwargs {
+            hidden_sizes: vec![8],
+            activation: Activation::Relu,
+        };
         let mut rng = nn::seeded_rng(0);
         let ac = BuggedActorCritic::build(&obs_space, &act_space, &kw, &mut rng).unwrap();
         let targ = BuggedActorCritic::build(&obs_space, &act_space, &kw, &mut rng).unwrap();
         let cfg = DdpgConfig::default();
         for n in [1usize, 6] {
             let data = random_batch(n, 3, 1, &mut rng).unwrap();
-            let (bugged, _) = ddpg::compute_loss_q(ac.as_ref(), targ.as_ref(), &data, &cfg).unwrap();
+            let (bugged, _) =
+                ddpg::compute_loss_q(ac.as_ref(), targ.as_ref(), &data, &cfg).unwrap();
             let right = reference_loss(ac.as_ref(), targ.as_ref(), &data, cfg.gamma).unwrap();
-            let (b, w) = (bugged.to_scalar::<f32>().unwrap(), right.to_scalar::<f32>().unwrap());
+            let (b, w) = (
+                bugged.to_scalar::<f32>().unwrap(),
+                right.to_scalar::<f32>().unwrap(),
+            );
             if n == 1 {
                 assert!((b - w).abs() < 1e-5, "batch 1: {b} vs {w}");
             } else {
@@ -298,7 +420,15 @@ mod tests {
     fn settings_follow_spinning_up_with_mujoco() {
         let s = setting(None, true);
         assert_eq!(s.env, "HalfCheetah-v5");
-        assert_eq!((s.cfg.epochs, s.cfg.steps_per_epoch, s.cfg.batch_size, s.cfg.max_ep_len), (10, 5000, 64, 150));
+        assert_eq!(
+            (
+                s.cfg.epochs,
+                s.cfg.steps_per_epoch,
+                s.cfg.batch_size,
+                s.cfg.max_ep_len
+            ),
+            (10, 5000, 64, 150)
+        );
         assert_eq!(s.cfg.ac_kwargs.hidden_sizes, vec![300]);
         let n = setting(None, false);
         assert_eq!(n.env, "Pendulum-v1");

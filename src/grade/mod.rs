@@ -62,12 +62,14 @@ pub struct Exercise {
 impl Exercise {
     /// `exercises/src/bin/exercise1_1.rs`, relative to the workspace.
     pub fn file(&self) -> Option<PathBuf> {
-        self.bin.map(|b| PathBuf::from("exercises/src/bin").join(format!("{b}.rs")))
+        self.bin
+            .map(|b| PathBuf::from("exercises/src/bin").join(format!("{b}.rs")))
     }
 
     /// `solutions/src/bin/exercise1_1_soln.rs`, relative to the workspace.
     pub fn solution_file(&self) -> Option<PathBuf> {
-        self.bin.map(|b| PathBuf::from("solutions/src/bin").join(format!("{b}_soln.rs")))
+        self.bin
+            .map(|b| PathBuf::from("solutions/src/bin").join(format!("{b}_soln.rs")))
     }
 }
 
@@ -96,7 +98,14 @@ pub const EXERCISES: &[Exercise] = &[
         stub: Some(include_str!("stubs/exercise1_3.rs")),
         solution: include_str!("../../solutions/src/bin/exercise1_3_soln.rs"),
     },
-    Exercise { id: "2.1", title: ex2_1::TITLE, bin: None, lesson: "algo_trpo.md", stub: None, solution: ex2_1::SOLUTION },
+    Exercise {
+        id: "2.1",
+        title: ex2_1::TITLE,
+        bin: None,
+        lesson: "algo_trpo.md",
+        stub: None,
+        solution: ex2_1::SOLUTION,
+    },
     Exercise {
         id: "2.2",
         title: ex2_2::TITLE,
@@ -110,12 +119,23 @@ pub const EXERCISES: &[Exercise] = &[
 /// The exercise with this id (`1.1`; `1_1`, `ex1.1` and `exercise1_1` work too).
 pub fn find(id: &str) -> Option<&'static Exercise> {
     let t = id.trim().to_ascii_lowercase();
-    let t = t.trim_start_matches("exercise").trim_start_matches("ex").trim_start_matches(['-', '_', ' ']).replace('_', ".");
+    let t = t
+        .trim_start_matches("exercise")
+        .trim_start_matches("ex")
+        .trim_start_matches(['-', '_', ' '])
+        .replace('_', ".");
     EXERCISES.iter().find(|e| e.id == t)
 }
 
 fn unknown(id: &str) -> String {
-    format!("no exercise '{id}': choose one of {} (see `spinup-tutor list`)", EXERCISES.iter().map(|e| e.id).collect::<Vec<_>>().join(", "))
+    format!(
+        "no exercise '{id}': choose one of {} (see `spinup-tutor list`)",
+        EXERCISES
+            .iter()
+            .map(|e| e.id)
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -125,8 +145,12 @@ fn unknown(id: &str) -> String {
 /// Whether `dir` is the workspace: its Cargo.toml declares a workspace with an `exercises`
 /// member, and `exercises/Cargo.toml` exists.
 pub fn is_workspace(dir: &Path) -> bool {
-    let Ok(text) = std::fs::read_to_string(dir.join("Cargo.toml")) else { return false };
-    text.contains("[workspace]") && text.contains("\"exercises\"") && dir.join("exercises/Cargo.toml").is_file()
+    let Ok(text) = std::fs::read_to_string(dir.join("Cargo.toml")) else {
+        return false;
+    };
+    text.contains("[workspace]")
+        && text.contains("\"exercises\"")
+        && dir.join("exercises/Cargo.toml").is_file()
 }
 
 /// The workspace holding `exercises/` (see the module documentation for the order).
@@ -160,55 +184,124 @@ pub fn data_dir() -> PathBuf {
 // ---------------------------------------------------------------------------------------------
 
 /// Why a build gave no binary.
-#[derive(Debug)]
+#[derive(Debug, PartialEq, Eq)]
 pub enum BuildError {
-    /// The code does not compile: cargo has shown why.
+    /// The learner's code does not compile: cargo has shown why.
     Compile,
+    /// The tutor's own library (`spinup-tutor`) does not compile: not the learner's doing.
+    Library,
     /// Cargo could not be run, or did not say where the binary is.
     Cargo(String),
 }
 
 /// Build `bin` of `package` in `workspace` in release mode and return the executable.
 ///
-/// Without `json`, cargo's messages and diagnostics go straight to stderr (coloured when stderr
-/// is a terminal); with `json` every line of it becomes a `build` event. Cargo's machine
-/// messages on stdout tell where the executable is, whatever the target directory.
-pub fn build(workspace: &Path, package: &str, bin: &str, json: bool, r: &Reporter) -> Result<PathBuf, BuildError> {
+/// Cargo's machine messages (stdout) say where the executable is, whatever the target
+/// directory, and carry the compiler's diagnostics already rendered: those of the exercise
+/// itself are shown, and errors from anywhere; warnings about the tutor's own library are left
+/// out (they are not the learner's business). Cargo's progress lines (stderr) are passed on.
+/// Without `json` everything goes to stderr, in colour when stderr is a terminal; with `json`
+/// every line becomes a `build` event.
+pub fn build(
+    workspace: &Path,
+    package: &str,
+    bin: &str,
+    json: bool,
+    r: &Reporter,
+) -> Result<PathBuf, BuildError> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let colour = if !json && std::io::stderr().is_terminal() { "always" } else { "never" };
+    let colour = !json && std::io::stderr().is_terminal();
+    let format = if colour {
+        "--message-format=json-diagnostic-rendered-ansi"
+    } else {
+        "--message-format=json"
+    };
     let mut cmd = Command::new(&cargo);
-    cmd.args(["build", "--release", "-p", package, "--bin", bin, "--message-format=json-render-diagnostics", "--color", colour])
-        .current_dir(workspace)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(if json { Stdio::piped() } else { Stdio::inherit() });
-    let mut child = cmd.spawn().map_err(|e| BuildError::Cargo(format!("cannot run {}: {e}", cargo.to_string_lossy())))?;
-    let stderr_thread = child.stderr.take().map(|err| {
+    cmd.args([
+        "build",
+        "--release",
+        "-p",
+        package,
+        "--bin",
+        bin,
+        format,
+        "--color",
+        if colour { "always" } else { "never" },
+    ])
+    .current_dir(workspace)
+    .stdin(Stdio::null())
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    let mut child = cmd
+        .spawn()
+        .map_err(|e| BuildError::Cargo(format!("cannot run {}: {e}", cargo.to_string_lossy())))?;
+    let show = {
         let r = r.clone();
+        move |text: &str| {
+            for line in text.trim_end_matches('\n').lines() {
+                if json {
+                    r.emit(Event::Build {
+                        line: line.to_string(),
+                    });
+                } else {
+                    eprintln!("{line}");
+                }
+            }
+        }
+    };
+    let stderr_thread = child.stderr.take().map(|err| {
+        let show = show.clone();
         std::thread::spawn(move || {
             for line in BufReader::new(err).lines().map_while(Result::ok) {
-                r.emit(Event::Build { line });
+                // "warning: `spinup-tutor` (lib) generated 5 warnings": not the learner's.
+                if line.contains("`spinup-tutor`") && line.contains("generated") {
+                    continue;
+                }
+                show(&line);
             }
         })
     });
-    let mut exe = None;
+    let (mut exe, mut own_error, mut library_error) = (None, false, false);
     if let Some(out) = child.stdout.take() {
         for line in BufReader::new(out).lines().map_while(Result::ok) {
-            let Ok(msg) = serde_json::from_str::<serde_json::Value>(&line) else { continue };
-            let is_bin = msg["reason"] == "compiler-artifact" && msg["target"]["name"] == bin;
-            if let (true, Some(path)) = (is_bin, msg["executable"].as_str()) {
-                exe = Some(PathBuf::from(path));
+            let Ok(msg) = serde_json::from_str::<serde_json::Value>(&line) else {
+                continue;
+            };
+            let is_bin = msg["target"]["name"] == bin;
+            match msg["reason"].as_str() {
+                Some("compiler-artifact") if is_bin => {
+                    exe = msg["executable"].as_str().map(PathBuf::from)
+                }
+                Some("compiler-message") => {
+                    let error = msg["message"]["level"] == "error";
+                    own_error |= error && is_bin;
+                    library_error |= error && !is_bin;
+                    if is_bin || error {
+                        show(msg["message"]["rendered"].as_str().unwrap_or(""));
+                    }
+                }
+                _ => {}
             }
         }
     }
-    let status = child.wait().map_err(|e| BuildError::Cargo(format!("cargo did not finish: {e}")))?;
+    let status = child
+        .wait()
+        .map_err(|e| BuildError::Cargo(format!("cargo did not finish: {e}")))?;
     if let Some(t) = stderr_thread {
         let _ = t.join();
     }
     if !status.success() {
-        return Err(BuildError::Compile);
+        return Err(if library_error && !own_error {
+            BuildError::Library
+        } else {
+            BuildError::Compile
+        });
     }
-    exe.ok_or_else(|| BuildError::Cargo(format!("cargo built {bin} but did not say where the executable is")))
+    exe.ok_or_else(|| {
+        BuildError::Cargo(format!(
+            "cargo built {bin} but did not say where the executable is"
+        ))
+    })
 }
 
 /// Run an exercise binary with `req`, passing its events to `r`; its verdict is returned.
@@ -218,7 +311,11 @@ pub fn run_binary(exe: &Path, req: &Request, json: bool, r: &Reporter) -> Outcom
         .env(report::REQUEST_VAR, request)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
-        .stderr(if json { Stdio::piped() } else { Stdio::inherit() })
+        .stderr(if json {
+            Stdio::piped()
+        } else {
+            Stdio::inherit()
+        })
         .spawn()
     {
         Ok(c) => c,
@@ -236,7 +333,9 @@ pub fn run_binary(exe: &Path, req: &Request, json: bool, r: &Reporter) -> Outcom
     if let Some(out) = child.stdout.take() {
         for line in BufReader::new(out).lines().map_while(Result::ok) {
             match Event::parse(&line) {
-                Some(Event::Verdict { passed, message }) => verdict = Some(Outcome { passed, message }),
+                Some(Event::Verdict { passed, message }) => {
+                    verdict = Some(Outcome { passed, message })
+                }
                 Some(e) => r.emit(e),
                 None => r.emit(Event::Output { line }),
             }
@@ -248,10 +347,12 @@ pub fn run_binary(exe: &Path, req: &Request, json: bool, r: &Reporter) -> Outcom
     }
     match verdict {
         Some(v) => v,
-        None => Outcome::fail(format!(
+        None => {
+            Outcome::fail(format!(
             "the exercise program ended without a verdict ({}): did it crash? Its output is above.",
             status.map(|s| s.to_string()).unwrap_or_else(|e| e.to_string())
-        )),
+        ))
+        }
     }
 }
 
@@ -291,7 +392,10 @@ pub fn check(args: &CheckArgs) -> i32 {
         return check_once(ex, args);
     }
     let Some(file) = ex.file() else {
-        eprintln!("error: exercise {} has no file to watch; run `spinup-tutor check {}` instead", ex.id, ex.id);
+        eprintln!(
+            "error: exercise {} has no file to watch; run `spinup-tutor check {}` instead",
+            ex.id, ex.id
+        );
         return 2;
     };
     let path = match workspace_root() {
@@ -304,7 +408,10 @@ pub fn check(args: &CheckArgs) -> i32 {
     loop {
         check_once(ex, args);
         if !args.json {
-            println!("\nwatching {} for changes (Ctrl-C to stop)...", path.display());
+            println!(
+                "\nwatching {} for changes (Ctrl-C to stop)...",
+                path.display()
+            );
         }
         wait_for_change(&path);
         if !args.json && std::io::stdout().is_terminal() {
@@ -353,17 +460,30 @@ fn reporter_for(json: bool) -> Reporter {
 fn check_once(ex: &'static Exercise, args: &CheckArgs) -> i32 {
     let r = reporter_for(args.json);
     let detail = match (ex.file(), args.use_soln) {
-        (Some(_), true) => format!("the worked solution {} through the same check (your progress is not changed)", ex.solution_file().unwrap_or_default().display()),
+        (Some(_), true) => format!(
+            "the worked solution {} through the same check (your progress is not changed)",
+            ex.solution_file().unwrap_or_default().display()
+        ),
         (Some(f), false) => format!("your file: {}   (lesson: {})", f.display(), ex.lesson),
-        (None, _) => format!("an experiment and three questions, no code   (lesson: {})", ex.lesson),
+        (None, _) => format!(
+            "an experiment and three questions, no code   (lesson: {})",
+            ex.lesson
+        ),
     };
-    r.emit(Event::Start { exercise: ex.id.to_string(), title: ex.title.to_string(), detail });
+    r.emit(Event::Start {
+        exercise: ex.id.to_string(),
+        title: ex.title.to_string(),
+        detail,
+    });
     let outcome = match ex.id {
         "2.1" => check_2_1(args, &r),
         _ => check_code(ex, args, &r),
     };
     let passed = outcome.passed;
-    r.emit(Event::Verdict { passed, message: outcome.message.clone() });
+    r.emit(Event::Verdict {
+        passed,
+        message: outcome.message.clone(),
+    });
     if !args.use_soln {
         if let Some(f) = state::StateFile::default_location() {
             if let Err(e) = f.update(|s| s.checked(ex.id, passed, &outcome.message)) {
@@ -376,20 +496,43 @@ fn check_once(ex: &'static Exercise, args: &CheckArgs) -> i32 {
 
 /// Build and run the exercise's binary (1.1, 1.2, 1.3, 2.2).
 fn check_code(ex: &Exercise, args: &CheckArgs, r: &Reporter) -> Outcome {
-    let Some(bin) = ex.bin else { return Outcome::fail("internal error: no binary") };
+    let Some(bin) = ex.bin else {
+        return Outcome::fail("internal error: no binary");
+    };
     let ws = match workspace_root() {
         Ok(w) => w,
         Err(e) => return Outcome::fail(e),
     };
-    let (package, bin_name) = if args.use_soln { ("solutions", format!("{bin}_soln")) } else { ("exercises", bin.to_string()) };
-    r.section(format!("Building {}", ws.join(if args.use_soln { ex.solution_file() } else { ex.file() }.unwrap_or_default()).display()));
+    let (package, bin_name) = if args.use_soln {
+        ("solutions", format!("{bin}_soln"))
+    } else {
+        ("exercises", bin.to_string())
+    };
+    r.section(format!(
+        "Building {}",
+        ws.join(
+            if args.use_soln {
+                ex.solution_file()
+            } else {
+                ex.file()
+            }
+            .unwrap_or_default()
+        )
+        .display()
+    ));
+    let file = if args.use_soln {
+        ex.solution_file()
+    } else {
+        ex.file()
+    }
+    .unwrap_or_default();
     let exe = match build(&ws, package, &bin_name, args.json, r) {
         Ok(e) => e,
         Err(BuildError::Compile) => {
-            return Outcome::fail(format!(
-                "{} does not compile yet: the compiler's messages above say where and why (the first one matters most).",
-                ex.file().unwrap_or_default().display()
-            ))
+            return Outcome::fail(format!("{} does not compile yet: the compiler's messages above say where and why (the first one matters most).", file.display()))
+        }
+        Err(BuildError::Library) => {
+            return Outcome::fail("the tutor's own library (spinup-tutor) does not compile, so no exercise can be built: this is not your file's fault; see the messages above")
         }
         Err(BuildError::Cargo(msg)) => return Outcome::fail(msg),
     };
@@ -398,7 +541,12 @@ fn check_code(ex: &Exercise, args: &CheckArgs, r: &Reporter) -> Outcome {
             return Outcome::fail(format!("the DDPG experiment stopped: {e:#}"));
         }
     }
-    let req = Request { seed: args.seed, env: args.env.clone(), quick: false, use_soln: args.use_soln };
+    let req = Request {
+        seed: args.seed,
+        env: args.env.clone(),
+        quick: false,
+        use_soln: args.use_soln,
+    };
     let outcome = run_binary(&exe, &req, args.json, r);
     if ex.id != "2.2" || !outcome.passed {
         return outcome;
@@ -407,7 +555,12 @@ fn check_code(ex: &Exercise, args: &CheckArgs, r: &Reporter) -> Outcome {
 }
 
 /// Ask the questions (or, with `--use-soln`, show the answers).
-fn quiz_step(questions: &[quiz::Question], args: &CheckArgs, r: &Reporter, before: String) -> Outcome {
+fn quiz_step(
+    questions: &[quiz::Question],
+    args: &CheckArgs,
+    r: &Reporter,
+    before: String,
+) -> Outcome {
     r.section("Questions");
     if args.use_soln {
         r.info(quiz::answer_key(questions));
@@ -442,7 +595,15 @@ fn colour(args: &CheckArgs) -> bool {
 }
 
 /// Run (or reuse) the runs of an experiment, then plot them.
-fn run_and_plot(exp: &runs::Experiment, legend: &[String], title: &str, args: &CheckArgs, r: &Reporter, train: &(dyn Fn(&runs::RunSpec, crate::algos::RunOptions) -> anyhow::Result<crate::algos::RunSummary> + Sync)) -> anyhow::Result<()> {
+fn run_and_plot(
+    exp: &runs::Experiment,
+    legend: &[String],
+    title: &str,
+    args: &CheckArgs,
+    r: &Reporter,
+    train: &(dyn Fn(&runs::RunSpec, crate::algos::RunOptions) -> anyhow::Result<crate::algos::RunSummary>
+          + Sync),
+) -> anyhow::Result<()> {
     let data = data_dir();
     exp.run_missing(&data, runs::threads(), r, train)?;
     let fig = exp.figure(&data, legend)?;
@@ -452,7 +613,10 @@ fn run_and_plot(exp: &runs::Experiment, legend: &[String], title: &str, args: &C
         println!("{chart}");
     }
     for (g, v) in exp.final_performance(&data, 5)? {
-        r.info(format!("{g}: mean performance over the last 5 epochs and the 3 seeds: {}", report::format_num(v)));
+        r.info(format!(
+            "{g}: mean performance over the last 5 epochs and the 3 seeds: {}",
+            report::format_num(v)
+        ));
     }
     Ok(())
 }
@@ -467,12 +631,28 @@ fn check_2_1(args: &CheckArgs, r: &Reporter) -> Outcome {
     if s.env.contains("Hopper") && !exp.is_cached(&data_dir()) {
         r.info("this is Spinning Up's setting: six long runs (an hour or more). For a quick version use `--env CartPole-v1`.");
     }
-    let legend: Vec<String> = s.v_iters.iter().map(|v| format!("train_v_iters={v}")).collect();
+    let legend: Vec<String> = s
+        .v_iters
+        .iter()
+        .map(|v| format!("train_v_iters={v}"))
+        .collect();
     let train = |run: &runs::RunSpec, opts: crate::algos::RunOptions| ex2_1::train(&s, run, opts);
-    if let Err(e) = run_and_plot(&exp, &legend, "TRPO: train_v_iters 0 vs 80", args, r, &train) {
+    if let Err(e) = run_and_plot(
+        &exp,
+        &legend,
+        "TRPO: train_v_iters 0 vs 80",
+        args,
+        r,
+        &train,
+    ) {
         return Outcome::fail(format!("the TRPO experiment stopped: {e:#}"));
     }
-    quiz_step(ex2_1::QUESTIONS, args, r, "You have seen what the value function does for TRPO.".into())
+    quiz_step(
+        ex2_1::QUESTIONS,
+        args,
+        r,
+        "You have seen what the value function does for TRPO.".into(),
+    )
 }
 
 fn experiment_2_2(args: &CheckArgs, r: &Reporter) -> anyhow::Result<()> {
@@ -484,7 +664,14 @@ fn experiment_2_2(args: &CheckArgs, r: &Reporter) -> anyhow::Result<()> {
     ));
     let legend: Vec<String> = ex2_2::GROUPS.iter().map(|g| g.to_string()).collect();
     let train = |run: &runs::RunSpec, opts: crate::algos::RunOptions| ex2_2::train(&s, run, opts);
-    run_and_plot(&exp, &legend, "DDPG: bugged vs correct actor-critic", args, r, &train)
+    run_and_plot(
+        &exp,
+        &legend,
+        "DDPG: bugged vs correct actor-critic",
+        args,
+        r,
+        &train,
+    )
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -497,7 +684,9 @@ pub fn status(ex: &Exercise, rec: &state::Record, workspace: Option<&Path>) -> &
         return "passed";
     }
     let edited = match (workspace, ex.file(), ex.stub) {
-        (Some(ws), Some(f), Some(stub)) => std::fs::read_to_string(ws.join(f)).is_ok_and(|t| t != stub),
+        (Some(ws), Some(f), Some(stub)) => {
+            std::fs::read_to_string(ws.join(f)).is_ok_and(|t| t != stub)
+        }
         _ => false,
     };
     if rec.checks > 0 || edited {
@@ -509,13 +698,23 @@ pub fn status(ex: &Exercise, rec: &state::Record, workspace: Option<&Path>) -> &
 
 /// `spinup-tutor list`.
 pub fn list() -> i32 {
-    let st = state::StateFile::default_location().map(|f| f.load()).unwrap_or_default();
+    let st = state::StateFile::default_location()
+        .map(|f| f.load())
+        .unwrap_or_default();
     let ws = workspace_root().ok();
     println!("{:<5} {:<34} {:<12} file", "id", "exercise", "status");
     for ex in EXERCISES {
         let rec = st.record(ex.id);
-        let file = ex.file().map(|f| f.display().to_string()).unwrap_or_else(|| "(no code: an experiment and questions)".into());
-        println!("{:<5} {:<34} {:<12} {file}", ex.id, ex.title, status(ex, &rec, ws.as_deref()));
+        let file = ex
+            .file()
+            .map(|f| f.display().to_string())
+            .unwrap_or_else(|| "(no code: an experiment and questions)".into());
+        println!(
+            "{:<5} {:<34} {:<12} {file}",
+            ex.id,
+            ex.title,
+            status(ex, &rec, ws.as_deref())
+        );
     }
     println!("\nspinup-tutor check ID grades one; spinup-tutor hint ID gives a nudge.");
     0
@@ -529,10 +728,19 @@ pub fn hint(id: &str) -> i32 {
     };
     let all = hints::hints(ex.id);
     let file = state::StateFile::default_location();
-    let shown = file.as_ref().map(|f| f.load().record(ex.id).hints_shown).unwrap_or(0);
+    let shown = file
+        .as_ref()
+        .map(|f| f.load().record(ex.id).hints_shown)
+        .unwrap_or(0);
     let n = (shown + 1).min(all.len());
     for (i, h) in all.iter().take(n).enumerate() {
-        println!("Hint {} of {} for exercise {}:\n{}\n", i + 1, all.len(), ex.id, wrap(h, 96));
+        println!(
+            "Hint {} of {} for exercise {}:\n{}\n",
+            i + 1,
+            all.len(),
+            ex.id,
+            wrap(h, 96)
+        );
     }
     if shown >= all.len() {
         println!("That was the last hint. `spinup-tutor solution {}` shows the worked solution once you pass (or with --force).", ex.id);
@@ -587,11 +795,21 @@ pub fn reset(id: &str, yes: bool) -> i32 {
 
 /// The work of [`reset`], with the workspace and the answer source given (for tests).
 /// Without `yes`, a `y` from `input` confirms; a non-terminal or end of input means No.
-pub fn reset_in(ws: &Path, file: &Path, stub: &str, yes: bool, input_is_tty: bool, input: &mut dyn std::io::BufRead) -> i32 {
+pub fn reset_in(
+    ws: &Path,
+    file: &Path,
+    stub: &str,
+    yes: bool,
+    input_is_tty: bool,
+    input: &mut dyn std::io::BufRead,
+) -> i32 {
     let path = ws.join(file);
     let current = std::fs::read_to_string(&path).ok();
     if current.as_deref() == Some(stub) {
-        println!("{} is already the starting version; nothing to do.", file.display());
+        println!(
+            "{} is already the starting version; nothing to do.",
+            file.display()
+        );
         return 0;
     }
     if !yes {
@@ -602,18 +820,25 @@ pub fn reset_in(ws: &Path, file: &Path, stub: &str, yes: bool, input_is_tty: boo
         print!("Replace {} with the starting version? Your version is kept in exercises/.backup/. [y/N] ", file.display());
         let _ = std::io::stdout().flush();
         let mut answer = String::new();
-        let confirmed = input.read_line(&mut answer).is_ok_and(|n| n > 0) && matches!(answer.trim().to_ascii_lowercase().as_str(), "y" | "yes");
+        let confirmed = input.read_line(&mut answer).is_ok_and(|n| n > 0)
+            && matches!(answer.trim().to_ascii_lowercase().as_str(), "y" | "yes");
         if !confirmed {
             println!("Not reset.");
             return 1;
         }
     }
     if let Some(text) = current {
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S");
         let backup = ws.join("exercises/.backup").join(format!("{name}.{stamp}"));
         if let Err(e) = crate::logx::write_atomic(&backup, text.as_bytes()) {
-            eprintln!("error: cannot keep a backup at {}: {e}; nothing was changed", backup.display());
+            eprintln!(
+                "error: cannot keep a backup at {}: {e}; nothing was changed",
+                backup.display()
+            );
             return 1;
         }
         println!("Your version is saved as {}.", backup.display());
@@ -632,7 +857,8 @@ pub fn solution(id: &str, force: bool) -> i32 {
         eprintln!("error: {}", unknown(id));
         return 2;
     };
-    let passed = state::StateFile::default_location().is_some_and(|f| f.load().record(ex.id).passed);
+    let passed =
+        state::StateFile::default_location().is_some_and(|f| f.load().record(ex.id).passed);
     if !passed && !force {
         println!(
             "The solution of exercise {} opens once you pass it (`spinup-tutor check {}`). To see it now anyway: `spinup-tutor solution {} --force`.",
@@ -645,8 +871,14 @@ pub fn solution(id: &str, force: bool) -> i32 {
     }
     print!("{}", ex.solution);
     match ex.id {
-        "2.1" => print!("\nThe questions of the check:\n\n{}", quiz::answer_key(ex2_1::QUESTIONS)),
-        "2.2" => print!("\nThe questions of the check:\n\n{}", quiz::answer_key(ex2_2::QUESTIONS)),
+        "2.1" => print!(
+            "\nThe questions of the check:\n\n{}",
+            quiz::answer_key(ex2_1::QUESTIONS)
+        ),
+        "2.2" => print!(
+            "\nThe questions of the check:\n\n{}",
+            quiz::answer_key(ex2_2::QUESTIONS)
+        ),
         _ => {}
     }
     0
@@ -668,7 +900,9 @@ mod tests {
     #[test]
     fn the_source_tree_is_a_workspace() {
         assert!(is_workspace(Path::new(env!("CARGO_MANIFEST_DIR"))));
-        assert!(!is_workspace(&Path::new(env!("CARGO_MANIFEST_DIR")).join("src")));
+        assert!(!is_workspace(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
+        ));
     }
 
     #[test]
@@ -678,20 +912,48 @@ mod tests {
         std::fs::create_dir_all(ws.path().join("exercises/src/bin")).unwrap();
         std::fs::write(ws.path().join(file), "my work").unwrap();
         // Not a terminal: No.
-        assert_eq!(reset_in(ws.path(), file, "stub", false, false, &mut "y\n".as_bytes()), 1);
+        assert_eq!(
+            reset_in(ws.path(), file, "stub", false, false, &mut "y\n".as_bytes()),
+            1
+        );
         // End of input: No.
-        assert_eq!(reset_in(ws.path(), file, "stub", false, true, &mut "".as_bytes()), 1);
-        assert_eq!(reset_in(ws.path(), file, "stub", false, true, &mut "n\n".as_bytes()), 1);
-        assert_eq!(std::fs::read_to_string(ws.path().join(file)).unwrap(), "my work");
+        assert_eq!(
+            reset_in(ws.path(), file, "stub", false, true, &mut "".as_bytes()),
+            1
+        );
+        assert_eq!(
+            reset_in(ws.path(), file, "stub", false, true, &mut "n\n".as_bytes()),
+            1
+        );
+        assert_eq!(
+            std::fs::read_to_string(ws.path().join(file)).unwrap(),
+            "my work"
+        );
         // Yes.
-        assert_eq!(reset_in(ws.path(), file, "stub", false, true, &mut "y\n".as_bytes()), 0);
-        assert_eq!(std::fs::read_to_string(ws.path().join(file)).unwrap(), "stub");
-        let backups: Vec<_> = std::fs::read_dir(ws.path().join("exercises/.backup")).unwrap().map(|e| e.unwrap().path()).collect();
+        assert_eq!(
+            reset_in(ws.path(), file, "stub", false, true, &mut "y\n".as_bytes()),
+            0
+        );
+        assert_eq!(
+            std::fs::read_to_string(ws.path().join(file)).unwrap(),
+            "stub"
+        );
+        let backups: Vec<_> = std::fs::read_dir(ws.path().join("exercises/.backup"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
         assert_eq!(backups.len(), 1);
         assert_eq!(std::fs::read_to_string(&backups[0]).unwrap(), "my work");
-        assert!(backups[0].file_name().unwrap().to_string_lossy().starts_with("exercise1_1.rs."));
+        assert!(backups[0]
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("exercise1_1.rs."));
         // Already the stub.
-        assert_eq!(reset_in(ws.path(), file, "stub", true, false, &mut "".as_bytes()), 0);
+        assert_eq!(
+            reset_in(ws.path(), file, "stub", true, false, &mut "".as_bytes()),
+            0
+        );
     }
 
     #[test]

@@ -53,7 +53,11 @@ pub fn ask(questions: &[Question], input: &mut dyn BufRead, r: &Reporter) -> usi
         let mut eof = false;
         for attempt in 0..3 {
             if attempt == 0 {
-                r.emit(Event::Question { id, question: q.question.to_string(), choices: q.choices.iter().map(|c| c.to_string()).collect() });
+                r.emit(Event::Question {
+                    id,
+                    question: q.question.to_string(),
+                    choices: q.choices.iter().map(|c| c.to_string()).collect(),
+                });
             }
             let mut line = String::new();
             match input.read_line(&mut line) {
@@ -68,20 +72,48 @@ pub fn ask(questions: &[Question], input: &mut dyn BufRead, r: &Reporter) -> usi
                 break;
             }
             let last = (b'a' + q.choices.len().saturating_sub(1) as u8) as char;
-            r.emit(Event::Answer { id, choice: None, correct: false, message: format!("please answer with a letter from a to {last}") });
+            r.emit(Event::Answer {
+                id,
+                choice: None,
+                correct: false,
+                message: format!("please answer with a letter from a to {last}"),
+            });
             if attempt < 2 {
-                r.emit(Event::Question { id, question: q.question.to_string(), choices: q.choices.iter().map(|c| c.to_string()).collect() });
+                r.emit(Event::Question {
+                    id,
+                    question: q.question.to_string(),
+                    choices: q.choices.iter().map(|c| c.to_string()).collect(),
+                });
             }
         }
         match choice {
             Some(c) if c == q.answer => {
                 right += 1;
-                r.emit(Event::Answer { id, choice: Some(c), correct: true, message: q.why.to_string() });
+                r.emit(Event::Answer {
+                    id,
+                    choice: Some(c),
+                    correct: true,
+                    message: q.why.to_string(),
+                });
             }
-            Some(c) => r.emit(Event::Answer { id, choice: Some(c), correct: false, message: q.nudge.to_string() }),
+            Some(c) => r.emit(Event::Answer {
+                id,
+                choice: Some(c),
+                correct: false,
+                message: q.nudge.to_string(),
+            }),
             None => {
-                let message = if eof { "no answer (end of input)" } else { "no answer" };
-                r.emit(Event::Answer { id, choice: None, correct: false, message: message.to_string() });
+                let message = if eof {
+                    "no answer (end of input)"
+                } else {
+                    "no answer"
+                };
+                r.emit(Event::Answer {
+                    id,
+                    choice: None,
+                    correct: false,
+                    message: message.to_string(),
+                });
                 if eof {
                     break;
                 }
@@ -96,7 +128,13 @@ pub fn answer_key(questions: &[Question]) -> String {
     let mut s = String::new();
     for (i, q) in questions.iter().enumerate() {
         let letter = (b'a' + q.answer as u8) as char;
-        s.push_str(&format!("{}. {}\n   Answer: {letter}) {}\n   {}\n\n", i + 1, q.question, q.choices[q.answer], q.why));
+        s.push_str(&format!(
+            "{}. {}\n   Answer: {letter}) {}\n   {}\n\n",
+            i + 1,
+            q.question,
+            q.choices[q.answer],
+            q.why
+        ));
     }
     s
 }
@@ -106,8 +144,20 @@ mod tests {
     use super::*;
 
     const QS: &[Question] = &[
-        Question { question: "one?", choices: &["x", "y", "z"], answer: 1, why: "because", nudge: "look again" },
-        Question { question: "two?", choices: &["p", "q"], answer: 0, why: "so", nudge: "hmm" },
+        Question {
+            question: "one?",
+            choices: &["x", "y", "z"],
+            answer: 1,
+            why: "because",
+            nudge: "look again",
+        },
+        Question {
+            question: "two?",
+            choices: &["p", "q"],
+            answer: 0,
+            why: "so",
+            nudge: "hmm",
+        },
     ];
 
     #[test]

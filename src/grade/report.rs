@@ -89,7 +89,10 @@ pub fn guard<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 pub fn call<T>(f: impl FnOnce() -> candle_core::Result<T>) -> Result<T, String> {
     match guard(f) {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(format!("it returned an error: {}", first_line(&e.to_string()))),
+        Ok(Err(e)) => Err(format!(
+            "it returned an error: {}",
+            first_line(&e.to_string())
+        )),
         Err(msg) => Err(msg),
     }
 }
@@ -137,7 +140,10 @@ pub fn serve(exercise: &str, grade: impl FnOnce(&Request, &Reporter) -> Outcome)
     let outcome = guard(|| grade(&req, &reporter))
         .unwrap_or_else(|msg| Outcome::fail(format!("the check stopped: {msg}")));
     let passed = outcome.passed;
-    reporter.emit(Event::Verdict { passed, message: outcome.message });
+    reporter.emit(Event::Verdict {
+        passed,
+        message: outcome.message,
+    });
     std::process::exit(if passed { 0 } else { 1 })
 }
 
@@ -238,7 +244,11 @@ const COL: usize = 12;
 
 impl Terminal {
     pub fn new(colour: bool) -> Terminal {
-        Terminal { style: Style { colour }, tables: HashMap::new(), last_run: None }
+        Terminal {
+            style: Style { colour },
+            tables: HashMap::new(),
+            last_run: None,
+        }
     }
 
     /// Colour when stdout is a terminal and `NO_COLOR` is not set.
@@ -259,7 +269,11 @@ impl Terminal {
     pub fn format(&mut self, e: &Event) -> String {
         let s = &self.style;
         match e {
-            Event::Start { exercise, title, detail } => {
+            Event::Start {
+                exercise,
+                title,
+                detail,
+            } => {
                 let mut t = s.bold(&format!("Exercise {exercise}: {title}"));
                 if !detail.is_empty() {
                     t.push('\n');
@@ -272,8 +286,16 @@ impl Terminal {
                 self.last_run = None;
                 format!("\n{}", s.bold(title))
             }
-            Event::Check { name, passed, message } => {
-                let mark = if *passed { s.green("  ✓") } else { s.red("  ✗") };
+            Event::Check {
+                name,
+                passed,
+                message,
+            } => {
+                let mark = if *passed {
+                    s.green("  ✓")
+                } else {
+                    s.red("  ✗")
+                };
                 let mut t = format!("{mark} {name}");
                 if !message.is_empty() {
                     if *passed {
@@ -287,55 +309,102 @@ impl Terminal {
             }
             Event::Info { message } => indent(message, "  "),
             Event::Output { line } => format!("  {} {line}", s.dim("|")),
-            Event::RunStart { run, env, epochs, columns } => {
+            Event::RunStart {
+                run,
+                env,
+                epochs,
+                columns,
+            } => {
                 self.tables.insert(run.clone(), columns.clone());
                 self.last_run = Some(run.clone());
-                format!("\n  {} on {env}, {epochs} epochs\n{}", s.bold(run), self.header(columns))
+                format!(
+                    "\n  {} on {env}, {epochs} epochs\n{}",
+                    s.bold(run),
+                    self.header(columns)
+                )
             }
             Event::Epoch { run, row } => {
-                let columns = self.tables.get(run).cloned().unwrap_or_else(|| row.0.iter().take(6).map(|(k, _)| k.clone()).collect());
+                let columns = self
+                    .tables
+                    .get(run)
+                    .cloned()
+                    .unwrap_or_else(|| row.0.iter().take(6).map(|(k, _)| k.clone()).collect());
                 let mut t = String::new();
                 if self.last_run.as_deref() != Some(run.as_str()) {
                     t.push_str(&format!("  {}\n{}\n", s.bold(run), self.header(&columns)));
                     self.last_run = Some(run.clone());
                 }
-                let cells: Vec<String> = columns.iter().map(|c| format!("{:>COL$}", row.get(c).map(crate::logx::format_g).unwrap_or_default())).collect();
+                let cells: Vec<String> = columns
+                    .iter()
+                    .map(|c| {
+                        format!(
+                            "{:>COL$}",
+                            row.get(c).map(crate::logx::format_g).unwrap_or_default()
+                        )
+                    })
+                    .collect();
                 t.push_str(&format!("  {}", cells.join(" ")));
                 t
             }
             Event::Plot { path, title } => format!("  {}: {path}", s.dim(title)),
-            Event::Question { id, question, choices } => {
-                let mut t = format!("\n{} {}\n", s.bold(&format!("Question {}.", id + 1)), question);
+            Event::Question {
+                id,
+                question,
+                choices,
+            } => {
+                let mut t = format!(
+                    "\n{} {}\n",
+                    s.bold(&format!("Question {}.", id + 1)),
+                    question
+                );
                 for (i, c) in choices.iter().enumerate() {
                     t.push_str(&format!("  {}) {}\n", (b'a' + i as u8) as char, c));
                 }
-                t.push_str(&s.dim(&format!("Your answer (a-{}): ", (b'a' + choices.len().saturating_sub(1) as u8) as char)));
+                t.push_str(&s.dim(&format!(
+                    "Your answer (a-{}): ",
+                    (b'a' + choices.len().saturating_sub(1) as u8) as char
+                )));
                 // The prompt stays on its line: printed without a newline below.
                 let mut out = std::io::stdout().lock();
                 let _ = write!(out, "{t}");
                 let _ = out.flush();
                 String::new()
             }
-            Event::Answer { correct, message, .. } => {
-                let mark = if *correct { s.green("  ✓ right.") } else { s.yellow("  ✗ not quite.") };
+            Event::Answer {
+                correct, message, ..
+            } => {
+                let mark = if *correct {
+                    s.green("  ✓ right.")
+                } else {
+                    s.yellow("  ✗ not quite.")
+                };
                 format!("{mark} {}", indent(message, "    ").trim_start())
             }
             Event::Verdict { passed, message } => {
-                let word = if *passed { s.green(&s.bold("PASSED")) } else { s.yellow(&s.bold("NOT YET")) };
+                let word = if *passed {
+                    s.green(&s.bold("PASSED"))
+                } else {
+                    s.yellow(&s.bold("NOT YET"))
+                };
                 format!("\n{word}  {message}")
             }
         }
     }
 
     fn header(&self, columns: &[String]) -> String {
-        let cells: Vec<String> = columns.iter().map(|c| format!("{:>COL$}", short_column(c))).collect();
+        let cells: Vec<String> = columns
+            .iter()
+            .map(|c| format!("{:>COL$}", short_column(c)))
+            .collect();
         self.style.dim(&format!("  {}", cells.join(" ")))
     }
 }
 
 /// Column names short enough for a 12-character cell.
 fn short_column(c: &str) -> String {
-    let s = c.replace("Average", "Avg").replace("TotalEnvInteracts", "Steps");
+    let s = c
+        .replace("Average", "Avg")
+        .replace("TotalEnvInteracts", "Steps");
     if s.len() > COL {
         s[..COL].to_string()
     } else {
@@ -344,7 +413,10 @@ fn short_column(c: &str) -> String {
 }
 
 fn indent(text: &str, prefix: &str) -> String {
-    text.lines().map(|l| format!("{prefix}{l}")).collect::<Vec<_>>().join("\n")
+    text.lines()
+        .map(|l| format!("{prefix}{l}"))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// The epoch row of the logger as an event row.
@@ -363,8 +435,14 @@ mod tests {
             let _ = v[3];
         });
         let msg = r.unwrap_err();
-        assert!(msg.contains("panicked") && msg.contains("index out of bounds"), "{msg}");
-        let e = call(|| -> candle_core::Result<()> { Err(candle_core::Error::Msg("not written yet\nmore".into())) }).unwrap_err();
+        assert!(
+            msg.contains("panicked") && msg.contains("index out of bounds"),
+            "{msg}"
+        );
+        let e = call(|| -> candle_core::Result<()> {
+            Err(candle_core::Error::Msg("not written yet\nmore".into()))
+        })
+        .unwrap_err();
         assert_eq!(e, "it returned an error: not written yet");
     }
 
@@ -381,12 +459,27 @@ mod tests {
     #[test]
     fn terminal_renders_checks_and_verdicts_without_colour() {
         let mut t = Terminal::new(false);
-        let s = t.format(&Event::Check { name: "shape".into(), passed: false, message: "got [4, 1]".into() });
+        let s = t.format(&Event::Check {
+            name: "shape".into(),
+            passed: false,
+            message: "got [4, 1]".into(),
+        });
         assert_eq!(s, "  ✗ shape\n      got [4, 1]");
-        let s = t.format(&Event::Verdict { passed: true, message: "all good".into() });
+        let s = t.format(&Event::Verdict {
+            passed: true,
+            message: "all good".into(),
+        });
         assert!(s.contains("PASSED  all good"));
-        t.format(&Event::RunStart { run: "ppo".into(), env: "E".into(), epochs: 2, columns: vec!["Epoch".into(), "AverageEpRet".into()] });
-        let s = t.format(&Event::Epoch { run: "ppo".into(), row: Row(vec![("Epoch".into(), 1.0), ("AverageEpRet".into(), 12.5)]) });
+        t.format(&Event::RunStart {
+            run: "ppo".into(),
+            env: "E".into(),
+            epochs: 2,
+            columns: vec!["Epoch".into(), "AverageEpRet".into()],
+        });
+        let s = t.format(&Event::Epoch {
+            run: "ppo".into(),
+            row: Row(vec![("Epoch".into(), 1.0), ("AverageEpRet".into(), 12.5)]),
+        });
         assert!(s.contains("12.50"), "{s}");
     }
 }

@@ -55,11 +55,15 @@ impl Experiment {
     /// The experiment's directory under `data_dir`.
     pub fn dir(&self, data_dir: &Path) -> PathBuf {
         let key = stable_hash(&self.settings.to_string());
-        data_dir.join("exercise-runs").join(format!("{}-{key:016x}", self.name))
+        data_dir
+            .join("exercise-runs")
+            .join(format!("{}-{key:016x}", self.name))
     }
 
     pub fn run_dir(&self, data_dir: &Path, run: &RunSpec) -> PathBuf {
-        self.dir(data_dir).join(&run.group).join(format!("{}_s{}", run.group, run.seed))
+        self.dir(data_dir)
+            .join(&run.group)
+            .join(format!("{}_s{}", run.group, run.seed))
     }
 
     /// The groups, in order of first appearance.
@@ -88,23 +92,44 @@ impl Experiment {
 
     /// Run every run that has not finished before, `threads` at a time. `train` does one run
     /// with the options it is given (output directory and the epoch hook are set).
-    pub fn run_missing(&self, data_dir: &Path, threads: usize, r: &Reporter, train: &(dyn Fn(&RunSpec, RunOptions) -> Result<RunSummary> + Sync)) -> Result<()> {
-        let todo: VecDeque<RunSpec> = self.runs.iter().filter(|run| !self.run_done(data_dir, run)).cloned().collect();
+    pub fn run_missing(
+        &self,
+        data_dir: &Path,
+        threads: usize,
+        r: &Reporter,
+        train: &(dyn Fn(&RunSpec, RunOptions) -> Result<RunSummary> + Sync),
+    ) -> Result<()> {
+        let todo: VecDeque<RunSpec> = self
+            .runs
+            .iter()
+            .filter(|run| !self.run_done(data_dir, run))
+            .cloned()
+            .collect();
         let cached = self.runs.len() - todo.len();
         if cached > 0 {
-            r.info(format!("{cached} of {} runs were done before and are reused (from {})", self.runs.len(), self.dir(data_dir).display()));
+            r.info(format!(
+                "{cached} of {} runs were done before and are reused (from {})",
+                self.runs.len(),
+                self.dir(data_dir).display()
+            ));
         }
         if todo.is_empty() {
             return Ok(());
         }
-        r.info(format!("running {} of them now, {} at a time; interrupting is safe (finished runs are kept)", todo.len(), threads.max(1)));
+        r.info(format!(
+            "running {} of them now, {} at a time; interrupting is safe (finished runs are kept)",
+            todo.len(),
+            threads.max(1)
+        ));
         let queue = Arc::new(Mutex::new(todo));
         let errors: Arc<Mutex<Vec<String>>> = Arc::default();
         std::thread::scope(|s| {
             for _ in 0..threads.max(1) {
                 let (queue, errors) = (Arc::clone(&queue), Arc::clone(&errors));
                 s.spawn(move || loop {
-                    let Some(run) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
+                    let Some(run) = queue.lock().ok().and_then(|mut q| q.pop_front()) else {
+                        break;
+                    };
                     if let Err(e) = self.one(data_dir, &run, r, train) {
                         if let Ok(mut errs) = errors.lock() {
                             errs.push(format!("{}: {e:#}", run.label()));
@@ -120,21 +145,40 @@ impl Experiment {
         Ok(())
     }
 
-    fn one(&self, data_dir: &Path, run: &RunSpec, r: &Reporter, train: &(dyn Fn(&RunSpec, RunOptions) -> Result<RunSummary> + Sync)) -> Result<()> {
+    fn one(
+        &self,
+        data_dir: &Path,
+        run: &RunSpec,
+        r: &Reporter,
+        train: &(dyn Fn(&RunSpec, RunOptions) -> Result<RunSummary> + Sync),
+    ) -> Result<()> {
         let dir = self.run_dir(data_dir, run);
         let _ = std::fs::remove_file(dir.join("done.json"));
         let label = run.label();
         let (hook_r, hook_label) = (r.clone(), label.clone());
         let mut opts = RunOptions::quiet(Some(&dir), &run.group);
-        opts.hooks.push(Box::new(move |row| hook_r.emit(Event::Epoch { run: hook_label.clone(), row: super::report::row_of(row) })));
+        opts.hooks.push(Box::new(move |row| {
+            hook_r.emit(Event::Epoch {
+                run: hook_label.clone(),
+                row: super::report::row_of(row),
+            })
+        }));
         r.info(format!("started {label}"));
         let summary = train(run, opts)?;
         let perf = summary.column("AverageTestEpRet");
-        let perf = if perf.is_empty() { summary.column("AverageEpRet") } else { perf };
+        let perf = if perf.is_empty() {
+            summary.column("AverageEpRet")
+        } else {
+            perf
+        };
         let last = perf.last().copied().unwrap_or(f64::NAN);
-        r.info(format!("finished {label}: final performance {}", super::report::format_num(last)));
+        r.info(format!(
+            "finished {label}: final performance {}",
+            super::report::format_num(last)
+        ));
         let done = serde_json::json!({ "settings": self.settings, "epochs": summary.rows.len() });
-        crate::logx::write_atomic(&dir.join("done.json"), done.to_string().as_bytes()).context("cannot record the finished run")?;
+        crate::logx::write_atomic(&dir.join("done.json"), done.to_string().as_bytes())
+            .context("cannot record the finished run")?;
         Ok(())
     }
 
@@ -144,7 +188,14 @@ impl Experiment {
         let dir = self.dir(data_dir);
         let logdirs: Vec<PathBuf> = self.groups().iter().map(|g| dir.join(g)).collect();
         let runs = plot::load_runs(&logdirs, legend)?;
-        let mut fig = plot::build_figure(&runs, "TotalEnvInteracts", plot::PERFORMANCE, 1, false, Estimator::Mean)?;
+        let mut fig = plot::build_figure(
+            &runs,
+            "TotalEnvInteracts",
+            plot::PERFORMANCE,
+            1,
+            false,
+            Estimator::Mean,
+        )?;
         fig.value = "Performance".into();
         Ok(fig)
     }
@@ -156,7 +207,10 @@ impl Experiment {
             let mut per_seed = Vec::new();
             for run in self.runs.iter().filter(|r| r.group == g) {
                 let p = plot::read_progress(self.run_dir(data_dir, run).join("progress.txt"))?;
-                let col = p.performance_column().and_then(|c| p.column(c)).unwrap_or_default();
+                let col = p
+                    .performance_column()
+                    .and_then(|c| p.column(c))
+                    .unwrap_or_default();
                 let tail = &col[col.len().saturating_sub(n)..];
                 if !tail.is_empty() {
                     per_seed.push(tail.iter().sum::<f64>() / tail.len() as f64);
@@ -171,18 +225,30 @@ impl Experiment {
 
 /// Write `fig` as a PNG at `path` and tell the reporter; returns the terminal chart (plain
 /// text with ANSI colours when `colour`).
-pub fn publish(fig: &Figure, path: &Path, title: &str, r: &Reporter, colour: bool) -> Result<String> {
+pub fn publish(
+    fig: &Figure,
+    path: &Path,
+    title: &str,
+    r: &Reporter,
+    colour: bool,
+) -> Result<String> {
     if let Some(d) = path.parent() {
         std::fs::create_dir_all(d)?;
     }
     plot::write_figure(path, fig)?;
-    r.emit(Event::Plot { path: path.display().to_string(), title: title.to_string() });
+    r.emit(Event::Plot {
+        path: path.display().to_string(),
+        title: title.to_string(),
+    });
     Ok(plot::figure_to_ansi(fig, 78, 20, colour))
 }
 
 /// Threads for an experiment: one per core, at most 2 (training is single-threaded).
 pub fn threads() -> usize {
-    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).clamp(1, 2)
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .clamp(1, 2)
 }
 
 #[cfg(test)]
@@ -202,7 +268,16 @@ mod tests {
         let exp = Experiment {
             name: "t".into(),
             settings: serde_json::json!({"epochs": 2}),
-            runs: vec![RunSpec { group: "a".into(), seed: 0 }, RunSpec { group: "b".into(), seed: 0 }],
+            runs: vec![
+                RunSpec {
+                    group: "a".into(),
+                    seed: 0,
+                },
+                RunSpec {
+                    group: "b".into(),
+                    seed: 0,
+                },
+            ],
         };
         let train = |_: &RunSpec, mut opts: RunOptions| -> Result<RunSummary> {
             calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
@@ -213,7 +288,9 @@ mod tests {
                 lg.log_value("TotalEnvInteracts", (e + 1) as f64 * 100.0);
                 lg.dump_tabular()?;
             }
-            Ok(RunSummary { rows: lg.rows.clone() })
+            Ok(RunSummary {
+                rows: lg.rows.clone(),
+            })
         };
         let r = Reporter::silent();
         assert!(!exp.is_cached(tmp.path()));
@@ -221,13 +298,20 @@ mod tests {
         assert_eq!(calls.load(std::sync::atomic::Ordering::SeqCst), 2);
         assert!(exp.is_cached(tmp.path()));
         exp.run_missing(tmp.path(), 2, &r, &train).unwrap();
-        assert_eq!(calls.load(std::sync::atomic::Ordering::SeqCst), 2, "cached runs are not repeated");
+        assert_eq!(
+            calls.load(std::sync::atomic::Ordering::SeqCst),
+            2,
+            "cached runs are not repeated"
+        );
         let perf = exp.final_performance(tmp.path(), 1).unwrap();
         assert_eq!(perf, vec![("a".to_string(), 10.0), ("b".to_string(), 10.0)]);
         let fig = exp.figure(tmp.path(), &["A".into(), "B".into()]).unwrap();
         assert_eq!(fig.curves.len(), 2);
         // Other settings, other directory.
-        let other = Experiment { settings: serde_json::json!({"epochs": 3}), ..exp };
+        let other = Experiment {
+            settings: serde_json::json!({"epochs": 3}),
+            ..exp
+        };
         assert!(!other.is_cached(tmp.path()));
     }
 }

@@ -75,7 +75,9 @@ pub struct StateFile {
 impl StateFile {
     /// `exercises.json` in the data directory, if there is one.
     pub fn default_location() -> Option<StateFile> {
-        crate::tui::state::data_dir().map(|d| StateFile { path: d.join(FILE_NAME) })
+        crate::tui::state::data_dir().map(|d| StateFile {
+            path: d.join(FILE_NAME),
+        })
     }
 
     pub fn at(path: impl Into<PathBuf>) -> StateFile {
@@ -89,13 +91,19 @@ impl StateFile {
     /// The saved state; a fresh one when the file is missing or unreadable.
     pub fn load(&self) -> ExerciseState {
         let Ok(text) = std::fs::read_to_string(&self.path) else {
-            return ExerciseState { version: VERSION, ..Default::default() };
+            return ExerciseState {
+                version: VERSION,
+                ..Default::default()
+            };
         };
         match serde_json::from_str::<ExerciseState>(&text) {
             Ok(s) => s,
             Err(_) => {
                 let _ = std::fs::rename(&self.path, self.path.with_extension("json.bad"));
-                ExerciseState { version: VERSION, ..Default::default() }
+                ExerciseState {
+                    version: VERSION,
+                    ..Default::default()
+                }
             }
         }
     }
@@ -111,7 +119,8 @@ impl StateFile {
     pub fn update(&self, f: impl FnOnce(&mut ExerciseState)) -> Result<(), String> {
         let mut s = self.load();
         f(&mut s);
-        self.save(&s).map_err(|e| format!("cannot save progress to {}: {e}", self.path.display()))
+        self.save(&s)
+            .map_err(|e| format!("cannot save progress to {}: {e}", self.path.display()))
     }
 }
 
@@ -126,12 +135,16 @@ mod tests {
         assert_eq!(f.load().exercises.len(), 0);
         f.update(|s| s.checked("1.1", false, "not yet")).unwrap();
         f.update(|s| s.checked("1.1", true, "passed")).unwrap();
-        f.update(|s| s.checked("1.1", false, "broke it again")).unwrap();
+        f.update(|s| s.checked("1.1", false, "broke it again"))
+            .unwrap();
         let r = f.load().record("1.1");
         assert_eq!(r.checks, 3);
         assert!(r.passed && r.passed_at.is_some());
         assert_eq!(r.last_message.as_deref(), Some("broke it again"));
-        let names: Vec<_> = std::fs::read_dir(dir.path().join("sub")).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(dir.path().join("sub"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names.len(), 1, "no temporary file left: {names:?}");
     }
 

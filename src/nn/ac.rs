@@ -24,10 +24,23 @@ pub struct MlpCategoricalActor {
 }
 
 impl MlpCategoricalActor {
-    pub fn new(obs_dim: usize, n_acts: usize, hidden: &[usize], act: Activation, rng: &mut dyn RngCore) -> Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        n_acts: usize,
+        hidden: &[usize],
+        act: Activation,
+        rng: &mut dyn RngCore,
+    ) -> Result<Self> {
         let mut params = ParamSet::new();
         let sizes = [&[obs_dim][..], hidden, &[n_acts]].concat();
-        let logits_net = Mlp::new(&mut params, "logits_net", &sizes, act, Activation::Identity, rng)?;
+        let logits_net = Mlp::new(
+            &mut params,
+            "logits_net",
+            &sizes,
+            act,
+            Activation::Identity,
+            rng,
+        )?;
         Ok(MlpCategoricalActor { logits_net, params })
     }
 }
@@ -49,18 +62,38 @@ pub struct MlpGaussianActor {
 }
 
 impl MlpGaussianActor {
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize], act: Activation, rng: &mut dyn RngCore) -> Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        act: Activation,
+        rng: &mut dyn RngCore,
+    ) -> Result<Self> {
         let mut params = ParamSet::new();
         let log_std = params.add("log_std", vec![-0.5; act_dim], &[act_dim])?;
         let sizes = [&[obs_dim][..], hidden, &[act_dim]].concat();
-        let mu_net = Mlp::new(&mut params, "mu_net", &sizes, act, Activation::Identity, rng)?;
-        Ok(MlpGaussianActor { mu_net, log_std, params })
+        let mu_net = Mlp::new(
+            &mut params,
+            "mu_net",
+            &sizes,
+            act,
+            Activation::Identity,
+            rng,
+        )?;
+        Ok(MlpGaussianActor {
+            mu_net,
+            log_std,
+            params,
+        })
     }
 }
 
 impl Actor for MlpGaussianActor {
     fn distribution(&self, obs: &Tensor) -> Result<Box<dyn Distribution>> {
-        Ok(Box::new(DiagGaussian::new(self.mu_net.forward(obs)?, self.log_std.as_tensor().clone())))
+        Ok(Box::new(DiagGaussian::new(
+            self.mu_net.forward(obs)?,
+            self.log_std.as_tensor().clone(),
+        )))
     }
     fn params(&self) -> &ParamSet {
         &self.params
@@ -74,7 +107,12 @@ pub struct MlpCritic {
 }
 
 impl MlpCritic {
-    pub fn new(obs_dim: usize, hidden: &[usize], act: Activation, rng: &mut dyn RngCore) -> Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        hidden: &[usize],
+        act: Activation,
+        rng: &mut dyn RngCore,
+    ) -> Result<Self> {
         let mut params = ParamSet::new();
         let sizes = [&[obs_dim][..], hidden, &[1]].concat();
         let v_net = Mlp::new(&mut params, "v_net", &sizes, act, Activation::Identity, rng)?;
@@ -90,7 +128,9 @@ impl MlpCritic {
 pub fn obs_dim(space: &Space) -> std::result::Result<usize, String> {
     match space {
         Space::Box { .. } => Ok(space.flat_dim()),
-        Space::Discrete(_) => Err("discrete observation spaces are not supported; the networks need a Box".into()),
+        Space::Discrete(_) => {
+            Err("discrete observation spaces are not supported; the networks need a Box".into())
+        }
     }
 }
 
@@ -109,11 +149,23 @@ pub struct ActStep {
 
 impl MlpActorCritic {
     /// Spinning Up's `MLPActorCritic`: Gaussian actor for Box actions, categorical for Discrete.
-    pub fn new(obs_space: &Space, act_space: &Space, hidden: &[usize], act: Activation, rng: &mut dyn RngCore) -> Result<Self> {
+    pub fn new(
+        obs_space: &Space,
+        act_space: &Space,
+        hidden: &[usize],
+        act: Activation,
+        rng: &mut dyn RngCore,
+    ) -> Result<Self> {
         let od = obs_dim(obs_space).map_err(candle_core::Error::msg)?;
         let pi: Box<dyn Actor> = match act_space {
             Space::Discrete(n) => Box::new(MlpCategoricalActor::new(od, *n, hidden, act, rng)?),
-            Space::Box { .. } => Box::new(MlpGaussianActor::new(od, act_space.flat_dim(), hidden, act, rng)?),
+            Space::Box { .. } => Box::new(MlpGaussianActor::new(
+                od,
+                act_space.flat_dim(),
+                hidden,
+                act,
+                rng,
+            )?),
         };
         let v = MlpCritic::new(od, hidden, act, rng)?;
         Ok(MlpActorCritic { pi, v })
@@ -126,14 +178,22 @@ impl MlpActorCritic {
         let a = dist.sample(rng)?;
         let logp = dist.log_prob(&a)?.to_vec1::<f32>()?[0];
         let v = self.v.forward(&o)?.to_vec1::<f32>()?[0];
-        Ok(ActStep { a: a.flatten_all()?.to_vec1::<f32>()?, v, logp })
+        Ok(ActStep {
+            a: a.flatten_all()?.to_vec1::<f32>()?,
+            v,
+            logp,
+        })
     }
 
     /// The action only; `deterministic` takes the mode of the distribution.
     pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut dyn RngCore) -> Result<Vec<f32>> {
         let o = Tensor::from_slice(obs, (1, obs.len()), &Device::Cpu)?;
         let dist = self.pi.distribution(&o)?;
-        let a = if deterministic { dist.mode()? } else { dist.sample(rng)? };
+        let a = if deterministic {
+            dist.mode()?
+        } else {
+            dist.sample(rng)?
+        };
         a.flatten_all()?.to_vec1::<f32>()
     }
 
@@ -154,11 +214,22 @@ pub struct MlpDetActor {
 }
 
 impl MlpDetActor {
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize], act: Activation, act_limit: f64, rng: &mut dyn RngCore) -> Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        act: Activation,
+        act_limit: f64,
+        rng: &mut dyn RngCore,
+    ) -> Result<Self> {
         let mut params = ParamSet::new();
         let sizes = [&[obs_dim][..], hidden, &[act_dim]].concat();
         let pi_net = Mlp::new(&mut params, "pi_net", &sizes, act, Activation::Tanh, rng)?;
-        Ok(MlpDetActor { pi_net, act_limit, params })
+        Ok(MlpDetActor {
+            pi_net,
+            act_limit,
+            params,
+        })
     }
 
     pub fn forward(&self, obs: &Tensor) -> Result<Tensor> {
@@ -173,7 +244,13 @@ pub struct MlpQFunction {
 }
 
 impl MlpQFunction {
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize], act: Activation, rng: &mut dyn RngCore) -> Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        act: Activation,
+        rng: &mut dyn RngCore,
+    ) -> Result<Self> {
         let mut params = ParamSet::new();
         let sizes = [&[obs_dim + act_dim][..], hidden, &[1]].concat();
         let q_net = Mlp::new(&mut params, "q_net", &sizes, act, Activation::Identity, rng)?;
@@ -197,15 +274,32 @@ pub struct SquashedGaussianActor {
 }
 
 impl SquashedGaussianActor {
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize], act: Activation, act_limit: f64, rng: &mut dyn RngCore) -> Result<Self> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        act: Activation,
+        act_limit: f64,
+        rng: &mut dyn RngCore,
+    ) -> Result<Self> {
         let mut params = ParamSet::new();
         let sizes = [&[obs_dim][..], hidden].concat();
         // The body ends with the activation too: its output feeds the two heads.
-        let net = if hidden.is_empty() { None } else { Some(Mlp::new(&mut params, "net", &sizes, act, act, rng)?) };
+        let net = if hidden.is_empty() {
+            None
+        } else {
+            Some(Mlp::new(&mut params, "net", &sizes, act, act, rng)?)
+        };
         let last = *hidden.last().unwrap_or(&obs_dim);
         let mu_layer = super::Linear::new(&mut params, "mu_layer", last, act_dim, rng)?;
         let log_std_layer = super::Linear::new(&mut params, "log_std_layer", last, act_dim, rng)?;
-        Ok(SquashedGaussianActor { net, mu_layer, log_std_layer, act_limit, params })
+        Ok(SquashedGaussianActor {
+            net,
+            mu_layer,
+            log_std_layer,
+            act_limit,
+            params,
+        })
     }
 
     pub fn distribution(&self, obs: &Tensor) -> Result<SquashedGaussian> {
@@ -213,7 +307,11 @@ impl SquashedGaussianActor {
             Some(net) => net.forward(obs)?,
             None => obs.clone(),
         };
-        SquashedGaussian::new(self.mu_layer.forward(&h)?, self.log_std_layer.forward(&h)?, self.act_limit)
+        SquashedGaussian::new(
+            self.mu_layer.forward(&h)?,
+            self.log_std_layer.forward(&h)?,
+            self.act_limit,
+        )
     }
 }
 

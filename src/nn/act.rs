@@ -123,7 +123,10 @@ impl CustomOp1 for FastTanh {
 
     // d tanh(x)/dx = 1 - tanh(x)^2, from the forward result `res`.
     fn bwd(&self, _arg: &Tensor, res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
-        Ok(Some(res.contiguous()?.apply_op2_no_bwd(&grad_res.contiguous()?, &TanhBackward)?))
+        Ok(Some(res.contiguous()?.apply_op2_no_bwd(
+            &grad_res.contiguous()?,
+            &TanhBackward,
+        )?))
     }
 }
 
@@ -135,14 +138,25 @@ impl candle_core::CustomOp2 for TanhBackward {
         "fast-tanh-backward"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let (CpuStorage::F32(y), CpuStorage::F32(g)) = (s1, s2) else {
             candle_core::bail!("fast-tanh-backward expects f32")
         };
-        let (Some((ys, ye)), Some((gs, ge))) = (l1.contiguous_offsets(), l2.contiguous_offsets()) else {
+        let (Some((ys, ye)), Some((gs, ge))) = (l1.contiguous_offsets(), l2.contiguous_offsets())
+        else {
             candle_core::bail!("fast-tanh-backward expects contiguous inputs")
         };
-        let dx: Vec<f32> = y[ys..ye].iter().zip(&g[gs..ge]).map(|(y, g)| g * (1.0 - y * y)).collect();
+        let dx: Vec<f32> = y[ys..ye]
+            .iter()
+            .zip(&g[gs..ge])
+            .map(|(y, g)| g * (1.0 - y * y))
+            .collect();
         Ok((CpuStorage::F32(dx), l1.shape().clone()))
     }
 }
@@ -173,13 +187,14 @@ unsafe fn tanh_slice_avx2(src: &[f32], out: &mut [f32]) {
 fn tanh_slice_portable(src: &[f32], out: &mut [f32]) {
     for (o, &x) in out.iter_mut().zip(src) {
         let ax = x.abs().min(20.0); // tanh(20) is 1 in f32
-        // Taylor series of tanh around 0: x - x^3/3 + 2x^5/15 - 17x^7/315 + 62x^9/2835 - 1382x^11/155925
+                                    // Taylor series of tanh around 0: x - x^3/3 + 2x^5/15 - 17x^7/315 + 62x^9/2835 - 1382x^11/155925
         let x2 = ax * ax;
         let poly = ax
             * (1.0
                 + x2 * (-1.0 / 3.0
                     + x2 * (2.0 / 15.0
-                        + x2 * (-17.0 / 315.0 + x2 * (62.0 / 2835.0 + x2 * (-1382.0 / 155925.0))))));
+                        + x2 * (-17.0 / 315.0
+                            + x2 * (62.0 / 2835.0 + x2 * (-1382.0 / 155925.0))))));
         let e = exp_neg(2.0 * ax);
         let big = (1.0 - e) / (1.0 + e);
         let t = if ax < 0.3 { poly } else { big };
@@ -210,7 +225,8 @@ fn exp_neg(y: f32) -> f32 {
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
     let scale = f32::from_bits(((127 - n_int) as u32) << 23);
     p * scale
 }
@@ -249,9 +265,17 @@ mod tests {
         let w = Tensor::new(ws.as_slice(), &dev).unwrap();
         let f = |t: &Tensor| -> f64 {
             let y = act.apply(t).unwrap();
-            (y * &w).unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() as f64
+            (y * &w)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap() as f64
         };
-        let loss = (act.apply(x.as_tensor()).unwrap() * &w).unwrap().sum_all().unwrap();
+        let loss = (act.apply(x.as_tensor()).unwrap() * &w)
+            .unwrap()
+            .sum_all()
+            .unwrap();
         let grads = loss.backward().unwrap();
         let g = grads.get(x.as_tensor()).unwrap().to_vec1::<f32>().unwrap();
         let h = 1e-2f32;
@@ -285,7 +309,10 @@ mod tests {
     #[test]
     fn strided_input_is_handled() {
         let dev = Device::Cpu;
-        let t = Tensor::arange(0f32, 6.0, &dev).unwrap().reshape((2, 3)).unwrap();
+        let t = Tensor::arange(0f32, 6.0, &dev)
+            .unwrap()
+            .reshape((2, 3))
+            .unwrap();
         let tt = t.t().unwrap();
         let fast = tanh(&tt).unwrap().to_vec2::<f32>().unwrap();
         let slow = tt.tanh().unwrap().to_vec2::<f32>().unwrap();
@@ -297,7 +324,10 @@ mod tests {
     #[test]
     fn parse_accepts_spinning_up_spellings() {
         assert_eq!(Activation::parse("nn.ReLU").unwrap(), Activation::Relu);
-        assert_eq!(Activation::parse("torch.nn.Tanh").unwrap(), Activation::Tanh);
+        assert_eq!(
+            Activation::parse("torch.nn.Tanh").unwrap(),
+            Activation::Tanh
+        );
         assert!(Activation::parse("swishy").unwrap_err().contains("tanh"));
     }
 }

@@ -41,7 +41,16 @@ pub fn kl(old: &DistParams, new: &DistParams) -> Result<Tensor> {
         (DistParams::Categorical { logp_all: lo }, DistParams::Categorical { logp_all: ln }) => {
             (lo.exp()? * (lo - ln)?)?.sum(D::Minus1)
         }
-        (DistParams::Gaussian { mu: mo, log_std: so }, DistParams::Gaussian { mu: mn, log_std: sn }) => {
+        (
+            DistParams::Gaussian {
+                mu: mo,
+                log_std: so,
+            },
+            DistParams::Gaussian {
+                mu: mn,
+                log_std: sn,
+            },
+        ) => {
             let var_o = (so * 2.0)?.exp()?;
             let var_n = (sn * 2.0)?.exp()?;
             let num = mo.broadcast_sub(mn)?.sqr()?.broadcast_add(&var_o)?;
@@ -103,7 +112,9 @@ impl Distribution for Categorical {
 
     // H = - sum_a p(a) log p(a)
     fn entropy(&self) -> Result<Tensor> {
-        (self.logp_all.exp()? * &self.logp_all)?.sum(D::Minus1)?.neg()
+        (self.logp_all.exp()? * &self.logp_all)?
+            .sum(D::Minus1)?
+            .neg()
     }
 
     fn mode(&self) -> Result<Tensor> {
@@ -111,7 +122,9 @@ impl Distribution for Categorical {
     }
 
     fn params(&self) -> Option<DistParams> {
-        Some(DistParams::Categorical { logp_all: self.logp_all.clone() })
+        Some(DistParams::Categorical {
+            logp_all: self.logp_all.clone(),
+        })
     }
 }
 
@@ -140,7 +153,8 @@ impl Distribution for DiagGaussian {
     // a = mu + sigma * z, z ~ N(0, I)
     fn sample(&self, rng: &mut dyn RngCore) -> Result<Tensor> {
         let z = standard_normal(self.mu.dims(), rng)?;
-        self.mu.broadcast_add(&z.broadcast_mul(&self.log_std.exp()?)?)
+        self.mu
+            .broadcast_add(&z.broadcast_mul(&self.log_std.exp()?)?)
     }
 
     fn log_prob(&self, act: &Tensor) -> Result<Tensor> {
@@ -149,7 +163,10 @@ impl Distribution for DiagGaussian {
 
     // H = sum_i (1/2 + 1/2 log 2 pi + log sigma_i)
     fn entropy(&self) -> Result<Tensor> {
-        let per_dim = self.log_std.broadcast_as(self.mu.shape())?.affine(1.0, 0.5 + 0.5 * LOG_2PI)?;
+        let per_dim = self
+            .log_std
+            .broadcast_as(self.mu.shape())?
+            .affine(1.0, 0.5 + 0.5 * LOG_2PI)?;
         per_dim.sum(D::Minus1)
     }
 
@@ -158,7 +175,10 @@ impl Distribution for DiagGaussian {
     }
 
     fn params(&self) -> Option<DistParams> {
-        Some(DistParams::Gaussian { mu: self.mu.clone(), log_std: self.log_std.clone() })
+        Some(DistParams::Gaussian {
+            mu: self.mu.clone(),
+            log_std: self.log_std.clone(),
+        })
     }
 }
 
@@ -176,7 +196,11 @@ impl SquashedGaussian {
     /// `log_std` is clamped to [LOG_STD_MIN, LOG_STD_MAX].
     pub fn new(mu: Tensor, log_std: Tensor, act_limit: f64) -> Result<SquashedGaussian> {
         let log_std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)?;
-        Ok(SquashedGaussian { mu, log_std, act_limit })
+        Ok(SquashedGaussian {
+            mu,
+            log_std,
+            act_limit,
+        })
     }
 
     /// Reparameterised sample with its log-probability, given the noise `eps` ~ N(0, I):
@@ -186,7 +210,8 @@ impl SquashedGaussian {
     pub fn rsample_with_noise(&self, eps: &Tensor) -> Result<(Tensor, Tensor)> {
         let u = (&self.mu + eps.mul(&self.log_std.exp()?)?)?;
         let logp_u = gaussian_log_prob(&u, &self.mu, &self.log_std)?;
-        let corr = (u.affine(-1.0, std::f64::consts::LN_2)? - super::act::softplus(&(&u * -2.0)?)?)?;
+        let corr =
+            (u.affine(-1.0, std::f64::consts::LN_2)? - super::act::softplus(&(&u * -2.0)?)?)?;
         let logp = (logp_u - (corr * 2.0)?.sum(D::Minus1)?)?;
         let a = (super::act::tanh(&u)? * self.act_limit)?;
         Ok((a, logp))
@@ -209,7 +234,11 @@ mod tests {
     use rand::SeedableRng;
 
     fn t2(v: &[&[f32]]) -> Tensor {
-        Tensor::new(v.iter().map(|r| r.to_vec()).collect::<Vec<_>>(), &Device::Cpu).unwrap()
+        Tensor::new(
+            v.iter().map(|r| r.to_vec()).collect::<Vec<_>>(),
+            &Device::Cpu,
+        )
+        .unwrap()
     }
 
     #[test]
@@ -217,14 +246,20 @@ mod tests {
         // x = mu: log N = -log sigma - 1/2 log 2pi per dimension.
         let x = t2(&[&[0.5, -1.0]]);
         let ls = Tensor::new(&[0.3f32, -0.2], &Device::Cpu).unwrap();
-        let lp = gaussian_log_prob(&x, &x, &ls).unwrap().to_vec1::<f32>().unwrap();
+        let lp = gaussian_log_prob(&x, &x, &ls)
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         let want = -(0.3 - 0.2) - LOG_2PI;
         assert!((lp[0] as f64 - want).abs() < 1e-6);
         // One dimension, one sigma away: -1/2 - log sigma - 1/2 log 2 pi.
         let x = t2(&[&[1.0]]);
         let mu = t2(&[&[0.0]]);
         let ls = Tensor::new(&[0f32], &Device::Cpu).unwrap();
-        let lp = gaussian_log_prob(&x, &mu, &ls).unwrap().to_vec1::<f32>().unwrap();
+        let lp = gaussian_log_prob(&x, &mu, &ls)
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         assert!((lp[0] as f64 - (-0.5 - 0.5 * LOG_2PI)).abs() < 1e-6);
     }
 
@@ -232,7 +267,11 @@ mod tests {
     fn categorical_log_prob_and_entropy() {
         let logits = t2(&[&[0.0, 0.0], &[1.0, 0.0]]);
         let d = Categorical::new(logits).unwrap();
-        let lp = d.log_prob(&Tensor::new(&[1f32, 0.0], &Device::Cpu).unwrap()).unwrap().to_vec1::<f32>().unwrap();
+        let lp = d
+            .log_prob(&Tensor::new(&[1f32, 0.0], &Device::Cpu).unwrap())
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         assert!((lp[0] - 0.5f32.ln()).abs() < 1e-6);
         let p0 = (1f32.exp()) / (1f32.exp() + 1.0);
         assert!((lp[1] - p0.ln()).abs() < 1e-6);

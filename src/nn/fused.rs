@@ -51,7 +51,12 @@ pub struct MlpOp {
 
 impl MlpOp {
     pub fn new(sizes: Vec<usize>, activation: Activation, output_activation: Activation) -> MlpOp {
-        MlpOp { sizes, activation, output_activation, outputs: Mutex::new(Vec::new()) }
+        MlpOp {
+            sizes,
+            activation,
+            output_activation,
+            outputs: Mutex::new(Vec::new()),
+        }
     }
 
     fn act_of(&self, layer: usize) -> Activation {
@@ -71,10 +76,16 @@ fn apply_act(act: Activation, z: &mut [f32]) {
             tanh_slice(&src, z);
         }
         Activation::Relu => z.iter_mut().for_each(|v| *v = v.max(0.0)),
-        Activation::LeakyRelu => z.iter_mut().for_each(|v| *v = if *v > 0.0 { *v } else { 0.01 * *v }),
+        Activation::LeakyRelu => z
+            .iter_mut()
+            .for_each(|v| *v = if *v > 0.0 { *v } else { 0.01 * *v }),
         Activation::Sigmoid => z.iter_mut().for_each(|v| *v = 1.0 / (1.0 + (-*v).exp())),
-        Activation::Elu => z.iter_mut().for_each(|v| *v = if *v > 0.0 { *v } else { v.exp_m1() }),
-        Activation::Softplus => z.iter_mut().for_each(|v| *v = v.max(0.0) + (-v.abs()).exp().ln_1p()),
+        Activation::Elu => z
+            .iter_mut()
+            .for_each(|v| *v = if *v > 0.0 { *v } else { v.exp_m1() }),
+        Activation::Softplus => z
+            .iter_mut()
+            .for_each(|v| *v = v.max(0.0) + (-v.abs()).exp().ln_1p()),
     }
 }
 
@@ -94,7 +105,17 @@ fn mul_act_grad(act: Activation, a: &[f32], d: &mut [f32]) {
 
 /// dst[m, n] = (acc ? dst : 0) + lhs[m, k] * rhs[k, n], all row-major unless transposed.
 #[allow(clippy::too_many_arguments)]
-fn matmul(dst: &mut [f32], acc: bool, lhs: &[f32], lhs_t: bool, rhs: &[f32], rhs_t: bool, m: usize, n: usize, k: usize) {
+fn matmul(
+    dst: &mut [f32],
+    acc: bool,
+    lhs: &[f32],
+    lhs_t: bool,
+    rhs: &[f32],
+    rhs_t: bool,
+    m: usize,
+    n: usize,
+    k: usize,
+) {
     if m == 0 || n == 0 {
         return;
     }
@@ -105,8 +126,16 @@ fn matmul(dst: &mut [f32], acc: bool, lhs: &[f32], lhs_t: bool, rhs: &[f32], rhs
         return;
     }
     // Strides (column, row) of lhs as an [m, k] matrix and rhs as a [k, n] matrix.
-    let (lcs, lrs) = if lhs_t { (m as isize, 1) } else { (1, k as isize) };
-    let (rcs, rrs) = if rhs_t { (k as isize, 1) } else { (1, n as isize) };
+    let (lcs, lrs) = if lhs_t {
+        (m as isize, 1)
+    } else {
+        (1, k as isize)
+    };
+    let (rcs, rrs) = if rhs_t {
+        (k as isize, 1)
+    } else {
+        (1, n as isize)
+    };
     debug_assert!(dst.len() >= m * n && lhs.len() >= m * k && rhs.len() >= k * n);
     // SAFETY: the slices hold at least m*n, m*k and k*n elements laid out with these strides.
     unsafe {
@@ -135,8 +164,12 @@ fn matmul(dst: &mut [f32], acc: bool, lhs: &[f32], lhs_t: bool, rhs: &[f32], rhs
 }
 
 fn contiguous<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [f32]> {
-    let CpuStorage::F32(v) = s else { candle_core::bail!("fused mlp: {what} must be f32") };
-    let Some((a, b)) = l.contiguous_offsets() else { candle_core::bail!("fused mlp: {what} must be contiguous") };
+    let CpuStorage::F32(v) = s else {
+        candle_core::bail!("fused mlp: {what} must be f32")
+    };
+    let Some((a, b)) = l.contiguous_offsets() else {
+        candle_core::bail!("fused mlp: {what} must be contiguous")
+    };
     Ok(&v[a..b])
 }
 
@@ -145,16 +178,29 @@ impl CustomOp2 for MlpOp {
         "fused-mlp"
     }
 
-    fn cpu_fwd(&self, xs: &CpuStorage, xl: &Layout, ps: &CpuStorage, pl: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        xs: &CpuStorage,
+        xl: &Layout,
+        ps: &CpuStorage,
+        pl: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let x = contiguous(xs, xl, "input")?;
         let p = contiguous(ps, pl, "parameters")?;
         let n0 = self.sizes[0];
         let dims = xl.dims();
         if dims.len() != 2 || dims[1] != n0 {
-            candle_core::bail!("fused mlp: input of shape {dims:?}, the network takes [batch, {n0}]");
+            candle_core::bail!(
+                "fused mlp: input of shape {dims:?}, the network takes [batch, {n0}]"
+            );
         }
         if p.len() != num_params(&self.sizes) {
-            candle_core::bail!("fused mlp: {} parameters, sizes {:?} need {}", p.len(), self.sizes, num_params(&self.sizes));
+            candle_core::bail!(
+                "fused mlp: {} parameters, sizes {:?} need {}",
+                p.len(),
+                self.sizes,
+                num_params(&self.sizes)
+            );
         }
         let batch = dims[0];
         let mut outputs: Vec<Vec<f32>> = Vec::with_capacity(self.sizes.len() - 1);
@@ -167,7 +213,17 @@ impl CustomOp2 for MlpOp {
             for _ in 0..batch {
                 z.extend_from_slice(b);
             }
-            matmul(&mut z, true, a_prev, false, &p[wo..bo], false, batch, fan_out, fan_in);
+            matmul(
+                &mut z,
+                true,
+                a_prev,
+                false,
+                &p[wo..bo],
+                false,
+                batch,
+                fan_out,
+                fan_in,
+            );
             apply_act(self.act_of(j), &mut z);
             outputs.push(z);
         }
@@ -179,8 +235,17 @@ impl CustomOp2 for MlpOp {
         Ok((CpuStorage::F32(y), Shape::from((batch, out_dim))))
     }
 
-    fn bwd(&self, x: &Tensor, params: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        let outputs = self.outputs.lock().map_err(|_| candle_core::Error::Msg("fused mlp: poisoned cache".into()))?;
+    fn bwd(
+        &self,
+        x: &Tensor,
+        params: &Tensor,
+        _res: &Tensor,
+        grad_res: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let outputs = self
+            .outputs
+            .lock()
+            .map_err(|_| candle_core::Error::Msg("fused mlp: poisoned cache".into()))?;
         let xv = x.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let pv = params.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let mut d = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
@@ -192,9 +257,23 @@ impl CustomOp2 for MlpOp {
             let (fan_in, fan_out) = (self.sizes[j], self.sizes[j + 1]);
             let (wo, bo) = offsets[j];
             mul_act_grad(self.act_of(j), &outputs[j], &mut d);
-            let a_prev: &[f32] = if j == 0 { &xv } else { outputs[j - 1].as_slice() };
+            let a_prev: &[f32] = if j == 0 {
+                &xv
+            } else {
+                outputs[j - 1].as_slice()
+            };
             // dW = a_prev^T d, db = column sums of d.
-            matmul(&mut dp[wo..bo], false, a_prev, true, &d, false, fan_in, fan_out, batch);
+            matmul(
+                &mut dp[wo..bo],
+                false,
+                a_prev,
+                true,
+                &d,
+                false,
+                fan_in,
+                fan_out,
+                batch,
+            );
             let db = &mut dp[bo..bo + fan_out];
             for row in d.chunks_exact(fan_out) {
                 for (s, g) in db.iter_mut().zip(row) {
@@ -203,7 +282,17 @@ impl CustomOp2 for MlpOp {
             }
             // dL/da_prev = d W^T.
             let mut d_prev = vec![0f32; batch * fan_in];
-            matmul(&mut d_prev, false, &d, false, &pv[wo..bo], true, batch, fan_in, fan_out);
+            matmul(
+                &mut d_prev,
+                false,
+                &d,
+                false,
+                &pv[wo..bo],
+                true,
+                batch,
+                fan_in,
+                fan_out,
+            );
             d = d_prev;
         }
         let dx = Tensor::from_vec(d, x.shape(), x.device())?;
@@ -223,25 +312,55 @@ mod tests {
         let mut rng = seeded_rng(1);
         let mlp = Mlp::new(&mut ps, "m", &[3, 5, 4, 2], act, out, &mut rng).unwrap();
         let xv: Vec<f32> = (0..18).map(|i| ((i * 7 % 13) as f32 - 6.0) / 3.0).collect();
-        let x = Var::from_tensor(&Tensor::from_vec(xv.clone(), (6, 3), &Device::Cpu).unwrap()).unwrap();
-        let w = Tensor::from_vec((0..12).map(|i| (i % 5) as f32 - 2.0).collect::<Vec<f32>>(), (6, 2), &Device::Cpu).unwrap();
+        let x =
+            Var::from_tensor(&Tensor::from_vec(xv.clone(), (6, 3), &Device::Cpu).unwrap()).unwrap();
+        let w = Tensor::from_vec(
+            (0..12).map(|i| (i % 5) as f32 - 2.0).collect::<Vec<f32>>(),
+            (6, 2),
+            &Device::Cpu,
+        )
+        .unwrap();
         let loss = |y: Tensor| (y * &w).unwrap().sum_all().unwrap();
 
         // Same values and gradients as candle's own ops.
         let fused = loss(mlp.forward(x.as_tensor()).unwrap());
         let plain = loss(mlp.forward_unfused(x.as_tensor()).unwrap());
-        let (fv, pv) = (fused.to_scalar::<f32>().unwrap(), plain.to_scalar::<f32>().unwrap());
-        assert!((fv - pv).abs() < 1e-4 * (1.0 + pv.abs()), "{act}: {fv} vs {pv}");
+        let (fv, pv) = (
+            fused.to_scalar::<f32>().unwrap(),
+            plain.to_scalar::<f32>().unwrap(),
+        );
+        assert!(
+            (fv - pv).abs() < 1e-4 * (1.0 + pv.abs()),
+            "{act}: {fv} vs {pv}"
+        );
         let gf = fused.backward().unwrap();
         let gp = plain.backward().unwrap();
         let (dpf, dpp) = (ps.flat_grad(&gf).unwrap(), ps.flat_grad(&gp).unwrap());
         for (a, b) in dpf.iter().zip(&dpp) {
-            assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{act}: dparam {a} vs {b}");
+            assert!(
+                (a - b).abs() < 1e-4 * (1.0 + b.abs()),
+                "{act}: dparam {a} vs {b}"
+            );
         }
-        let dxf = gf.get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let dxp = gp.get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let dxf = gf
+            .get(x.as_tensor())
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        let dxp = gp
+            .get(x.as_tensor())
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         for (a, b) in dxf.iter().zip(&dxp) {
-            assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{act}: dx {a} vs {b}");
+            assert!(
+                (a - b).abs() < 1e-4 * (1.0 + b.abs()),
+                "{act}: dx {a} vs {b}"
+            );
         }
 
         // Central finite differences on every parameter.
@@ -249,7 +368,9 @@ mod tests {
         let h = 1e-2f32;
         let eval = |t: &[f32]| -> f64 {
             ps.set_flat(t).unwrap();
-            loss(mlp.forward(x.as_tensor()).unwrap()).to_scalar::<f32>().unwrap() as f64
+            loss(mlp.forward(x.as_tensor()).unwrap())
+                .to_scalar::<f32>()
+                .unwrap() as f64
         };
         for i in 0..theta.len() {
             let mut p = theta.clone();
@@ -257,7 +378,11 @@ mod tests {
             p[i] += h;
             m[i] -= h;
             let fd = (eval(&p) - eval(&m)) / (2.0 * h as f64);
-            assert!((fd - dpf[i] as f64).abs() < 5e-3 * (1.0 + fd.abs()), "{act}: param {i}: fd {fd} vs {}", dpf[i]);
+            assert!(
+                (fd - dpf[i] as f64).abs() < 5e-3 * (1.0 + fd.abs()),
+                "{act}: param {i}: fd {fd} vs {}",
+                dpf[i]
+            );
         }
         ps.set_flat(&theta).unwrap();
     }

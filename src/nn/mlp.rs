@@ -14,10 +14,20 @@ pub struct Linear {
 
 impl Linear {
     /// PyTorch's default initialisation: W and b uniform in ±1/sqrt(fan_in).
-    pub fn new(params: &mut ParamSet, name: &str, fan_in: usize, fan_out: usize, rng: &mut (impl Rng + ?Sized)) -> Result<Linear> {
+    pub fn new(
+        params: &mut ParamSet,
+        name: &str,
+        fan_in: usize,
+        fan_out: usize,
+        rng: &mut (impl Rng + ?Sized),
+    ) -> Result<Linear> {
         let bound = 1.0 / (fan_in as f32).sqrt();
-        let w: Vec<f32> = (0..fan_in * fan_out).map(|_| rng.random_range(-bound..bound)).collect();
-        let b: Vec<f32> = (0..fan_out).map(|_| rng.random_range(-bound..bound)).collect();
+        let w: Vec<f32> = (0..fan_in * fan_out)
+            .map(|_| rng.random_range(-bound..bound))
+            .collect();
+        let b: Vec<f32> = (0..fan_out)
+            .map(|_| rng.random_range(-bound..bound))
+            .collect();
         let weight = params.add(format!("{name}.weight"), w, &[fan_in, fan_out])?;
         let bias = params.add(format!("{name}.bias"), b, &[fan_out])?;
         Ok(Linear { weight, bias })
@@ -61,7 +71,9 @@ impl Mlp {
         rng: &mut (impl Rng + ?Sized),
     ) -> Result<Mlp> {
         if sizes.len() < 2 || sizes.contains(&0) {
-            candle_core::bail!("an MLP needs an input and an output size, all positive, got {sizes:?}");
+            candle_core::bail!(
+                "an MLP needs an input and an output size, all positive, got {sizes:?}"
+            );
         }
         let mut flat = Vec::with_capacity(super::fused::num_params(sizes));
         for w in sizes.windows(2) {
@@ -71,7 +83,12 @@ impl Mlp {
         }
         let n = flat.len();
         let var = params.add(name.to_string(), flat, &[n])?;
-        Ok(Mlp { params: var, sizes: sizes.to_vec(), activation, output_activation })
+        Ok(Mlp {
+            params: var,
+            sizes: sizes.to_vec(),
+            activation,
+            output_activation,
+        })
     }
 
     /// MLP(x) for x of shape [batch, input].
@@ -79,7 +96,8 @@ impl Mlp {
         if x.rank() != 2 || x.dtype() != candle_core::DType::F32 || !x.device().is_cpu() {
             return self.forward_unfused(x);
         }
-        let op = super::fused::MlpOp::new(self.sizes.clone(), self.activation, self.output_activation);
+        let op =
+            super::fused::MlpOp::new(self.sizes.clone(), self.activation, self.output_activation);
         x.contiguous()?.apply_op2(self.params.as_tensor(), op)
     }
 
@@ -90,10 +108,18 @@ impl Mlp {
         let last = offsets.len() - 1;
         for (j, (wo, bo)) in offsets.into_iter().enumerate() {
             let (fan_in, fan_out) = (self.sizes[j], self.sizes[j + 1]);
-            let w = self.params.as_tensor().narrow(0, wo, fan_in * fan_out)?.reshape((fan_in, fan_out))?;
+            let w = self
+                .params
+                .as_tensor()
+                .narrow(0, wo, fan_in * fan_out)?
+                .reshape((fan_in, fan_out))?;
             let b = self.params.as_tensor().narrow(0, bo, fan_out)?;
             h = h.broadcast_matmul(&w)?.broadcast_add(&b)?;
-            h = if j < last { self.activation.apply(&h)? } else { self.output_activation.apply(&h)? };
+            h = if j < last {
+                self.activation.apply(&h)?
+            } else {
+                self.output_activation.apply(&h)?
+            };
         }
         Ok(h)
     }
@@ -131,14 +157,20 @@ impl candle_core::CustomOp2 for BiasAdd {
         l2: &candle_core::Layout,
     ) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
         use candle_core::CpuStorage::F32;
-        let (F32(x), F32(b)) = (s1, s2) else { candle_core::bail!("bias-add expects f32") };
-        let (Some((xs, xe)), Some((bs, be))) = (l1.contiguous_offsets(), l2.contiguous_offsets()) else {
+        let (F32(x), F32(b)) = (s1, s2) else {
+            candle_core::bail!("bias-add expects f32")
+        };
+        let (Some((xs, xe)), Some((bs, be))) = (l1.contiguous_offsets(), l2.contiguous_offsets())
+        else {
             candle_core::bail!("bias-add expects contiguous inputs")
         };
         let (x, b) = (&x[xs..xe], &b[bs..be]);
         let n = b.len();
         if n == 0 || x.len() % n != 0 {
-            candle_core::bail!("bias-add: bias of {n} values does not fit rows of {:?}", l1.shape());
+            candle_core::bail!(
+                "bias-add: bias of {n} values does not fit rows of {:?}",
+                l1.shape()
+            );
         }
         let mut out = Vec::with_capacity(x.len());
         for row in x.chunks_exact(n) {
@@ -147,8 +179,17 @@ impl candle_core::CustomOp2 for BiasAdd {
         Ok((F32(out), l1.shape().clone()))
     }
 
-    fn bwd(&self, _x: &Tensor, _b: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        Ok((Some(grad.clone()), Some(grad.contiguous()?.apply_op1_no_bwd(&SumRows)?)))
+    fn bwd(
+        &self,
+        _x: &Tensor,
+        _b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        Ok((
+            Some(grad.clone()),
+            Some(grad.contiguous()?.apply_op1_no_bwd(&SumRows)?),
+        ))
     }
 }
 
@@ -160,9 +201,17 @@ impl candle_core::CustomOp1 for SumRows {
         "sum-rows"
     }
 
-    fn cpu_fwd(&self, s: &candle_core::CpuStorage, l: &candle_core::Layout) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
-        let candle_core::CpuStorage::F32(g) = s else { candle_core::bail!("sum-rows expects f32") };
-        let Some((start, end)) = l.contiguous_offsets() else { candle_core::bail!("sum-rows expects a contiguous input") };
+    fn cpu_fwd(
+        &self,
+        s: &candle_core::CpuStorage,
+        l: &candle_core::Layout,
+    ) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        let candle_core::CpuStorage::F32(g) = s else {
+            candle_core::bail!("sum-rows expects f32")
+        };
+        let Some((start, end)) = l.contiguous_offsets() else {
+            candle_core::bail!("sum-rows expects a contiguous input")
+        };
         let n = l.dims()[1];
         let mut db = vec![0f32; n];
         for row in g[start..end].chunks_exact(n) {
@@ -170,7 +219,10 @@ impl candle_core::CustomOp1 for SumRows {
                 *d += gi;
             }
         }
-        Ok((candle_core::CpuStorage::F32(db), candle_core::Shape::from(n)))
+        Ok((
+            candle_core::CpuStorage::F32(db),
+            candle_core::Shape::from(n),
+        ))
     }
 }
 
@@ -182,13 +234,27 @@ mod tests {
     #[test]
     fn bias_add_gradients_match_finite_differences() {
         let dev = Device::Cpu;
-        let x = Var::from_tensor(&Tensor::new(&[[0.5f32, -1.0, 2.0], [0.1, 0.2, -0.3]], &dev).unwrap()).unwrap();
+        let x =
+            Var::from_tensor(&Tensor::new(&[[0.5f32, -1.0, 2.0], [0.1, 0.2, -0.3]], &dev).unwrap())
+                .unwrap();
         let b = Var::from_tensor(&Tensor::new(&[0.3f32, -0.7, 1.1], &dev).unwrap()).unwrap();
         let w = Tensor::new(&[[1.0f32, 2.0, -1.0], [0.5, -0.5, 3.0]], &dev).unwrap();
         let f = |x: &Tensor, b: &Tensor| -> f64 {
-            (add_bias(x, b).unwrap().tanh().unwrap() * &w).unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() as f64
+            (add_bias(x, b).unwrap().tanh().unwrap() * &w)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap() as f64
         };
-        let loss = (add_bias(x.as_tensor(), b.as_tensor()).unwrap().tanh().unwrap() * &w).unwrap().sum_all().unwrap();
+        let loss = (add_bias(x.as_tensor(), b.as_tensor())
+            .unwrap()
+            .tanh()
+            .unwrap()
+            * &w)
+            .unwrap()
+            .sum_all()
+            .unwrap();
         let grads = loss.backward().unwrap();
         let gb = grads.get(b.as_tensor()).unwrap().to_vec1::<f32>().unwrap();
         let bv = b.as_tensor().to_vec1::<f32>().unwrap();
@@ -198,8 +264,14 @@ mod tests {
             let mut m = bv.clone();
             p[i] += h;
             m[i] -= h;
-            let fd = (f(x.as_tensor(), &Tensor::new(p.as_slice(), &dev).unwrap()) - f(x.as_tensor(), &Tensor::new(m.as_slice(), &dev).unwrap())) / (2.0 * h as f64);
-            assert!((fd - gb[i] as f64).abs() < 1e-3 * (1.0 + fd.abs()), "db[{i}]: fd {fd} vs {}", gb[i]);
+            let fd = (f(x.as_tensor(), &Tensor::new(p.as_slice(), &dev).unwrap())
+                - f(x.as_tensor(), &Tensor::new(m.as_slice(), &dev).unwrap()))
+                / (2.0 * h as f64);
+            assert!(
+                (fd - gb[i] as f64).abs() < 1e-3 * (1.0 + fd.abs()),
+                "db[{i}]: fd {fd} vs {}",
+                gb[i]
+            );
         }
         let gx = grads.get(x.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
         let xv = x.as_tensor().to_vec2::<f32>().unwrap();
@@ -209,7 +281,9 @@ mod tests {
                 let mut m = xv.clone();
                 p[r][c] += h;
                 m[r][c] -= h;
-                let fd = (f(&Tensor::new(p, &dev).unwrap(), b.as_tensor()) - f(&Tensor::new(m, &dev).unwrap(), b.as_tensor())) / (2.0 * h as f64);
+                let fd = (f(&Tensor::new(p, &dev).unwrap(), b.as_tensor())
+                    - f(&Tensor::new(m, &dev).unwrap(), b.as_tensor()))
+                    / (2.0 * h as f64);
                 assert!((fd - gx[r][c] as f64).abs() < 1e-3 * (1.0 + fd.abs()));
             }
         }
@@ -219,11 +293,29 @@ mod tests {
     fn mlp_sizes_and_shapes() {
         let mut ps = ParamSet::new();
         let mut rng = crate::nn::seeded_rng(0);
-        let m = Mlp::new(&mut ps, "m", &[3, 8, 2], Activation::Tanh, Activation::Identity, &mut rng).unwrap();
+        let m = Mlp::new(
+            &mut ps,
+            "m",
+            &[3, 8, 2],
+            Activation::Tanh,
+            Activation::Identity,
+            &mut rng,
+        )
+        .unwrap();
         assert_eq!(m.sizes(), vec![3, 8, 2]);
         assert_eq!(ps.numel(), 3 * 8 + 8 + 8 * 2 + 2);
-        assert!(Mlp::new(&mut ps, "bad", &[3], Activation::Tanh, Activation::Identity, &mut rng).is_err());
-        let y = m.forward(&Tensor::zeros((5, 3), candle_core::DType::F32, &Device::Cpu).unwrap()).unwrap();
+        assert!(Mlp::new(
+            &mut ps,
+            "bad",
+            &[3],
+            Activation::Tanh,
+            Activation::Identity,
+            &mut rng
+        )
+        .is_err());
+        let y = m
+            .forward(&Tensor::zeros((5, 3), candle_core::DType::F32, &Device::Cpu).unwrap())
+            .unwrap();
         assert_eq!(y.dims(), &[5, 2]);
     }
 }

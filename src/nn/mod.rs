@@ -12,7 +12,9 @@ pub mod params;
 pub use ac::*;
 pub use act::Activation;
 pub use adam::Adam;
-pub use distributions::{gaussian_log_prob, kl, Categorical, DiagGaussian, DistParams, Distribution, SquashedGaussian};
+pub use distributions::{
+    gaussian_log_prob, kl, Categorical, DiagGaussian, DistParams, Distribution, SquashedGaussian,
+};
 pub use mlp::{Linear, Mlp};
 pub use params::ParamSet;
 
@@ -27,7 +29,10 @@ pub fn seeded_rng(seed: u64) -> SeededRng {
 
 /// Parse a hidden-size list as given on the command line: `[64,64]`, `(64, 64)`, `64,64` or `[]`.
 pub fn parse_hidden(s: &str) -> Result<Vec<usize>, String> {
-    let inner = s.trim().trim_start_matches(['[', '(']).trim_end_matches([']', ')']);
+    let inner = s
+        .trim()
+        .trim_start_matches(['[', '('])
+        .trim_end_matches([']', ')']);
     if inner.trim().is_empty() {
         return Ok(vec![]);
     }
@@ -39,7 +44,9 @@ pub fn parse_hidden(s: &str) -> Result<Vec<usize>, String> {
                 .parse::<usize>()
                 .ok()
                 .filter(|&n| n > 0)
-                .ok_or_else(|| format!("hidden sizes must be positive integers like [64,64], got '{s}'"))
+                .ok_or_else(|| {
+                    format!("hidden sizes must be positive integers like [64,64], got '{s}'")
+                })
         })
         .collect()
 }
@@ -65,4 +72,62 @@ pub fn single_threaded() {
             std::env::set_var("RAYON_NUM_THREADS", "1");
         }
     });
+}
+
+/// While the returned guard lives, this thread's float arithmetic treats subnormal numbers as
+/// zero (x86's FTZ and DAZ flags; elsewhere nothing changes). Dropping it restores the flags.
+///
+/// Adam's moment estimates for weights whose gradient stays zero (dead ReLU units) decay
+/// geometrically into the subnormal range, where each arithmetic operation is some 100 times
+/// slower; a long off-policy run then spends most of its time in the optimizer. Values below
+/// 1.2e-38 make no difference to training.
+#[must_use = "the flags are restored when the guard is dropped"]
+pub struct FlushDenormals {
+    #[cfg(target_arch = "x86_64")]
+    saved: u32,
+}
+
+pub fn flush_denormals() -> FlushDenormals {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // Bit 15: flush results to zero; bit 6: read subnormal inputs as zero.
+        const FTZ_DAZ: u32 = 0x8040;
+        #[allow(deprecated)]
+        // SAFETY: reads and writes only this thread's floating-point control register.
+        let saved = unsafe {
+            let saved = std::arch::x86_64::_mm_getcsr();
+            std::arch::x86_64::_mm_setcsr(saved | FTZ_DAZ);
+            saved
+        };
+        FlushDenormals { saved }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    FlushDenormals {}
+}
+
+impl Drop for FlushDenormals {
+    fn drop(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        #[allow(deprecated)]
+        // SAFETY: restores this thread's floating-point control register.
+        unsafe {
+            std::arch::x86_64::_mm_setcsr(self.saved)
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn flush_denormals_is_scoped() {
+        let tiny = std::hint::black_box(1e-30f32);
+        let sub = |x: f32| std::hint::black_box(x) * std::hint::black_box(1e-10f32);
+        assert!(sub(tiny) > 0.0, "subnormal result without the guard");
+        {
+            let _g = super::flush_denormals();
+            #[cfg(target_arch = "x86_64")]
+            assert_eq!(sub(tiny), 0.0);
+        }
+        assert!(sub(tiny) > 0.0, "flags restored");
+    }
 }

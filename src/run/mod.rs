@@ -5,25 +5,36 @@
 //! `--ac_kwargs:hidden_sizes "[64,64]"`); several values after a flag run every combination.
 //! Special flags: `--env`/`--env_name`, `--hid` (= `--ac_kwargs:hidden_sizes`), `--act`
 //! (= `--ac_kwargs:activation`), `--exp_name`, `--data_dir`, `--datestamp`/`--dt`, `--parallel N`,
-//! `--cpu N`. A shorthand for directory names is given in brackets: `--hid[h] [32] [64,64]`.
+//! `--cpu N|auto` (data-parallel workers), `--resume DIR` (continue an interrupted run from its
+//! last checkpoint). A shorthand for directory names is given in brackets: `--hid[h] [32] [64,64]`.
 //!
 //! Everything is checked before the first run starts, so bad input creates no directory.
 
 pub mod grid;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use anyhow::{anyhow, bail, Result};
 use serde_json::Value as Json;
 
-use crate::algos::{self, EnvFn, RunOptions, RunSummary};
+use crate::algos::comm::Comm;
+use crate::algos::{self, EnvFn, Exec, RunOptions, RunSummary};
 use crate::env::{self, Space};
 use crate::nn::Activation;
 use grid::{ExperimentGrid, Value};
 
 /// The algorithms `run` knows.
-pub const ALGOS: &[&str] = &["vpg", "trpo", "ppo", "ddpg", "td3", "sac", "simple_pg", "rtg_pg"];
+pub const ALGOS: &[&str] = &[
+    "vpg",
+    "trpo",
+    "ppo",
+    "ddpg",
+    "td3",
+    "sac",
+    "simple_pg",
+    "rtg_pg",
+];
 
 /// Which action spaces an algorithm accepts.
 pub fn action_space_ok(algo: &str, space: &Space) -> std::result::Result<(), String> {
@@ -70,26 +81,340 @@ pub fn default_config(algo: &str) -> Result<Json> {
 }
 
 fn unknown_algo(algo: &str) -> anyhow::Error {
-    usage(format!("unknown algorithm '{algo}': choose one of {}", ALGOS.join(", ")))
+    usage(format!(
+        "unknown algorithm '{algo}': choose one of {}",
+        ALGOS.join(", ")
+    ))
 }
 
-/// Run one experiment with a complete config (defaults merged with the variant).
+/// Run one experiment with a complete config (defaults merged with the variant), one worker.
 pub fn run_one(algo: &str, env_name: &str, config: &Json, opts: RunOptions) -> Result<RunSummary> {
+    run_one_exec(algo, env_name, config, opts, &Exec::default())
+}
+
+/// Run one experiment on the workers `exec` asks for (`--cpu N`, MPI), or resume it.
+pub fn run_one_exec(
+    algo: &str,
+    env_name: &str,
+    config: &Json,
+    opts: RunOptions,
+    exec: &Exec,
+) -> Result<RunSummary> {
     let name = env_name.to_string();
     let env_fn = move || -> Result<Box<dyn env::Env>> { Ok(env::make(&name)?) };
     let env_fn: &EnvFn = &env_fn;
+    let exec = &Exec {
+        env_name: Some(env_name),
+        ..*exec
+    };
+    let workers = exec.comm.map(|c| c.size()).unwrap_or(exec.cpu);
+    if workers > 1 && !ON_POLICY.contains(&algo) {
+        return Err(usage(not_parallel(algo)));
+    }
+    if exec.resume && !RESUMABLE.contains(&algo) {
+        return Err(usage(format!(
+            "{algo} runs cannot be resumed (it keeps no checkpoints); start it again"
+        )));
+    }
     let c = config.clone();
     Ok(match algo {
-        "vpg" => algos::vpg::vpg(env_fn, &serde_json::from_value(c)?, opts)?,
-        "trpo" => algos::trpo::trpo(env_fn, &serde_json::from_value(c)?, opts)?,
-        "ppo" => algos::ppo::ppo(env_fn, &serde_json::from_value(c)?, opts)?,
-        "ddpg" => algos::ddpg::ddpg(env_fn, &serde_json::from_value(c)?, opts)?,
-        "td3" => algos::td3::td3(env_fn, &serde_json::from_value(c)?, opts)?,
-        "sac" => algos::sac::sac(env_fn, &serde_json::from_value(c)?, opts)?,
-        "simple_pg" => algos::pg_math::simple_pg::simple_pg(env_fn, &serde_json::from_value(c)?, opts)?,
+        "vpg" => algos::vpg::vpg_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
+        "trpo" => algos::trpo::trpo_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
+        "ppo" => algos::ppo::ppo_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
+        "ddpg" => algos::ddpg::ddpg_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
+        "td3" => algos::td3::td3_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
+        "sac" => algos::sac::sac_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
+        "simple_pg" => {
+            algos::pg_math::simple_pg::simple_pg(env_fn, &serde_json::from_value(c)?, opts)?
+        }
         "rtg_pg" => algos::pg_math::rtg_pg::rtg_pg(env_fn, &serde_json::from_value(c)?, opts)?,
         _ => return Err(unknown_algo(algo)),
     })
+}
+
+/// The algorithms that run data-parallel (`--cpu N`), as in Spinning Up.
+pub const ON_POLICY: &[&str] = &["vpg", "trpo", "ppo"];
+
+/// The algorithms that write checkpoints and can be resumed.
+pub const RESUMABLE: &[&str] = &["vpg", "trpo", "ppo", "ddpg", "td3", "sac"];
+
+fn not_parallel(algo: &str) -> String {
+    match algo {
+        "ddpg" | "td3" | "sac" => format!("{algo} is off-policy and runs in one process; --cpu must be 1 (and no mpirun), as in Spinning Up"),
+        _ => format!("{algo} runs in one process; --cpu must be 1 (and no mpirun); vpg, trpo and ppo can use several"),
+    }
+}
+
+/// What the checkpoint of a run directory says, for `--resume` and the TUI's "Resume" action.
+#[derive(Clone, Debug)]
+pub struct ResumeInfo {
+    pub dir: PathBuf,
+    pub algo: String,
+    /// The environment as the run made it (`env::make` name).
+    pub env_name: String,
+    /// The run's hyperparameters.
+    pub config: Json,
+    pub exp_name: String,
+    /// Data-parallel workers the run uses (a resumed run uses as many).
+    pub cpu: usize,
+    pub epochs_done: usize,
+    pub epochs: usize,
+}
+
+impl ResumeInfo {
+    pub fn finished(&self) -> bool {
+        self.epochs_done >= self.epochs
+    }
+}
+
+/// Read what `dir`'s checkpoint says; an error explains why the directory cannot be resumed
+/// (no checkpoint, unreadable, another algorithm's format).
+pub fn resume_info(dir: &Path) -> Result<ResumeInfo> {
+    let Some(ck) = algos::checkpoint::Checkpoint::load(dir)? else {
+        let why = if dir.join("config.json").exists() {
+            "it stopped before its first checkpoint, or was made by a version without checkpoints; start it again without --resume"
+        } else {
+            "it is not a run directory (no config.json)"
+        };
+        return Err(usage(format!(
+            "{} has no checkpoint to resume from: {why}",
+            dir.display()
+        )));
+    };
+    let exp_name = std::fs::read_to_string(dir.join("config.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Json>(&t).ok())
+        .and_then(|c| c.get("exp_name").and_then(Json::as_str).map(str::to_string))
+        .unwrap_or_else(|| {
+            dir.file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default()
+        });
+    let i = ck.info;
+    Ok(ResumeInfo {
+        dir: dir.to_path_buf(),
+        algo: i.algo,
+        env_name: i.env,
+        config: i.config,
+        exp_name,
+        cpu: i.cpu,
+        epochs_done: i.epochs_done,
+        epochs: i.epochs,
+    })
+}
+
+/// Continue the interrupted run in `dir` from its last checkpoint, as it was configured (same
+/// algorithm, environment, hyperparameters and number of workers). `opts` gives the screen
+/// output, hooks and stop flag; its `output_dir` and `exp_name` are replaced by the run's.
+/// A finished run is refused. The summary's rows include the epochs done before.
+pub fn resume(dir: &Path, opts: RunOptions) -> Result<RunSummary> {
+    resume_with(dir, opts, None)
+}
+
+/// [`resume`] on a given communicator (MPI processes) instead of threads.
+pub fn resume_with(
+    dir: &Path,
+    mut opts: RunOptions,
+    comm: Option<&dyn Comm>,
+) -> Result<RunSummary> {
+    let info = resume_info(dir)?;
+    if info.finished() {
+        return Err(usage(format!(
+            "{} has finished all its {} epochs: there is nothing to resume",
+            dir.display(),
+            info.epochs
+        )));
+    }
+    if let Some(c) = comm {
+        if c.size() != info.cpu {
+            return Err(usage(format!("the run in {} uses {} workers; resume it with mpirun -np {} (or with --cpu {} without mpirun)", dir.display(), info.cpu, info.cpu, info.cpu)));
+        }
+    }
+    opts.output_dir = Some(dir.to_path_buf());
+    opts.exp_name = info.exp_name.clone();
+    let exec = Exec {
+        cpu: info.cpu,
+        comm,
+        resume: true,
+        ..Default::default()
+    };
+    run_one_exec(&info.algo, &info.env_name, &info.config, opts, &exec)
+}
+
+/// `spinup-tutor run ... --resume DIR`: refuse when the command names another algorithm,
+/// environment, worker count or hyperparameter value than the run has; flags left out take the
+/// run's values.
+pub fn check_resume_command(
+    cmd: &RunCommand,
+    dir: &Path,
+    workers: Option<usize>,
+) -> Result<ResumeInfo> {
+    let info = resume_info(dir)?;
+    let mut diffs = Vec::new();
+    if info.algo != cmd.algo {
+        diffs.push(format!("the run is {}, not {}", info.algo, cmd.algo));
+    }
+    let variants = cmd.grid.variants();
+    if variants.len() > 1 {
+        return Err(usage(
+            "--resume continues one run: give each flag one value",
+        ));
+    }
+    for (k, v) in variants.first().cloned().unwrap_or_default() {
+        if k == "env_name" {
+            let env = v.to_string();
+            if env != info.env_name {
+                diffs.push(format!(
+                    "the run's environment is {}, not {env}",
+                    info.env_name
+                ));
+            }
+            continue;
+        }
+        let mut given = default_config(&cmd.algo)?;
+        merge(&mut given, &grid::variant_to_json(&vec![(k.clone(), v)]));
+        let given = flatten(&given)
+            .into_iter()
+            .find(|(gk, _)| *gk == k)
+            .map(|(_, gv)| gv)
+            .unwrap_or(Json::Null);
+        let had = flatten(&info.config)
+            .into_iter()
+            .find(|(hk, _)| *hk == k)
+            .map(|(_, hv)| hv)
+            .unwrap_or(Json::Null);
+        if !algos::checkpoint::same_value(&had, &given) {
+            diffs.push(format!(
+                "--{k}: the run has {had}, this command gives {given}"
+            ));
+        }
+    }
+    if let Some(n) = workers {
+        if n != info.cpu {
+            diffs.push(format!(
+                "the run uses {} workers, this command {n}",
+                info.cpu
+            ));
+        }
+    }
+    if !diffs.is_empty() {
+        return Err(usage(format!(
+            "cannot resume {}: {}",
+            dir.display(),
+            diffs.join("; ")
+        )));
+    }
+    if info.finished() {
+        return Err(usage(format!(
+            "{} has finished all its {} epochs: there is nothing to resume",
+            dir.display(),
+            info.epochs
+        )));
+    }
+    Ok(info)
+}
+
+/// Carry out a parsed `spinup-tutor run` command: plan and run the grid (with `--cpu` workers,
+/// or the MPI processes when started by `mpirun`), or resume a run with `--resume DIR`.
+pub fn run_command(cmd: &RunCommand) -> Result<()> {
+    let mpi_processes = algos::comm::launched_processes().filter(|&n| n > 1);
+    #[cfg(feature = "mpi")]
+    let mpi = algos::comm::MpiComm::from_env()?;
+    #[cfg(feature = "mpi")]
+    let comm: Option<&dyn Comm> = mpi.as_ref().map(|c| c as &dyn Comm);
+    #[cfg(not(feature = "mpi"))]
+    let comm: Option<&dyn Comm> = None;
+    if let (Some(n), None) = (mpi_processes, comm) {
+        return Err(usage(format!(
+            "started by mpirun with {n} processes, but this spinup-tutor was built without MPI: rebuild it with `cargo build --release --features mpi`, or run without mpirun and use --cpu {n} for threads"
+        )));
+    }
+    if comm.is_some() && cmd.cpu_given && cmd.cpu != mpi_processes.unwrap_or(1) {
+        return Err(usage(format!(
+            "under mpirun the workers are the {} MPI processes; leave out --cpu (or give --cpu {})",
+            mpi_processes.unwrap_or(1),
+            mpi_processes.unwrap_or(1)
+        )));
+    }
+    let rank0 = comm.is_none_or(|c| c.rank() == 0);
+    // Under mpirun, a failure (maybe on one process only) stops the whole job, so that no
+    // process is left waiting for the failed one in a collective operation.
+    #[cfg(feature = "mpi")]
+    let stop_job = |e: anyhow::Error| -> anyhow::Error {
+        if let Some(m) = &mpi {
+            eprintln!("error (MPI process {}): {e:#}", m.rank());
+            m.abort(1);
+        }
+        e
+    };
+    #[cfg(not(feature = "mpi"))]
+    let stop_job = |e: anyhow::Error| e;
+    if let Some(dir) = &cmd.resume {
+        let workers = match comm {
+            Some(c) => Some(c.size()),
+            None if cmd.cpu_given => Some(cmd.cpu),
+            None => None,
+        };
+        let info = check_resume_command(cmd, dir, workers)?;
+        if rank0 {
+            println!(
+                "\n=== resuming {} at epoch {} of {} -> {}",
+                info.exp_name,
+                info.epochs_done + 1,
+                info.epochs,
+                dir.display()
+            );
+        }
+        resume_with(
+            dir,
+            RunOptions {
+                verbose: rank0,
+                ..Default::default()
+            },
+            comm,
+        )
+        .map_err(stop_job)?;
+        return Ok(());
+    }
+    let runs = plan(cmd)?;
+    match comm {
+        Some(c) => {
+            if !ON_POLICY.contains(&cmd.algo.as_str()) {
+                return Err(usage(not_parallel(&cmd.algo)));
+            }
+            for r in runs {
+                let root = c.rank() == 0;
+                if root {
+                    println!(
+                        "\n=== {} (seed {}, {} MPI processes) -> {}",
+                        r.exp_name,
+                        r.seed,
+                        c.size(),
+                        r.output_dir.display()
+                    );
+                }
+                let opts = RunOptions {
+                    output_dir: root.then(|| r.output_dir.clone()),
+                    exp_name: r.exp_name.clone(),
+                    verbose: root,
+                    ..Default::default()
+                };
+                run_one_exec(
+                    &r.algo,
+                    &r.env_name,
+                    &r.config,
+                    opts,
+                    &Exec {
+                        comm: Some(c),
+                        ..Default::default()
+                    },
+                )
+                .map_err(stop_job)?;
+            }
+            Ok(())
+        }
+        None => execute_with(runs, cmd.parallel, cmd.cpu),
+    }
 }
 
 /// Check that a config deserialises into the algorithm's type (catching wrong types).
@@ -112,7 +437,11 @@ pub fn flatten(config: &Json) -> Vec<(String, Json)> {
         match v {
             Json::Object(m) if !m.is_empty() => {
                 for (k, x) in m {
-                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}:{k}") };
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}:{k}")
+                    };
                     walk(&key, x, out);
                 }
             }
@@ -149,14 +478,22 @@ pub struct RunCommand {
     pub data_dir: PathBuf,
     pub datestamp: bool,
     pub parallel: usize,
+    /// Data-parallel workers (`--cpu N`, `auto` = the available cores).
     pub cpu: usize,
+    /// Whether `--cpu` was given (a resumed run otherwise keeps its own).
+    pub cpu_given: bool,
+    /// `--resume DIR`: continue that run from its last checkpoint.
+    pub resume: Option<PathBuf>,
     pub help: bool,
 }
 
 /// Parse the words after `run`.
 pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
     let Some(algo) = args.first() else {
-        return Err(usage(format!("which algorithm? usage: spinup-tutor run ALGO [--flag value ...]; ALGO is one of {}", ALGOS.join(", "))));
+        return Err(usage(format!(
+            "which algorithm? usage: spinup-tutor run ALGO [--flag value ...]; ALGO is one of {}",
+            ALGOS.join(", ")
+        )));
     };
     let algo = algo.to_lowercase().trim_end_matches("_pytorch").to_string();
     if !ALGOS.contains(&algo.as_str()) {
@@ -175,6 +512,8 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
         datestamp: false,
         parallel: 1,
         cpu: 1,
+        cpu_given: false,
+        resume: None,
         help: false,
     };
     let mut exp_name = None;
@@ -188,18 +527,26 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
             continue;
         }
         let Some(raw) = flag.strip_prefix("--") else {
-            return Err(usage(format!("expected a flag like --epochs, found '{flag}'")));
+            return Err(usage(format!(
+                "expected a flag like --epochs, found '{flag}'"
+            )));
         };
         // Values: every following word that is not a flag.
         let mut values = Vec::new();
         i += 1;
-        while i < args.len() && !(args[i].starts_with("--") && args[i].len() > 2 && !args[i][2..].starts_with(|c: char| c.is_ascii_digit())) {
+        while i < args.len()
+            && !(args[i].starts_with("--")
+                && args[i].len() > 2
+                && !args[i][2..].starts_with(|c: char| c.is_ascii_digit()))
+        {
             values.push(args[i].clone());
             i += 1;
         }
         // A shorthand in brackets: --hid[h].
         let (name, shorthand) = match raw.find('[') {
-            Some(p) if raw.ends_with(']') => (&raw[..p], Some(raw[p + 1..raw.len() - 1].to_string())),
+            Some(p) if raw.ends_with(']') => {
+                (&raw[..p], Some(raw[p + 1..raw.len() - 1].to_string()))
+            }
             _ => (raw, None),
         };
         match name {
@@ -214,7 +561,10 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
         }
         let one = |values: &[String]| -> Result<String> {
             if values.len() > 1 {
-                return Err(usage(format!("--{name} takes one value, got {}", values.len())));
+                return Err(usage(format!(
+                    "--{name} takes one value, got {}",
+                    values.len()
+                )));
             }
             Ok(values[0].clone())
         };
@@ -231,15 +581,29 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
                 continue;
             }
             "parallel" => {
-                cmd.parallel = one(&values)?.parse().ok().filter(|&n: &usize| n > 0).ok_or_else(|| usage("--parallel takes a positive whole number"))?;
+                cmd.parallel = one(&values)?
+                    .parse()
+                    .ok()
+                    .filter(|&n: &usize| n > 0)
+                    .ok_or_else(|| usage("--parallel takes a positive whole number"))?;
+                continue;
+            }
+            "resume" => {
+                cmd.resume = Some(PathBuf::from(one(&values)?));
                 continue;
             }
             "cpu" | "num_cpu" => {
+                cmd.cpu_given = true;
                 let v = one(&values)?;
                 cmd.cpu = if v == "auto" {
-                    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+                    std::thread::available_parallelism()
+                        .map(|n| n.get())
+                        .unwrap_or(1)
                 } else {
-                    v.parse().ok().filter(|&n: &usize| n > 0).ok_or_else(|| usage("--cpu takes a positive whole number or 'auto'"))?
+                    v.parse()
+                        .ok()
+                        .filter(|&n: &usize| n > 0)
+                        .ok_or_else(|| usage("--cpu takes a positive whole number or 'auto'"))?
                 };
                 continue;
             }
@@ -247,7 +611,11 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
         };
         if key != "env_name" && !known.contains(&key) {
             let close: Vec<&String> = known.iter().filter(|k| strsim_close(k, &key)).collect();
-            let hint = if close.is_empty() { String::new() } else { format!(" Did you mean --{}?", close[0]) };
+            let hint = if close.is_empty() {
+                String::new()
+            } else {
+                format!(" Did you mean --{}?", close[0])
+            };
             return Err(usage(format!("{algo} has no hyperparameter '--{key}'.{hint} See `spinup-tutor run {algo} --help` for the list.")));
         }
         if seen.contains(&key) {
@@ -258,17 +626,31 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
         if key == "ac_kwargs:activation" {
             vals = vals
                 .iter()
-                .map(|v| Activation::parse(&v.to_string()).map(|a| Value::Str(a.name().to_string())).map_err(usage))
+                .map(|v| {
+                    Activation::parse(&v.to_string())
+                        .map(|a| Value::Str(a.name().to_string()))
+                        .map_err(usage)
+                })
                 .collect::<Result<_>>()?;
         }
         if key == "ac_kwargs:hidden_sizes" {
             for v in &vals {
-                let ok = matches!(v, Value::List(xs) if xs.iter().all(|x| matches!(x, Value::Int(n) if *n > 0))) || matches!(v, Value::Int(n) if *n > 0);
+                let ok = matches!(v, Value::List(xs) if xs.iter().all(|x| matches!(x, Value::Int(n) if *n > 0)))
+                    || matches!(v, Value::Int(n) if *n > 0);
                 if !ok {
                     return Err(usage(format!("hidden sizes must be lists of positive integers like \"[64,64]\", got '{v}'")));
                 }
             }
-            vals = vals.into_iter().map(|v| if let Value::Int(n) = v { Value::List(vec![Value::Int(n)]) } else { v }).collect();
+            vals = vals
+                .into_iter()
+                .map(|v| {
+                    if let Value::Int(n) = v {
+                        Value::List(vec![Value::Int(n)])
+                    } else {
+                        v
+                    }
+                })
+                .collect();
         }
         cmd.grid.add(&key, vals, shorthand.as_deref(), false);
     }
@@ -309,11 +691,12 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
     if variants.is_empty() {
         return Err(usage("the grid is empty: a flag was given without values"));
     }
-    if cmd.cpu > 1 {
-        return Err(usage(match cmd.algo.as_str() {
-            "ddpg" | "td3" | "sac" => format!("{} is off-policy and runs in one process; --cpu must be 1, as in Spinning Up", cmd.algo),
-            _ => format!("--cpu {} is not available in this build: run with --cpu 1", cmd.cpu),
-        }));
+    let mpi_processes = algos::comm::launched_processes().unwrap_or(1);
+    if (cmd.cpu > 1 || mpi_processes > 1) && !ON_POLICY.contains(&cmd.algo.as_str()) {
+        return Err(usage(not_parallel(&cmd.algo)));
+    }
+    if cmd.cpu > 1 && cmd.parallel > 1 {
+        return Err(usage("--parallel runs whole experiments side by side; with --cpu N each run already uses N threads: choose one"));
     }
     let now = chrono::Local::now().naive_local();
     let mut checked_envs: Vec<String> = Vec::new();
@@ -322,22 +705,56 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
         let exp_name = cmd.grid.variant_name(v);
         let env_name = match v.iter().find(|(k, _)| k == "env_name") {
             Some((_, Value::Str(s))) => s.clone(),
-            Some((_, other)) => return Err(usage(format!("--env takes an environment id, got '{other}'"))),
-            None => return Err(usage(format!("which environment? add --env ID, e.g. --env CartPole-v1 (native: {})", env::native::NATIVE_IDS.join(", ")))),
+            Some((_, other)) => {
+                return Err(usage(format!(
+                    "--env takes an environment id, got '{other}'"
+                )))
+            }
+            None => {
+                return Err(usage(format!(
+                    "which environment? add --env ID, e.g. --env CartPole-v1 (native: {})",
+                    env::native::NATIVE_IDS.join(", ")
+                )))
+            }
         };
         if !checked_envs.contains(&env_name) {
             let e = env::make(&env_name).map_err(|e| usage(e.to_string()))?;
-            action_space_ok(&cmd.algo, e.action_space()).map_err(|m| usage(format!("{m} ({env_name})")))?;
-            algos::check_obs_space(e.observation_space(), &cmd.algo).map_err(|m| usage(m.to_string()))?;
+            action_space_ok(&cmd.algo, e.action_space())
+                .map_err(|m| usage(format!("{m} ({env_name})")))?;
+            algos::check_obs_space(e.observation_space(), &cmd.algo)
+                .map_err(|m| usage(m.to_string()))?;
             checked_envs.push(env_name.clone());
         }
-        let without_env: grid::Variant = v.iter().filter(|(k, _)| k != "env_name").cloned().collect();
+        let without_env: grid::Variant =
+            v.iter().filter(|(k, _)| k != "env_name").cloned().collect();
         let mut config = default_config(&cmd.algo)?;
         merge(&mut config, &grid::variant_to_json(&without_env));
         check_config(&cmd.algo, &config)?;
-        let seed = config.get("seed").and_then(Json::as_u64).ok_or_else(|| usage("--seed takes whole numbers >= 0"))?;
-        let output_dir = grid::output_dir(&cmd.data_dir, &exp_name, Some(seed as i64), cmd.datestamp, now);
-        runs.push(PlannedRun { algo: cmd.algo.clone(), exp_name, env_name, seed, config, output_dir });
+        let workers = cmd.cpu.max(mpi_processes);
+        if let Some(steps) = config.get("steps_per_epoch").and_then(Json::as_u64) {
+            if workers > 1 && (steps as usize) < workers {
+                return Err(usage(format!("--steps_per_epoch {steps} is fewer than the {workers} workers: each worker needs at least one step per epoch")));
+            }
+        }
+        let seed = config
+            .get("seed")
+            .and_then(Json::as_u64)
+            .ok_or_else(|| usage("--seed takes whole numbers >= 0"))?;
+        let output_dir = grid::output_dir(
+            &cmd.data_dir,
+            &exp_name,
+            Some(seed as i64),
+            cmd.datestamp,
+            now,
+        );
+        runs.push(PlannedRun {
+            algo: cmd.algo.clone(),
+            exp_name,
+            env_name,
+            seed,
+            config,
+            output_dir,
+        });
     }
     Ok(runs)
 }
@@ -349,19 +766,27 @@ pub fn help_text(algo: &str) -> Result<String> {
         "spinup-tutor run {algo} --env ENV [--flag value ...]\n\n{}\n\nHyperparameters (several values after a flag run every combination):\n",
         algo_summary(algo)
     );
-    s.push_str(&format!("  {:<28} {:<18} {}\n", "--env / --env_name", "(required)", "environment id: native or Gymnasium"));
+    s.push_str(&format!(
+        "  {:<28} {:<18} {}\n",
+        "--env / --env_name", "(required)", "environment id: native or Gymnasium"
+    ));
     for (k, v) in flatten(&defaults) {
         let flag = match k.as_str() {
             "ac_kwargs:hidden_sizes" => "--hid / --ac_kwargs:hidden_sizes".to_string(),
             "ac_kwargs:activation" => "--act / --ac_kwargs:activation".to_string(),
             _ => format!("--{k}"),
         };
-        s.push_str(&format!("  {flag:<28} {:<18} {}\n", v.to_string(), meaning(&k)));
+        s.push_str(&format!(
+            "  {flag:<28} {:<18} {}\n",
+            v.to_string(),
+            meaning(&k)
+        ));
     }
     s.push_str(
         "\nRun flags:\n  --exp_name NAME              default cmd_ALGO\n  --data_dir DIR               default ./data\n  \
          --datestamp / --dt           put date and time in the directory names\n  --parallel N                 run N experiments of the grid at once\n  \
-         --cpu N|auto                 data-parallel workers (vpg, trpo, ppo)\n  --FLAG[sh] v1 v2             use 'sh' for FLAG in directory names\n",
+         --cpu N|auto                 data-parallel workers (vpg, trpo, ppo)\n  --resume DIR                 continue an interrupted run from its last checkpoint\n  \
+         --FLAG[sh] v1 v2             use 'sh' for FLAG in directory names\n",
     );
     Ok(s)
 }
@@ -383,7 +808,9 @@ fn algo_summary(algo: &str) -> &'static str {
 pub fn meaning(key: &str) -> &'static str {
     match key {
         "ac_kwargs:hidden_sizes" => "hidden layer sizes of every network, e.g. \"[64,64]\"",
-        "ac_kwargs:activation" => "activation between layers: tanh, relu, elu, sigmoid, softplus, leaky_relu, identity",
+        "ac_kwargs:activation" => {
+            "activation between layers: tanh, relu, elu, sigmoid, softplus, leaky_relu, identity"
+        }
         "seed" => "seed of every random generator (several seeds: one run each)",
         "steps_per_epoch" => "environment steps per epoch",
         "epochs" => "number of epochs",
@@ -416,38 +843,88 @@ pub fn meaning(key: &str) -> &'static str {
         "noise_clip" => "limit of the target policy smoothing noise",
         "policy_delay" => "policy and target updates happen every this many Q updates",
         "num_test_episodes" => "deterministic test episodes at the end of each epoch",
-        "alpha" => "entropy coefficient; 'auto' learns it towards entropy -dim(A) (beyond Spinning Up)",
+        "alpha" => {
+            "entropy coefficient; 'auto' learns it towards entropy -dim(A) (beyond Spinning Up)"
+        }
         _ => "",
     }
 }
 
 /// Run the planned experiments: in series, or `parallel` at a time in threads.
 pub fn execute(runs: Vec<PlannedRun>, parallel: usize) -> Result<()> {
+    execute_with(runs, parallel, 1)
+}
+
+/// [`execute`], each run with `cpu` data-parallel worker threads.
+pub fn execute_with(runs: Vec<PlannedRun>, parallel: usize, cpu: usize) -> Result<()> {
     if parallel <= 1 || runs.len() <= 1 {
         for r in runs {
-            println!("\n=== {} (seed {}) -> {}", r.exp_name, r.seed, r.output_dir.display());
-            let opts = RunOptions { output_dir: Some(r.output_dir.clone()), exp_name: r.exp_name.clone(), verbose: true, ..Default::default() };
-            run_one(&r.algo, &r.env_name, &r.config, opts)?;
+            let workers = if cpu > 1 {
+                format!(", {cpu} workers")
+            } else {
+                String::new()
+            };
+            println!(
+                "\n=== {} (seed {}{workers}) -> {}",
+                r.exp_name,
+                r.seed,
+                r.output_dir.display()
+            );
+            let opts = RunOptions {
+                output_dir: Some(r.output_dir.clone()),
+                exp_name: r.exp_name.clone(),
+                verbose: true,
+                ..Default::default()
+            };
+            run_one_exec(
+                &r.algo,
+                &r.env_name,
+                &r.config,
+                opts,
+                &Exec {
+                    cpu,
+                    ..Default::default()
+                },
+            )?;
         }
         return Ok(());
     }
-    let queue = Arc::new(Mutex::new(runs.into_iter().collect::<std::collections::VecDeque<_>>()));
+    let queue = Arc::new(Mutex::new(
+        runs.into_iter().collect::<std::collections::VecDeque<_>>(),
+    ));
     let errors: Arc<Mutex<Vec<String>>> = Arc::default();
     std::thread::scope(|s| {
         for _ in 0..parallel {
             let queue = Arc::clone(&queue);
             let errors = Arc::clone(&errors);
             s.spawn(move || loop {
-                let Some(r) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
+                let Some(r) = queue.lock().ok().and_then(|mut q| q.pop_front()) else {
+                    break;
+                };
                 let tag = format!("{} s{}", r.exp_name, r.seed);
                 println!("started {tag} -> {}", r.output_dir.display());
                 let t = tag.clone();
                 let hook: crate::logx::RowHook = Box::new(move |row| {
-                    let get = |k: &str| row.iter().find(|(n, _)| n == k).map(|(_, v)| *v).unwrap_or(f64::NAN);
-                    let perf = if row.iter().any(|(n, _)| n == "AverageTestEpRet") { get("AverageTestEpRet") } else { get("AverageEpRet") };
+                    let get = |k: &str| {
+                        row.iter()
+                            .find(|(n, _)| n == k)
+                            .map(|(_, v)| *v)
+                            .unwrap_or(f64::NAN)
+                    };
+                    let perf = if row.iter().any(|(n, _)| n == "AverageTestEpRet") {
+                        get("AverageTestEpRet")
+                    } else {
+                        get("AverageEpRet")
+                    };
                     println!("[{t}] epoch {} performance {:.2}", get("Epoch"), perf);
                 });
-                let opts = RunOptions { output_dir: Some(r.output_dir.clone()), exp_name: r.exp_name.clone(), verbose: false, hooks: vec![hook], ..Default::default() };
+                let opts = RunOptions {
+                    output_dir: Some(r.output_dir.clone()),
+                    exp_name: r.exp_name.clone(),
+                    verbose: false,
+                    hooks: vec![hook],
+                    ..Default::default()
+                };
                 if let Err(e) = run_one(&r.algo, &r.env_name, &r.config, opts) {
                     if let Ok(mut errs) = errors.lock() {
                         errs.push(format!("{tag}: {e:#}"));
@@ -456,7 +933,9 @@ pub fn execute(runs: Vec<PlannedRun>, parallel: usize) -> Result<()> {
             });
         }
     });
-    let errs = errors.lock().map_err(|_| anyhow!("a worker thread failed"))?;
+    let errs = errors
+        .lock()
+        .map_err(|_| anyhow!("a worker thread failed"))?;
     if !errs.is_empty() {
         bail!("{} run(s) failed:\n{}", errs.len(), errs.join("\n"));
     }
@@ -473,14 +952,26 @@ mod tests {
 
     #[test]
     fn grid_of_the_docs_example() {
-        let cmd = parse_run_args(&words("ppo --env CartPole-v1 --hid[h] [300] [128,128] --act tanh relu --seed 0 10")).unwrap();
+        let cmd = parse_run_args(&words(
+            "ppo --env CartPole-v1 --hid[h] [300] [128,128] --act tanh relu --seed 0 10",
+        ))
+        .unwrap();
         let runs = plan(&cmd).unwrap();
         assert_eq!(runs.len(), 8);
         let mut names: Vec<String> = runs.iter().map(|r| r.exp_name.clone()).collect();
         names.dedup();
-        assert!(names.contains(&"cmd_ppo_h128-128_ac-actrelu".to_string()), "{names:?}");
-        assert_eq!(runs[0].output_dir, PathBuf::from("data/cmd_ppo_h300_ac-acttanh/cmd_ppo_h300_ac-acttanh_s0"));
-        assert_eq!(runs[0].config["ac_kwargs"]["hidden_sizes"], serde_json::json!([300]));
+        assert!(
+            names.contains(&"cmd_ppo_h128-128_ac-actrelu".to_string()),
+            "{names:?}"
+        );
+        assert_eq!(
+            runs[0].output_dir,
+            PathBuf::from("data/cmd_ppo_h300_ac-acttanh/cmd_ppo_h300_ac-acttanh_s0")
+        );
+        assert_eq!(
+            runs[0].config["ac_kwargs"]["hidden_sizes"],
+            serde_json::json!([300])
+        );
         assert_eq!(runs[1].seed, 10);
     }
 
@@ -497,8 +988,13 @@ mod tests {
             ("ppo", "which environment"),
             ("ppo --env CartPole-v1 --act swish", "unknown activation"),
         ] {
-            let err = parse_run_args(&words(args)).and_then(|c| plan(&c)).unwrap_err();
-            assert!(err.downcast_ref::<UsageError>().is_some(), "{args}: not a usage error: {err}");
+            let err = parse_run_args(&words(args))
+                .and_then(|c| plan(&c))
+                .unwrap_err();
+            assert!(
+                err.downcast_ref::<UsageError>().is_some(),
+                "{args}: not a usage error: {err}"
+            );
             assert!(err.to_string().contains(needle), "{args}: {err}");
         }
     }
@@ -506,7 +1002,14 @@ mod tests {
     #[test]
     fn help_lists_every_hyperparameter_with_default() {
         let h = help_text("ppo").unwrap();
-        for k in ["--clip_ratio", "0.2", "--target_kl", "--train_pi_iters", "--hid", "[64,64]"] {
+        for k in [
+            "--clip_ratio",
+            "0.2",
+            "--target_kl",
+            "--train_pi_iters",
+            "--hid",
+            "[64,64]",
+        ] {
             assert!(h.contains(k), "{k} missing from help");
         }
     }

@@ -159,9 +159,10 @@ pub fn handle_key(a: &mut Algorithms, key: KeyEvent, ctx: &mut Ctx<'_>) -> Actio
             KeyCode::Enter => {
                 let q = q.to_lowercase();
                 a.search = None;
-                return match INFO.iter().position(|i| {
-                    i.algo.contains(&q) || i.name.to_lowercase().contains(&q)
-                }) {
+                return match INFO
+                    .iter()
+                    .position(|i| i.algo.contains(&q) || i.name.to_lowercase().contains(&q))
+                {
                     Some(i) => {
                         a.selected = i;
                         Action::None
@@ -307,13 +308,34 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             ]));
             let flat = crate::run::flatten(&defaults);
             let key_w = flat.iter().map(|(k, _)| k.len()).max().unwrap_or(10);
+            // Meanings beside the values when there is room, else below them.
+            let inner = right.width.saturating_sub(2) as usize;
+            let beside = inner >= key_w + 11 + 50;
             for (k, v) in flat {
                 let shown = super::form::show_value(&v);
-                d.push(Line::from(vec![
-                    Span::styled(format!("{k:<key_w$} "), theme.code),
-                    Span::styled(format!("{shown:<10} "), theme.text),
-                    Span::styled(crate::run::meaning(&k).to_string(), theme.dim),
-                ]));
+                let meaning = crate::run::meaning(&k).to_string();
+                if beside {
+                    d.push(Line::from(vec![
+                        Span::styled(format!("{k:<key_w$} "), theme.code),
+                        Span::styled(format!("{shown:<10} "), theme.text),
+                        Span::styled(meaning, theme.dim),
+                    ]));
+                } else {
+                    d.push(Line::from(vec![
+                        Span::styled(format!("{k:<key_w$} "), theme.code),
+                        Span::styled(shown, theme.text),
+                    ]));
+                    // Wrapped here so the continuation lines stay indented.
+                    let wrapped = super::widgets::wrap_line(
+                        &Line::from(Span::styled(meaning, theme.dim)),
+                        inner.saturating_sub(2),
+                    );
+                    for l in wrapped.into_iter().filter(|l| l.width() > 0) {
+                        let mut spans = vec![Span::raw("  ")];
+                        spans.extend(l.spans);
+                        d.push(Line::from(spans));
+                    }
+                }
             }
         }
         Err(e) => d.push(Line::from(Span::styled(
@@ -321,7 +343,9 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             theme.warning,
         ))),
     }
-    let max_scroll = d.len().saturating_sub(area.height.saturating_sub(2) as usize);
+    let max_scroll = d
+        .len()
+        .saturating_sub(area.height.saturating_sub(2) as usize);
     let scroll = a.detail_scroll.min(max_scroll) as u16;
     frame.render_widget(
         Paragraph::new(d)

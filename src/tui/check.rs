@@ -51,15 +51,25 @@ pub enum Item {
     /// A line of cargo's or the program's output, styled from its ANSI codes.
     Text(Line<'static>),
     /// What the check is about (the `start` event).
-    Title { title: String, detail: String },
+    Title {
+        title: String,
+        detail: String,
+    },
     /// A new stage of the check.
     Section(String),
     Info(String),
     Result(CheckResult),
     /// A figure was written.
-    Plot { path: String, title: String },
+    Plot {
+        path: String,
+        title: String,
+    },
     /// A training run starts.
-    Run { run: String, env: String, epochs: usize },
+    Run {
+        run: String,
+        env: String,
+        epochs: usize,
+    },
 }
 
 /// A question asked by the checker, and the answer once given.
@@ -343,8 +353,8 @@ impl Check {
                     .iter()
                     .enumerate()
                     .filter_map(|(i, r)| {
-                        let x = super::jobs::value(r, super::jobs::X_AXIS)
-                            .unwrap_or((i + 1) as f64);
+                        let x =
+                            super::jobs::value(r, super::jobs::X_AXIS).unwrap_or((i + 1) as f64);
                         Some((x, super::jobs::performance(r)?))
                     })
                     .filter(|(x, y)| x.is_finite() && y.is_finite())
@@ -358,8 +368,7 @@ impl Check {
     /// One line of status.
     pub fn summary(&self) -> String {
         match (&self.verdict, &self.state) {
-            (Some((true, m)), _) => format!("PASSED  {m}"),
-            (Some((false, m)), _) => format!("NOT YET  {m}"),
+            (Some((p, m)), _) => format!("{} {}", verdict_word(*p), verdict_text(m)),
             (None, CheckState::Running) if self.open_question().is_some() => {
                 "a question is waiting for your answer (1, 2, 3 …)".to_string()
             }
@@ -372,6 +381,26 @@ impl Check {
             (None, CheckState::NotStarted(e)) => e.clone(),
         }
     }
+}
+
+/// `PASSED` or `NOT YET`.
+pub fn verdict_word(passed: bool) -> &'static str {
+    if passed {
+        "PASSED"
+    } else {
+        "NOT YET"
+    }
+}
+
+/// A verdict's message without the `PASSED:` / `NOT YET:` the grader may start it with.
+pub fn verdict_text(message: &str) -> &str {
+    let m = message.trim_start();
+    for word in ["PASSED", "NOT YET"] {
+        if let Some(rest) = m.strip_prefix(word) {
+            return rest.trim_start_matches([':', ' ', '.', '-', '—']);
+        }
+    }
+    m
 }
 
 /// Read a stream line by line in a thread and send the lines to the app.
@@ -423,6 +452,60 @@ fn forward<R: Read + Send + 'static>(
 mod tests {
     use super::*;
 
+    /// A stand-in for `spinup-tutor`: `check ID --json` asks one question on stdout, reads the
+    /// answer from stdin and reports it, as the real grader does.
+    #[cfg(unix)]
+    #[test]
+    fn questions_are_answered_on_the_checkers_stdin() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let exe = dir.path().join("fake-tutor");
+        let script = r#"#!/bin/sh
+echo '{"type":"question","id":0,"question":"Which?","choices":["x","y","z"]}'
+read answer
+echo "{\"type\":\"info\",\"message\":\"got $answer for $2\"}"
+echo '{"type":"answer","id":0,"choice":1,"correct":true,"message":"right"}'
+echo '{"type":"verdict","passed":true,"message":"PASSED"}'
+"#;
+        std::fs::write(&exe, script).unwrap_or_else(|e| panic!("{e}"));
+        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut lab = super::super::jobs::Lab::default();
+        lab.checks.insert(
+            "2.1".into(),
+            Check::start(&exe, "2.1", 0, false, lab.sender()),
+        );
+        let deadline = Instant::now() + std::time::Duration::from_secs(20);
+        let mut answered = false;
+        loop {
+            lab.poll();
+            let c = lab
+                .checks
+                .get_mut("2.1")
+                .unwrap_or_else(|| panic!("no check"));
+            if !answered && c.open_question().is_some() {
+                c.answer(1).unwrap_or_else(|e| panic!("{e}"));
+                answered = true;
+            }
+            if c.verdict.is_some() && !c.is_running() {
+                break;
+            }
+            assert!(Instant::now() < deadline, "the fake check did not finish");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let c = &lab.checks["2.1"];
+        assert!(c.passed());
+        assert_eq!(c.questions[0].answer, Some((Some(1), true, "right".into())));
+        assert!(
+            c.items
+                .iter()
+                .any(|i| *i == Item::Info(r#"got {"answer": 1} for 2.1"#.into())),
+            "{:?}",
+            c.items
+        );
+        assert_eq!(c.state, CheckState::Exited(Some(0)));
+    }
+
     #[test]
     fn events_become_items_runs_questions_and_a_verdict() {
         let c = Check::from_lines(
@@ -440,13 +523,22 @@ mod tests {
                 r#"{"type":"verdict","passed":true,"message":"PASSED"}"#,
             ],
         );
-        assert!(matches!(&c.items[0], Item::Title { title, .. } if title.starts_with("Exercise 2.1")));
-        assert!(matches!(&c.items[1], Item::Text(l) if l.spans[0].content == "   Compiling x (not JSON)"));
-        assert!(matches!(&c.items[2], Item::Text(l) if l.spans[0].style.fg == Some(ratatui::style::Color::Green)));
+        assert!(
+            matches!(&c.items[0], Item::Title { title, .. } if title.starts_with("Exercise 2.1"))
+        );
+        assert!(
+            matches!(&c.items[1], Item::Text(l) if l.spans[0].content == "   Compiling x (not JSON)")
+        );
+        assert!(
+            matches!(&c.items[2], Item::Text(l) if l.spans[0].style.fg == Some(ratatui::style::Color::Green))
+        );
         assert_eq!(c.epochs(), 2);
         // The NaN performance of epoch 1 is left out of the curve.
         assert_eq!(c.curves()[0].points, vec![(100.0, 10.0)]);
-        assert_eq!(c.questions[0].answer, Some((Some(1), true, "because".into())));
+        assert_eq!(
+            c.questions[0].answer,
+            Some((Some(1), true, "because".into()))
+        );
         assert!(c.open_question().is_none());
         assert!(c.passed());
         assert_eq!(c.state, CheckState::Exited(Some(0)));

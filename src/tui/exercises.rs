@@ -26,14 +26,23 @@ use super::{Action, Ctx, External};
 use crate::grade::state::ExerciseState;
 
 pub const KEYS: &[(&str, &str)] = &[
-    ("↑ ↓  j k", "choose an exercise (in the output pane: scroll)"),
+    (
+        "↑ ↓  j k",
+        "choose an exercise (in the output pane: scroll)",
+    ),
     ("Tab", "switch between the list and the output pane"),
     ("Enter  e", "open the exercise file in $EDITOR"),
-    ("c", "check it (spinup-tutor check ID); the output streams in"),
+    (
+        "c",
+        "check it (spinup-tutor check ID); the output streams in",
+    ),
     ("x", "stop the running check"),
     ("1 2 3 …", "answer the check's question (2.1, 2.2)"),
     ("n", "one more hint"),
-    ("r", "reset the file to its starting version (asks; yours is kept)"),
+    (
+        "r",
+        "reset the file to its starting version (asks; yours is kept)",
+    ),
     ("s", "show the worked solution (after a pass)"),
     ("PgUp PgDn  Home End", "scroll the output pane"),
     ("mouse wheel", "scroll the output pane, or move in the list"),
@@ -83,6 +92,8 @@ pub struct Exercises {
     /// Checks running at the last layout (their end makes `saved` stale).
     running: usize,
     output_height: usize,
+    /// Width the output pane's lines are wrapped to.
+    output_width: usize,
     output_len: usize,
 }
 
@@ -130,10 +141,10 @@ impl Exercises {
             return;
         };
         let (_, right) = split(area);
+        let out = output_area(right, has_chart(&ex, ctx));
+        self.output_width = out.width.saturating_sub(2) as usize;
         self.output_len = output_lines(self, &ex, ctx).len();
-        self.output_height = output_area(right, has_chart(&ex, ctx))
-            .height
-            .saturating_sub(2) as usize;
+        self.output_height = out.height.saturating_sub(2) as usize;
         if let Some(s) = self.scroll {
             if s >= self.output_len.saturating_sub(self.output_height) {
                 self.scroll = None;
@@ -176,7 +187,10 @@ fn status(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> (&'static str, String)
         return ("✗", "not passed yet".to_string());
     }
     let saved = grading::saved_status(ex, &x.saved, &ctx.lab.workspace);
-    (if saved == "attempted" { "·" } else { " " }, saved.to_string())
+    (
+        if saved == "attempted" { "·" } else { " " },
+        saved.to_string(),
+    )
 }
 
 /// The program to run `check`, `hint`, `reset` and `solution` with.
@@ -340,13 +354,7 @@ fn start_check(x: &mut Exercises, ex: &Exercise, ctx: &mut Ctx<'_>) -> Action {
         Err(e) => return Action::Status(e),
     };
     let generation = ctx.lab.checks.get(ex.id).map_or(0, |c| c.generation + 1);
-    let check = Check::start(
-        &exe,
-        ex.id,
-        generation,
-        !ctx.theme.plain,
-        ctx.lab.sender(),
-    );
+    let check = Check::start(&exe, ex.id, generation, !ctx.theme.plain, ctx.lab.sender());
     ctx.lab.checks.insert(ex.id.to_string(), check);
     x.shown.remove(ex.id);
     x.scroll = None;
@@ -495,8 +503,16 @@ fn item_lines(item: &Item, theme: &Theme, out: &mut Vec<Line<'static>>) {
     }
 }
 
-/// Everything the output pane shows, top to bottom.
+/// Everything the output pane shows, top to bottom, wrapped to the pane.
 fn output_lines(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> Vec<Line<'static>> {
+    let lines = unwrapped_output(x, ex, ctx);
+    if x.output_width == 0 {
+        return lines;
+    }
+    widgets::wrap_lines(&lines, x.output_width)
+}
+
+fn unwrapped_output(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> Vec<Line<'static>> {
     let theme = ctx.theme;
     let mut lines: Vec<Line<'static>> = Vec::new();
     if let Some((title, text)) = x.shown.get(ex.id) {
@@ -516,10 +532,7 @@ fn output_lines(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> Vec<Line<'static
                     )));
                     lines.push(Line::from(Span::styled(m.clone(), theme.text)));
                 }
-                None => lines.push(Line::from(Span::styled(
-                    "Not checked yet.",
-                    theme.dim,
-                ))),
+                None => lines.push(Line::from(Span::styled("Not checked yet.", theme.dim))),
             }
             lines.push(Line::from(Span::styled(
                 "Edit the file (Enter), then press c to check it.",
@@ -547,7 +560,11 @@ fn output_lines(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> Vec<Line<'static
                 match &q.answer {
                     Some((_, correct, msg)) => lines.push(Line::from(Span::styled(
                         msg.clone(),
-                        if *correct { theme.correct } else { theme.warning },
+                        if *correct {
+                            theme.correct
+                        } else {
+                            theme.warning
+                        },
                     ))),
                     None => lines.push(Line::from(Span::styled(
                         format!("Press 1 to {} to answer.", q.choices.len()),
@@ -557,14 +574,13 @@ fn output_lines(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> Vec<Line<'static
             }
             if let Some((ok, msg)) = &c.verdict {
                 lines.push(Line::from(""));
-                let (word, style) = if *ok {
-                    (" PASSED ", theme.correct)
-                } else {
-                    (" NOT YET ", theme.wrong)
-                };
+                let style = if *ok { theme.correct } else { theme.wrong };
                 lines.push(Line::from(vec![
-                    Span::styled(word, style.add_modifier(Modifier::REVERSED)),
-                    Span::styled(format!(" {msg}"), theme.text),
+                    Span::styled(
+                        format!(" {} ", super::check::verdict_word(*ok)),
+                        style.add_modifier(Modifier::REVERSED),
+                    ),
+                    Span::styled(format!(" {}", super::check::verdict_text(msg)), theme.text),
                 ]));
                 lines.push(Line::from(Span::styled(
                     if *ok {
@@ -581,7 +597,9 @@ fn output_lines(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> Vec<Line<'static
                     }
                     CheckState::Exited(code) => lines.push(Line::from(Span::styled(
                         match code {
-                            Some(n) => format!("The check ended (exit code {n}) without a verdict."),
+                            Some(n) => {
+                                format!("The check ended (exit code {n}) without a verdict.")
+                            }
                             None => "The check was stopped.".to_string(),
                         },
                         theme.warning,

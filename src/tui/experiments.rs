@@ -28,23 +28,41 @@ use crate::run::PlannedRun;
 
 pub const KEYS: &[(&str, &str)] = &[
     ("Tab  Shift-Tab  1 2 3", "tabs: New, Runs, Past runs"),
-    ("↑ ↓  j k  wheel", "move between fields, experiments or past runs"),
+    (
+        "↑ ↓  j k  wheel",
+        "move between fields, experiments or past runs",
+    ),
     ("/", "find a field, an experiment or a past run by name"),
     ("q  Esc", "back (runs go on in the background)"),
     ("New tab", ""),
-    ("← →  h l", "change a choice (algorithm, environment, activation, yes/no)"),
-    ("Enter", "edit a field: Enter keeps it, Esc undoes, Ctrl-U clears"),
+    (
+        "← →  h l",
+        "change a choice (algorithm, environment, activation, yes/no)",
+    ),
+    (
+        "Enter",
+        "edit a field: Enter keeps it, Esc undoes, Ctrl-U clears",
+    ),
     ("Delete", "put the field back to its default"),
     ("r", "launch (or Enter on the Start button)"),
     ("Runs tab", ""),
     ("← →  h l", "diagnostics of the previous / next seed"),
-    ("s", "stop after the current epoch (finished epochs are kept)"),
+    (
+        "s",
+        "stop after the current epoch (finished epochs are kept)",
+    ),
     ("p", "save the chart as a PNG next to the runs"),
     ("d", "all diagnostics over the pane / back to the chart"),
     ("Past runs tab", ""),
-    ("Space", "select a run, or on a name all its seeds, to compare"),
+    (
+        "Space",
+        "select a run, or on a name all its seeds, to compare",
+    ),
     ("Enter", "chart over the whole pane / back to the list"),
-    ("c  r  p", "clear the selection / look again / save the comparison PNG"),
+    (
+        "c  r  p",
+        "clear the selection / look again / save the comparison PNG",
+    ),
 ];
 
 const FOOTER_NEW: &[(&str, &str)] = &[
@@ -268,7 +286,10 @@ impl Experiments {
             ));
             return;
         }
-        self.check = self.form.plan(data_dir).map(|(runs, _)| plan_summary(&runs));
+        self.check = self
+            .form
+            .plan(data_dir)
+            .map(|(runs, _)| plan_summary(&runs));
     }
 
     /// Plan the form's runs and launch them, or ask first if they would replace old runs.
@@ -415,10 +436,7 @@ pub fn tryit_experiment(t: &TryIt, data_dir: &Path) -> Result<Experiment, String
         let cmd = crate::run::parse_run_args(w).map_err(|e| e.to_string())?;
         crate::run::plan(&cmd).map_err(|e| e.to_string())
     };
-    let mut words: Vec<Vec<String>> = try_runs
-        .iter()
-        .map(base_words)
-        .collect::<Result<_, _>>()?;
+    let mut words: Vec<Vec<String>> = try_runs.iter().map(base_words).collect::<Result<_, _>>()?;
     let mut planned: Vec<Vec<PlannedRun>> = words
         .iter()
         .map(|w| plan_words(w))
@@ -475,7 +493,10 @@ fn distinct_name(r: &crate::lessons::TryRun, i: usize) -> String {
             continue;
         }
         let Some(f) = flag.as_deref() else { continue };
-        if matches!(f, "seed" | "epochs" | "steps_per_epoch" | "data_dir" | "exp_name") {
+        if matches!(
+            f,
+            "seed" | "epochs" | "steps_per_epoch" | "data_dir" | "exp_name"
+        ) {
             continue;
         }
         name.push('_');
@@ -666,19 +687,17 @@ fn runs_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
             e.selected = i.saturating_sub(1);
             e.seed_view = None;
         }
-        KeyCode::Right | KeyCode::Char('l') | KeyCode::Left | KeyCode::Char('h') => {
-            if runs > 0 {
-                let cur = e
-                    .seed_view
-                    .or_else(|| ctx.lab.experiments[i].latest_run())
-                    .unwrap_or(0);
-                let forward = matches!(key.code, KeyCode::Right | KeyCode::Char('l'));
-                e.seed_view = Some(if forward {
-                    (cur + 1) % runs
-                } else {
-                    (cur + runs - 1) % runs
-                });
-            }
+        KeyCode::Right | KeyCode::Char('l') | KeyCode::Left | KeyCode::Char('h') if runs > 0 => {
+            let cur = e
+                .seed_view
+                .or_else(|| ctx.lab.experiments[i].latest_run())
+                .unwrap_or(0);
+            let forward = matches!(key.code, KeyCode::Right | KeyCode::Char('l'));
+            e.seed_view = Some(if forward {
+                (cur + 1) % runs
+            } else {
+                (cur + runs - 1) % runs
+            });
         }
         KeyCode::Char('d') => e.full_table = !e.full_table,
         KeyCode::Char('s') => {
@@ -839,9 +858,7 @@ pub fn draw(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         if p.existing.len() > 4 {
             lines.push(format!("  … and {} more", p.existing.len() - 4));
         }
-        lines.push(
-            "Launch anyway? (“Date in folder names” keeps old runs instead.)".to_string(),
-        );
+        lines.push("Launch anyway? (“Date in folder names” keeps old runs instead.)".to_string());
         widgets::confirm(frame, area, "Replace old runs?", &lines, theme);
     }
 }
@@ -905,7 +922,11 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         let value_text = truncate(&value, value_w);
         let room = value_w.saturating_sub(value_text.chars().count());
         let note = truncate(&default_note, room);
-        let label_style = if focused { theme.selected } else { theme.strong };
+        let label_style = if focused {
+            theme.selected
+        } else {
+            theme.strong
+        };
         let value_style = if editing {
             theme.focus
         } else if focused {
@@ -928,10 +949,7 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             Block::default()
                 .borders(Borders::ALL)
                 .border_style(theme.rule)
-                .title(Span::styled(
-                    format!(" New experiment: {algo} "),
-                    theme.h2,
-                )),
+                .title(Span::styled(format!(" New experiment: {algo} "), theme.h2)),
         ),
         form_area,
     );
@@ -951,10 +969,9 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             let note = match ctx.lab.gym() {
                 GymStatus::Unknown => "Looking for Gymnasium…".to_string(),
                 GymStatus::Available(_) => "Gymnasium works: its ids are in the list too.".into(),
-                GymStatus::Unavailable(why) => format!(
-                    "Native environments only: {}",
-                    first_line(&why)
-                ),
+                GymStatus::Unavailable(why) => {
+                    format!("Native environments only: {}", first_line(&why))
+                }
             };
             info.push(Line::from(Span::styled(note, theme.dim)));
         }
@@ -991,22 +1008,41 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     );
 }
 
-/// One line per experiment for the side list.
-fn experiment_line(exp: &Experiment, width: usize, theme: &Theme) -> (String, ratatui::style::Style) {
+/// Two lines per experiment for the side list: its title, then its progress.
+fn experiment_lines(
+    exp: &Experiment,
+    width: usize,
+    selected: bool,
+    theme: &Theme,
+) -> [Line<'static>; 2] {
     let (done, total) = exp.epochs();
     let failed = exp
         .runs
         .iter()
         .any(|r| matches!(r.status, RunStatus::Failed(_)));
-    let (mark, style) = if exp.is_active() {
-        ("▶", theme.tryit)
+    let stopped = exp.runs.iter().any(|r| r.status == RunStatus::Stopped);
+    let (mark, word, style) = if exp.is_active() {
+        ("▶", "running", theme.tryit)
     } else if failed {
-        ("✗", theme.wrong)
+        ("✗", "failed", theme.wrong)
+    } else if stopped {
+        ("■", "stopped", theme.warning)
     } else {
-        ("✓", theme.correct)
+        ("✓", "finished", theme.correct)
     };
-    let text = format!("{mark} {} {done}/{total}", exp.title);
-    (truncate(&text, width), style)
+    let title = format!("{mark} {}", exp.title);
+    let progress = format!("  {word} · {done}/{total} epochs");
+    if selected {
+        [
+            Line::from(Span::styled(pad(&title, width), theme.selected)),
+            Line::from(Span::styled(pad(&progress, width), theme.selected)),
+        ]
+    } else {
+        [
+            Line::from(Span::styled(truncate(&title, width), style)),
+            Line::from(Span::styled(truncate(&progress, width), theme.dim)),
+        ]
+    }
 }
 
 fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
@@ -1014,9 +1050,14 @@ fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
     let exps = &ctx.lab.experiments;
     if exps.is_empty() {
         let text = vec![
-            Line::from(Span::styled("No experiments in this session yet.", theme.strong)),
+            Line::from(Span::styled(
+                "No experiments in this session yet.",
+                theme.strong,
+            )),
             Line::from(""),
-            Line::from("Fill in the New tab (Tab or 1) and press r, press r on an algorithm in the"),
+            Line::from(
+                "Fill in the New tab (Tab or 1) and press r, press r on an algorithm in the",
+            ),
             Line::from("Algorithms screen, or Enter on a “Try it” box of a lesson."),
             Line::from(""),
             Line::from("Earlier runs are in the Past runs tab (3)."),
@@ -1038,17 +1079,15 @@ fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
         let lw = 34;
         let list = Rect { width: lw, ..area };
         let inner = lw.saturating_sub(2) as usize;
+        // Keep the selected experiment in view.
+        let fit = (list.height.saturating_sub(2) / 2).max(1) as usize;
+        let first = (i + 1).saturating_sub(fit);
         let lines: Vec<Line<'static>> = exps
             .iter()
             .enumerate()
-            .map(|(k, x)| {
-                let (text, style) = experiment_line(x, inner, theme);
-                if k == i {
-                    Line::from(Span::styled(pad(&text, inner), theme.selected))
-                } else {
-                    Line::from(Span::styled(text, style))
-                }
-            })
+            .skip(first)
+            .take(fit)
+            .flat_map(|(k, x)| experiment_lines(x, inner, k == i, theme))
             .collect();
         frame.render_widget(
             Paragraph::new(lines).block(
@@ -1079,7 +1118,8 @@ fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
     ]));
     let (done, total) = exp.epochs();
     let count = |f: &dyn Fn(&RunState) -> bool| exp.runs.iter().filter(|r| f(r)).count();
-    let running = count(&|r| r.status == RunStatus::Running);
+    let running = count(&|r| r.status == RunStatus::Running && !r.stopping());
+    let stopping = count(&|r| r.status == RunStatus::Running && r.stopping());
     let queued = count(&|r| r.status == RunStatus::Queued);
     let finished = count(&|r| r.status == RunStatus::Done);
     let stopped = count(&|r| r.status == RunStatus::Stopped);
@@ -1087,6 +1127,7 @@ fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
     let mut parts = vec![format!("epochs {done}/{total}")];
     for (n, word) in [
         (running, "running"),
+        (stopping, "stopping after this epoch"),
         (queued, "queued"),
         (finished, "done"),
         (stopped, "stopped"),
@@ -1096,7 +1137,9 @@ fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
             parts.push(format!("{n} {word}"));
         }
     }
-    let eta = if exp.is_active() {
+    let eta = if exp.is_active() && running + queued == 0 {
+        "finishing the current epoch".to_string()
+    } else if exp.is_active() {
         match exp.eta() {
             Some(d) => format!("ETA {}", format_duration(d)),
             None => "ETA after the first epoch".to_string(),
@@ -1107,7 +1150,11 @@ fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
     parts.push(eta);
     header.push(Line::from(Span::styled(
         truncate(&format!(" {}", parts.join(" · ")), width),
-        if exp.is_active() { theme.tryit } else { theme.dim },
+        if exp.is_active() {
+            theme.tryit
+        } else {
+            theme.dim
+        },
     )));
     // Failed runs say why.
     let labels = exp.labels();
@@ -1270,9 +1317,10 @@ fn draw_past(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
             )));
         }
         // The folder's name only: the full path is in the message of r (look again).
-        let folder = data_dir
-            .file_name()
-            .map_or_else(|| data_dir.display().to_string(), |n| n.to_string_lossy().into());
+        let folder = data_dir.file_name().map_or_else(
+            || data_dir.display().to_string(),
+            |n| n.to_string_lossy().into(),
+        );
         let title = format!(
             " {} · {} selected ",
             truncate(&folder, inner.saturating_sub(16)),

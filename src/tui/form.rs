@@ -251,18 +251,19 @@ impl Form {
         ));
         if let Some(old) = old {
             for f in &mut fields {
-                if f.key == "algo" || f.key == "exp_name" {
+                if matches!(f.key.as_str(), "algo" | "exp_name" | "env") {
                     continue;
                 }
                 if let Some(o) = old.iter().find(|o| o.key == f.key && !o.is_default()) {
                     f.value = o.value.clone();
                 }
             }
-            // Keep the environment unless it does not suit the new algorithm.
+            // Keep the environment unless it does not suit the new algorithm (native ones
+            // are quick to make and ask; Gymnasium ones are checked on launch).
             if let Some(env) = old.iter().find(|o| o.key == "env") {
-                let suits = crate::env::native::is_native(&env.value)
-                    .then(|| crate::lessons::check_algo_env(algo, &env.value).is_ok())
-                    .unwrap_or(true);
+                let suits = !crate::env::native::is_native(&env.value)
+                    || crate::env::make(&env.value)
+                        .is_ok_and(|e| run::action_space_ok(algo, e.action_space()).is_ok());
                 if suits {
                     if let Some(f) = fields.iter_mut().find(|f| f.key == "env") {
                         f.value = env.value.clone();
@@ -416,5 +417,12 @@ mod tests {
         assert_eq!(form.get("clip_ratio"), None);
         form.set_algo("simple_pg", &envs());
         assert_eq!(form.get("batch_size"), Some("5000"));
+        // Pendulum has continuous actions: simple_pg goes back to its default environment.
+        form.set("env", "Pendulum-v1");
+        form.set_algo("simple_pg", &envs());
+        assert_eq!(form.get("env"), Some("CartPole-v1"));
+        form.set("env", "Acrobot-v1");
+        form.set_algo("ppo", &envs());
+        assert_eq!(form.get("env"), Some("Acrobot-v1"));
     }
 }

@@ -66,7 +66,11 @@ pub fn draw(
     let inner_h = height.saturating_sub(2) as usize;
     let max_scroll = lines.len().saturating_sub(inner_h);
     *scroll = (*scroll).min(max_scroll);
-    let more = if max_scroll > 0 { " (↑↓ for more)" } else { "" };
+    let more = if max_scroll > 0 {
+        " (↑↓ for more)"
+    } else {
+        ""
+    };
     let block = Block::default()
         .borders(Borders::ALL)
         .border_style(theme.h2)

@@ -9,8 +9,8 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 use crate::plot::{
-    build_figure, find_run_dirs, read_exp_name, read_progress, Curve, Estimator, Figure,
-    Progress, Run,
+    build_figure, find_run_dirs, read_exp_name, read_progress, Curve, Estimator, Figure, Progress,
+    Run,
 };
 
 /// One past run.
@@ -105,7 +105,8 @@ impl History {
             }
         }
         // Group by experiment name, keeping directory order inside a group.
-        self.runs.sort_by(|a, b| (&a.exp_name, &a.dir).cmp(&(&b.exp_name, &b.dir)));
+        self.runs
+            .sort_by(|a, b| (&a.exp_name, &a.dir).cmp(&(&b.exp_name, &b.dir)));
         self.selected = self
             .runs
             .iter()
@@ -135,7 +136,8 @@ impl History {
         let rows = self.rows();
         match rows.get(self.cursor) {
             Some(Row::Run(i)) => {
-                if !self.selected.remove(i) {
+                let was_selected = self.selected.remove(i);
+                if !was_selected {
                     self.selected.insert(*i);
                 }
             }

@@ -294,9 +294,12 @@ impl Experiment {
     }
 }
 
+/// The `(x, y)` points of a line.
+pub type Points = Vec<(f64, f64)>;
+
 /// Point-by-point minimum and maximum over the curves, at each epoch index that every curve
 /// has reached (x is the mean of their x values there).
-pub fn min_max_band(curves: &[Curve]) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+pub fn min_max_band(curves: &[Curve]) -> (Points, Points) {
     let n = curves.iter().map(|c| c.points.len()).min().unwrap_or(0);
     let mut lower = Vec::with_capacity(n);
     let mut upper = Vec::with_capacity(n);

@@ -733,16 +733,17 @@ fn event_loop(
 }
 
 /// Hand the terminal to another program and take it back; returns a message for the footer.
-fn run_external(
-    terminal: &mut Terminal<CrosstermBackend<Stdout>>,
-    ext: &External,
-) -> String {
+fn run_external(terminal: &mut Terminal<CrosstermBackend<Stdout>>, ext: &External) -> String {
     match ext {
         External::Editor(path) => {
             let editor = std::env::var("VISUAL")
                 .ok()
                 .filter(|v| !v.trim().is_empty())
-                .or_else(|| std::env::var("EDITOR").ok().filter(|v| !v.trim().is_empty()))
+                .or_else(|| {
+                    std::env::var("EDITOR")
+                        .ok()
+                        .filter(|v| !v.trim().is_empty())
+                })
                 .unwrap_or_else(|| "vi".to_string());
             // `$EDITOR` may hold arguments, e.g. "code --wait".
             let words = crate::lessons::split_args(&editor).unwrap_or_default();

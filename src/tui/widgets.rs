@@ -58,10 +58,7 @@ pub fn confirm(frame: &mut Frame<'_>, area: Rect, title: &str, lines: &[String],
     ]));
     let width = (area.width.saturating_sub(4)).min(64);
     let inner = width.saturating_sub(4).max(1) as usize;
-    let wrapped: usize = text
-        .iter()
-        .map(|l| l.width().max(1).div_ceil(inner))
-        .sum();
+    let wrapped: usize = text.iter().map(|l| l.width().max(1).div_ceil(inner)).sum();
     let height = (wrapped as u16 + 2).min(area.height);
     let rect = Rect {
         x: area.x + (area.width - width) / 2,
@@ -143,8 +140,9 @@ pub fn plain_style(style: Style) -> Style {
     }
 }
 
-/// The cells of a diagnostics table: `(name, value)` laid out column by column in columns of
-/// `col_w` characters; returns the lines and how many entries did not fit in `max_lines`.
+/// A diagnostics table: the `(name, value)` pairs of a row laid out column by column, with
+/// as many columns as fit in `width` (each as wide as its longest name and value). Returns the
+/// lines and how many pairs did not fit in `max_lines`.
 pub fn table_lines(
     row: &[(String, f64)],
     width: usize,
@@ -154,36 +152,155 @@ pub fn table_lines(
     if row.is_empty() || max_lines == 0 {
         return (Vec::new(), row.len());
     }
-    let key_w = row
+    let cells: Vec<(String, String)> = row
         .iter()
-        .map(|(k, _)| k.chars().count())
-        .max()
-        .unwrap_or(8)
-        .min(18);
-    let col_w = key_w + 12;
-    let cols = (width / col_w).max(1);
-    let needed = row.len().div_ceil(cols);
-    let lines_n = needed.min(max_lines);
-    let shown = (lines_n * cols).min(row.len());
+        .map(|(k, v)| (truncate(k, 20), crate::logx::format_g(*v)))
+        .collect();
+    let n = cells.len();
+    // The widths of each column for a given number of columns.
+    let widths = |cols: usize| -> Vec<(usize, usize)> {
+        let rows = n.div_ceil(cols);
+        cells
+            .chunks(rows)
+            .map(|col| {
+                let k = col
+                    .iter()
+                    .map(|(k, _)| k.chars().count())
+                    .max()
+                    .unwrap_or(0);
+                let v = col
+                    .iter()
+                    .map(|(_, v)| v.chars().count())
+                    .max()
+                    .unwrap_or(0);
+                (k, v)
+            })
+            .collect()
+    };
+    let fits = |w: &[(usize, usize)]| w.iter().map(|(k, v)| k + v + 4).sum::<usize>() <= width;
+    let cols = (1..=n.min(8))
+        .rev()
+        .find(|&c| fits(&widths(c)))
+        .unwrap_or(1);
+    let rows = n.div_ceil(cols);
+    let col_w = widths(cols);
+    let lines_n = rows.min(max_lines);
     let mut lines = Vec::with_capacity(lines_n);
+    let mut shown = 0;
     for i in 0..lines_n {
-        let mut spans = Vec::new();
-        for c in 0..cols {
-            let k = c * lines_n + i;
-            if k >= shown {
+        let mut spans = vec![Span::raw(" ")];
+        for (c, (kw, vw)) in col_w.iter().enumerate() {
+            let Some((name, v)) = cells.get(c * rows + i) else {
                 continue;
-            }
-            let (name, v) = &row[k];
-            spans.push(Span::styled(
-                format!("{:>key_w$} ", truncate(name, key_w)),
-                theme.dim,
-            ));
-            spans.push(Span::styled(
-                format!("{:<11}", crate::logx::format_g(*v)),
-                theme.text,
-            ));
+            };
+            shown += 1;
+            spans.push(Span::styled(format!("{name:>kw$} "), theme.dim));
+            spans.push(Span::styled(format!("{v:<vw$}   "), theme.text));
         }
         lines.push(Line::from(spans));
     }
-    (lines, row.len() - shown)
+    (lines, n - shown)
+}
+
+/// Wrap a styled line to `width` columns, at spaces where possible (long words are cut).
+/// Styles are kept across the breaks.
+pub fn wrap_line(line: &Line<'static>, width: usize) -> Vec<Line<'static>> {
+    use unicode_width::UnicodeWidthChar;
+    if width == 0 || line.width() <= width {
+        return vec![line.clone()];
+    }
+    let cells: Vec<(char, Style)> = line
+        .spans
+        .iter()
+        .flat_map(|s| s.content.chars().map(move |c| (c, s.style)))
+        .collect();
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < cells.len() {
+        let mut w = 0;
+        let mut end = start;
+        let mut last_space = None;
+        while end < cells.len() {
+            let cw = cells[end].0.width().unwrap_or(0);
+            if w + cw > width {
+                break;
+            }
+            if cells[end].0 == ' ' {
+                last_space = Some(end);
+            }
+            w += cw;
+            end += 1;
+        }
+        if end < cells.len() {
+            if let Some(sp) = last_space.filter(|&sp| sp > start) {
+                end = sp + 1;
+            }
+        }
+        if end == start {
+            end = start + 1;
+        }
+        out.push(cells_to_line(&cells[start..end]));
+        start = end;
+    }
+    out
+}
+
+/// Wrap every line (see [`wrap_line`]).
+pub fn wrap_lines(lines: &[Line<'static>], width: usize) -> Vec<Line<'static>> {
+    lines.iter().flat_map(|l| wrap_line(l, width)).collect()
+}
+
+fn cells_to_line(cells: &[(char, Style)]) -> Line<'static> {
+    let mut spans: Vec<Span<'static>> = Vec::new();
+    let mut text = String::new();
+    let mut style = cells.first().map(|c| c.1).unwrap_or_default();
+    for &(c, s) in cells {
+        if s != style && !text.is_empty() {
+            spans.push(Span::styled(std::mem::take(&mut text), style));
+        }
+        style = s;
+        text.push(c);
+    }
+    if !text.is_empty() {
+        spans.push(Span::styled(text, style));
+    }
+    Line::from(spans)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ratatui::style::Color;
+
+    #[test]
+    fn wrapping_keeps_styles_and_breaks_at_spaces() {
+        let red = Style::default().fg(Color::Red);
+        let line = Line::from(vec![
+            Span::styled("error: ", red),
+            Span::raw("mismatched types here"),
+        ]);
+        let lines = wrap_line(&line, 12);
+        let text: Vec<String> = lines
+            .iter()
+            .map(|l| l.spans.iter().map(|s| s.content.as_ref()).collect())
+            .collect();
+        assert_eq!(text, vec!["error: ", "mismatched ", "types here"]);
+        assert_eq!(lines[0].spans[0].style, red);
+        // A word longer than the width is cut.
+        let long = wrap_line(&Line::from("abcdefghij"), 4);
+        assert_eq!(long.len(), 3);
+    }
+
+    #[test]
+    fn table_fits_the_width() {
+        let row: Vec<(String, f64)> = (0..20).map(|i| (format!("Column{i}"), i as f64)).collect();
+        let theme = Theme::plain();
+        let (lines, hidden) = table_lines(&row, 80, 100, &theme);
+        assert_eq!(hidden, 0);
+        assert!(lines.iter().all(|l| l.width() <= 80));
+        assert!(lines.len() < 20);
+        let (lines, hidden) = table_lines(&row, 80, 2, &theme);
+        assert_eq!(lines.len(), 2);
+        assert!(hidden > 0);
+    }
 }

@@ -33,7 +33,13 @@ use candle_core::{Result, Tensor};
 use spinup::algos::td3::{Batch, QInfo, Td3ActorCritic, Td3Config};
 
 /// TD3's Q loss, loss_q1 + loss_q2, and the Q values for logging.
-pub fn compute_loss_q(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batch, noise: &Tensor, cfg: &Td3Config) -> Result<(Tensor, QInfo)> {
+pub fn compute_loss_q(
+    ac: &Td3ActorCritic,
+    ac_targ: &Td3ActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    cfg: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
     // Every tensor of the batch: obs and obs2 [batch, obs_dim], act [batch, act_dim],
     // rew and done [batch] (done is 1.0 where s' is terminal).
     let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
@@ -53,7 +59,10 @@ pub fn compute_loss_q(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batc
 
     let loss_q = (loss_q1 + loss_q2)?;
     // Given: the Q values, logged as Q1Vals and Q2Vals.
-    let info = QInfo { q1_vals: q1.flatten_all()?.to_vec1::<f32>()?, q2_vals: q2.flatten_all()?.to_vec1::<f32>()? };
+    let info = QInfo {
+        q1_vals: q1.flatten_all()?.to_vec1::<f32>()?,
+        q2_vals: q2.flatten_all()?.to_vec1::<f32>()?,
+    };
     Ok((loss_q, info))
 }
 

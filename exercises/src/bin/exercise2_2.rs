@@ -44,16 +44,40 @@ pub struct ActorCritic {
 
 /// Builds the actor-critic for the environment's spaces (DDPG calls it twice: once for the
 /// networks, once for their targets).
-pub fn build_actor_critic(obs_space: &Space, act_space: &Space, ac_kwargs: &AcKwargs, rng: &mut SeededRng) -> Result<Box<dyn DdpgModel>> {
+pub fn build_actor_critic(
+    obs_space: &Space,
+    act_space: &Space,
+    ac_kwargs: &AcKwargs,
+    rng: &mut SeededRng,
+) -> Result<Box<dyn DdpgModel>> {
     let obs_dim = nn::obs_dim(obs_space).map_err(candle_core::Error::msg)?;
-    let (act_dim, act_limit) = nn::box_action(act_space, "ddpg").map_err(candle_core::Error::msg)?;
+    let (act_dim, act_limit) =
+        nn::box_action(act_space, "ddpg").map_err(candle_core::Error::msg)?;
     let hidden = &ac_kwargs.hidden_sizes;
-    let pi = MlpDetActor::new(obs_dim, act_dim, hidden, ac_kwargs.activation, act_limit, rng)?;
+    let pi = MlpDetActor::new(
+        obs_dim,
+        act_dim,
+        hidden,
+        ac_kwargs.activation,
+        act_limit,
+        rng,
+    )?;
     // The critic: [obs_dim + act_dim] -> hidden layers -> one output unit.
     let mut q_params = ParamSet::new();
     let sizes = [&[obs_dim + act_dim][..], hidden, &[1]].concat();
-    let q_net = Mlp::new(&mut q_params, "q_net", &sizes, ac_kwargs.activation, Activation::Identity, rng)?;
-    Ok(Box::new(ActorCritic { pi, q_net, q_params }))
+    let q_net = Mlp::new(
+        &mut q_params,
+        "q_net",
+        &sizes,
+        ac_kwargs.activation,
+        Activation::Identity,
+        rng,
+    )?;
+    Ok(Box::new(ActorCritic {
+        pi,
+        q_net,
+        q_params,
+    }))
 }
 
 impl DdpgModel for ActorCritic {

@@ -14,15 +14,32 @@ pub struct Mlp {
 
 /// An MLP with layer sizes `sizes` = [input, hidden..., output], its weights registered in
 /// `params` under `name.0`, `name.1`, ...
-pub fn mlp(params: &mut ParamSet, name: &str, sizes: &[usize], activation: Activation, output_activation: Activation, rng: &mut SeededRng) -> Result<Mlp> {
+pub fn mlp(
+    params: &mut ParamSet,
+    name: &str,
+    sizes: &[usize],
+    activation: Activation,
+    output_activation: Activation,
+    rng: &mut SeededRng,
+) -> Result<Mlp> {
     let mut layers: Vec<Linear> = Vec::new();
     for (j, w) in sizes.windows(2).enumerate() {
-        layers.push(Linear::new(params, &format!("{name}.{j}"), w[0], w[1], rng)?);
+        layers.push(Linear::new(
+            params,
+            &format!("{name}.{j}"),
+            w[0],
+            w[1],
+            rng,
+        )?);
     }
     if layers.is_empty() {
         candle_core::bail!("an MLP needs at least an input and an output size, got {sizes:?}");
     }
-    Ok(Mlp { layers, activation, output_activation })
+    Ok(Mlp {
+        layers,
+        activation,
+        output_activation,
+    })
 }
 
 impl Module for Mlp {
@@ -32,7 +49,11 @@ impl Module for Mlp {
         for (j, layer) in self.layers.iter().enumerate() {
             h = layer.forward(&h)?;
             // Hidden layers get `activation`, the last one `output_activation`.
-            h = if j < last { self.activation.apply(&h)? } else { self.output_activation.apply(&h)? };
+            h = if j < last {
+                self.activation.apply(&h)?
+            } else {
+                self.output_activation.apply(&h)?
+            };
         }
         Ok(h)
     }
@@ -64,7 +85,10 @@ impl Distribution for DiagonalGaussian {
 
     fn entropy(&self) -> Result<Tensor> {
         let c = 0.5 + 0.5 * spinup::nn::distributions::LOG_2PI;
-        self.log_std.broadcast_as(self.mu.shape())?.affine(1.0, c)?.sum(candle_core::D::Minus1)
+        self.log_std
+            .broadcast_as(self.mu.shape())?
+            .affine(1.0, c)?
+            .sum(candle_core::D::Minus1)
     }
 
     fn mode(&self) -> Result<Tensor> {
@@ -72,7 +96,10 @@ impl Distribution for DiagonalGaussian {
     }
 
     fn params(&self) -> Option<DistParams> {
-        Some(DistParams::Gaussian { mu: self.mu.clone(), log_std: self.log_std.clone() })
+        Some(DistParams::Gaussian {
+            mu: self.mu.clone(),
+            log_std: self.log_std.clone(),
+        })
     }
 }
 
@@ -84,15 +111,32 @@ pub struct MlpGaussianActor {
 }
 
 impl MlpGaussianActor {
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize], activation: Activation, rng: &mut SeededRng) -> Result<MlpGaussianActor> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        activation: Activation,
+        rng: &mut SeededRng,
+    ) -> Result<MlpGaussianActor> {
         let mut params = ParamSet::new();
         // A trainable vector, one entry per action dimension: sigma = exp(-0.5) ~ 0.61 at first.
         let log_std = params.add("log_std", vec![-0.5; act_dim], &[act_dim])?;
         let mut sizes = vec![obs_dim];
         sizes.extend_from_slice(hidden);
         sizes.push(act_dim);
-        let mu_net = mlp(&mut params, "mu_net", &sizes, activation, Activation::Identity, rng)?;
-        Ok(MlpGaussianActor { mu_net, log_std, params })
+        let mu_net = mlp(
+            &mut params,
+            "mu_net",
+            &sizes,
+            activation,
+            Activation::Identity,
+            rng,
+        )?;
+        Ok(MlpGaussianActor {
+            mu_net,
+            log_std,
+            params,
+        })
     }
 }
 
@@ -100,7 +144,10 @@ impl Actor for MlpGaussianActor {
     fn distribution(&self, obs: &Tensor) -> Result<Box<dyn Distribution>> {
         let mu = self.mu_net.forward(obs)?;
         // The parameter itself (not a copy), so that gradients reach it.
-        Ok(Box::new(DiagonalGaussian::new(mu, self.log_std.as_tensor().clone())))
+        Ok(Box::new(DiagonalGaussian::new(
+            mu,
+            self.log_std.as_tensor().clone(),
+        )))
     }
 
     fn params(&self) -> &ParamSet {

@@ -4,7 +4,13 @@ use candle_core::{Result, Tensor};
 use spinup::algos::td3::{Batch, QInfo, Td3ActorCritic, Td3Config};
 
 /// TD3's Q loss, loss_q1 + loss_q2, and the Q values for logging.
-pub fn compute_loss_q(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batch, noise: &Tensor, cfg: &Td3Config) -> Result<(Tensor, QInfo)> {
+pub fn compute_loss_q(
+    ac: &Td3ActorCritic,
+    ac_targ: &Td3ActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    cfg: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
     let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
 
     let q1 = ac.q1.forward(o, a)?;
@@ -29,7 +35,10 @@ pub fn compute_loss_q(ac: &Td3ActorCritic, ac_targ: &Td3ActorCritic, data: &Batc
     let loss_q2 = (&q2 - &backup)?.sqr()?.mean_all()?;
 
     let loss_q = (loss_q1 + loss_q2)?;
-    let info = QInfo { q1_vals: q1.flatten_all()?.to_vec1::<f32>()?, q2_vals: q2.flatten_all()?.to_vec1::<f32>()? };
+    let info = QInfo {
+        q1_vals: q1.flatten_all()?.to_vec1::<f32>()?,
+        q2_vals: q2.flatten_all()?.to_vec1::<f32>()?,
+    };
     Ok((loss_q, info))
 }
 

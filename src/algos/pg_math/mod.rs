@@ -25,7 +25,10 @@ pub struct PgConfig {
 impl Default for PgConfig {
     fn default() -> Self {
         PgConfig {
-            ac_kwargs: AcKwargs { hidden_sizes: vec![32], activation: Activation::Tanh },
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![32],
+                activation: Activation::Tanh,
+            },
             seed: 0,
             lr: 1e-2,
             epochs: 50,
@@ -35,5 +38,14 @@ impl Default for PgConfig {
 }
 
 /// progress.txt columns of both programs.
-pub const COLUMNS: &[&str] =
-    &["Epoch", "AverageEpRet", "StdEpRet", "MaxEpRet", "MinEpRet", "EpLen", "TotalEnvInteracts", "LossPi", "Time"];
+pub const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "EpLen",
+    "TotalEnvInteracts",
+    "LossPi",
+    "Time",
+];

@@ -18,14 +18,21 @@ use crate::env::Space;
 use crate::nn::{self, Actor, Adam, MlpCategoricalActor};
 
 /// The policy-gradient loss: -mean(log pi(a|s) * weight).
-pub fn compute_loss(pi: &dyn Actor, obs: &Tensor, act: &Tensor, weights: &Tensor) -> Result<Tensor> {
+pub fn compute_loss(
+    pi: &dyn Actor,
+    obs: &Tensor,
+    act: &Tensor,
+    weights: &Tensor,
+) -> Result<Tensor> {
     let logp = pi.distribution(obs)?.log_prob(act)?;
     Ok((logp * weights)?.mean_all()?.neg()?)
 }
 
 /// Train a categorical policy with the simplest policy gradient.
 pub fn simple_pg(env_fn: &EnvFn, cfg: &PgConfig, mut opts: RunOptions) -> Result<RunSummary> {
-    train(env_fn, cfg, &mut opts, "simple_pg", |ep_rews| vec![ep_rews.iter().sum(); ep_rews.len()])
+    train(env_fn, cfg, &mut opts, "simple_pg", |ep_rews| {
+        vec![ep_rews.iter().sum(); ep_rews.len()]
+    })
 }
 
 /// The training loop shared by `simple_pg` and `rtg_pg`; `weights` turns one episode's rewards
@@ -46,12 +53,21 @@ pub(super) fn train(
     let mut env = env_fn()?;
     let act_space = env.action_space().clone();
     let Space::Discrete(n_acts) = act_space else {
-        bail!("{name} needs a discrete action space (e.g. CartPole-v1), but {} has {act_space}", env.id())
+        bail!(
+            "{name} needs a discrete action space (e.g. CartPole-v1), but {} has {act_space}",
+            env.id()
+        )
     };
     let obs_dim = crate::algos::check_obs_space(env.observation_space(), name)?;
 
     // The policy network: logits = MLP(obs), a ~ Categorical(logits).
-    let pi = MlpCategoricalActor::new(obs_dim, n_acts, &cfg.ac_kwargs.hidden_sizes, cfg.ac_kwargs.activation, &mut rng)?;
+    let pi = MlpCategoricalActor::new(
+        obs_dim,
+        n_acts,
+        &cfg.ac_kwargs.hidden_sizes,
+        cfg.ac_kwargs.activation,
+        &mut rng,
+    )?;
     let mut optimizer = Adam::new(pi.params(), cfg.lr);
 
     let start = Instant::now();
@@ -59,7 +75,8 @@ pub(super) fn train(
     let mut obs = env.reset(Some(cfg.seed))?;
     for epoch in 0..cfg.epochs {
         // One epoch: collect whole episodes with the current policy until batch_size steps.
-        let (mut batch_obs, mut batch_acts, mut batch_weights) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut batch_obs, mut batch_acts, mut batch_weights) =
+            (Vec::new(), Vec::new(), Vec::new());
         let mut ep_rews: Vec<f32> = Vec::new();
         loop {
             batch_obs.extend_from_slice(&obs);
@@ -103,5 +120,7 @@ pub(super) fn train(
             break;
         }
     }
-    Ok(RunSummary { rows: logger.rows.clone() })
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
 }

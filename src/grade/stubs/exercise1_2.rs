@@ -48,7 +48,14 @@ pub struct Mlp {
 
 /// An MLP with layer sizes `sizes` = [input, hidden..., output], its weights registered in
 /// `params` under `name.0`, `name.1`, ...
-pub fn mlp(params: &mut ParamSet, name: &str, sizes: &[usize], activation: Activation, output_activation: Activation, rng: &mut SeededRng) -> Result<Mlp> {
+pub fn mlp(
+    params: &mut ParamSet,
+    name: &str,
+    sizes: &[usize],
+    activation: Activation,
+    output_activation: Activation,
+    rng: &mut SeededRng,
+) -> Result<Mlp> {
     #[allow(unused_mut)]
     let mut layers: Vec<Linear> = Vec::new();
     // YOUR CODE HERE: one Linear layer for each pair of neighbouring sizes.
@@ -56,7 +63,11 @@ pub fn mlp(params: &mut ParamSet, name: &str, sizes: &[usize], activation: Activ
     if layers.is_empty() {
         candle_core::bail!("mlp is not written yet (exercise 1.2, YOUR CODE HERE)");
     }
-    Ok(Mlp { layers, activation, output_activation })
+    Ok(Mlp {
+        layers,
+        activation,
+        output_activation,
+    })
 }
 
 impl Module for Mlp {
@@ -98,7 +109,10 @@ impl Distribution for DiagonalGaussian {
     // Given: the entropy sum_i (1/2 + 1/2 log 2 pi + log sigma_i), shape [batch].
     fn entropy(&self) -> Result<Tensor> {
         let c = 0.5 + 0.5 * spinup::nn::distributions::LOG_2PI;
-        self.log_std.broadcast_as(self.mu.shape())?.affine(1.0, c)?.sum(candle_core::D::Minus1)
+        self.log_std
+            .broadcast_as(self.mu.shape())?
+            .affine(1.0, c)?
+            .sum(candle_core::D::Minus1)
     }
 
     fn mode(&self) -> Result<Tensor> {
@@ -107,7 +121,10 @@ impl Distribution for DiagonalGaussian {
 
     // Given: PPO's logger and the check read the parameters through this.
     fn params(&self) -> Option<DistParams> {
-        Some(DistParams::Gaussian { mu: self.mu.clone(), log_std: self.log_std.clone() })
+        Some(DistParams::Gaussian {
+            mu: self.mu.clone(),
+            log_std: self.log_std.clone(),
+        })
     }
 }
 
@@ -125,14 +142,22 @@ pub struct MlpGaussianActor {
 impl MlpGaussianActor {
     /// A policy for `obs_dim`-dimensional observations and `act_dim`-dimensional actions, with
     /// hidden layers of sizes `hidden` and `activation` between them.
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize], activation: Activation, rng: &mut SeededRng) -> Result<MlpGaussianActor> {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        activation: Activation,
+        rng: &mut SeededRng,
+    ) -> Result<MlpGaussianActor> {
         #[allow(unused_mut)]
         let mut params = ParamSet::new();
         // YOUR CODE HERE: register log_std (starting at -0.5) in `params`, and build `mu_net`
         // with `mlp` and the same `params`: sizes [obs_dim, hidden..., act_dim], no output
         // activation (Activation::Identity).
         let _ = (obs_dim, act_dim, hidden, activation, &rng, &params);
-        candle_core::bail!("MlpGaussianActor::new is not written yet (exercise 1.2, YOUR CODE HERE)")
+        candle_core::bail!(
+            "MlpGaussianActor::new is not written yet (exercise 1.2, YOUR CODE HERE)"
+        )
     }
 }
 
@@ -140,7 +165,9 @@ impl Actor for MlpGaussianActor {
     fn distribution(&self, obs: &Tensor) -> Result<Box<dyn Distribution>> {
         // YOUR CODE HERE: the DiagonalGaussian for these observations.
         let _ = obs;
-        candle_core::bail!("MlpGaussianActor::distribution is not written yet (exercise 1.2, YOUR CODE HERE)")
+        candle_core::bail!(
+            "MlpGaussianActor::distribution is not written yet (exercise 1.2, YOUR CODE HERE)"
+        )
     }
 
     fn params(&self) -> &ParamSet {

@@ -1,0 +1,889 @@
+//! The graded exercises, end to end.
+//!
+//! - Every worked solution passes its grader, and every untouched starting file (the pristine
+//!   copies in `src/grade/stubs/`) fails it with a helpful message rather than a panic. The
+//!   files are compiled into this test with `#[path]` modules and handed to the graders
+//!   in-process.
+//! - Deliberately wrong implementations of 1.1 and 1.3, one per named mistake, each fail with
+//!   that mistake's message.
+//! - A compile error in an exercise is reported cleanly by `check`'s build step (exit 1, the
+//!   compiler's message shown), on a scratch copy of the exercises crate: the real file is
+//!   never touched.
+//! - The learning runs with seed 0 (1.2 on InvertedPendulum-rs-v0, 1.3 on Pendulum-v1).
+//!
+//! The 5-seed sweeps on both the native and the MuJoCo environments are `#[ignore]`d; run them
+//! with
+//!
+//! ```text
+//! cargo test --release --test exercises -- --ignored --nocapture
+//! ```
+//!
+//! (the MuJoCo ones print a note and return early when Gymnasium with MuJoCo is not installed).
+
+use std::sync::{Arc, Mutex};
+
+use candle_core::{Result, Tensor, D};
+use spinup::algos::td3::{Batch, QInfo, Td3ActorCritic, Td3Config};
+use spinup::grade::events::{Event, Outcome, Reporter};
+use spinup::grade::report::Request;
+use spinup::grade::{ex1_1, ex1_2, ex1_3, ex2_2};
+use spinup::nn::distributions::LOG_2PI;
+
+#[allow(dead_code, unused_imports)]
+#[path = "../solutions/src/bin/exercise1_1_soln.rs"]
+mod soln1_1;
+#[allow(dead_code, unused_imports)]
+#[path = "../solutions/src/bin/exercise1_2_soln.rs"]
+mod soln1_2;
+#[allow(dead_code, unused_imports)]
+#[path = "../solutions/src/bin/exercise1_3_soln.rs"]
+mod soln1_3;
+#[allow(dead_code, unused_imports)]
+#[path = "../solutions/src/bin/exercise2_2_soln.rs"]
+mod soln2_2;
+#[allow(dead_code, unused_imports)]
+#[path = "../src/grade/stubs/exercise1_1.rs"]
+mod stub1_1;
+#[allow(dead_code, unused_imports)]
+#[path = "../src/grade/stubs/exercise1_2.rs"]
+mod stub1_2;
+#[allow(dead_code, unused_imports)]
+#[path = "../src/grade/stubs/exercise1_3.rs"]
+mod stub1_3;
+#[allow(dead_code, unused_imports)]
+#[path = "../src/grade/stubs/exercise2_2.rs"]
+mod stub2_2;
+
+fn quick(seed: u64) -> Request {
+    Request {
+        seed,
+        quick: true,
+        ..Default::default()
+    }
+}
+
+/// Grade with a collecting reporter; returns the outcome and the events.
+fn graded(f: impl FnOnce(&Reporter) -> Outcome) -> (Outcome, Arc<Mutex<Vec<Event>>>) {
+    let (r, events) = Reporter::collecting();
+    let out = f(&r);
+    (out, events)
+}
+
+fn failed_checks(events: &Arc<Mutex<Vec<Event>>>) -> Vec<String> {
+    events
+        .lock()
+        .unwrap()
+        .iter()
+        .filter_map(|e| match e {
+            Event::Check {
+                passed: false,
+                name,
+                message,
+            } => Some(format!("{name}: {message}")),
+            _ => None,
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// 1.1
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn solution_1_1_passes_and_the_stub_fails_with_a_message() {
+    for seed in [0, 1, 2] {
+        let (out, ev) = graded(|r| ex1_1::grade(&soln1_1::gaussian_likelihood, &quick(seed), r));
+        assert!(out.passed, "seed {seed}: {out:?} {:?}", failed_checks(&ev));
+    }
+    let (out, ev) = graded(|r| ex1_1::grade(&stub1_1::gaussian_likelihood, &quick(0), r));
+    assert!(!out.passed);
+    assert!(out.message.contains("still the stub"), "{}", out.message);
+    assert!(!failed_checks(&ev).is_empty());
+}
+
+/// (x - mu) / sigma, per element.
+fn z(x: &Tensor, mu: &Tensor, ls: &Tensor) -> Result<Tensor> {
+    x.broadcast_sub(mu)?.broadcast_div(&ls.exp()?)
+}
+
+fn no_constant(x: &Tensor, mu: &Tensor, ls: &Tensor) -> Result<Tensor> {
+    (z(x, mu, ls)?.sqr()? * -0.5)?
+        .broadcast_sub(ls)?
+        .sum(D::Minus1)
+}
+
+fn divides_by_log_std(x: &Tensor, mu: &Tensor, ls: &Tensor) -> Result<Tensor> {
+    let zz = x.broadcast_sub(mu)?.broadcast_div(ls)?;
+    let k = x.dim(D::Minus1)? as f64;
+    (zz.sqr()? * -0.5)?
+        .broadcast_sub(ls)?
+        .sum(D::Minus1)?
+        .affine(1.0, -0.5 * k * LOG_2PI)
+}
+
+fn std_in_log_term(x: &Tensor, mu: &Tensor, ls: &Tensor) -> Result<Tensor> {
+    let k = x.dim(D::Minus1)? as f64;
+    (z(x, mu, ls)?.sqr()? * -0.5)?
+        .broadcast_sub(&ls.exp()?)?
+        .sum(D::Minus1)?
+        .affine(1.0, -0.5 * k * LOG_2PI)
+}
+
+fn sums_over_the_batch(x: &Tensor, mu: &Tensor, ls: &Tensor) -> Result<Tensor> {
+    let k = x.dim(D::Minus1)? as f64;
+    (z(x, mu, ls)?.sqr()? * -0.5)?
+        .broadcast_sub(ls)?
+        .sum(0)?
+        .affine(1.0, -0.5 * k * LOG_2PI)
+}
+
+fn keeps_the_axis(x: &Tensor, mu: &Tensor, ls: &Tensor) -> Result<Tensor> {
+    let k = x.dim(D::Minus1)? as f64;
+    (z(x, mu, ls)?.sqr()? * -0.5)?
+        .broadcast_sub(ls)?
+        .sum_keepdim(D::Minus1)?
+        .affine(1.0, -0.5 * k * LOG_2PI)
+}
+
+fn panics(_x: &Tensor, _mu: &Tensor, _ls: &Tensor) -> Result<Tensor> {
+    let v: Vec<f32> = Vec::new();
+    Tensor::new(v[5], &candle_core::Device::Cpu)
+}
+
+#[test]
+fn wrong_1_1_implementations_are_named() {
+    use ex1_1::Mistake;
+    type F = fn(&Tensor, &Tensor, &Tensor) -> Result<Tensor>;
+    let cases: [(F, Mistake); 5] = [
+        (no_constant, Mistake::NoConstant),
+        (divides_by_log_std, Mistake::DividedByLogStd),
+        (std_in_log_term, Mistake::StdInLogTerm),
+        (sums_over_the_batch, Mistake::WrongAxis),
+        (keeps_the_axis, Mistake::KeptLastAxis),
+    ];
+    for (f, mistake) in cases {
+        let (out, _) = graded(|r| ex1_1::grade(&f, &quick(0), r));
+        assert!(!out.passed, "{mistake:?} passed");
+        assert!(
+            out.message.contains(mistake.message()),
+            "{mistake:?}: {}",
+            out.message
+        );
+    }
+    // Sums over the batch when batch == dim: the shape is right, the values name the mistake.
+    let (_, ev) = graded(|r| ex1_1::grade(&sums_over_the_batch, &quick(0), r));
+    let fails = failed_checks(&ev);
+    assert!(
+        fails
+            .iter()
+            .any(|m| m.contains("batch 7 x dim 7") && m.contains(Mistake::WrongAxis.message())),
+        "{fails:#?}"
+    );
+}
+
+#[test]
+fn a_panic_in_1_1_is_a_failed_check() {
+    let (out, _) = graded(|r| ex1_1::grade(&panics, &quick(0), r));
+    assert!(!out.passed);
+    assert!(
+        out.message.contains("panicked") && out.message.contains("index out of bounds"),
+        "{}",
+        out.message
+    );
+}
+
+#[test]
+fn check_1_1_answers_quickly() {
+    let t = std::time::Instant::now();
+    let (out, _) = graded(|r| ex1_1::grade(&soln1_1::gaussian_likelihood, &quick(0), r));
+    assert!(out.passed);
+    let s = t.elapsed().as_secs_f64();
+    eprintln!("1.1 grading took {s:.3} s");
+    assert!(s < 2.0, "{s} s");
+}
+
+// ---------------------------------------------------------------------------------------------
+// 1.2
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn solution_1_2_passes_the_quick_checks_and_the_stub_fails_with_a_message() {
+    let (out, ev) = graded(|r| {
+        ex1_2::grade(
+            &soln1_2::mlp,
+            &soln1_2::DiagonalGaussian::new,
+            soln1_2::MlpGaussianActor::new,
+            &quick(0),
+            r,
+        )
+    });
+    assert!(out.passed, "{out:?} {:?}", failed_checks(&ev));
+    let (out, _) = graded(|r| {
+        ex1_2::grade(
+            &stub1_2::mlp,
+            &stub1_2::DiagonalGaussian::new,
+            stub1_2::MlpGaussianActor::new,
+            &quick(0),
+            r,
+        )
+    });
+    assert!(!out.passed);
+    assert!(
+        out.message.contains("mlp is not written yet"),
+        "{}",
+        out.message
+    );
+    // With mlp written but the rest still the stub: the sample is named.
+    let (out, _) = graded(|r| {
+        ex1_2::grade(
+            &soln1_2::mlp,
+            &stub1_2::DiagonalGaussian::new,
+            stub1_2::MlpGaussianActor::new,
+            &quick(0),
+            r,
+        )
+    });
+    assert!(
+        out.message.contains("every sample equals the mean"),
+        "{}",
+        out.message
+    );
+    let (out, _) = graded(|r| {
+        ex1_2::grade(
+            &soln1_2::mlp,
+            &soln1_2::DiagonalGaussian::new,
+            stub1_2::MlpGaussianActor::new,
+            &quick(0),
+            r,
+        )
+    });
+    assert!(
+        out.message.contains("MlpGaussianActor::new") && out.message.contains("not written yet"),
+        "{}",
+        out.message
+    );
+}
+
+fn learn_1_2(seed: u64, env: &str) -> (Outcome, Vec<f64>, f64) {
+    let t = std::time::Instant::now();
+    let req = Request {
+        seed,
+        env: Some(env.to_string()),
+        ..Default::default()
+    };
+    let (out, ev) = graded(|r| {
+        ex1_2::grade(
+            &soln1_2::mlp,
+            &soln1_2::DiagonalGaussian::new,
+            soln1_2::MlpGaussianActor::new,
+            &req,
+            r,
+        )
+    });
+    let rets: Vec<f64> = ev
+        .lock()
+        .unwrap()
+        .iter()
+        .filter_map(|e| match e {
+            Event::Epoch { row, .. } => row.get("AverageEpRet"),
+            _ => None,
+        })
+        .collect();
+    let secs = t.elapsed().as_secs_f64();
+    eprintln!(
+        "1.2 {env} seed {seed}: {} in {secs:.1} s; AverageEpRet {:?}",
+        out.message,
+        rets.iter().map(|r| r.round()).collect::<Vec<_>>()
+    );
+    (out, rets, secs)
+}
+
+#[test]
+fn solution_1_2_learns_inverted_pendulum_native_seed_0() {
+    let (out, rets, _) = learn_1_2(0, "InvertedPendulum-rs-v0");
+    assert_eq!(rets.len(), ex1_2::EPOCHS);
+    assert!(out.passed, "{out:?}");
+}
+
+#[test]
+#[ignore = "5 seeds of 20 epochs; run with --ignored"]
+fn solution_1_2_learns_for_seeds_0_to_4_native() {
+    let fails: Vec<String> = (0..5)
+        .filter_map(|s| {
+            Some(learn_1_2(s, "InvertedPendulum-rs-v0"))
+                .filter(|(o, _, _)| !o.passed)
+                .map(|(o, _, _)| format!("seed {s}: {}", o.message))
+        })
+        .collect();
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+fn mujoco_or_note(what: &str) -> bool {
+    match spinup::env::gym::mujoco_available() {
+        Ok(()) => true,
+        Err(why) => {
+            eprintln!(
+                "NOTE: {what} skipped: Gymnasium with MuJoCo is not available here ({})",
+                why.lines().next().unwrap_or("")
+            );
+            false
+        }
+    }
+}
+
+#[test]
+#[ignore = "5 seeds of 20 epochs on MuJoCo; run with --ignored"]
+fn solution_1_2_learns_for_seeds_0_to_4_mujoco() {
+    if !mujoco_or_note("1.2 on InvertedPendulum-v5") {
+        return;
+    }
+    let fails: Vec<String> = (0..5)
+        .filter_map(|s| {
+            Some(learn_1_2(s, "InvertedPendulum-v5"))
+                .filter(|(o, _, _)| !o.passed)
+                .map(|(o, _, _)| format!("seed {s}: {}", o.message))
+        })
+        .collect();
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// 1.3
+// ---------------------------------------------------------------------------------------------
+
+type LossQ =
+    fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> Result<(Tensor, QInfo)>;
+
+#[test]
+fn solution_1_3_passes_stage_one_and_the_stub_fails_with_a_message() {
+    for seed in [0, 5] {
+        let (out, ev) = graded(|r| {
+            ex1_3::grade(
+                &soln1_3::compute_loss_q,
+                &soln1_3::compute_loss_pi,
+                &quick(seed),
+                r,
+            )
+        });
+        assert!(out.passed, "seed {seed}: {out:?} {:?}", failed_checks(&ev));
+    }
+    let (out, _) = graded(|r| {
+        ex1_3::grade(
+            &stub1_3::compute_loss_q,
+            &stub1_3::compute_loss_pi,
+            &quick(0),
+            r,
+        )
+    });
+    assert!(!out.passed);
+    assert!(
+        out.message.contains("loss_q is 0") && out.message.contains("stub"),
+        "{}",
+        out.message
+    );
+    let (out, _) = graded(|r| {
+        ex1_3::grade(
+            &soln1_3::compute_loss_q,
+            &stub1_3::compute_loss_pi,
+            &quick(0),
+            r,
+        )
+    });
+    assert!(out.message.contains("loss_pi is 0"), "{}", out.message);
+}
+
+/// The solution's Q loss with one part written wrong, as a learner might.
+struct Wrong {
+    clip_noise: bool,
+    clip_action: bool,
+    use_min: bool,
+    done_mask: bool,
+    gamma: bool,
+}
+
+const RIGHT: Wrong = Wrong {
+    clip_noise: true,
+    clip_action: true,
+    use_min: true,
+    done_mask: true,
+    gamma: true,
+};
+
+fn wrong_loss_q(
+    w: &Wrong,
+    ac: &Td3ActorCritic,
+    ac_targ: &Td3ActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    cfg: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
+    let (o, a, r, o2, d) = (&data.obs, &data.act, &data.rew, &data.obs2, &data.done);
+    let q1 = ac.q1.forward(o, a)?;
+    let q2 = ac.q2.forward(o, a)?;
+    let mut eps = (noise * cfg.target_noise)?;
+    if w.clip_noise {
+        eps = eps.clamp(-cfg.noise_clip, cfg.noise_clip)?;
+    }
+    let mut a2 = (ac_targ.pi.forward(o2)? + eps)?;
+    if w.clip_action {
+        a2 = a2.clamp(-ac_targ.pi.act_limit, ac_targ.pi.act_limit)?;
+    }
+    let t1 = ac_targ.q1.forward(o2, &a2)?;
+    let t2 = ac_targ.q2.forward(o2, &a2)?;
+    let qt = if w.use_min { t1.minimum(&t2)? } else { t1 };
+    let mask = if w.done_mask {
+        d.affine(-1.0, 1.0)?
+    } else {
+        d.ones_like()?
+    };
+    let g = if w.gamma { cfg.gamma } else { 1.0 };
+    let backup = (r + (mask * g)?.mul(&qt)?)?.detach();
+    let loss = ((&q1 - &backup)?.sqr()?.mean_all()? + (&q2 - &backup)?.sqr()?.mean_all()?)?;
+    Ok((
+        loss,
+        QInfo {
+            q1_vals: q1.to_vec1()?,
+            q2_vals: q2.to_vec1()?,
+        },
+    ))
+}
+
+fn no_noise_clip(
+    ac: &Td3ActorCritic,
+    t: &Td3ActorCritic,
+    b: &Batch,
+    n: &Tensor,
+    c: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
+    wrong_loss_q(
+        &Wrong {
+            clip_noise: false,
+            ..RIGHT
+        },
+        ac,
+        t,
+        b,
+        n,
+        c,
+    )
+}
+fn no_action_clip(
+    ac: &Td3ActorCritic,
+    t: &Td3ActorCritic,
+    b: &Batch,
+    n: &Tensor,
+    c: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
+    wrong_loss_q(
+        &Wrong {
+            clip_action: false,
+            ..RIGHT
+        },
+        ac,
+        t,
+        b,
+        n,
+        c,
+    )
+}
+fn q1_only(
+    ac: &Td3ActorCritic,
+    t: &Td3ActorCritic,
+    b: &Batch,
+    n: &Tensor,
+    c: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
+    wrong_loss_q(
+        &Wrong {
+            use_min: false,
+            ..RIGHT
+        },
+        ac,
+        t,
+        b,
+        n,
+        c,
+    )
+}
+fn no_done_mask(
+    ac: &Td3ActorCritic,
+    t: &Td3ActorCritic,
+    b: &Batch,
+    n: &Tensor,
+    c: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
+    wrong_loss_q(
+        &Wrong {
+            done_mask: false,
+            ..RIGHT
+        },
+        ac,
+        t,
+        b,
+        n,
+        c,
+    )
+}
+fn no_gamma(
+    ac: &Td3ActorCritic,
+    t: &Td3ActorCritic,
+    b: &Batch,
+    n: &Tensor,
+    c: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
+    wrong_loss_q(
+        &Wrong {
+            gamma: false,
+            ..RIGHT
+        },
+        ac,
+        t,
+        b,
+        n,
+        c,
+    )
+}
+fn right(
+    ac: &Td3ActorCritic,
+    t: &Td3ActorCritic,
+    b: &Batch,
+    n: &Tensor,
+    c: &Td3Config,
+) -> Result<(Tensor, QInfo)> {
+    wrong_loss_q(&RIGHT, ac, t, b, n, c)
+}
+
+/// Q1 evaluated at pi(s) is maximised, not minimised.
+fn ascending_pi(ac: &Td3ActorCritic, data: &Batch) -> Result<Tensor> {
+    ac.q1
+        .forward(&data.obs, &ac.pi.forward(&data.obs)?)?
+        .mean_all()
+}
+
+#[test]
+fn wrong_1_3_implementations_are_named_by_part() {
+    let cases: [(LossQ, &str); 5] = [
+        (no_noise_clip, "The part that differs: noise clipping"),
+        (no_action_clip, "The part that differs: action clipping"),
+        (q1_only, "The part that differs: min of the two Qs"),
+        (no_done_mask, "The part that differs: done mask"),
+        (no_gamma, "The part that differs: gamma"),
+    ];
+    for (f, part) in cases {
+        let (out, _) = graded(|r| ex1_3::grade(&f, &soln1_3::compute_loss_pi, &quick(0), r));
+        assert!(!out.passed, "{part}: passed");
+        assert!(out.message.contains(part), "{part}: {}", out.message);
+    }
+    // The helper itself, with nothing wrong, passes: the mistakes above are the only difference.
+    let (out, _) = graded(|r| ex1_3::grade(&right, &soln1_3::compute_loss_pi, &quick(0), r));
+    assert!(out.passed, "{out:?}");
+    let (out, _) = graded(|r| ex1_3::grade(&right, &ascending_pi, &quick(0), r));
+    assert!(
+        out.message.contains("the sign is flipped"),
+        "{}",
+        out.message
+    );
+}
+
+fn learn_1_3(seed: u64, env: &str) -> (Outcome, f64) {
+    let t = std::time::Instant::now();
+    let req = Request {
+        seed,
+        env: Some(env.to_string()),
+        ..Default::default()
+    };
+    let (out, ev) =
+        graded(|r| ex1_3::grade(&soln1_3::compute_loss_q, &soln1_3::compute_loss_pi, &req, r));
+    let rets: Vec<f64> = ev
+        .lock()
+        .unwrap()
+        .iter()
+        .filter_map(|e| match e {
+            Event::Epoch { row, .. } => row.get("AverageTestEpRet"),
+            _ => None,
+        })
+        .collect();
+    let secs = t.elapsed().as_secs_f64();
+    eprintln!(
+        "1.3 {env} seed {seed}: {} in {secs:.1} s; AverageTestEpRet {:?}",
+        out.message,
+        rets.iter().map(|r| r.round()).collect::<Vec<_>>()
+    );
+    (out, secs)
+}
+
+#[test]
+fn solution_1_3_learns_pendulum_seed_0() {
+    let (out, _) = learn_1_3(0, "Pendulum-v1");
+    assert!(out.passed, "{out:?}");
+}
+
+#[test]
+#[ignore = "5 seeds of 10 epochs; run with --ignored"]
+fn solution_1_3_learns_for_seeds_0_to_4_native() {
+    let fails: Vec<String> = (0..5)
+        .filter_map(|s| {
+            Some(learn_1_3(s, "Pendulum-v1"))
+                .filter(|(o, _)| !o.passed)
+                .map(|(o, _)| format!("seed {s}: {}", o.message))
+        })
+        .collect();
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+#[test]
+#[ignore = "5 seeds of 10 epochs on HalfCheetah; run with --ignored"]
+fn solution_1_3_learns_for_seeds_0_to_4_mujoco() {
+    if !mujoco_or_note("1.3 on HalfCheetah-v5") {
+        return;
+    }
+    let fails: Vec<String> = (0..5)
+        .filter_map(|s| {
+            Some(learn_1_3(s, "HalfCheetah-v5"))
+                .filter(|(o, _)| !o.passed)
+                .map(|(o, _)| format!("seed {s}: {}", o.message))
+        })
+        .collect();
+    assert!(fails.is_empty(), "{fails:#?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// 2.2
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn solution_2_2_passes_and_the_bugged_stub_fails_with_a_message() {
+    let (out, ev) = graded(|r| ex2_2::grade(&soln2_2::build_actor_critic, &quick(0), r));
+    assert!(out.passed, "{out:?} {:?}", failed_checks(&ev));
+    let (out, _) = graded(|r| ex2_2::grade(&stub2_2::build_actor_critic, &quick(0), r));
+    assert!(!out.passed);
+    assert!(
+        out.message.contains("mean squared Bellman error"),
+        "{}",
+        out.message
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The starting files
+// ---------------------------------------------------------------------------------------------
+
+/// The exercise files in the repository are the pristine stubs. A learner who has edited them
+/// sees a note instead of a failure; CI (which never edits them) insists.
+#[test]
+fn exercise_files_match_the_embedded_stubs() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for ex in spinup::grade::EXERCISES {
+        let (Some(file), Some(stub)) = (ex.file(), ex.stub) else {
+            continue;
+        };
+        let text = std::fs::read_to_string(root.join(&file)).unwrap_or_default();
+        if text != stub {
+            if std::env::var_os("CI").is_some() {
+                panic!(
+                    "{} differs from src/grade/stubs/: keep the two copies identical",
+                    file.display()
+                );
+            }
+            eprintln!(
+                "NOTE: {} differs from its starting version (edited by you?)",
+                file.display()
+            );
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// A compile error
+// ---------------------------------------------------------------------------------------------
+
+/// The `[profile.*]` sections of the workspace's Cargo.toml, so that the scratch workspace
+/// builds with the same settings (and reuses the compiled dependencies).
+fn profile_sections(manifest: &str) -> String {
+    let mut out = String::new();
+    let mut in_profile = false;
+    for line in manifest.lines() {
+        if line.starts_with('[') {
+            in_profile = line.starts_with("[profile");
+        }
+        if in_profile {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// `spinup-tutor check 1.1` on a scratch workspace (a copy of `exercises/` with an error put
+/// into exercise1_1.rs, depending on this package): exit 1, the compiler's message shown,
+/// NOT YET, and the real exercise file untouched.
+#[test]
+fn a_compile_error_is_reported_cleanly() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let real = root.join("exercises/src/bin/exercise1_1.rs");
+    let before = std::fs::read(&real).unwrap();
+
+    let tmp = tempfile::tempdir().unwrap();
+    let ws = tmp.path();
+    let manifest = std::fs::read_to_string(root.join("Cargo.toml")).unwrap();
+    std::fs::write(
+        ws.join("Cargo.toml"),
+        format!(
+            "[workspace]\nmembers = [\"exercises\"]\nresolver = \"2\"\n\n{}",
+            profile_sections(&manifest)
+        ),
+    )
+    .unwrap();
+    std::fs::copy(root.join("Cargo.lock"), ws.join("Cargo.lock")).unwrap();
+    std::fs::create_dir_all(ws.join("exercises/src/bin")).unwrap();
+    let member = std::fs::read_to_string(root.join("exercises/Cargo.toml")).unwrap();
+    let member = member.replace(
+        "path = \"..\"",
+        &format!("path = {:?}", root.display().to_string()),
+    );
+    std::fs::write(ws.join("exercises/Cargo.toml"), member).unwrap();
+    std::fs::copy(
+        root.join("exercises/build.rs"),
+        ws.join("exercises/build.rs"),
+    )
+    .unwrap();
+    let stub = spinup::grade::find("1.1").and_then(|e| e.stub).unwrap();
+    let broken = stub.replace(
+        "    x.zeros_like()?.sum(D::Minus1)\n",
+        "    let oops: u32 = x.zeros_like()?;\n    x.zeros_like()?.sum(D::Minus1)\n",
+    );
+    assert_ne!(broken, stub, "the error was not injected");
+    std::fs::write(ws.join("exercises/src/bin/exercise1_1.rs"), broken).unwrap();
+
+    // Build into the same target directory as this test, so compiled dependencies are reused.
+    let exe = std::path::PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
+    let target = exe.parent().and_then(|p| p.parent()).unwrap().to_path_buf();
+    let out = std::process::Command::new(&exe)
+        .args(["check", "1.1"])
+        .env("SPINUP_TUTOR_WORKSPACE", ws)
+        .env("SPINUP_TUTOR_HOME", ws.join("home"))
+        .env("CARGO_TARGET_DIR", &target)
+        .env("NO_COLOR", "1")
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "stdout:\n{stdout}\nstderr:\n{stderr}"
+    );
+    assert!(
+        stderr.contains("error[E0308]") && stderr.contains("exercise1_1.rs"),
+        "the compiler's message is shown:\n{stderr}"
+    );
+    assert!(
+        stdout.contains("NOT YET") && stdout.contains("does not compile yet"),
+        "{stdout}"
+    );
+    assert!(
+        !stdout.contains("panicked") && !stderr.contains("panicked"),
+        "{stdout}\n{stderr}"
+    );
+    assert_eq!(
+        std::fs::read(&real).unwrap(),
+        before,
+        "the real exercise file must not change"
+    );
+    // The progress records an attempt, not a pass.
+    let state = std::fs::read_to_string(ws.join("home/exercises.json")).unwrap();
+    assert!(
+        state.contains("\"checks\": 1") && state.contains("\"passed\": false"),
+        "{state}"
+    );
+
+    // The same with --json: one event per line, the diagnostics as build events.
+    let out = std::process::Command::new(&exe)
+        .args(["check", "1.1", "--json"])
+        .env("SPINUP_TUTOR_WORKSPACE", ws)
+        .env("SPINUP_TUTOR_HOME", ws.join("home"))
+        .env("CARGO_TARGET_DIR", &target)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let events: Vec<Event> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| Event::parse(l).unwrap_or_else(|| panic!("not an event: {l}")))
+        .collect();
+    assert!(
+        matches!(events.first(), Some(Event::Start { exercise, .. }) if exercise == "1.1"),
+        "{events:?}"
+    );
+    assert!(
+        matches!(events.last(), Some(Event::Verdict { passed: false, .. })),
+        "{events:?}"
+    );
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, Event::Build { line } if line.contains("error[E0308]"))),
+        "{events:?}"
+    );
+    assert_eq!(std::fs::read(&real).unwrap(), before);
+}
+
+/// `check --json` prints one event per line, starting with `start` and ending with `verdict`,
+/// and unknown ids are a usage error (exit 2).
+#[test]
+fn check_json_and_usage_errors() {
+    let exe = env!("CARGO_BIN_EXE_spinup-tutor");
+    let home = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(exe)
+        .args(["check", "9.9"])
+        .env("SPINUP_TUTOR_HOME", home.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no exercise '9.9'"));
+    let out = std::process::Command::new(exe)
+        .args(["hint", "1.1"])
+        .env("SPINUP_TUTOR_HOME", home.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("Hint 1 of 4"));
+    let out = std::process::Command::new(exe)
+        .args(["hint", "1.1"])
+        .env("SPINUP_TUTOR_HOME", home.path())
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("Hint 2 of 4"),
+        "hints progress"
+    );
+    let out = std::process::Command::new(exe)
+        .args(["solution", "1.1"])
+        .env("SPINUP_TUTOR_HOME", home.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "no solution before a pass");
+    let out = std::process::Command::new(exe)
+        .args(["solution", "1.1", "--force"])
+        .env("SPINUP_TUTOR_HOME", home.path())
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("pub fn gaussian_likelihood"));
+    let out = std::process::Command::new(exe)
+        .args(["list"])
+        .env("SPINUP_TUTOR_HOME", home.path())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("1.1") && text.contains("2.2") && text.contains("Gaussian log-likelihood"),
+        "{text}"
+    );
+    let out = std::process::Command::new(exe)
+        .args(["reset", "2.1", "--yes"])
+        .env("SPINUP_TUTOR_HOME", home.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "2.1 has no file to reset");
+}

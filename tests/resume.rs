@@ -1,0 +1,426 @@
+//! Resuming interrupted runs from their checkpoints.
+//!
+//! In-process: a run stopped after an epoch (the TUI's stop flag) and resumed ends with the same
+//! parameters, bit for bit, as an uninterrupted run. With the real binary: a run killed with
+//! SIGKILL in the middle of an epoch and resumed with `--resume` has every epoch exactly once in
+//! progress.txt, and the same final model as an uninterrupted run. Refusals name the difference.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use spinup::algos::ppo::{ppo_exec, PpoConfig};
+use spinup::algos::td3::{td3_exec, Td3Config};
+use spinup::algos::trpo::{trpo_exec, TrpoConfig};
+use spinup::algos::vpg::{vpg_exec, VpgConfig};
+use spinup::algos::{AcKwargs, Exec, RunOptions, RunSummary};
+use spinup::nn::Activation;
+
+fn make(id: &'static str) -> impl Fn() -> anyhow::Result<Box<dyn spinup::env::Env>> + Sync {
+    move || Ok(spinup::env::make(id)?)
+}
+
+fn small() -> AcKwargs {
+    AcKwargs {
+        hidden_sizes: vec![16, 16],
+        activation: Activation::Tanh,
+    }
+}
+
+/// Options writing into `dir` that ask the run to stop once `stop_after` epochs are done.
+fn opts(dir: &Path, stop_after: Option<usize>) -> RunOptions {
+    let mut o = RunOptions::quiet(Some(dir), "resume_test");
+    if let Some(n) = stop_after {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        let mut rows = 0;
+        o.hooks.push(Box::new(move |_row| {
+            rows += 1;
+            if rows == n {
+                flag.store(true, Ordering::Relaxed);
+            }
+        }));
+        o.stop = Some(stop);
+    }
+    o
+}
+
+fn model(dir: &Path) -> Vec<u8> {
+    std::fs::read(dir.join("rs_save/model.safetensors")).unwrap()
+}
+
+fn progress_epochs(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("progress.txt")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split('\t').collect();
+    let col = header.iter().position(|h| *h == "Epoch").unwrap();
+    lines
+        .map(|l| {
+            let v: Vec<&str> = l.split('\t').collect();
+            assert_eq!(v.len(), header.len(), "a torn row: {l:?}");
+            v[col].to_string()
+        })
+        .collect()
+}
+
+/// Run `f` uninterrupted in one directory, and stopped after `stop_after` epochs then resumed in
+/// another; the final models must be the same bytes.
+fn stop_and_resume_matches(
+    name: &str,
+    stop_after: usize,
+    epochs: usize,
+    f: impl Fn(RunOptions, &Exec) -> anyhow::Result<RunSummary>,
+    cpu: usize,
+) {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("straight"), tmp.path().join("resumed"));
+    f(
+        opts(&a, None),
+        &Exec {
+            cpu,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let first = f(
+        opts(&b, Some(stop_after)),
+        &Exec {
+            cpu,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        first.rows.len(),
+        stop_after,
+        "{name}: the stop flag ends the run after that epoch"
+    );
+    let resumed = f(
+        opts(&b, None),
+        &Exec {
+            cpu,
+            resume: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        resumed.rows.len(),
+        epochs,
+        "{name}: the summary holds the earlier epochs too"
+    );
+    let want: Vec<String> = (0..epochs).map(|e| e.to_string()).collect();
+    assert_eq!(progress_epochs(&b), want, "{name}: progress.txt");
+    assert!(
+        model(&a) == model(&b),
+        "{name}: the resumed run's final parameters differ from the uninterrupted run's"
+    );
+    // Same learning curve too (except the wall-clock column).
+    let straight = std::fs::read_to_string(a.join("progress.txt")).unwrap();
+    let again = std::fs::read_to_string(b.join("progress.txt")).unwrap();
+    let strip = |t: &str| -> Vec<String> {
+        t.lines()
+            .map(|l| {
+                l.rsplit_once('\t')
+                    .map(|(x, _)| x.to_string())
+                    .unwrap_or_default()
+            })
+            .collect()
+    };
+    assert_eq!(
+        strip(&straight),
+        strip(&again),
+        "{name}: progress.txt values"
+    );
+}
+
+#[test]
+fn on_policy_runs_resume_bit_for_bit() {
+    let env = make("CartPole-v1");
+    let cfg = PpoConfig {
+        seed: 3,
+        epochs: 4,
+        steps_per_epoch: 600,
+        ac_kwargs: small(),
+        save_freq: 100,
+        ..Default::default()
+    };
+    stop_and_resume_matches("ppo", 2, 4, |o, e| ppo_exec(&env, &cfg, o, e), 1);
+    stop_and_resume_matches("ppo --cpu 2", 1, 4, |o, e| ppo_exec(&env, &cfg, o, e), 2);
+    let cfg = VpgConfig {
+        seed: 4,
+        epochs: 3,
+        steps_per_epoch: 500,
+        ac_kwargs: small(),
+        ..Default::default()
+    };
+    stop_and_resume_matches("vpg", 1, 3, |o, e| vpg_exec(&env, &cfg, o, e), 1);
+    let pend = make("Pendulum-v1");
+    let cfg = TrpoConfig {
+        seed: 5,
+        epochs: 3,
+        steps_per_epoch: 400,
+        ac_kwargs: small(),
+        ..Default::default()
+    };
+    stop_and_resume_matches("trpo", 2, 3, |o, e| trpo_exec(&pend, &cfg, o, e), 1);
+}
+
+#[test]
+fn off_policy_runs_resume_with_their_replay_buffer() {
+    let env = make("Pendulum-v1");
+    let cfg = Td3Config {
+        seed: 1,
+        epochs: 3,
+        steps_per_epoch: 300,
+        start_steps: 200,
+        update_after: 100,
+        update_every: 50,
+        num_test_episodes: 1,
+        ac_kwargs: AcKwargs {
+            hidden_sizes: vec![16],
+            activation: Activation::Relu,
+        },
+        ..Default::default()
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("td3");
+    td3_exec(&env, &cfg, opts(&dir, Some(1)), &Exec::default()).unwrap();
+    let ck = spinup::algos::checkpoint::Checkpoint::load(&dir)
+        .unwrap()
+        .unwrap();
+    assert_eq!(ck.info.epochs_done, 1);
+    assert_eq!(
+        ck.get("replay.rew").unwrap().len(),
+        300,
+        "the replay buffer is in the checkpoint"
+    );
+    let run = td3_exec(
+        &env,
+        &cfg,
+        opts(&dir, None),
+        &Exec {
+            resume: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(run.column("TotalEnvInteracts"), vec![300.0, 600.0, 900.0]);
+    assert_eq!(progress_epochs(&dir), vec!["1", "2", "3"]);
+    let ck = spinup::algos::checkpoint::Checkpoint::load(&dir)
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        (ck.info.epochs_done, ck.get("replay.rew").unwrap().len()),
+        (3, 900)
+    );
+}
+
+#[test]
+fn resuming_is_refused_with_the_difference_named() {
+    let env = make("CartPole-v1");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let cfg = PpoConfig {
+        seed: 0,
+        epochs: 2,
+        steps_per_epoch: 300,
+        ac_kwargs: small(),
+        ..Default::default()
+    };
+    ppo_exec(&env, &cfg, opts(&dir, Some(1)), &Exec::default()).unwrap();
+
+    let changed = PpoConfig {
+        pi_lr: 1e-3,
+        ..cfg.clone()
+    };
+    let err = ppo_exec(
+        &env,
+        &changed,
+        opts(&dir, None),
+        &Exec {
+            resume: true,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("--pi_lr: the run has 0.0003, now 0.001"),
+        "{err}"
+    );
+    let err = ppo_exec(
+        &env,
+        &cfg,
+        opts(&dir, None),
+        &Exec {
+            resume: true,
+            cpu: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("--cpu 1, not 2"), "{err}");
+    let vcfg = VpgConfig {
+        seed: 0,
+        epochs: 2,
+        steps_per_epoch: 300,
+        ac_kwargs: small(),
+        ..Default::default()
+    };
+    let err = vpg_exec(
+        &env,
+        &vcfg,
+        opts(&dir, None),
+        &Exec {
+            resume: true,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("the run is ppo, not vpg"), "{err}");
+    let other = make("Acrobot-v1");
+    let err = ppo_exec(
+        &other,
+        &cfg,
+        opts(&dir, None),
+        &Exec {
+            resume: true,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("environment is CartPole-v1, not Acrobot-v1"),
+        "{err}"
+    );
+    // None of the refusals touched the run: it still resumes, and then it is finished.
+    assert_eq!(progress_epochs(&dir), vec!["0"]);
+    ppo_exec(
+        &env,
+        &cfg,
+        opts(&dir, None),
+        &Exec {
+            resume: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let err = ppo_exec(
+        &env,
+        &cfg,
+        opts(&dir, None),
+        &Exec {
+            resume: true,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("finished all its 2 epochs"), "{err}");
+    let info = spinup::run::resume_info(&dir).unwrap();
+    assert!(info.finished() && info.algo == "ppo" && info.env_name == "CartPole-v1");
+    let err = spinup::run::resume(&tmp.path().join("nothing"), RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no checkpoint"), "{err}");
+}
+
+/// The binary under test: Cargo's when this file is a test of the main crate, else
+/// `SPINUP_TUTOR_BIN` (the engine-only scratch build has no binary).
+fn binary() -> Option<PathBuf> {
+    option_env!("CARGO_BIN_EXE_spinup-tutor")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("SPINUP_TUTOR_BIN").map(PathBuf::from))
+        .filter(|p| p.exists())
+}
+
+fn run_dir(data: &Path) -> PathBuf {
+    data.join("kill").join("kill_s3")
+}
+
+fn rows(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("progress.txt"))
+        .map(|t| t.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
+#[test]
+fn a_run_killed_mid_epoch_resumes_to_the_same_end() {
+    let Some(bin) = binary() else {
+        eprintln!("skipping: no spinup-tutor binary (set SPINUP_TUTOR_BIN)");
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let args = |data: &Path| -> Vec<String> {
+        let a = "run ppo --env CartPole-v1 --exp_name kill --seed 3 --epochs 6 --steps_per_epoch 1500 --hid [32,32] --data_dir";
+        a.split(' ')
+            .map(str::to_string)
+            .chain([data.display().to_string()])
+            .collect()
+    };
+    let (straight, killed) = (tmp.path().join("straight"), tmp.path().join("killed"));
+    let out = Command::new(&bin).args(args(&straight)).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // Kill the second run partway through an epoch: once two rows are written, wait a little.
+    let mut child = Command::new(&bin)
+        .args(args(&killed))
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let dir = run_dir(&killed);
+    let t = Instant::now();
+    while rows(&dir) < 2 && t.elapsed() < Duration::from_secs(600) {
+        if child.try_wait().unwrap().is_some() {
+            panic!("the run ended before it could be killed");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(150));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let done = rows(&dir);
+    assert!((2..6).contains(&done), "killed after {done} epochs");
+
+    let mut resume_args = args(&killed);
+    resume_args.extend(["--resume".to_string(), dir.display().to_string()]);
+    let out = Command::new(&bin).args(&resume_args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "resume failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(progress_epochs(&dir), vec!["0", "1", "2", "3", "4", "5"]);
+    assert!(
+        model(&run_dir(&straight)) == model(&dir),
+        "the resumed run's final parameters differ"
+    );
+
+    // Resuming again: the run is finished. With a changed hyperparameter: named.
+    let out = Command::new(&bin).args(&resume_args).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("finished all its 6 epochs"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut changed = resume_args.clone();
+    changed.extend(["--gamma".to_string(), "0.9".to_string()]);
+    let out = Command::new(&bin).args(&changed).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(2)
+            && err.contains("--gamma: the run has 0.99, this command gives 0.9"),
+        "{err}"
+    );
+}
