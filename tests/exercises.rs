@@ -887,3 +887,53 @@ fn check_json_and_usage_errors() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "2.1 has no file to reset");
 }
+
+// ---------------------------------------------------------------------------------------------
+// The experiments of problem set 2 (native settings)
+// ---------------------------------------------------------------------------------------------
+
+/// The native setting of 2.1 shows the effect: the mean performance of the last 5 epochs with
+/// a fitted value function is clearly above the one without.
+#[test]
+#[ignore = "six TRPO runs (a few minutes); run with --ignored"]
+fn native_2_1_shows_the_value_function_effect() {
+    use spinup::grade::{ex2_1, runs};
+    let data = tempfile::tempdir().unwrap();
+    let s = ex2_1::setting(None, false);
+    let exp = ex2_1::experiment(&s);
+    let t = std::time::Instant::now();
+    let train = |run: &runs::RunSpec, opts: spinup::algos::RunOptions| ex2_1::train(&s, run, opts);
+    exp.run_missing(data.path(), runs::threads(), &Reporter::silent(), &train)
+        .unwrap();
+    let perf = exp.final_performance(data.path(), 5).unwrap();
+    eprintln!(
+        "2.1 {} x {} epochs: {perf:?} in {:.0} s",
+        s.env,
+        s.epochs,
+        t.elapsed().as_secs_f64()
+    );
+    let (v0, v80) = (perf[0].1, perf[1].1);
+    assert!(v80 > v0 + 40.0, "{perf:?}");
+}
+
+/// The native setting of 2.2 shows the bug: the correct DDPG ends far above the bugged one.
+#[test]
+#[ignore = "six DDPG runs (a few minutes); run with --ignored"]
+fn native_2_2_shows_the_bug() {
+    use spinup::grade::runs;
+    let data = tempfile::tempdir().unwrap();
+    let s = ex2_2::setting(None, false);
+    let exp = ex2_2::experiment(&s);
+    let t = std::time::Instant::now();
+    let train = |run: &runs::RunSpec, opts: spinup::algos::RunOptions| ex2_2::train(&s, run, opts);
+    exp.run_missing(data.path(), runs::threads(), &Reporter::silent(), &train)
+        .unwrap();
+    let perf = exp.final_performance(data.path(), 2).unwrap();
+    eprintln!(
+        "2.2 {}: {perf:?} in {:.0} s",
+        s.env,
+        t.elapsed().as_secs_f64()
+    );
+    let (bugged, correct) = (perf[0].1, perf[1].1);
+    assert!(correct > bugged + 200.0, "{perf:?}");
+}

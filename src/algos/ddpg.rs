@@ -152,8 +152,8 @@ impl Batch {
         let n = rew.len();
         if n == 0
             || done.len() != n
-            || obs.len() % n != 0
-            || act.len() % n != 0
+            || !obs.len().is_multiple_of(n)
+            || !act.len().is_multiple_of(n)
             || obs2.len() != obs.len()
         {
             bail!("batch slices do not fit together: {n} rewards, {} dones, {} obs, {} obs2, {} act values", done.len(), obs.len(), obs2.len(), act.len());
@@ -708,7 +708,7 @@ fn ddpg_worker(
         }
 
         // Update handling: as many gradient steps as env steps since the last round.
-        if t >= cfg.update_after && t % cfg.update_every == 0 {
+        if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for _ in 0..cfg.update_every {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
                 update(&batch, &mut pi_optimizer, &mut q_optimizer, &mut logger)?;
@@ -720,11 +720,11 @@ fn ddpg_worker(
         );
 
         // End of epoch handling.
-        if (t + 1) % cfg.steps_per_epoch == 0 {
+        if (t + 1).is_multiple_of(cfg.steps_per_epoch) {
             let epoch = (t + 1) / cfg.steps_per_epoch;
 
             // Save the model.
-            if epoch % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs {
+            if epoch.is_multiple_of(cfg.save_freq.max(1)) || epoch == cfg.epochs {
                 save_model(
                     &logger,
                     &ac_params,

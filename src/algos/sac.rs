@@ -4,15 +4,13 @@
 //! one target that uses the smaller target Q-value and an entropy bonus, with the next action
 //! drawn fresh from the *current* policy:
 //!
-//! $$ y(r, s', d) = r + \gamma (1 - d) \left( \min_{j=1,2} Q_{\phi_{\text{targ},j}}(s', \tilde{a}')
-//!    - \alpha \log \pi_\theta(\tilde{a}'|s') \right), \quad \tilde{a}' \sim \pi_\theta(\cdot|s') $$
+//! $$ y(r, s', d) = r + \gamma (1 - d) \left( \min_{j=1,2} Q_{\phi_{\text{targ},j}}(s', \tilde{a}') - \alpha \log \pi_\theta(\tilde{a}'|s') \right), \quad \tilde{a}' \sim \pi_\theta(\cdot|s') $$
 //! $$ L(\phi_i) = \mathbb{E}\left[ (Q_{\phi_i}(s, a) - y(r, s', d))^2 \right] $$
 //!
 //! The policy is a tanh-squashed Gaussian, sampled with the reparameterisation trick
 //! a~_theta(s, xi) = act_limit tanh(mu_theta(s) + sigma_theta(s) xi), xi ~ N(0, I), and maximises
 //!
-//! $$ \mathbb{E}_{s \sim \mathcal{D}, \xi \sim \mathcal{N}} \left[ \min_{j=1,2} Q_{\phi_j}(s, \tilde{a}_\theta(s, \xi))
-//!    - \alpha \log \pi_\theta(\tilde{a}_\theta(s, \xi)|s) \right]. $$
+//! $$ \mathbb{E}_{s \sim \mathcal{D}, \xi \sim \mathcal{N}} \left[ \min_{j=1,2} Q_{\phi_j}(s, \tilde{a}_\theta(s, \xi)) - \alpha \log \pi_\theta(\tilde{a}_\theta(s, \xi)|s) \right]. $$
 //!
 //! Target Q-networks follow by polyak averaging. Tests use the mean action act_limit tanh(mu).
 //!
@@ -223,8 +221,8 @@ impl Batch {
         let n = rew.len();
         if n == 0
             || done.len() != n
-            || obs.len() % n != 0
-            || act.len() % n != 0
+            || !obs.len().is_multiple_of(n)
+            || !act.len().is_multiple_of(n)
             || obs2.len() != obs.len()
         {
             bail!("batch slices do not fit together: {n} rewards, {} dones, {} obs, {} obs2, {} act values", done.len(), obs.len(), obs2.len(), act.len());
@@ -826,7 +824,7 @@ fn sac_worker(
         }
 
         // Update handling: as many gradient steps as env steps since the last round.
-        if t >= cfg.update_after && t % cfg.update_every == 0 {
+        if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for _ in 0..cfg.update_every {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
                 update(
@@ -845,11 +843,11 @@ fn sac_worker(
         );
 
         // End of epoch handling.
-        if (t + 1) % cfg.steps_per_epoch == 0 {
+        if (t + 1).is_multiple_of(cfg.steps_per_epoch) {
             let epoch = (t + 1) / cfg.steps_per_epoch;
 
             // Save the model.
-            if epoch % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs {
+            if epoch.is_multiple_of(cfg.save_freq.max(1)) || epoch == cfg.epochs {
                 save_model(
                     &logger,
                     &ac.params(),

@@ -4,8 +4,7 @@
 //! with three tricks against DDPG's overestimated Q-values:
 //!
 //! 1. Target policy smoothing: the target action gets clipped noise,
-//!    $$ a'(s') = \mathrm{clip}\left(\mu_{\theta_{\text{targ}}}(s') + \mathrm{clip}(\epsilon, -c, c),
-//!       a_{Low}, a_{High}\right), \quad \epsilon \sim \mathcal{N}(0, \sigma) $$
+//!    $$ a'(s') = \mathrm{clip}\left(\mu_{\theta_{\text{targ}}}(s') + \mathrm{clip}(\epsilon, -c, c), a_{Low}, a_{High}\right), \quad \epsilon \sim \mathcal{N}(0, \sigma) $$
 //! 2. Clipped double-Q learning: Q1 and Q2 both regress to the smaller target,
 //!    $$ y(r, s', d) = r + \gamma (1 - d) \min_{i=1,2} Q_{\phi_{i,\text{targ}}}(s', a'(s')) $$
 //!    $$ L(\phi_i) = \mathbb{E}\left[ (Q_{\phi_i}(s, a) - y(r, s', d))^2 \right] $$
@@ -162,8 +161,8 @@ impl Batch {
         let n = rew.len();
         if n == 0
             || done.len() != n
-            || obs.len() % n != 0
-            || act.len() % n != 0
+            || !obs.len().is_multiple_of(n)
+            || !act.len().is_multiple_of(n)
             || obs2.len() != obs.len()
         {
             bail!("batch slices do not fit together: {n} rewards, {} dones, {} obs, {} obs2, {} act values", done.len(), obs.len(), obs2.len(), act.len());
@@ -488,15 +487,16 @@ pub fn td3_exec(
 /// [`compute_loss_pi`]; exercise 1.3 runs TD3 with a learner's.
 #[derive(Clone, Copy)]
 pub struct Td3Losses {
-    pub loss_q: fn(
-        &Td3ActorCritic,
-        &Td3ActorCritic,
-        &Batch,
-        &Tensor,
-        &Td3Config,
-    ) -> Result<(Tensor, QInfo)>,
-    pub loss_pi: fn(&Td3ActorCritic, &Batch) -> Result<Tensor>,
+    pub loss_q: LossQFn,
+    pub loss_pi: LossPiFn,
 }
+
+/// The signature of [`compute_loss_q`]: (ac, ac_targ, batch, noise, cfg) -> (loss_q, info).
+pub type LossQFn =
+    fn(&Td3ActorCritic, &Td3ActorCritic, &Batch, &Tensor, &Td3Config) -> Result<(Tensor, QInfo)>;
+
+/// The signature of [`compute_loss_pi`]: (ac, batch) -> loss_pi.
+pub type LossPiFn = fn(&Td3ActorCritic, &Batch) -> Result<Tensor>;
 
 impl Default for Td3Losses {
     fn default() -> Self {
@@ -640,7 +640,7 @@ fn td3_worker(
         );
 
         // Possibly update pi and the target networks.
-        if timer % cfg.policy_delay == 0 {
+        if timer.is_multiple_of(cfg.policy_delay) {
             // The Q-networks are held fixed: their gradients are computed but not used.
             let loss_pi = (losses.loss_pi)(&ac, data)?;
             let grads = loss_pi.backward()?;
@@ -721,7 +721,7 @@ fn td3_worker(
         }
 
         // Update handling: as many gradient steps as env steps since the last round.
-        if t >= cfg.update_after && t % cfg.update_every == 0 {
+        if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for j in 0..cfg.update_every {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
                 update(
@@ -740,11 +740,11 @@ fn td3_worker(
         );
 
         // End of epoch handling.
-        if (t + 1) % cfg.steps_per_epoch == 0 {
+        if (t + 1).is_multiple_of(cfg.steps_per_epoch) {
             let epoch = (t + 1) / cfg.steps_per_epoch;
 
             // Save the model.
-            if epoch % cfg.save_freq.max(1) == 0 || epoch == cfg.epochs {
+            if epoch.is_multiple_of(cfg.save_freq.max(1)) || epoch == cfg.epochs {
                 save_model(
                     &logger,
                     &ac_params,

@@ -10,12 +10,12 @@
 //!    Each case exercises one part (no noise and no terminal states; terminal states; large
 //!    noise; target actions at the limits; the policy loss), and on a mismatch the grader
 //!    evaluates deliberately wrong variants of the reference to name the part that differs.
-//! 2. A short learning run of TD3 (everything given, the learner's two losses plugged in; see
+//! 2. A short learning run of the reference TD3 with the learner's two losses plugged in (see
 //!    [`td3_with_losses`]): hidden sizes [128, 128], episodes capped at 150 steps, 10 epochs, on
 //!    HalfCheetah-v5 when Gymnasium has MuJoCo (bar: 300) or else natively on Pendulum-v1
 //!    (bar: -250). The score is the last epoch's `AverageTestEpRet`.
 
-use std::time::Instant;
+use std::cell::RefCell;
 
 use anyhow::bail;
 use candle_core::{Device, Tensor};
@@ -24,11 +24,9 @@ use rand_distr::{Distribution as _, StandardNormal};
 
 use super::events::{Event, Outcome, Reporter};
 use super::report::{self, format_num, shape_str, Request};
-use crate::algos::td3::{Batch, QInfo, ReplayBuffer, Td3ActorCritic, Td3Config};
-use crate::algos::{check_obs_space, AcKwargs, EnvFn, ProgressBar, RunOptions, RunSummary};
-use crate::env::{Action, Space};
-use crate::logx::EpochLogger;
-use crate::nn::{self, distributions::standard_normal, Activation, Adam, ParamSet};
+use crate::algos::td3::{self, Batch, QInfo, Td3ActorCritic, Td3Config, Td3Losses};
+use crate::algos::{AcKwargs, EnvFn, RunOptions, RunSummary};
+use crate::nn::{self, Activation, ParamSet};
 
 pub const TITLE: &str = "The TD3 losses";
 
@@ -52,13 +50,15 @@ const COLUMNS: &[&str] = &[
 pub fn serve<FQ, FP>(loss_q: FQ, loss_pi: FP) -> !
 where
     FQ: Fn(
-        &Td3ActorCritic,
-        &Td3ActorCritic,
-        &Batch,
-        &Tensor,
-        &Td3Config,
-    ) -> candle_core::Result<(Tensor, QInfo)>,
-    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
+            &Td3ActorCritic,
+            &Td3ActorCritic,
+            &Batch,
+            &Tensor,
+            &Td3Config,
+        ) -> candle_core::Result<(Tensor, QInfo)>
+        + Clone
+        + 'static,
+    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor> + Clone + 'static,
 {
     report::serve("1.3", |req, r| grade(&loss_q, &loss_pi, req, r))
 }
@@ -608,13 +608,15 @@ where
 pub fn grade<FQ, FP>(loss_q: &FQ, loss_pi: &FP, req: &Request, r: &Reporter) -> Outcome
 where
     FQ: Fn(
-        &Td3ActorCritic,
-        &Td3ActorCritic,
-        &Batch,
-        &Tensor,
-        &Td3Config,
-    ) -> candle_core::Result<(Tensor, QInfo)>,
-    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
+            &Td3ActorCritic,
+            &Td3ActorCritic,
+            &Batch,
+            &Tensor,
+            &Td3Config,
+        ) -> candle_core::Result<(Tensor, QInfo)>
+        + Clone
+        + 'static,
+    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor> + Clone + 'static,
 {
     r.section("Stage 1: your losses on fixed networks and batches");
     r.info(format!(
@@ -732,209 +734,93 @@ where
 }
 
 // ---------------------------------------------------------------------------------------------
-// TD3 with pluggable losses
+// TD3 with the learner's losses
 // ---------------------------------------------------------------------------------------------
 
-/// A uniform-random action from a Box.
-fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
-    match space {
-        Space::Box { low, high, .. } => low
-            .iter()
-            .zip(high)
-            .map(|(l, h)| l + (h - l) * rng.random::<f32>())
-            .collect(),
-        Space::Discrete(_) => vec![0.0],
-    }
-}
-
-/// TD3 exactly as [`crate::algos::td3::td3`] runs it, with the two loss functions supplied by
-/// the caller (exercise 1.3 plugs in the learner's).
-pub fn td3_with_losses<FQ, FP>(
-    env_fn: &EnvFn,
-    cfg: &Td3Config,
-    mut opts: RunOptions,
-    compute_loss_q: &FQ,
-    compute_loss_pi: &FP,
-) -> anyhow::Result<RunSummary>
-where
-    FQ: Fn(
+/// The learner's Q loss, as TD3 calls it.
+type DynLossQ = Box<
+    dyn Fn(
         &Td3ActorCritic,
         &Td3ActorCritic,
         &Batch,
         &Tensor,
         &Td3Config,
     ) -> candle_core::Result<(Tensor, QInfo)>,
-    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>,
-{
-    cfg.validate()?;
-    let mut logger = opts.logger()?;
-    logger.save_config(&serde_json::to_value(cfg)?)?;
-    nn::single_threaded();
-    let mut rng = nn::seeded_rng(cfg.seed);
+>;
+/// The learner's policy loss, as TD3 calls it.
+type DynLossPi = Box<dyn Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor>>;
 
-    let mut env = env_fn()?;
-    let mut test_env = env_fn()?;
-    let obs_space = env.observation_space().clone();
-    let act_space = env.action_space().clone();
-    let obs_dim = check_obs_space(&obs_space, "td3")?;
-    let (act_dim, act_limit) = nn::box_action(&act_space, "td3").map_err(anyhow::Error::msg)?;
-    if let Space::Box { low, high, .. } = &act_space {
-        if low.iter().chain(high).any(|x| !x.is_finite()) {
-            bail!(
-                "td3 needs a bounded action space, but the bounds are low {low:?}, high {high:?}"
-            );
-        }
-    }
+thread_local! {
+    // The reference TD3 takes its losses as plain function pointers; these hold the learner's
+    // functions for the two trampolines below while a run is going (TD3 runs on one thread).
+    static LOSS_Q: RefCell<Option<DynLossQ>> = RefCell::new(None);
+    static LOSS_PI: RefCell<Option<DynLossPi>> = RefCell::new(None);
+}
 
-    // Actor-critic, and target networks starting as exact copies.
-    let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
-    let ac_targ = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
-    let (ac_params, targ_params) = (ac.params(), ac_targ.params());
-    targ_params.copy_from(&ac_params)?;
-    let q_params = ac.q_params();
-
-    let mut replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
-    let mut pi_optimizer = Adam::new(&ac.pi.params, cfg.pi_lr);
-    let mut q_optimizer = Adam::new(&q_params, cfg.q_lr);
-
-    // One Q step, and every `policy_delay`-th time a policy step and the target update.
-    let update = |data: &Batch,
-                  timer: usize,
-                  pi_opt: &mut Adam,
-                  q_opt: &mut Adam,
-                  logger: &mut EpochLogger,
-                  rng: &mut nn::SeededRng|
-     -> anyhow::Result<()> {
-        let noise = standard_normal(data.act.dims(), rng)?;
-        let (loss_q, q_info) = compute_loss_q(&ac, &ac_targ, data, &noise, cfg)?;
-        if !loss_q.dims().is_empty() {
-            bail!(
-                "compute_loss_q returned shape {:?}; the loss must be a single number",
-                loss_q.dims()
-            );
-        }
-        let grads = loss_q.backward()?;
-        q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
-        logger.store(
-            "LossQ",
-            &[loss_q
-                .to_dtype(candle_core::DType::F64)?
-                .to_scalar::<f64>()?],
-        );
-        logger.store(
-            "Q1Vals",
-            &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-        );
-        logger.store(
-            "Q2Vals",
-            &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-        );
-        if timer % cfg.policy_delay == 0 {
-            let loss_pi = compute_loss_pi(&ac, data)?;
-            let grads = loss_pi.backward()?;
-            pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
-            logger.store(
-                "LossPi",
-                &[loss_pi
-                    .to_dtype(candle_core::DType::F64)?
-                    .to_scalar::<f64>()?],
-            );
-            targ_params.polyak_from(&ac_params, cfg.polyak)?;
-        }
-        Ok(())
-    };
-
-    test_env.reset(Some(cfg.seed.wrapping_add(10_000)))?;
-    let test_agent =
-        |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> anyhow::Result<()> {
-            for _ in 0..cfg.num_test_episodes {
-                let mut o = test_env.reset(None)?;
-                let (mut ep_ret, mut ep_len) = (0f64, 0usize);
-                loop {
-                    let s = test_env.step(&Action::Continuous(ac.act(&o)?))?;
-                    ep_ret += s.reward;
-                    ep_len += 1;
-                    o = s.obs;
-                    if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
-                        break;
-                    }
-                }
-                logger.store("TestEpRet", &[ep_ret]);
-                logger.store("TestEpLen", &[ep_len as f64]);
+fn trampoline_q(
+    ac: &Td3ActorCritic,
+    ac_targ: &Td3ActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    cfg: &Td3Config,
+) -> anyhow::Result<(Tensor, QInfo)> {
+    LOSS_Q.with(|f| match f.borrow().as_ref() {
+        Some(f) => {
+            let (loss, info) = f(ac, ac_targ, data, noise, cfg)?;
+            if !loss.dims().is_empty() {
+                bail!(
+                    "compute_loss_q returned shape {:?}; the loss must be a single number",
+                    loss.dims()
+                );
             }
-            Ok(())
-        };
-
-    let total_steps = cfg.steps_per_epoch * cfg.epochs;
-    let start_time = Instant::now();
-    let mut o = env.reset(Some(cfg.seed))?;
-    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
-    let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
-    for t in 0..total_steps {
-        let a = if t >= cfg.start_steps {
-            let mut a = ac.act(&o)?;
-            for ai in a.iter_mut() {
-                let eps: f64 = StandardNormal.sample(&mut rng);
-                *ai = (*ai as f64 + cfg.act_noise * eps).clamp(-act_limit, act_limit) as f32;
-            }
-            a
-        } else {
-            random_action(&act_space, &mut rng)
-        };
-        let s = env.step(&Action::Continuous(a.clone()))?;
-        ep_ret += s.reward;
-        ep_len += 1;
-        replay_buffer.store(&o, &a, s.reward as f32, &s.obs, s.terminated);
-        o = s.obs;
-        if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
-            logger.store("EpRet", &[ep_ret]);
-            logger.store("EpLen", &[ep_len as f64]);
-            o = env.reset(None)?;
-            ep_ret = 0.0;
-            ep_len = 0;
+            Ok((loss, info))
         }
-        if t >= cfg.update_after && t % cfg.update_every == 0 {
-            for j in 0..cfg.update_every {
-                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(
-                    &batch,
-                    j,
-                    &mut pi_optimizer,
-                    &mut q_optimizer,
-                    &mut logger,
-                    &mut rng,
-                )?;
-            }
-        }
-        bar.set(
-            t % cfg.steps_per_epoch + 1,
-            &format!("epoch {}", t / cfg.steps_per_epoch + 1),
-        );
-        if (t + 1) % cfg.steps_per_epoch == 0 {
-            let epoch = (t + 1) / cfg.steps_per_epoch;
-            test_agent(test_env.as_mut(), &mut logger)?;
-            logger.log_value("Epoch", epoch as f64);
-            logger.log_tabular("EpRet", true, false);
-            logger.log_tabular("TestEpRet", true, false);
-            logger.log_tabular("EpLen", false, true);
-            logger.log_tabular("TestEpLen", false, true);
-            logger.log_value("TotalEnvInteracts", (t + 1) as f64);
-            logger.log_tabular("Q1Vals", true, false);
-            logger.log_tabular("Q2Vals", true, false);
-            logger.log_tabular("LossPi", false, true);
-            logger.log_tabular("LossQ", false, true);
-            logger.log_value("Time", start_time.elapsed().as_secs_f64());
-            logger.set_column_order(crate::algos::td3::COLUMNS);
-            logger.dump_tabular()?;
-            if opts.stop_requested() {
-                break;
-            }
-            bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
-        }
-    }
-    Ok(RunSummary {
-        rows: logger.rows.clone(),
+        None => bail!("internal error: no Q loss installed"),
     })
+}
+
+fn trampoline_pi(ac: &Td3ActorCritic, data: &Batch) -> anyhow::Result<Tensor> {
+    LOSS_PI.with(|f| match f.borrow().as_ref() {
+        Some(f) => Ok(f(ac, data)?),
+        None => bail!("internal error: no policy loss installed"),
+    })
+}
+
+/// The reference TD3 ([`crate::algos::td3::td3_with_losses`]: everything given) with the
+/// learner's two loss functions plugged in.
+pub fn td3_with_losses<FQ, FP>(
+    env_fn: &EnvFn,
+    cfg: &Td3Config,
+    opts: RunOptions,
+    compute_loss_q: &FQ,
+    compute_loss_pi: &FP,
+) -> anyhow::Result<RunSummary>
+where
+    FQ: Fn(
+            &Td3ActorCritic,
+            &Td3ActorCritic,
+            &Batch,
+            &Tensor,
+            &Td3Config,
+        ) -> candle_core::Result<(Tensor, QInfo)>
+        + Clone
+        + 'static,
+    FP: Fn(&Td3ActorCritic, &Batch) -> candle_core::Result<Tensor> + Clone + 'static,
+{
+    LOSS_Q.with(|f| *f.borrow_mut() = Some(Box::new(compute_loss_q.clone())));
+    LOSS_PI.with(|f| *f.borrow_mut() = Some(Box::new(compute_loss_pi.clone())));
+    let result = td3::td3_with_losses(
+        env_fn,
+        cfg,
+        opts,
+        Td3Losses {
+            loss_q: trampoline_q,
+            loss_pi: trampoline_pi,
+        },
+    );
+    LOSS_Q.with(|f| *f.borrow_mut() = None);
+    LOSS_PI.with(|f| *f.borrow_mut() = None);
+    result
 }
 
 #[cfg(test)]

@@ -463,7 +463,7 @@ mod tests {
         let script = r#"#!/bin/sh
 echo '{"type":"question","id":0,"question":"Which?","choices":["x","y","z"]}'
 read answer
-echo "{\"type\":\"info\",\"message\":\"got $answer for $2\"}"
+echo "got $answer for $2"
 echo '{"type":"answer","id":0,"choice":1,"correct":true,"message":"right"}'
 echo '{"type":"verdict","passed":true,"message":"PASSED"}'
 "#;
@@ -496,10 +496,19 @@ echo '{"type":"verdict","passed":true,"message":"PASSED"}'
         let c = &lab.checks["2.1"];
         assert!(c.passed());
         assert_eq!(c.questions[0].answer, Some((Some(1), true, "right".into())));
+        // Lines that are not JSON are shown as text: here, what the checker read.
+        let said = |i: &Item| match i {
+            Item::Text(l) => l
+                .spans
+                .iter()
+                .map(|s| s.content.as_ref())
+                .collect::<String>(),
+            _ => String::new(),
+        };
         assert!(
             c.items
                 .iter()
-                .any(|i| *i == Item::Info(r#"got {"answer": 1} for 2.1"#.into())),
+                .any(|i| said(i) == r#"got {"answer": 1} for 2.1"#),
             "{:?}",
             c.items
         );
