@@ -393,7 +393,13 @@ fn a_run_killed_mid_epoch_resumes_to_the_same_end() {
     assert!((2..6).contains(&done), "killed after {done} epochs");
 
     let mut resume_args = args(&killed);
-    resume_args.extend(["--resume".to_string(), dir.display().to_string()]);
+    resume_args.extend([
+        // An f32 hyperparameter given again with its value is no difference.
+        "--gamma".to_string(),
+        "0.99".to_string(),
+        "--resume".to_string(),
+        dir.display().to_string(),
+    ]);
     let out = Command::new(&bin).args(&resume_args).output().unwrap();
     assert!(
         out.status.success(),
@@ -414,8 +420,9 @@ fn a_run_killed_mid_epoch_resumes_to_the_same_end() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let mut changed = resume_args.clone();
-    changed.extend(["--gamma".to_string(), "0.9".to_string()]);
+    let mut changed = args(&killed);
+    changed.extend(["--gamma", "0.9", "--resume"].map(str::to_string));
+    changed.push(dir.display().to_string());
     let out = Command::new(&bin).args(&changed).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(

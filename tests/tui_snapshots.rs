@@ -643,6 +643,19 @@ fn algorithms_screen_80x24_and_run_it() {
     assert!(contains(&s, "clip_ratio"), "{}", s.join("\n"));
     assert!(contains(&s, "0.2"));
     assert_snapshot("algorithms_80x24", &s);
+    // Tab moves to the details, which then scroll with the arrows.
+    key(&mut app, KeyCode::Tab);
+    for _ in 0..3 {
+        key(&mut app, KeyCode::Down);
+    }
+    let s = screen(&mut app, 80, 24);
+    assert!(
+        !contains(&s, "Proximal Policy Optimization (ppo)"),
+        "{}",
+        s.join("\n")
+    );
+    assert!(contains(&s, "clip_ratio"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Tab);
     // The fixture course has no algo_ppo.md: Enter says so instead of failing.
     key(&mut app, KeyCode::Enter);
     assert!(app.status().is_some_and(|m| m.contains("algo_ppo.md")));

@@ -270,18 +270,27 @@ pub fn config_differences(run: &Json, now: &Json) -> Vec<String> {
     for (k, va) in &a {
         match b.iter().find(|(kb, _)| kb == k) {
             Some((_, vb)) if !same_value(va, vb) => {
-                diffs.push(format!("--{k}: the run has {va}, now {vb}"))
+                diffs.push(format!("--{k}: the run has {}, now {}", show(va), show(vb)))
             }
-            None => diffs.push(format!("--{k}: the run has {va}, now nothing")),
+            None => diffs.push(format!("--{k}: the run has {}, now nothing", show(va))),
             _ => {}
         }
     }
     for (k, vb) in &b {
         if !a.iter().any(|(ka, _)| ka == k) {
-            diffs.push(format!("--{k}: the run has nothing, now {vb}"));
+            diffs.push(format!("--{k}: the run has nothing, now {}", show(vb)));
         }
     }
     diffs
+}
+
+/// A hyperparameter value for a message: an f32 setting stored as f64 (0.9900000095367432)
+/// is shown as the f32 it is (0.99).
+pub fn show(v: &Json) -> String {
+    match v.as_f64() {
+        Some(x) if v.is_f64() && (x as f32) as f64 == x => format!("{}", x as f32),
+        _ => v.to_string(),
+    }
 }
 
 /// JSON numbers compare by value (3 == 3.0), up to the last digits that a round trip through

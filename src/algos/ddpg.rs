@@ -320,6 +320,11 @@ pub trait DdpgModel {
     fn pi_params(&self) -> &ParamSet;
     /// The parameters the Q optimizer steps (saved as `q.*`).
     fn q_params(&self) -> &ParamSet;
+    /// Q(o, a) with Q's parameters held constant, for the policy step. By default `q` (then
+    /// Q's gradients are computed and left unused).
+    fn q_frozen(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
+        self.q(obs, act)
+    }
 }
 
 /// Builds an actor-critic from the observation space, the action space and `ac_kwargs`.
@@ -394,6 +399,9 @@ impl DdpgModel for DdpgActorCritic {
     fn q_params(&self) -> &ParamSet {
         &self.q.params
     }
+    fn q_frozen(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
+        self.q.forward_frozen(obs, act)
+    }
 }
 
 /// `pi.*` then `q.*`, the layout DDPG saves.
@@ -439,11 +447,10 @@ pub fn compute_loss_q(
     Ok((loss_q, info))
 }
 
-/// DDPG's policy loss, -mean Q(s, pi(s)). Its gradient reaches the Q parameters too; the caller
-/// steps only the policy's.
+/// DDPG's policy loss, -mean Q(s, pi(s)), with Q frozen (its parameters held constant).
 pub fn compute_loss_pi(ac: &dyn DdpgModel, data: &Batch) -> Result<Tensor> {
     let o = &data.obs;
-    let q_pi = ac.q(o, &ac.pi(o)?)?;
+    let q_pi = ac.q_frozen(o, &ac.pi(o)?)?;
     Ok(q_pi.mean_all()?.neg()?)
 }
 
@@ -624,7 +631,7 @@ fn ddpg_worker(
         let grads = loss_q.backward()?;
         q_opt.step(ac.q_params(), &ac.q_params().flat_grad(&grads)?)?;
 
-        // Then one step for pi; the Q-network is held fixed (its gradients are not used).
+        // Then one step for pi, with the Q-network frozen.
         let loss_pi = compute_loss_pi(ac.as_ref(), data)?;
         let grads = loss_pi.backward()?;
         pi_opt.step(ac.pi_params(), &ac.pi_params().flat_grad(&grads)?)?;
@@ -921,7 +928,7 @@ mod tests {
             .sum::<f64>()
             / 3.0;
         assert!((loss.to_scalar::<f32>().unwrap() as f64 - want).abs() < 1e-6);
-        // Q's parameters get gradients too (held fixed by stepping pi's only).
+        // Only pi gets gradients: Q is frozen.
         let grads = loss.backward().unwrap();
         assert!(ac
             .pi
@@ -929,6 +936,7 @@ mod tests {
             .vars()
             .iter()
             .all(|v| grads.get(v.as_tensor()).is_some()));
+        assert!(ac.q.params.vars().iter().all(|v| grads.get(v.as_tensor()).is_none()));
     }
 
     #[test]

@@ -498,8 +498,8 @@ pub fn compute_loss_q(
 }
 
 /// SAC's policy loss, mean(alpha log pi(a~|s) - min_j Q_j(s, a~)), a~ = act_limit tanh(mu + sigma xi)
-/// reparameterised with `noise` = xi ~ N(0, I) of shape [batch, act_dim]. Its gradient reaches the
-/// Q parameters too; the caller steps only the policy's.
+/// reparameterised with `noise` = xi ~ N(0, I) of shape [batch, act_dim]. Q1 and Q2 are frozen (their
+/// parameters held constant): only the policy gets gradients.
 pub fn compute_loss_pi(
     ac: &SacActorCritic,
     data: &Batch,
@@ -508,8 +508,8 @@ pub fn compute_loss_pi(
 ) -> Result<(Tensor, PiInfo)> {
     let o = &data.obs;
     let (pi, logp_pi) = ac.pi.distribution(o)?.rsample_with_noise(noise)?;
-    let q1_pi = ac.q1.forward(o, &pi)?;
-    let q2_pi = ac.q2.forward(o, &pi)?;
+    let q1_pi = ac.q1.forward_frozen(o, &pi)?;
+    let q2_pi = ac.q2.forward_frozen(o, &pi)?;
     let q_pi = q1_pi.minimum(&q2_pi)?;
 
     // Entropy-regularised policy loss.
@@ -726,8 +726,7 @@ fn sac_worker(
             &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
         );
 
-        // Next run one gradient descent step for pi; the Q-networks are held fixed (their
-        // gradients are computed but not used).
+        // Next run one gradient descent step for pi, with the Q-networks frozen.
         let noise = standard_normal(data.act.dims(), rng)?;
         let (loss_pi, pi_info) = compute_loss_pi(&ac, data, &noise, alpha)?;
         let grads = loss_pi.backward()?;
@@ -1049,6 +1048,8 @@ mod tests {
             .vars()
             .iter()
             .all(|v| grads.get(v.as_tensor()).is_some()));
+        // The Q-functions are frozen.
+        assert!(ac.q_params().vars().iter().all(|v| grads.get(v.as_tensor()).is_none()));
     }
 
     #[test]

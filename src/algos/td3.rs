@@ -423,11 +423,11 @@ pub fn compute_loss_q(
     Ok((loss_q, info))
 }
 
-/// TD3's policy loss, -mean Q1(s, pi(s)). Its gradient reaches the Q1 parameters too; the caller
-/// steps only the policy's.
+/// TD3's policy loss, -mean Q1(s, pi(s)). Q1 is frozen (its parameters held constant): only the
+/// policy gets gradients.
 pub fn compute_loss_pi(ac: &Td3ActorCritic, data: &Batch) -> Result<Tensor> {
     let o = &data.obs;
-    let q1_pi = ac.q1.forward(o, &ac.pi.forward(o)?)?;
+    let q1_pi = ac.q1.forward_frozen(o, &ac.pi.forward(o)?)?;
     Ok(q1_pi.mean_all()?.neg()?)
 }
 
@@ -641,7 +641,7 @@ fn td3_worker(
 
         // Possibly update pi and the target networks.
         if timer.is_multiple_of(cfg.policy_delay) {
-            // The Q-networks are held fixed: their gradients are computed but not used.
+            // The Q-networks are frozen during this step (no gradients are computed for them).
             let loss_pi = (losses.loss_pi)(&ac, data)?;
             let grads = loss_pi.backward()?;
             pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
@@ -979,10 +979,12 @@ mod tests {
         let ac = linear_ac([0.7, 0.1], [0.3, -0.2, 0.1], [5.0, 5.0, 5.0]);
         let o = [0.1f32, -0.4, 0.9];
         let batch = Batch::from_slices(&o, &[0.0; 3], &[0.0; 3], &o, &[0.0; 3]).unwrap();
-        let loss = compute_loss_pi(&ac, &batch)
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap() as f64;
+        let loss_pi = compute_loss_pi(&ac, &batch).unwrap();
+        let grads = loss_pi.backward().unwrap();
+        // Only the policy gets gradients: Q1 is frozen, Q2 unused.
+        assert!(ac.pi.params.vars().iter().all(|v| grads.get(v.as_tensor()).is_some()));
+        assert!(ac.q_params().vars().iter().all(|v| grads.get(v.as_tensor()).is_none()));
+        let loss = loss_pi.to_scalar::<f32>().unwrap() as f64;
         let want = -o
             .iter()
             .map(|&x| {
@@ -1189,7 +1191,7 @@ mod tests {
 mod speed {
     //! `cargo test --release --lib td3::speed -- --ignored --nocapture`: CPU time of the parts
     //! of one update (thread CPU time, so other processes on the machine do not count).
-    //! With `TD3_LOOP_ONLY=1`, only 2000 whole updates run (for a profiler).
+    //! With `TD3_LOOP_ONLY=n`, only n whole updates run (for a profiler).
     use super::*;
 
     fn cpu_now() -> f64 {
@@ -1289,7 +1291,11 @@ mod speed {
                 ac.act(&[0.1, 0.2, 0.3]).unwrap();
             });
         }
-        let reps = if loop_only { 2000 } else { reps };
+        let reps = match std::env::var("TD3_LOOP_ONLY").ok().and_then(|v| v.parse().ok()) {
+            Some(n) => n,
+            None if loop_only => 2000,
+            None => reps,
+        };
         let t = cpu_now();
         for j in 0..reps {
             let data = buf.sample_batch(100, &mut rng).unwrap();

@@ -85,7 +85,7 @@ fn manual_forward(
     out: Activation,
 ) -> Option<Tensor> {
     let vars = ps.vars();
-    if vars.is_empty() || vars.len() % 2 != 0 {
+    if vars.is_empty() || !vars.len().is_multiple_of(2) {
         return None;
     }
     let n = vars.len() / 2;

@@ -104,7 +104,10 @@ impl DdpgModel for BuggedActorCritic {
 // ---------------------------------------------------------------------------------------------
 
 /// The experiment's settings: Spinning Up's on HalfCheetah-v5 with MuJoCo, else a native
-/// setting on Pendulum-v1 where the difference shows as clearly.
+/// setting on Pendulum-v1 where the difference shows as clearly: the same networks and batches,
+/// 6 epochs of 3000 steps (the six runs take about a minute and a half on two cores). Measured
+/// (seeds 0, 10, 20): the last epoch's AverageTestEpRet is -137 on average with the correct
+/// actor-critic and -812 with the bugged one, which never gets far beyond random actions.
 pub struct Setting {
     pub env: String,
     pub cfg: DdpgConfig,

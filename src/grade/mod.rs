@@ -629,7 +629,7 @@ fn check_2_1(args: &CheckArgs, r: &Reporter) -> Outcome {
         s.env, s.seeds, s.epochs, s.steps_per_epoch
     ));
     if s.env.contains("Hopper") && !exp.is_cached(&data_dir()) {
-        r.info("this is Spinning Up's setting: six long runs (an hour or more). For a quick version use `--env CartPole-v1`.");
+        r.info("this is Spinning Up's setting: six long runs (an hour or more). For a quick version use `--env Acrobot-v1` (the native setting).");
     }
     let legend: Vec<String> = s
         .v_iters

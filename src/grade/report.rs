@@ -324,11 +324,20 @@ impl Terminal {
                 )
             }
             Event::Epoch { run, row } => {
-                let columns = self
-                    .tables
-                    .get(run)
-                    .cloned()
-                    .unwrap_or_else(|| row.0.iter().take(6).map(|(k, _)| k.clone()).collect());
+                let Some(columns) = self.tables.get(run).cloned() else {
+                    // A run without a table (several runs of an experiment at once): one line.
+                    let mut parts = Vec::new();
+                    for key in ["AverageEpRet", "AverageTestEpRet", "Time"] {
+                        if let Some(v) = row.get(key) {
+                            parts.push(format!("{key} {}", crate::logx::format_g(v)));
+                        }
+                    }
+                    let epoch = row
+                        .get("Epoch")
+                        .map(crate::logx::format_g)
+                        .unwrap_or_default();
+                    return format!("  {} epoch {epoch}: {}", s.dim(run), parts.join(", "));
+                };
                 let mut t = String::new();
                 if self.last_run.as_deref() != Some(run.as_str()) {
                     t.push_str(&format!("  {}\n{}\n", s.bold(run), self.header(&columns)));

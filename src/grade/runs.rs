@@ -126,13 +126,13 @@ impl Experiment {
         std::thread::scope(|s| {
             for _ in 0..threads.max(1) {
                 let (queue, errors) = (Arc::clone(&queue), Arc::clone(&errors));
-                s.spawn(move || loop {
-                    let Some(run) = queue.lock().ok().and_then(|mut q| q.pop_front()) else {
-                        break;
-                    };
-                    if let Err(e) = self.one(data_dir, &run, r, train) {
-                        if let Ok(mut errs) = errors.lock() {
-                            errs.push(format!("{}: {e:#}", run.label()));
+                s.spawn(move || {
+                    // The lock is released inside `and_then`, before the run starts.
+                    while let Some(run) = queue.lock().ok().and_then(|mut q| q.pop_front()) {
+                        if let Err(e) = self.one(data_dir, &run, r, train) {
+                            if let Ok(mut errs) = errors.lock() {
+                                errs.push(format!("{}: {e:#}", run.label()));
+                            }
                         }
                     }
                 });

@@ -261,6 +261,13 @@ impl MlpQFunction {
         let x = Tensor::cat(&[obs, act], D::Minus1)?;
         self.q_net.forward(&x)?.squeeze(D::Minus1)
     }
+
+    /// Q(s, a) with Q's parameters held constant: gradients reach `obs` and `act` only (the
+    /// policy steps of DDPG, TD3 and SAC).
+    pub fn forward_frozen(&self, obs: &Tensor, act: &Tensor) -> Result<Tensor> {
+        let x = Tensor::cat(&[obs, act], D::Minus1)?;
+        self.q_net.forward_frozen(&x)?.squeeze(D::Minus1)
+    }
 }
 
 /// SAC's actor: a shared MLP body, then linear heads for mu and log_std.

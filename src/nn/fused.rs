@@ -246,39 +246,53 @@ impl CustomOp2 for MlpOp {
             .outputs
             .lock()
             .map_err(|_| candle_core::Error::Msg("fused mlp: poisoned cache".into()))?;
-        let xv = x.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-        let pv = params.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        // Read x and the parameters where they are stored, without copies.
+        let (x, params) = (x.contiguous()?, params.contiguous()?);
+        let (xs, xl) = x.storage_and_layout();
+        let (ps, pl) = params.storage_and_layout();
+        let (candle_core::Storage::Cpu(xs), candle_core::Storage::Cpu(ps)) = (&*xs, &*ps) else {
+            candle_core::bail!("fused mlp: tensors must be on the CPU")
+        };
+        let (xv, pv) = (contiguous(xs, xl, "input")?, contiguous(ps, pl, "parameters")?);
         let mut d = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let batch = x.dims()[0];
         let offsets = layer_offsets(&self.sizes);
-        let mut dp = vec![0f32; pv.len()];
+        // Only what autodiff can use: no dL/dparams for constant (detached) parameters, as in
+        // `Mlp::forward_frozen`, and no dL/dx for a constant input (a batch of data).
+        let (need_dp, need_dx) = (params.track_op(), x.track_op());
+        let mut dp = vec![0f32; if need_dp { pv.len() } else { 0 }];
         let layers = self.sizes.len() - 1;
         for j in (0..layers).rev() {
             let (fan_in, fan_out) = (self.sizes[j], self.sizes[j + 1]);
             let (wo, bo) = offsets[j];
             mul_act_grad(self.act_of(j), &outputs[j], &mut d);
             let a_prev: &[f32] = if j == 0 {
-                &xv
+                xv
             } else {
                 outputs[j - 1].as_slice()
             };
-            // dW = a_prev^T d, db = column sums of d.
-            matmul(
-                &mut dp[wo..bo],
-                false,
-                a_prev,
-                true,
-                &d,
-                false,
-                fan_in,
-                fan_out,
-                batch,
-            );
-            let db = &mut dp[bo..bo + fan_out];
-            for row in d.chunks_exact(fan_out) {
-                for (s, g) in db.iter_mut().zip(row) {
-                    *s += g;
+            if need_dp {
+                // dW = a_prev^T d, db = column sums of d.
+                matmul(
+                    &mut dp[wo..bo],
+                    false,
+                    a_prev,
+                    true,
+                    &d,
+                    false,
+                    fan_in,
+                    fan_out,
+                    batch,
+                );
+                let db = &mut dp[bo..bo + fan_out];
+                for row in d.chunks_exact(fan_out) {
+                    for (s, g) in db.iter_mut().zip(row) {
+                        *s += g;
+                    }
                 }
+            }
+            if j == 0 && !need_dx {
+                break;
             }
             // dL/da_prev = d W^T.
             let mut d_prev = vec![0f32; batch * fan_in];
@@ -295,9 +309,9 @@ impl CustomOp2 for MlpOp {
             );
             d = d_prev;
         }
-        let dx = Tensor::from_vec(d, x.shape(), x.device())?;
-        let dparams = Tensor::from_vec(dp, params.shape(), params.device())?;
-        Ok((Some(dx), Some(dparams)))
+        let dx = if need_dx { Some(Tensor::from_vec(d, x.shape(), x.device())?) } else { None };
+        let dparams = if need_dp { Some(Tensor::from_vec(dp, params.shape(), params.device())?) } else { None };
+        Ok((dx, dparams))
     }
 }
 
@@ -385,6 +399,27 @@ mod tests {
             );
         }
         ps.set_flat(&theta).unwrap();
+    }
+
+    #[test]
+    fn frozen_forward_gives_input_gradients_only() {
+        let mut ps = ParamSet::new();
+        let mlp = Mlp::new(&mut ps, "m", &[3, 5, 2], Activation::Relu, Activation::Tanh, &mut seeded_rng(2)).unwrap();
+        let xv: Vec<f32> = (0..12).map(|i| ((i * 5 % 7) as f32 - 3.0) / 2.0).collect();
+        let x = Var::from_tensor(&Tensor::from_vec(xv.clone(), (4, 3), &Device::Cpu).unwrap()).unwrap();
+        let live = mlp.forward(x.as_tensor()).unwrap().sum_all().unwrap();
+        let frozen = mlp.forward_frozen(x.as_tensor()).unwrap().sum_all().unwrap();
+        assert_eq!(live.to_scalar::<f32>().unwrap(), frozen.to_scalar::<f32>().unwrap());
+        let (gl, gf) = (live.backward().unwrap(), frozen.backward().unwrap());
+        let dx = |g: &candle_core::backprop::GradStore| g.get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert_eq!(dx(&gl), dx(&gf));
+        assert!(gl.get(mlp.params.as_tensor()).is_some());
+        assert!(gf.get(mlp.params.as_tensor()).is_none());
+        // A constant input gets no gradient; the parameters still do.
+        let data = Tensor::from_vec(xv, (4, 3), &Device::Cpu).unwrap();
+        let g = mlp.forward(&data).unwrap().sum_all().unwrap().backward().unwrap();
+        assert!(g.get(&data).is_none());
+        assert_eq!(ps.flat_grad(&g).unwrap(), ps.flat_grad(&gl).unwrap());
     }
 
     #[test]

@@ -101,6 +101,20 @@ impl Mlp {
         x.contiguous()?.apply_op2(self.params.as_tensor(), op)
     }
 
+    /// MLP(x) with the parameters held constant: gradients flow to `x` only, and none are
+    /// computed for the parameters (Spinning Up freezes the Q-networks this way, with
+    /// `requires_grad = False`, during the policy step of DDPG, TD3 and SAC).
+    pub fn forward_frozen(&self, x: &Tensor) -> Result<Tensor> {
+        if x.rank() != 2 || x.dtype() != candle_core::DType::F32 || !x.device().is_cpu() {
+            // Not the fused op's input: the parameters' gradients are computed, and unused.
+            return self.forward(x);
+        }
+        let params = self.params.as_tensor().detach();
+        let op =
+            super::fused::MlpOp::new(self.sizes.clone(), self.activation, self.output_activation);
+        x.contiguous()?.apply_op2(&params, op)
+    }
+
     /// The same function from candle's primitive ops.
     pub fn forward_unfused(&self, x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();

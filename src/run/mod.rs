@@ -273,6 +273,9 @@ pub fn check_resume_command(
         }
         let mut given = default_config(&cmd.algo)?;
         merge(&mut given, &grid::variant_to_json(&vec![(k.clone(), v)]));
+        // Through the algorithm's config type, so that an f32 hyperparameter reads as the run's.
+        check_config(&cmd.algo, &given)?;
+        let given = typed(&cmd.algo, &given).unwrap_or(given);
         let given = flatten(&given)
             .into_iter()
             .find(|(gk, _)| *gk == k)
@@ -284,6 +287,7 @@ pub fn check_resume_command(
             .map(|(_, hv)| hv)
             .unwrap_or(Json::Null);
         if !algos::checkpoint::same_value(&had, &given) {
+            let (had, given) = (algos::checkpoint::show(&had), algos::checkpoint::show(&given));
             diffs.push(format!(
                 "--{k}: the run has {had}, this command gives {given}"
             ));
@@ -414,6 +418,22 @@ pub fn run_command(cmd: &RunCommand) -> Result<()> {
             Ok(())
         }
         None => execute_with(runs, cmd.parallel, cmd.cpu),
+    }
+}
+
+/// `config` read into the algorithm's config type and written back (as config.json has it).
+fn typed(algo: &str, config: &Json) -> Option<Json> {
+    fn through<T: serde::de::DeserializeOwned + serde::Serialize>(c: &Json) -> Option<Json> {
+        serde_json::from_value::<T>(c.clone()).ok().and_then(|t| serde_json::to_value(t).ok())
+    }
+    match algo {
+        "vpg" => through::<algos::vpg::VpgConfig>(config),
+        "trpo" => through::<algos::trpo::TrpoConfig>(config),
+        "ppo" => through::<algos::ppo::PpoConfig>(config),
+        "ddpg" => through::<algos::ddpg::DdpgConfig>(config),
+        "td3" => through::<algos::td3::Td3Config>(config),
+        "sac" => through::<algos::sac::SacConfig>(config),
+        _ => through::<algos::pg_math::PgConfig>(config),
     }
 }
 
@@ -996,6 +1016,22 @@ mod tests {
                 "{args}: not a usage error: {err}"
             );
             assert!(err.to_string().contains(needle), "{args}: {err}");
+        }
+    }
+
+    #[test]
+    fn cpu_and_resume_flags() {
+        let cmd = parse_run_args(&words("ppo --env CartPole-v1 --cpu 2 --resume data/x/x_s0")).unwrap();
+        assert_eq!((cmd.cpu, cmd.cpu_given, cmd.resume.clone()), (2, true, Some(PathBuf::from("data/x/x_s0"))));
+        assert_eq!(plan(&parse_run_args(&words("vpg --env CartPole-v1 --cpu 2")).unwrap()).unwrap().len(), 1);
+        for (args, needle) in [
+            ("td3 --env Pendulum-v1 --cpu 2", "off-policy and runs in one process"),
+            ("simple_pg --env CartPole-v1 --cpu 2", "runs in one process"),
+            ("ppo --env CartPole-v1 --cpu 4 --steps_per_epoch 3", "fewer than the 4 workers"),
+            ("ppo --env CartPole-v1 --cpu 2 --parallel 2", "choose one"),
+        ] {
+            let err = parse_run_args(&words(args)).and_then(|c| plan(&c)).unwrap_err();
+            assert!(err.downcast_ref::<UsageError>().is_some() && err.to_string().contains(needle), "{args}: {err}");
         }
     }
 

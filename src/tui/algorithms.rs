@@ -5,7 +5,7 @@
 use crossterm::event::{KeyCode, KeyEvent, MouseEvent, MouseEventKind};
 use ratatui::layout::Rect;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Block, Borders, Paragraph, Wrap};
+use ratatui::widgets::{Block, Borders, Paragraph};
 use ratatui::Frame;
 
 use super::widgets::{pad, truncate};
@@ -16,7 +16,14 @@ pub const KEYS: &[(&str, &str)] = &[
     ("↑ ↓  j k", "move the selection"),
     ("Enter  l  →", "read the algorithm's lesson"),
     ("r", "run it: the Experiments form with its defaults"),
-    ("PgUp PgDn", "scroll the details"),
+    (
+        "Tab",
+        "switch between the list and the details (↑ ↓ then scroll them)",
+    ),
+    (
+        "PgUp PgDn  mouse wheel",
+        "scroll the details / move in the list",
+    ),
     ("/", "find an algorithm by name"),
     ("q  Esc  h  ←", "back"),
 ];
@@ -117,11 +124,19 @@ pub struct Algorithms {
     pub detail_scroll: usize,
     /// The `/` prompt, while typing.
     pub search: Option<String>,
+    /// Whether ↑ ↓ scroll the details instead of moving in the list.
+    pub details_focus: bool,
+    /// The largest useful `detail_scroll` (set by `layout`).
+    detail_max: usize,
 }
 
 impl Algorithms {
-    pub fn layout(&mut self, _area: Rect, _ctx: &mut Ctx<'_>) {
+    pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
         self.selected = self.selected.min(INFO.len() - 1);
+        let (_, right) = split(area);
+        let n = detail_lines(self.info(), right.width.saturating_sub(2) as usize, ctx).len();
+        self.detail_max = n.saturating_sub(right.height.saturating_sub(2) as usize);
+        self.detail_scroll = self.detail_scroll.min(self.detail_max);
     }
 
     fn info(&self) -> &'static Info {
@@ -179,6 +194,11 @@ pub fn handle_key(a: &mut Algorithms, key: KeyEvent, ctx: &mut Ctx<'_>) -> Actio
         return Action::None;
     }
     match key.code {
+        KeyCode::Tab | KeyCode::BackTab => a.details_focus = !a.details_focus,
+        KeyCode::Down | KeyCode::Char('j') if a.details_focus => a.detail_scroll += 1,
+        KeyCode::Up | KeyCode::Char('k') if a.details_focus => {
+            a.detail_scroll = a.detail_scroll.saturating_sub(1)
+        }
         KeyCode::Down | KeyCode::Char('j') => a.move_by(1),
         KeyCode::Up | KeyCode::Char('k') => a.move_by(-1),
         KeyCode::Home | KeyCode::Char('g') => a.move_by(-100),
@@ -209,9 +229,11 @@ pub fn handle_key(a: &mut Algorithms, key: KeyEvent, ctx: &mut Ctx<'_>) -> Actio
 }
 
 pub fn handle_mouse(a: &mut Algorithms, m: MouseEvent, _ctx: &mut Ctx<'_>) -> Action {
-    match m.kind {
-        MouseEventKind::ScrollDown => a.move_by(1),
-        MouseEventKind::ScrollUp => a.move_by(-1),
+    match (m.kind, a.details_focus) {
+        (MouseEventKind::ScrollDown, true) => a.detail_scroll += 3,
+        (MouseEventKind::ScrollUp, true) => a.detail_scroll = a.detail_scroll.saturating_sub(3),
+        (MouseEventKind::ScrollDown, false) => a.move_by(1),
+        (MouseEventKind::ScrollUp, false) => a.move_by(-1),
         _ => {}
     }
     Action::None
@@ -221,18 +243,26 @@ pub fn handle_mouse(a: &mut Algorithms, m: MouseEvent, _ctx: &mut Ctx<'_>) -> Ac
 // Drawing
 // ---------------------------------------------------------------------------------------------
 
+/// The list and the details.
+fn split(area: Rect) -> (Rect, Rect) {
+    let left_w = if area.width >= 110 { 44 } else { 30 }.min(area.width);
+    (
+        Rect {
+            width: left_w,
+            ..area
+        },
+        Rect {
+            x: area.x + left_w,
+            width: area.width - left_w,
+            ..area
+        },
+    )
+}
+
 pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let theme = ctx.theme;
-    let left_w = if area.width >= 110 { 44 } else { 30 };
-    let left = Rect {
-        width: left_w,
-        ..area
-    };
-    let right = Rect {
-        x: area.x + left_w,
-        width: area.width.saturating_sub(left_w),
-        ..area
-    };
+    let (left, right) = split(area);
+    let left_w = left.width;
     let inner = left_w.saturating_sub(2) as usize;
     let mut lines: Vec<Line<'static>> = Vec::new();
     for (i, info) in INFO.iter().enumerate() {
@@ -241,10 +271,10 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         } else {
             format!(" {:<10} {}", info.algo, info.kind)
         };
-        let style = if i == a.selected {
-            theme.selected
-        } else {
-            theme.text
+        let style = match (i == a.selected, a.details_focus) {
+            (true, false) => theme.selected,
+            (true, true) => theme.strong,
+            _ => theme.text,
         };
         lines.push(Line::from(Span::styled(pad(&text, inner), style)));
         if i == 5 {
@@ -272,7 +302,27 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         left,
     );
 
-    let info = a.info();
+    let inner = right.width.saturating_sub(2) as usize;
+    let d = detail_lines(a.info(), inner, ctx);
+    let scroll = a.detail_scroll.min(a.detail_max) as u16;
+    frame.render_widget(
+        Paragraph::new(d).scroll((scroll, 0)).block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(if a.details_focus {
+                    theme.h2
+                } else {
+                    theme.rule
+                })
+                .title(Span::styled(" Details ", theme.h2)),
+        ),
+        right,
+    );
+}
+
+/// The details pane of an algorithm, wrapped to `inner` columns.
+fn detail_lines(info: &Info, inner: usize, ctx: &Ctx<'_>) -> Vec<Line<'static>> {
+    let theme = ctx.theme;
     let mut d: Vec<Line<'static>> = vec![
         Line::from(Span::styled(
             format!("{} ({})", info.name, info.algo),
@@ -309,7 +359,6 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             let flat = crate::run::flatten(&defaults);
             let key_w = flat.iter().map(|(k, _)| k.len()).max().unwrap_or(10);
             // Meanings beside the values when there is room, else below them.
-            let inner = right.width.saturating_sub(2) as usize;
             let beside = inner >= key_w + 11 + 50;
             for (k, v) in flat {
                 let shown = super::form::show_value(&v);
@@ -343,20 +392,5 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             theme.warning,
         ))),
     }
-    let max_scroll = d
-        .len()
-        .saturating_sub(area.height.saturating_sub(2) as usize);
-    let scroll = a.detail_scroll.min(max_scroll) as u16;
-    frame.render_widget(
-        Paragraph::new(d)
-            .wrap(Wrap { trim: false })
-            .scroll((scroll, 0))
-            .block(
-                Block::default()
-                    .borders(Borders::ALL)
-                    .border_style(theme.rule)
-                    .title(Span::styled(" Details ", theme.h2)),
-            ),
-        right,
-    );
+    super::widgets::wrap_lines(&d, inner)
 }

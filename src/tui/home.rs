@@ -493,8 +493,8 @@ pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         let mut lines = Vec::new();
         if runs > 0 {
             lines.push(format!(
-                "{runs} training run{} still going. Quitting stops {} after the current \
-                 epoch; the finished epochs stay in data/.",
+                "{runs} training run{} still going. Quitting ends {} now; the epochs \
+                 finished so far stay in data/.",
                 if runs == 1 { " is" } else { "s are" },
                 if runs == 1 { "it" } else { "them" }
             ));

@@ -511,13 +511,19 @@ impl Lab {
             let spawned = std::thread::Builder::new()
                 .name(format!("{WORKER_PREFIX}-gym-probe"))
                 .spawn(move || {
-                    let status = match crate::env::gym::available() {
+                    let probe = std::panic::catch_unwind(|| match crate::env::gym::available() {
                         Err(e) => GymStatus::Unavailable(e),
                         Ok(()) => {
                             let mujoco = crate::env::gym::mujoco_available().is_ok();
                             GymStatus::Available(gym_ids(mujoco))
                         }
-                    };
+                    });
+                    let status = probe.unwrap_or_else(|p| {
+                        GymStatus::Unavailable(format!(
+                            "starting Python failed: {}",
+                            panic_text(&p)
+                        ))
+                    });
                     if let Ok(mut s) = slot.lock() {
                         *s = status;
                     }
