@@ -33,6 +33,23 @@ fn main() {
         builtin / fast
     );
 
+    let xs = x.to_vec1::<f32>().unwrap();
+    let mut buf = xs.clone();
+    let in_place = time(200, || {
+        buf.copy_from_slice(&xs);
+        act::tanh_in_place(&mut buf);
+    });
+    let mut small = xs[..4096].to_vec();
+    let in_cache = time(20000, || {
+        act::tanh_in_place(&mut small);
+        small.iter_mut().for_each(|v| *v *= 4.0);
+    });
+    println!(
+        "tanh kernel over a slice: {:.2} ns/elem ({n} elements, copy included), {:.2} ns/elem (4096, in L1)",
+        in_place * 1e9 / n as f64,
+        in_cache * 1e9 / 4096.0
+    );
+
     let mut rng = seeded_rng(0);
     for activation in [Activation::Tanh, Activation::Relu] {
         let ac = MlpActorCritic::new(

@@ -22,7 +22,7 @@ use rand::Rng;
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action,
+    check_obs_space, discount_cumsum, epoch_rng, launch, save_model, to_action,
     worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
 use crate::env::Space;
@@ -476,7 +476,7 @@ fn ppo_worker(
                 let last_val = if s.terminated {
                     0.0
                 } else {
-                    ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0]
+                    ac.v.value_one(&o)?
                 };
                 buf.finish_path(last_val);
                 if terminal {

@@ -30,7 +30,7 @@ use rand::Rng;
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, obs_row, save_model, to_action,
+    check_obs_space, discount_cumsum, epoch_rng, launch, save_model, to_action,
     worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
 use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpActorCritic, MlpCritic};
@@ -576,7 +576,7 @@ fn trpo_worker(
                 let last_val = if s.terminated {
                     0.0
                 } else {
-                    ac.v.forward(&obs_row(&o)?)?.to_vec1::<f32>()?[0]
+                    ac.v.value_one(&o)?
                 };
                 buf.finish_path(last_val);
                 if terminal {

@@ -8,6 +8,7 @@
 use candle_core::{Device, Result, Tensor, D};
 use rand::RngCore;
 
+use super::distributions::{log_softmax_row, sample_index, standard_normal, LOG_2PI};
 use super::{Activation, Categorical, DiagGaussian, Distribution, Mlp, ParamSet, SquashedGaussian};
 use crate::env::Space;
 
@@ -15,6 +16,17 @@ use crate::env::Space;
 pub trait Actor: Send {
     fn distribution(&self, obs: &Tensor) -> Result<Box<dyn Distribution>>;
     fn params(&self) -> &ParamSet;
+
+    /// a ~ pi(.|s) for one observation, with log pi(a|s), no gradients. By default through
+    /// `distribution`; the MLP actors compute it directly, since acting happens once per
+    /// environment step and a batch of one gains nothing from tensors.
+    fn sample_one(&self, obs: &[f32], rng: &mut dyn RngCore) -> Result<(Vec<f32>, f32)> {
+        let o = Tensor::from_slice(obs, (1, obs.len()), &Device::Cpu)?;
+        let dist = self.distribution(&o)?;
+        let a = dist.sample(rng)?;
+        let logp = dist.log_prob(&a)?.to_vec1::<f32>()?[0];
+        Ok((a.flatten_all()?.to_vec1::<f32>()?, logp))
+    }
 }
 
 /// Categorical policy: logits = MLP(obs).
@@ -51,6 +63,13 @@ impl Actor for MlpCategoricalActor {
     }
     fn params(&self) -> &ParamSet {
         &self.params
+    }
+    // The same draw as `Categorical::sample`; log pi(a|s) = [log softmax(logits)]_a.
+    fn sample_one(&self, obs: &[f32], rng: &mut dyn RngCore) -> Result<(Vec<f32>, f32)> {
+        let logp_all = log_softmax_row(&self.logits_net.forward_one(obs)?);
+        let probs: Vec<f32> = logp_all.iter().map(|l| l.exp()).collect();
+        let a = sample_index(&probs, rng);
+        Ok((vec![a as f32], logp_all[a]))
     }
 }
 
@@ -98,6 +117,22 @@ impl Actor for MlpGaussianActor {
     fn params(&self) -> &ParamSet {
         &self.params
     }
+    // a = mu + sigma z with z ~ N(0, I) drawn as `DiagGaussian::sample` draws it;
+    // log pi(a|s) = sum_i [-z_i^2 / 2 - log sigma_i] - k/2 log 2 pi.
+    fn sample_one(&self, obs: &[f32], rng: &mut dyn RngCore) -> Result<(Vec<f32>, f32)> {
+        let mu = self.mu_net.forward_one(obs)?;
+        let log_std = self.log_std.as_tensor().to_vec1::<f32>()?;
+        let z = standard_normal(&[mu.len()], rng)?.to_vec1::<f32>()?;
+        let mut a = Vec::with_capacity(mu.len());
+        let mut logp = -0.5 * mu.len() as f32 * LOG_2PI as f32;
+        for ((m, ls), zi) in mu.iter().zip(&log_std).zip(&z) {
+            let ai = m + zi * ls.exp();
+            let zs = (ai - m) / ls.exp();
+            logp += -0.5 * zs * zs - ls;
+            a.push(ai);
+        }
+        Ok((a, logp))
+    }
 }
 
 /// V(s) = MLP(obs), shape [batch].
@@ -121,6 +156,11 @@ impl MlpCritic {
 
     pub fn forward(&self, obs: &Tensor) -> Result<Tensor> {
         self.v_net.forward(obs)?.squeeze(D::Minus1)
+    }
+
+    /// V(s) for one observation, without gradients.
+    pub fn value_one(&self, obs: &[f32]) -> Result<f32> {
+        Ok(self.v_net.forward_one(obs)?[0])
     }
 }
 
@@ -173,16 +213,9 @@ impl MlpActorCritic {
 
     /// Sample a ~ pi(.|o) and evaluate V(o) and log pi(a|o), without gradients.
     pub fn step(&self, obs: &[f32], rng: &mut dyn RngCore) -> Result<ActStep> {
-        let o = Tensor::from_slice(obs, (1, obs.len()), &Device::Cpu)?;
-        let dist = self.pi.distribution(&o)?;
-        let a = dist.sample(rng)?;
-        let logp = dist.log_prob(&a)?.to_vec1::<f32>()?[0];
-        let v = self.v.forward(&o)?.to_vec1::<f32>()?[0];
-        Ok(ActStep {
-            a: a.flatten_all()?.to_vec1::<f32>()?,
-            v,
-            logp,
-        })
+        let (a, logp) = self.pi.sample_one(obs, rng)?;
+        let v = self.v.value_one(obs)?;
+        Ok(ActStep { a, v, logp })
     }
 
     /// The action only; `deterministic` takes the mode of the distribution.
@@ -330,5 +363,53 @@ pub fn box_action(space: &Space, algo: &str) -> std::result::Result<(usize, f64)
             "{algo} needs a continuous (Box) action space, but this environment has Discrete({n}) actions; \
              try vpg, trpo or ppo, or a continuous env such as Pendulum-v1"
         )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::seeded_rng;
+
+    /// The one-observation path draws the same action as the tensor path from the same random
+    /// numbers, and gives the same log-probability and value up to rounding.
+    #[test]
+    fn one_observation_step_matches_the_batch_path() {
+        let obs = [0.3f32, -1.2, 0.05, 2.0];
+        for act_space in [Space::Discrete(3), Space::uniform_box(-2.0, 2.0, 2)] {
+            let ac = MlpActorCritic::new(
+                &Space::uniform_box(-5.0, 5.0, 4),
+                &act_space,
+                &[16, 8],
+                Activation::Tanh,
+                &mut seeded_rng(4),
+            )
+            .unwrap();
+            let o = Tensor::from_slice(&obs, (1, 4), &Device::Cpu).unwrap();
+            for seed in 0..20 {
+                let step = ac.step(&obs, &mut seeded_rng(seed)).unwrap();
+                let dist = ac.pi.distribution(&o).unwrap();
+                let a = dist.sample(&mut seeded_rng(seed)).unwrap();
+                let logp = dist.log_prob(&a).unwrap().to_vec1::<f32>().unwrap()[0];
+                let want = a.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                assert_eq!(step.a.len(), want.len());
+                for (x, y) in step.a.iter().zip(&want) {
+                    assert!((x - y).abs() < 1e-5, "{act_space:?}: {x} vs {y}");
+                }
+                assert!((step.logp - logp).abs() < 1e-5, "{} vs {logp}", step.logp);
+                let v = ac.v.forward(&o).unwrap().to_vec1::<f32>().unwrap()[0];
+                assert!((step.v - v).abs() < 1e-5);
+            }
+        }
+        // A wrong observation size is an error, not a panic.
+        let ac = MlpActorCritic::new(
+            &Space::uniform_box(-5.0, 5.0, 4),
+            &Space::Discrete(2),
+            &[8],
+            Activation::Relu,
+            &mut seeded_rng(0),
+        )
+        .unwrap();
+        assert!(ac.step(&[0.0; 3], &mut seeded_rng(0)).is_err());
     }
 }

@@ -69,6 +69,27 @@ pub fn standard_normal(shape: &[usize], rng: &mut dyn RngCore) -> Result<Tensor>
     Tensor::from_vec(z, shape, &Device::Cpu)
 }
 
+/// One draw from the categorical distribution with probabilities `probs`, by inverse CDF on
+/// a uniform number with 24 random bits.
+pub fn sample_index(probs: &[f32], rng: &mut dyn RngCore) -> usize {
+    let u: f32 = (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32;
+    let mut acc = 0.0;
+    for (i, pi) in probs.iter().enumerate() {
+        acc += pi;
+        if u < acc {
+            return i;
+        }
+    }
+    probs.len().saturating_sub(1)
+}
+
+/// log softmax of one row of logits: l_a - log sum_b exp(l_b).
+pub fn log_softmax_row(logits: &[f32]) -> Vec<f32> {
+    let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let lse = m + logits.iter().map(|l| (l - m).exp()).sum::<f32>().ln();
+    logits.iter().map(|l| l - lse).collect()
+}
+
 /// Categorical over the last dimension of `logits`: P(a) = softmax(logits)_a.
 pub struct Categorical {
     pub logits: Tensor,
@@ -85,21 +106,7 @@ impl Categorical {
 impl Distribution for Categorical {
     fn sample(&self, rng: &mut dyn RngCore) -> Result<Tensor> {
         let probs = self.logp_all.exp()?.to_vec2::<f32>()?;
-        let acts: Vec<f32> = probs
-            .iter()
-            .map(|p| {
-                // Inverse-CDF sampling from one row of probabilities.
-                let u: f32 = (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32;
-                let mut acc = 0.0;
-                for (i, pi) in p.iter().enumerate() {
-                    acc += pi;
-                    if u < acc {
-                        return i as f32;
-                    }
-                }
-                (p.len() - 1) as f32
-            })
-            .collect();
+        let acts: Vec<f32> = probs.iter().map(|p| sample_index(p, rng) as f32).collect();
         let n = acts.len();
         Tensor::from_vec(acts, n, &Device::Cpu)
     }

@@ -21,7 +21,7 @@ use std::sync::Mutex;
 use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 use gemm::{gemm, Parallelism};
 
-use super::act::tanh_slice;
+use super::act::{bias_tanh_in_place, tanh_in_place};
 use super::Activation;
 
 /// Offsets of each layer's W and b in the flat parameter vector.
@@ -68,13 +68,10 @@ impl MlpOp {
     }
 }
 
-fn apply_act(act: Activation, z: &mut [f32]) {
+pub(crate) fn apply_act(act: Activation, z: &mut [f32]) {
     match act {
         Activation::Identity => {}
-        Activation::Tanh => {
-            let src = z.to_vec();
-            tanh_slice(&src, z);
-        }
+        Activation::Tanh => tanh_in_place(z),
         Activation::Relu => z.iter_mut().for_each(|v| *v = v.max(0.0)),
         Activation::LeakyRelu => z
             .iter_mut()
@@ -163,6 +160,67 @@ fn matmul(
     }
 }
 
+/// lhs [m, k] times rhs [k, n] (either given transposed) into a new vector: the product writes
+/// every element and reads none, so the vector needs no zeroing first.
+#[allow(clippy::too_many_arguments)]
+fn matmul_new(
+    lhs: &[f32],
+    lhs_t: bool,
+    rhs: &[f32],
+    rhs_t: bool,
+    m: usize,
+    n: usize,
+    k: usize,
+) -> Vec<f32> {
+    if m == 0 || n == 0 || k == 0 {
+        return vec![0f32; m * n];
+    }
+    assert!(lhs.len() >= m * k && rhs.len() >= k * n, "fused mlp: matrix sizes");
+    let mut dst: Vec<f32> = Vec::with_capacity(m * n);
+    let (lcs, lrs) = if lhs_t { (m as isize, 1) } else { (1, k as isize) };
+    let (rcs, rrs) = if rhs_t { (k as isize, 1) } else { (1, n as isize) };
+    // SAFETY: dst has room for m*n elements and, with read_dst = false, gemm writes each of
+    // them without reading any; lhs and rhs hold m*k and k*n elements with these strides.
+    unsafe {
+        gemm(
+            m,
+            n,
+            k,
+            dst.spare_capacity_mut().as_mut_ptr().cast::<f32>(),
+            1,
+            n as isize,
+            false,
+            lhs.as_ptr(),
+            lcs,
+            lrs,
+            rhs.as_ptr(),
+            rcs,
+            rrs,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            Parallelism::None,
+        );
+        dst.set_len(m * n);
+    }
+    dst
+}
+
+/// a = act(z + b) for z of shape [rows, b.len()].
+fn bias_act(act: Activation, z: &mut [f32], b: &[f32]) {
+    if act == Activation::Tanh {
+        return bias_tanh_in_place(z, b);
+    }
+    for row in z.chunks_exact_mut(b.len().max(1)) {
+        for (v, bi) in row.iter_mut().zip(b) {
+            *v += bi;
+        }
+    }
+    apply_act(act, z);
+}
+
 fn contiguous<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [f32]> {
     let CpuStorage::F32(v) = s else {
         candle_core::bail!("fused mlp: {what} must be f32")
@@ -207,24 +265,9 @@ impl CustomOp2 for MlpOp {
         for (j, (wo, bo)) in layer_offsets(&self.sizes).into_iter().enumerate() {
             let (fan_in, fan_out) = (self.sizes[j], self.sizes[j + 1]);
             let a_prev: &[f32] = if j == 0 { x } else { outputs[j - 1].as_slice() };
-            // z = a_prev W + b: start from b in every row, then accumulate the product.
-            let b = &p[bo..bo + fan_out];
-            let mut z: Vec<f32> = Vec::with_capacity(batch * fan_out);
-            for _ in 0..batch {
-                z.extend_from_slice(b);
-            }
-            matmul(
-                &mut z,
-                true,
-                a_prev,
-                false,
-                &p[wo..bo],
-                false,
-                batch,
-                fan_out,
-                fan_in,
-            );
-            apply_act(self.act_of(j), &mut z);
+            // z = a_prev W, then a = act(z + b) in one pass.
+            let mut z = matmul_new(a_prev, false, &p[wo..bo], false, batch, fan_out, fan_in);
+            bias_act(self.act_of(j), &mut z, &p[bo..bo + fan_out]);
             outputs.push(z);
         }
         let y = outputs.last().cloned().unwrap_or_default();
@@ -295,19 +338,7 @@ impl CustomOp2 for MlpOp {
                 break;
             }
             // dL/da_prev = d W^T.
-            let mut d_prev = vec![0f32; batch * fan_in];
-            matmul(
-                &mut d_prev,
-                false,
-                &d,
-                false,
-                &pv[wo..bo],
-                true,
-                batch,
-                fan_in,
-                fan_out,
-            );
-            d = d_prev;
+            d = matmul_new(&d, false, &pv[wo..bo], true, batch, fan_in, fan_out);
         }
         let dx = if need_dx { Some(Tensor::from_vec(d, x.shape(), x.device())?) } else { None };
         let dparams = if need_dp { Some(Tensor::from_vec(dp, params.shape(), params.device())?) } else { None };

@@ -115,6 +115,44 @@ impl Mlp {
         x.contiguous()?.apply_op2(&params, op)
     }
 
+    /// MLP(x) for one input row, without candle tensors or gradients: what acting in the
+    /// environment needs once per step. The same layers and activation kernels as `forward`
+    /// (sums may round differently in the last bit).
+    pub fn forward_one(&self, x: &[f32]) -> Result<Vec<f32>> {
+        if x.len() != self.sizes[0] {
+            candle_core::bail!(
+                "an MLP with input size {} got an observation of {} values",
+                self.sizes[0],
+                x.len()
+            );
+        }
+        let (storage, layout) = self.params.as_tensor().storage_and_layout();
+        let (candle_core::Storage::Cpu(candle_core::CpuStorage::F32(data)), Some((a, b))) =
+            (&*storage, layout.contiguous_offsets())
+        else {
+            drop(storage);
+            let row = Tensor::from_slice(x, (1, x.len()), &candle_core::Device::Cpu)?;
+            return self.forward(&row)?.flatten_all()?.to_vec1::<f32>();
+        };
+        let p = &data[a..b];
+        let offsets = super::fused::layer_offsets(&self.sizes);
+        let last = offsets.len() - 1;
+        let mut h = x.to_vec();
+        for (j, (wo, bo)) in offsets.into_iter().enumerate() {
+            let fan_out = self.sizes[j + 1];
+            let mut z = p[bo..bo + fan_out].to_vec();
+            layer_one(&mut z, &h, &p[wo..bo]);
+            let act = if j < last {
+                self.activation
+            } else {
+                self.output_activation
+            };
+            super::fused::apply_act(act, &mut z);
+            h = z;
+        }
+        Ok(h)
+    }
+
     /// The same function from candle's primitive ops.
     pub fn forward_unfused(&self, x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
@@ -142,6 +180,34 @@ impl Mlp {
     pub fn sizes(&self) -> Vec<usize> {
         self.sizes.clone()
     }
+}
+
+/// z += h W for one row h and W of shape [h.len(), z.len()] (row-major): z = b + sum_i h_i W[i, :],
+/// a row of W at a time, so the inner loop runs over contiguous memory. Compiled for AVX2 where
+/// the CPU has it (the same multiplies and adds in the same order, so the same result).
+fn layer_one(z: &mut [f32], h: &[f32], w: &[f32]) {
+    #[inline(always)]
+    fn rows(z: &mut [f32], h: &[f32], w: &[f32]) {
+        for (hi, w_row) in h.iter().zip(w.chunks_exact(z.len())) {
+            for (zj, wij) in z.iter_mut().zip(w_row) {
+                *zj += hi * wij;
+            }
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn rows_avx2(z: &mut [f32], h: &[f32], w: &[f32]) {
+        rows(z, h, w)
+    }
+    if z.is_empty() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports the feature the function is compiled for.
+        return unsafe { rows_avx2(z, h, w) };
+    }
+    rows(z, h, w)
 }
 
 /// x + b for x of shape [batch, n] and b of shape [n].
