@@ -48,8 +48,8 @@ fn ppo_inverted_pendulum_v5_through_the_bridge() {
     }
 }
 
+/// About 50 s on the reference machine (last measured: 507.9; Spinning Up's PyTorch TD3: 463).
 #[test]
-#[ignore = "minutes long: run with --ignored"]
 fn td3_half_cheetah_v5_through_the_bridge() {
     if !mujoco_or_skip() {
         return;

@@ -8,8 +8,10 @@ fn cartpole() -> anyhow::Result<Box<dyn spinup::env::Env>> {
 }
 
 #[test]
-#[ignore = "open: the issue's bar (>= 450 for seeds 0-2) is not met yet (seed 0: 335 last measured); run with --ignored"]
+#[ignore = "open: the issue's bar (>= 450 for each of seeds 0-2) is not met by seed 0 (431.6 last measured); run with --ignored"]
 fn ppo_cartpole_learns_for_seeds_0_1_2() {
+    // Every seed runs before the verdict, so a failure reports all three.
+    let mut failed = Vec::new();
     for seed in [0, 1, 2] {
         let cfg = PpoConfig {
             seed,
@@ -24,6 +26,9 @@ fn ppo_cartpole_learns_for_seeds_0_1_2() {
             t.elapsed().as_secs_f64(),
             run.column("AverageEpRet")
         );
-        assert!(last5 >= 450.0, "seed {seed}: last-5 mean {last5}");
+        if last5 < 450.0 {
+            failed.push(format!("seed {seed}: last-5 mean {last5:.1}"));
+        }
     }
+    assert!(failed.is_empty(), "below 450: {}", failed.join("; "));
 }

@@ -123,9 +123,9 @@ fn worker_epochs_shorter_than_an_episode_still_run() {
     assert!(run.column("LossV").iter().all(|x| x.is_finite()));
 }
 
-/// The bar with two workers: 20 epochs x 4000 steps, last-5 mean AverageEpRet >= 450.
+/// The bar with two workers: 20 epochs x 4000 steps, last-5 mean AverageEpRet >= 450
+/// (measured: 500.0, 480.2, 491.7; about 20 s for the three runs).
 #[test]
-#[ignore = "open: the one-worker PPO CartPole bar is not met yet either; run with --ignored"]
 fn ppo_cartpole_with_two_workers_learns_for_seeds_0_1_2() {
     let env = make("CartPole-v1");
     let mut failures = Vec::new();

@@ -87,7 +87,51 @@ pub(crate) fn apply_act(act: Activation, z: &mut [f32]) {
 }
 
 /// d <- d * f'(z), with f'(z) expressed through a = f(z).
+/// db += the column sums of d ([rows, db.len()]), compiled for AVX2 where the CPU has it (the
+/// same additions in the same order either way).
+fn column_sums(db: &mut [f32], d: &[f32]) {
+    #[inline(always)]
+    fn sums(db: &mut [f32], d: &[f32]) {
+        for row in d.chunks_exact(db.len()) {
+            for (s, g) in db.iter_mut().zip(row) {
+                *s += g;
+            }
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn sums_avx2(db: &mut [f32], d: &[f32]) {
+        sums(db, d)
+    }
+    if db.is_empty() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports the feature the function is compiled for.
+        return unsafe { sums_avx2(db, d) };
+    }
+    sums(db, d)
+}
+
+/// d *= act'(z), from the layer's output a = act(z); compiled for AVX2 where the CPU has it
+/// (element-wise, so the result is the same either way).
 fn mul_act_grad(act: Activation, a: &[f32], d: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn avx2(act: Activation, a: &[f32], d: &mut [f32]) {
+        mul_act_grad_portable(act, a, d)
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports the feature the function is compiled for.
+        return unsafe { avx2(act, a, d) };
+    }
+    mul_act_grad_portable(act, a, d)
+}
+
+#[inline(always)]
+fn mul_act_grad_portable(act: Activation, a: &[f32], d: &mut [f32]) {
     let zip = d.iter_mut().zip(a);
     match act {
         Activation::Identity => {}
@@ -327,12 +371,7 @@ impl CustomOp2 for MlpOp {
                     fan_out,
                     batch,
                 );
-                let db = &mut dp[bo..bo + fan_out];
-                for row in d.chunks_exact(fan_out) {
-                    for (s, g) in db.iter_mut().zip(row) {
-                        *s += g;
-                    }
-                }
+                column_sums(&mut dp[bo..bo + fan_out], &d);
             }
             if j == 0 && !need_dx {
                 break;
