@@ -1,6 +1,6 @@
 //! Learning checks for the off-policy algorithms on native Pendulum-v1: 5 epochs of 4000 steps,
 //! seed 0, otherwise Spinning Up's defaults (so the first 10000 steps, 2.5 epochs, act at random).
-//! Spinning Up's PyTorch versions reach about -134 (DDPG), -133 (TD3) and -134 (SAC) here.
+//! Spinning Up's PyTorch versions reach about -134 (DDPG), -134 (TD3) and -133 (SAC) here.
 
 use spinup::algos::ddpg::{ddpg, DdpgConfig};
 use spinup::algos::sac::{sac, SacConfig};

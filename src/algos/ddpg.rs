@@ -936,7 +936,12 @@ mod tests {
             .vars()
             .iter()
             .all(|v| grads.get(v.as_tensor()).is_some()));
-        assert!(ac.q.params.vars().iter().all(|v| grads.get(v.as_tensor()).is_none()));
+        assert!(ac
+            .q
+            .params
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_none()));
     }
 
     #[test]

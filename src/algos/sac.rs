@@ -1049,7 +1049,11 @@ mod tests {
             .iter()
             .all(|v| grads.get(v.as_tensor()).is_some()));
         // The Q-functions are frozen.
-        assert!(ac.q_params().vars().iter().all(|v| grads.get(v.as_tensor()).is_none()));
+        assert!(ac
+            .q_params()
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_none()));
     }
 
     #[test]

@@ -982,8 +982,17 @@ mod tests {
         let loss_pi = compute_loss_pi(&ac, &batch).unwrap();
         let grads = loss_pi.backward().unwrap();
         // Only the policy gets gradients: Q1 is frozen, Q2 unused.
-        assert!(ac.pi.params.vars().iter().all(|v| grads.get(v.as_tensor()).is_some()));
-        assert!(ac.q_params().vars().iter().all(|v| grads.get(v.as_tensor()).is_none()));
+        assert!(ac
+            .pi
+            .params
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_some()));
+        assert!(ac
+            .q_params()
+            .vars()
+            .iter()
+            .all(|v| grads.get(v.as_tensor()).is_none()));
         let loss = loss_pi.to_scalar::<f32>().unwrap() as f64;
         let want = -o
             .iter()
@@ -1291,7 +1300,10 @@ mod speed {
                 ac.act(&[0.1, 0.2, 0.3]).unwrap();
             });
         }
-        let reps = match std::env::var("TD3_LOOP_ONLY").ok().and_then(|v| v.parse().ok()) {
+        let reps = match std::env::var("TD3_LOOP_ONLY")
+            .ok()
+            .and_then(|v| v.parse().ok())
+        {
             Some(n) => n,
             None if loop_only => 2000,
             None => reps,

@@ -30,8 +30,8 @@ use rand::Rng;
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, save_model, to_action,
-    worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
+    check_obs_space, discount_cumsum, epoch_rng, launch, save_model, to_action, worker_seed,
+    AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
 use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpActorCritic, MlpCritic};
 
@@ -701,9 +701,9 @@ mod tests {
             panic!("categorical expected")
         };
         let p = logp_all.exp().unwrap().to_vec2::<f32>().unwrap();
-        for s in 0..5 {
+        for (s, p_s) in p.iter().enumerate().take(5) {
             let o = obs.narrow(0, s, 1).unwrap();
-            for a in 0..3 {
+            for (a, &p_sa) in p_s.iter().enumerate().take(3) {
                 let lp = pi
                     .distribution(&o)
                     .unwrap()
@@ -715,8 +715,7 @@ mod tests {
                     .unwrap();
                 for i in 0..n {
                     for j in 0..n {
-                        fisher[i * n + j] +=
-                            p[s][a] as f64 * score[i] as f64 * score[j] as f64 / 5.0;
+                        fisher[i * n + j] += p_sa as f64 * score[i] as f64 * score[j] as f64 / 5.0;
                     }
                 }
             }

@@ -20,8 +20,8 @@ use rand::Rng;
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, save_model, to_action,
-    worker_seed, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
+    check_obs_space, discount_cumsum, epoch_rng, launch, save_model, to_action, worker_seed,
+    AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
 use crate::nn::{self, Activation, Actor, Adam, MlpActorCritic, MlpCritic};
 

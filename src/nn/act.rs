@@ -305,7 +305,15 @@ fn tanh16(x: std::arch::x86_64::__m512) -> std::arch::x86_64::__m512 {
     );
     let r = _mm512_fmsub_ps(n, _mm512_set1_ps(LN2), y);
     let mut q = _mm512_set1_ps(1.0 / 5040.0);
-    for c in [1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
+    for c in [
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ] {
         q = _mm512_fmadd_ps(q, r, _mm512_set1_ps(c));
     }
     let scale = _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_sub_epi32(
@@ -360,7 +368,15 @@ fn tanh8(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
     );
     let r = _mm256_fmsub_ps(n, _mm256_set1_ps(LN2), y); // n ln2 - y
     let mut q = _mm256_set1_ps(1.0 / 5040.0);
-    for c in [1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
+    for c in [
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ] {
         q = _mm256_fmadd_ps(q, r, _mm256_set1_ps(c));
     }
     let scale = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(_mm256_sub_epi32(
@@ -370,7 +386,11 @@ fn tanh8(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
     let e = _mm256_mul_ps(q, scale);
     let big = _mm256_div_ps(_mm256_sub_ps(one, e), _mm256_add_ps(one, e));
 
-    let t = _mm256_blendv_ps(big, poly, _mm256_cmp_ps::<_CMP_LT_OQ>(ax, _mm256_set1_ps(0.3)));
+    let t = _mm256_blendv_ps(
+        big,
+        poly,
+        _mm256_cmp_ps::<_CMP_LT_OQ>(ax, _mm256_set1_ps(0.3)),
+    );
     let signed = _mm256_or_ps(t, _mm256_and_ps(x, sign_bit));
     // NaN stays NaN.
     _mm256_blendv_ps(signed, x, _mm256_cmp_ps::<_CMP_UNORD_Q>(x, x))
@@ -380,7 +400,7 @@ fn tanh8(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
 #[inline(always)]
 fn tanh_portable(x: f32) -> f32 {
     let ax = x.abs().min(20.0); // tanh(20) is 1 in f32
-    // Taylor series of tanh around 0: x - x^3/3 + 2x^5/15 - 17x^7/315 + 62x^9/2835 - 1382x^11/155925
+                                // Taylor series of tanh around 0: x - x^3/3 + 2x^5/15 - 17x^7/315 + 62x^9/2835 - 1382x^11/155925
     let x2 = ax * ax;
     let poly = ax
         * (1.0
@@ -465,7 +485,8 @@ mod tests {
         assert_eq!(single[0], whole[5]);
         // The AVX2 and AVX-512 paths agree to 2 ulp.
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             let mut avx2 = xs.clone();
             avx2.extend([f32::NAN, -0.0, 1e-30, 25.0, -0.3, 0.3]);
             let mut any = avx2.clone();
@@ -488,7 +509,9 @@ mod tests {
     fn bias_and_tanh_in_one_pass() {
         for n in [1usize, 5, 16, 37, 64] {
             let rows = 7;
-            let z: Vec<f32> = (0..rows * n).map(|i| ((i * 13 % 29) as f32 - 14.0) * 0.11).collect();
+            let z: Vec<f32> = (0..rows * n)
+                .map(|i| ((i * 13 % 29) as f32 - 14.0) * 0.11)
+                .collect();
             let b: Vec<f32> = (0..n).map(|j| (j as f32 - 2.0) * 0.07).collect();
             let mut fused = z.clone();
             bias_tanh_in_place(&mut fused, &b);

@@ -219,10 +219,21 @@ fn matmul_new(
     if m == 0 || n == 0 || k == 0 {
         return vec![0f32; m * n];
     }
-    assert!(lhs.len() >= m * k && rhs.len() >= k * n, "fused mlp: matrix sizes");
+    assert!(
+        lhs.len() >= m * k && rhs.len() >= k * n,
+        "fused mlp: matrix sizes"
+    );
     let mut dst: Vec<f32> = Vec::with_capacity(m * n);
-    let (lcs, lrs) = if lhs_t { (m as isize, 1) } else { (1, k as isize) };
-    let (rcs, rrs) = if rhs_t { (k as isize, 1) } else { (1, n as isize) };
+    let (lcs, lrs) = if lhs_t {
+        (m as isize, 1)
+    } else {
+        (1, k as isize)
+    };
+    let (rcs, rrs) = if rhs_t {
+        (k as isize, 1)
+    } else {
+        (1, n as isize)
+    };
     // SAFETY: dst has room for m*n elements and, with read_dst = false, gemm writes each of
     // them without reading any; lhs and rhs hold m*k and k*n elements with these strides.
     unsafe {
@@ -340,7 +351,10 @@ impl CustomOp2 for MlpOp {
         let (candle_core::Storage::Cpu(xs), candle_core::Storage::Cpu(ps)) = (&*xs, &*ps) else {
             candle_core::bail!("fused mlp: tensors must be on the CPU")
         };
-        let (xv, pv) = (contiguous(xs, xl, "input")?, contiguous(ps, pl, "parameters")?);
+        let (xv, pv) = (
+            contiguous(xs, xl, "input")?,
+            contiguous(ps, pl, "parameters")?,
+        );
         let mut d = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let batch = x.dims()[0];
         let offsets = layer_offsets(&self.sizes);
@@ -379,8 +393,16 @@ impl CustomOp2 for MlpOp {
             // dL/da_prev = d W^T.
             d = matmul_new(&d, false, &pv[wo..bo], true, batch, fan_in, fan_out);
         }
-        let dx = if need_dx { Some(Tensor::from_vec(d, x.shape(), x.device())?) } else { None };
-        let dparams = if need_dp { Some(Tensor::from_vec(dp, params.shape(), params.device())?) } else { None };
+        let dx = if need_dx {
+            Some(Tensor::from_vec(d, x.shape(), x.device())?)
+        } else {
+            None
+        };
+        let dparams = if need_dp {
+            Some(Tensor::from_vec(dp, params.shape(), params.device())?)
+        } else {
+            None
+        };
         Ok((dx, dparams))
     }
 }
@@ -474,20 +496,49 @@ mod tests {
     #[test]
     fn frozen_forward_gives_input_gradients_only() {
         let mut ps = ParamSet::new();
-        let mlp = Mlp::new(&mut ps, "m", &[3, 5, 2], Activation::Relu, Activation::Tanh, &mut seeded_rng(2)).unwrap();
+        let mlp = Mlp::new(
+            &mut ps,
+            "m",
+            &[3, 5, 2],
+            Activation::Relu,
+            Activation::Tanh,
+            &mut seeded_rng(2),
+        )
+        .unwrap();
         let xv: Vec<f32> = (0..12).map(|i| ((i * 5 % 7) as f32 - 3.0) / 2.0).collect();
-        let x = Var::from_tensor(&Tensor::from_vec(xv.clone(), (4, 3), &Device::Cpu).unwrap()).unwrap();
+        let x =
+            Var::from_tensor(&Tensor::from_vec(xv.clone(), (4, 3), &Device::Cpu).unwrap()).unwrap();
         let live = mlp.forward(x.as_tensor()).unwrap().sum_all().unwrap();
-        let frozen = mlp.forward_frozen(x.as_tensor()).unwrap().sum_all().unwrap();
-        assert_eq!(live.to_scalar::<f32>().unwrap(), frozen.to_scalar::<f32>().unwrap());
+        let frozen = mlp
+            .forward_frozen(x.as_tensor())
+            .unwrap()
+            .sum_all()
+            .unwrap();
+        assert_eq!(
+            live.to_scalar::<f32>().unwrap(),
+            frozen.to_scalar::<f32>().unwrap()
+        );
         let (gl, gf) = (live.backward().unwrap(), frozen.backward().unwrap());
-        let dx = |g: &candle_core::backprop::GradStore| g.get(x.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let dx = |g: &candle_core::backprop::GradStore| {
+            g.get(x.as_tensor())
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap()
+        };
         assert_eq!(dx(&gl), dx(&gf));
         assert!(gl.get(mlp.params.as_tensor()).is_some());
         assert!(gf.get(mlp.params.as_tensor()).is_none());
         // A constant input gets no gradient; the parameters still do.
         let data = Tensor::from_vec(xv, (4, 3), &Device::Cpu).unwrap();
-        let g = mlp.forward(&data).unwrap().sum_all().unwrap().backward().unwrap();
+        let g = mlp
+            .forward(&data)
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .backward()
+            .unwrap();
         assert!(g.get(&data).is_none());
         assert_eq!(ps.flat_grad(&g).unwrap(), ps.flat_grad(&gl).unwrap());
     }

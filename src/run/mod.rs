@@ -287,7 +287,10 @@ pub fn check_resume_command(
             .map(|(_, hv)| hv)
             .unwrap_or(Json::Null);
         if !algos::checkpoint::same_value(&had, &given) {
-            let (had, given) = (algos::checkpoint::show(&had), algos::checkpoint::show(&given));
+            let (had, given) = (
+                algos::checkpoint::show(&had),
+                algos::checkpoint::show(&given),
+            );
             diffs.push(format!(
                 "--{k}: the run has {had}, this command gives {given}"
             ));
@@ -424,7 +427,9 @@ pub fn run_command(cmd: &RunCommand) -> Result<()> {
 /// `config` read into the algorithm's config type and written back (as config.json has it).
 fn typed(algo: &str, config: &Json) -> Option<Json> {
     fn through<T: serde::de::DeserializeOwned + serde::Serialize>(c: &Json) -> Option<Json> {
-        serde_json::from_value::<T>(c.clone()).ok().and_then(|t| serde_json::to_value(t).ok())
+        serde_json::from_value::<T>(c.clone())
+            .ok()
+            .and_then(|t| serde_json::to_value(t).ok())
     }
     match algo {
         "vpg" => through::<algos::vpg::VpgConfig>(config),
@@ -917,37 +922,37 @@ pub fn execute_with(runs: Vec<PlannedRun>, parallel: usize, cpu: usize) -> Resul
         for _ in 0..parallel {
             let queue = Arc::clone(&queue);
             let errors = Arc::clone(&errors);
-            s.spawn(move || loop {
-                let Some(r) = queue.lock().ok().and_then(|mut q| q.pop_front()) else {
-                    break;
-                };
-                let tag = format!("{} s{}", r.exp_name, r.seed);
-                println!("started {tag} -> {}", r.output_dir.display());
-                let t = tag.clone();
-                let hook: crate::logx::RowHook = Box::new(move |row| {
-                    let get = |k: &str| {
-                        row.iter()
-                            .find(|(n, _)| n == k)
-                            .map(|(_, v)| *v)
-                            .unwrap_or(f64::NAN)
+            // The queue's lock is released inside `and_then`, before the run starts.
+            s.spawn(move || {
+                while let Some(r) = queue.lock().ok().and_then(|mut q| q.pop_front()) {
+                    let tag = format!("{} s{}", r.exp_name, r.seed);
+                    println!("started {tag} -> {}", r.output_dir.display());
+                    let t = tag.clone();
+                    let hook: crate::logx::RowHook = Box::new(move |row| {
+                        let get = |k: &str| {
+                            row.iter()
+                                .find(|(n, _)| n == k)
+                                .map(|(_, v)| *v)
+                                .unwrap_or(f64::NAN)
+                        };
+                        let perf = if row.iter().any(|(n, _)| n == "AverageTestEpRet") {
+                            get("AverageTestEpRet")
+                        } else {
+                            get("AverageEpRet")
+                        };
+                        println!("[{t}] epoch {} performance {:.2}", get("Epoch"), perf);
+                    });
+                    let opts = RunOptions {
+                        output_dir: Some(r.output_dir.clone()),
+                        exp_name: r.exp_name.clone(),
+                        verbose: false,
+                        hooks: vec![hook],
+                        ..Default::default()
                     };
-                    let perf = if row.iter().any(|(n, _)| n == "AverageTestEpRet") {
-                        get("AverageTestEpRet")
-                    } else {
-                        get("AverageEpRet")
-                    };
-                    println!("[{t}] epoch {} performance {:.2}", get("Epoch"), perf);
-                });
-                let opts = RunOptions {
-                    output_dir: Some(r.output_dir.clone()),
-                    exp_name: r.exp_name.clone(),
-                    verbose: false,
-                    hooks: vec![hook],
-                    ..Default::default()
-                };
-                if let Err(e) = run_one(&r.algo, &r.env_name, &r.config, opts) {
-                    if let Ok(mut errs) = errors.lock() {
-                        errs.push(format!("{tag}: {e:#}"));
+                    if let Err(e) = run_one(&r.algo, &r.env_name, &r.config, opts) {
+                        if let Ok(mut errs) = errors.lock() {
+                            errs.push(format!("{tag}: {e:#}"));
+                        }
                     }
                 }
             });
@@ -1021,17 +1026,37 @@ mod tests {
 
     #[test]
     fn cpu_and_resume_flags() {
-        let cmd = parse_run_args(&words("ppo --env CartPole-v1 --cpu 2 --resume data/x/x_s0")).unwrap();
-        assert_eq!((cmd.cpu, cmd.cpu_given, cmd.resume.clone()), (2, true, Some(PathBuf::from("data/x/x_s0"))));
-        assert_eq!(plan(&parse_run_args(&words("vpg --env CartPole-v1 --cpu 2")).unwrap()).unwrap().len(), 1);
+        let cmd =
+            parse_run_args(&words("ppo --env CartPole-v1 --cpu 2 --resume data/x/x_s0")).unwrap();
+        assert_eq!(
+            (cmd.cpu, cmd.cpu_given, cmd.resume.clone()),
+            (2, true, Some(PathBuf::from("data/x/x_s0")))
+        );
+        assert_eq!(
+            plan(&parse_run_args(&words("vpg --env CartPole-v1 --cpu 2")).unwrap())
+                .unwrap()
+                .len(),
+            1
+        );
         for (args, needle) in [
-            ("td3 --env Pendulum-v1 --cpu 2", "off-policy and runs in one process"),
+            (
+                "td3 --env Pendulum-v1 --cpu 2",
+                "off-policy and runs in one process",
+            ),
             ("simple_pg --env CartPole-v1 --cpu 2", "runs in one process"),
-            ("ppo --env CartPole-v1 --cpu 4 --steps_per_epoch 3", "fewer than the 4 workers"),
+            (
+                "ppo --env CartPole-v1 --cpu 4 --steps_per_epoch 3",
+                "fewer than the 4 workers",
+            ),
             ("ppo --env CartPole-v1 --cpu 2 --parallel 2", "choose one"),
         ] {
-            let err = parse_run_args(&words(args)).and_then(|c| plan(&c)).unwrap_err();
-            assert!(err.downcast_ref::<UsageError>().is_some() && err.to_string().contains(needle), "{args}: {err}");
+            let err = parse_run_args(&words(args))
+                .and_then(|c| plan(&c))
+                .unwrap_err();
+            assert!(
+                err.downcast_ref::<UsageError>().is_some() && err.to_string().contains(needle),
+                "{args}: {err}"
+            );
         }
     }
 
