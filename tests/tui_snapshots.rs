@@ -1211,3 +1211,80 @@ fn random_keys_on_the_new_screens_never_panic() {
         }
     }
 }
+
+/// The Past runs tab's Resume action (`R`) continues an interrupted run from its checkpoint in
+/// the background, with the finished epochs kept on its chart; a finished run is refused.
+#[test]
+fn past_runs_resume_an_interrupted_run() {
+    use spinup::algos::ppo::{ppo, PpoConfig};
+    use spinup::algos::RunOptions;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+
+    let (_dir, mut app) = lab_app(Theme::plain());
+    let run_dir = app.lab.data_dir.join("cut").join("cut_s0");
+    let cfg = PpoConfig {
+        epochs: 4,
+        steps_per_epoch: 300,
+        train_pi_iters: 5,
+        train_v_iters: 5,
+        ..Default::default()
+    };
+    // Interrupt the run after its second epoch, as the TUI's stop or a kill would.
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    let mut seen = 0;
+    let opts = RunOptions {
+        output_dir: Some(run_dir.clone()),
+        exp_name: "cut".into(),
+        verbose: false,
+        stop: Some(stop),
+        hooks: vec![Box::new(move |_row: &[(String, f64)]| {
+            seen += 1;
+            if seen == 2 {
+                flag.store(true, Ordering::Relaxed);
+            }
+        })],
+    };
+    let env = || -> anyhow::Result<Box<dyn spinup::env::Env>> {
+        Ok(spinup::env::make("CartPole-v1")?)
+    };
+    let first = ppo(&env, &cfg, opts).expect("the first part of the run");
+    assert_eq!(first.rows.len(), 2);
+
+    app.apply(Action::OpenExperiments(ExpView::Past));
+    key(&mut app, KeyCode::Down); // from the group to its run
+    key(&mut app, KeyCode::Char('R'));
+    assert!(
+        app.status()
+            .is_some_and(|m| m.contains("Resuming cut from epoch 2 of 4")),
+        "{:?}",
+        app.status()
+    );
+    let t = std::time::Instant::now();
+    while app.lab.is_active() && t.elapsed().as_secs() < 120 {
+        app.lab.poll();
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    app.lab.poll();
+    let exp = app.lab.experiments.last().expect("the resumed run's experiment");
+    assert_eq!(exp.runs[0].status, RunStatus::Done);
+    assert_eq!(exp.runs[0].rows.len(), 4, "the chart has all four epochs");
+    let text = std::fs::read_to_string(run_dir.join("progress.txt")).expect("progress.txt");
+    assert_eq!(text.lines().count(), 1 + 4, "{text}");
+    let s = screen(&mut app, 100, 30);
+    assert!(contains(&s, "cut (resumed)"), "{}", s.join("\n"));
+
+    // Now it is finished: resuming it again is refused with the reason.
+    app.apply(Action::OpenExperiments(ExpView::Past));
+    key(&mut app, KeyCode::Char('r'));
+    key(&mut app, KeyCode::Home);
+    key(&mut app, KeyCode::Down);
+    key(&mut app, KeyCode::Char('R'));
+    assert!(
+        app.status()
+            .is_some_and(|m| m.contains("finished all its 4 epochs")),
+        "{:?}",
+        app.status()
+    );
+}

@@ -63,6 +63,10 @@ pub const KEYS: &[(&str, &str)] = &[
         "c  r  p",
         "clear the selection / look again / save the comparison PNG",
     ),
+    (
+        "R",
+        "resume the run under the cursor if it was interrupted (from its last checkpoint)",
+    ),
 ];
 
 const FOOTER_NEW: &[(&str, &str)] = &[
@@ -89,6 +93,7 @@ const FOOTER_PAST: &[(&str, &str)] = &[
     ("Space", "select"),
     ("Enter", "zoom"),
     ("r", "rescan"),
+    ("R", "resume"),
     ("p", "save PNG"),
     ("q", "back"),
 ];
@@ -750,9 +755,61 @@ fn past_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
             ));
         }
         KeyCode::Char('p') => return save_comparison(&e.history, &ctx.lab.data_dir),
+        KeyCode::Char('R') => return resume_past(e, ctx),
         _ => {}
     }
     Action::None
+}
+
+/// The Resume action: continue the interrupted run under the cursor from its checkpoint, as
+/// `spinup-tutor run ... --resume DIR` would, and show it in the Runs tab.
+fn resume_past(e: &mut Experiments, ctx: &mut Ctx<'_>) -> Action {
+    let Some(history::Row::Run(i)) = e.history.rows().get(e.history.cursor).cloned() else {
+        return Action::Status("Put the cursor on a run (not a group) to resume it".to_string());
+    };
+    let past = e.history.runs[i].clone();
+    let busy = ctx
+        .lab
+        .experiments
+        .iter()
+        .flat_map(|x| &x.runs)
+        .any(|r| r.is_active() && r.output_dir == past.dir);
+    if busy {
+        return Action::Status(format!("{} is running already", past.exp_name));
+    }
+    let info = match crate::run::resume_info(&past.dir) {
+        Ok(info) => info,
+        Err(err) => return Action::Status(format!("Cannot resume: {}", first_line(&format!("{err:#}")))),
+    };
+    if info.finished() {
+        return Action::Status(format!(
+            "{} finished all its {} epochs: nothing to resume",
+            info.exp_name, info.epochs
+        ));
+    }
+    // The chart keeps the epochs already done.
+    let p = &past.progress;
+    let rows: Vec<super::jobs::Row> = p
+        .rows
+        .iter()
+        .take(info.epochs_done)
+        .map(|r| p.columns.iter().cloned().zip(r.iter().copied()).collect())
+        .collect();
+    let command = format!(
+        "spinup-tutor run {} --resume {}",
+        info.algo,
+        quote_words(&[past.dir.display().to_string()])
+    );
+    let status = format!(
+        "Resuming {} from epoch {} of {}",
+        info.exp_name, info.epochs_done, info.epochs
+    );
+    let title = format!("{} (resumed)", info.exp_name);
+    let exp = Experiment::new(title, vec![command], vec![RunState::resuming(info, rows)]);
+    e.selected = ctx.lab.launch(exp);
+    e.seed_view = None;
+    e.tab = Tab::Runs;
+    Action::Status(status)
 }
 
 /// Write the comparison chart into the data directory.

@@ -76,9 +76,31 @@ pub struct RunState {
     pub rows: Vec<Row>,
     pub stop: Arc<AtomicBool>,
     pub started: Option<Instant>,
+    /// Continue the interrupted run in `output_dir` from its checkpoint instead of starting it.
+    pub resume: bool,
 }
 
 impl RunState {
+    /// The interrupted run that `info` describes, to be continued from its checkpoint; `rows`
+    /// are the epochs it had finished (they stay on the chart).
+    pub fn resuming(info: crate::run::ResumeInfo, rows: Vec<Row>) -> RunState {
+        let seed = info.config.get("seed").and_then(Json::as_u64).unwrap_or(0);
+        RunState {
+            algo: info.algo,
+            env_name: info.env_name,
+            exp_name: info.exp_name,
+            seed,
+            config: info.config,
+            output_dir: info.dir,
+            epochs: info.epochs,
+            status: RunStatus::Queued,
+            rows,
+            stop: Arc::new(AtomicBool::new(false)),
+            started: None,
+            resume: true,
+        }
+    }
+
     pub fn from_planned(r: PlannedRun) -> RunState {
         let epochs = r.config.get("epochs").and_then(Json::as_u64).unwrap_or(0) as usize;
         RunState {
@@ -93,6 +115,7 @@ impl RunState {
             rows: Vec::new(),
             stop: Arc::new(AtomicBool::new(false)),
             started: None,
+            resume: false,
         }
     }
 
@@ -584,11 +607,13 @@ fn start_run(tx: Sender<Msg>, exp: usize, run: usize, r: &mut RunState) {
         hooks: vec![hook],
     };
     let (algo, env_name, config) = (r.algo.clone(), r.env_name.clone(), r.config.clone());
+    let resume = r.resume.then(|| r.output_dir.clone());
     let spawned = std::thread::Builder::new()
         .name(format!("{WORKER_PREFIX}-{exp}-{run}"))
         .spawn(move || {
-            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                crate::run::run_one(&algo, &env_name, &config, opts)
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match &resume {
+                Some(dir) => crate::run::resume(dir, opts),
+                None => crate::run::run_one(&algo, &env_name, &config, opts),
             }));
             let result = match outcome {
                 Ok(Ok(_)) => Ok(()),
