@@ -92,7 +92,6 @@ const FOOTER_PAST: &[(&str, &str)] = &[
     ("↑↓", "move"),
     ("Space", "select"),
     ("Enter", "zoom"),
-    ("r", "rescan"),
     ("R", "resume"),
     ("p", "save PNG"),
     ("q", "back"),
