@@ -1246,9 +1246,8 @@ fn past_runs_resume_an_interrupted_run() {
             }
         })],
     };
-    let env = || -> anyhow::Result<Box<dyn spinup::env::Env>> {
-        Ok(spinup::env::make("CartPole-v1")?)
-    };
+    let env =
+        || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("CartPole-v1")?) };
     let first = ppo(&env, &cfg, opts).expect("the first part of the run");
     assert_eq!(first.rows.len(), 2);
 
@@ -1267,7 +1266,11 @@ fn past_runs_resume_an_interrupted_run() {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     app.lab.poll();
-    let exp = app.lab.experiments.last().expect("the resumed run's experiment");
+    let exp = app
+        .lab
+        .experiments
+        .last()
+        .expect("the resumed run's experiment");
     assert_eq!(exp.runs[0].status, RunStatus::Done);
     assert_eq!(exp.runs[0].rows.len(), 4, "the chart has all four epochs");
     let text = std::fs::read_to_string(run_dir.join("progress.txt")).expect("progress.txt");

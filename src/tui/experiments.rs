@@ -778,7 +778,12 @@ fn resume_past(e: &mut Experiments, ctx: &mut Ctx<'_>) -> Action {
     }
     let info = match crate::run::resume_info(&past.dir) {
         Ok(info) => info,
-        Err(err) => return Action::Status(format!("Cannot resume: {}", first_line(&format!("{err:#}")))),
+        Err(err) => {
+            return Action::Status(format!(
+                "Cannot resume: {}",
+                first_line(&format!("{err:#}"))
+            ))
+        }
     };
     if info.finished() {
         return Action::Status(format!(

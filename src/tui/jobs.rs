@@ -611,10 +611,11 @@ fn start_run(tx: Sender<Msg>, exp: usize, run: usize, r: &mut RunState) {
     let spawned = std::thread::Builder::new()
         .name(format!("{WORKER_PREFIX}-{exp}-{run}"))
         .spawn(move || {
-            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match &resume {
-                Some(dir) => crate::run::resume(dir, opts),
-                None => crate::run::run_one(&algo, &env_name, &config, opts),
-            }));
+            let outcome =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match &resume {
+                    Some(dir) => crate::run::resume(dir, opts),
+                    None => crate::run::run_one(&algo, &env_name, &config, opts),
+                }));
             let result = match outcome {
                 Ok(Ok(_)) => Ok(()),
                 Ok(Err(e)) => Err(format!("{e:#}")),
