@@ -8,9 +8,10 @@
 use candle_core::{Device, Result, Tensor, D};
 use rand::RngCore;
 
-use super::distributions::{log_softmax_row, sample_index, standard_normal, LOG_2PI};
+use super::distributions::{log_softmax_row, sample_index, LOG_2PI};
 use super::{Activation, Categorical, DiagGaussian, Distribution, Mlp, ParamSet, SquashedGaussian};
 use crate::env::Space;
+use rand_distr::{Distribution as _, StandardNormal};
 
 /// A stochastic policy: observations in, distribution over actions out.
 pub trait Actor: Send {
@@ -122,12 +123,13 @@ impl Actor for MlpGaussianActor {
     fn sample_one(&self, obs: &[f32], rng: &mut dyn RngCore) -> Result<(Vec<f32>, f32)> {
         let mu = self.mu_net.forward_one(obs)?;
         let log_std = self.log_std.as_tensor().to_vec1::<f32>()?;
-        let z = standard_normal(&[mu.len()], rng)?.to_vec1::<f32>()?;
         let mut a = Vec::with_capacity(mu.len());
         let mut logp = -0.5 * mu.len() as f32 * LOG_2PI as f32;
-        for ((m, ls), zi) in mu.iter().zip(&log_std).zip(&z) {
-            let ai = m + zi * ls.exp();
-            let zs = (ai - m) / ls.exp();
+        for (m, ls) in mu.iter().zip(&log_std) {
+            let z: f32 = StandardNormal.sample(&mut *rng);
+            let std = ls.exp();
+            let ai = m + z * std;
+            let zs = (ai - m) / std;
             logp += -0.5 * zs * zs - ls;
             a.push(ai);
         }
