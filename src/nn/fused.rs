@@ -166,42 +166,9 @@ fn matmul(
         }
         return;
     }
-    // Strides (column, row) of lhs as an [m, k] matrix and rhs as a [k, n] matrix.
-    let (lcs, lrs) = if lhs_t {
-        (m as isize, 1)
-    } else {
-        (1, k as isize)
-    };
-    let (rcs, rrs) = if rhs_t {
-        (k as isize, 1)
-    } else {
-        (1, n as isize)
-    };
-    debug_assert!(dst.len() >= m * n && lhs.len() >= m * k && rhs.len() >= k * n);
-    // SAFETY: the slices hold at least m*n, m*k and k*n elements laid out with these strides.
-    unsafe {
-        gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            acc,
-            lhs.as_ptr(),
-            lcs,
-            lrs,
-            rhs.as_ptr(),
-            rcs,
-            rrs,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            Parallelism::None,
-        )
-    }
+    assert!(dst.len() >= m * n, "fused mlp: matrix sizes");
+    // SAFETY: dst holds m*n elements (checked above; gemm_into checks lhs and rhs).
+    unsafe { gemm_into(dst.as_mut_ptr(), acc, lhs, lhs_t, rhs, rhs_t, m, n, k) }
 }
 
 /// lhs [m, k] times rhs [k, n] (either given transposed) into a new vector: the product writes
@@ -219,11 +186,48 @@ fn matmul_new(
     if m == 0 || n == 0 || k == 0 {
         return vec![0f32; m * n];
     }
+    let mut dst: Vec<f32> = Vec::with_capacity(m * n);
+    // SAFETY: dst has room for m*n elements and, with read_dst = false, gemm writes each of
+    // them without reading any, so all m*n are initialised before `set_len`.
+    unsafe {
+        gemm_into(
+            dst.spare_capacity_mut().as_mut_ptr().cast::<f32>(),
+            false,
+            lhs,
+            lhs_t,
+            rhs,
+            rhs_t,
+            m,
+            n,
+            k,
+        );
+        dst.set_len(m * n);
+    }
+    dst
+}
+
+/// The one call into gemm: dst (row-major [m, n], written through `dst`) = (read_dst ? dst : 0)
+/// + lhs * rhs, with lhs an [m, k] and rhs a [k, n] matrix, each row-major or given transposed.
+///
+/// # Safety
+/// `dst` must be valid for m*n writes (and reads when `read_dst`); m, n, k > 0.
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_into(
+    dst: *mut f32,
+    read_dst: bool,
+    lhs: &[f32],
+    lhs_t: bool,
+    rhs: &[f32],
+    rhs_t: bool,
+    m: usize,
+    n: usize,
+    k: usize,
+) {
     assert!(
         lhs.len() >= m * k && rhs.len() >= k * n,
         "fused mlp: matrix sizes"
     );
-    let mut dst: Vec<f32> = Vec::with_capacity(m * n);
+    // Strides (column, row) of lhs as an [m, k] matrix and rhs as a [k, n] matrix.
     let (lcs, lrs) = if lhs_t {
         (m as isize, 1)
     } else {
@@ -234,33 +238,31 @@ fn matmul_new(
     } else {
         (1, n as isize)
     };
-    // SAFETY: dst has room for m*n elements and, with read_dst = false, gemm writes each of
-    // them without reading any; lhs and rhs hold m*k and k*n elements with these strides.
+    // SAFETY: the caller vouches for dst; lhs and rhs hold m*k and k*n elements with these
+    // strides (checked above).
     unsafe {
         gemm(
             m,
             n,
             k,
-            dst.spare_capacity_mut().as_mut_ptr().cast::<f32>(),
+            dst,
             1,
             n as isize,
-            false,
+            read_dst,
             lhs.as_ptr(),
             lcs,
             lrs,
             rhs.as_ptr(),
             rcs,
             rrs,
-            0.0,
+            if read_dst { 1.0 } else { 0.0 },
             1.0,
             false,
             false,
             false,
             Parallelism::None,
-        );
-        dst.set_len(m * n);
+        )
     }
-    dst
 }
 
 /// a = act(z + b) for z of shape [rows, b.len()].
