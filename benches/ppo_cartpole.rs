@@ -6,6 +6,8 @@
 
 use std::time::Instant;
 
+mod common;
+
 use spinup::algos::ppo::{ppo, PpoConfig};
 use spinup::algos::RunOptions;
 
@@ -19,6 +21,7 @@ fn main() {
         epochs: 20,
         ..Default::default()
     };
+    let probe_before = common::probe_text();
     let t = Instant::now();
     let run = match ppo(&env_fn, &cfg, RunOptions::quiet(None, "bench")) {
         Ok(r) => r,
@@ -36,5 +39,9 @@ fn main() {
         SPINNING_UP_SECONDS.1,
         secs / SPINNING_UP_SECONDS.1,
         secs / SPINNING_UP_SECONDS.0
+    );
+    println!(
+        "  machine speed probe (one-thread [100,256]x[256,256] product): {probe_before} before, {} after",
+        common::probe_text()
     );
 }

@@ -6,6 +6,8 @@
 
 use std::time::Instant;
 
+mod common;
+
 use spinup::algos::td3::{td3, Td3Config};
 use spinup::algos::RunOptions;
 
@@ -30,6 +32,7 @@ fn main() -> anyhow::Result<()> {
         seed: 0,
         ..Default::default()
     };
+    let probe_before = common::probe_text();
     let (t, cpu0) = (Instant::now(), cpu_seconds());
     let run = td3(&pendulum, &cfg, RunOptions::quiet(None, "td3-bench"))?;
     let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
@@ -54,5 +57,9 @@ fn main() -> anyhow::Result<()> {
         wall / PYTORCH_SECONDS
     );
     println!("  AverageTestEpRet by epoch: {test_ret:.1?}");
+    println!(
+        "  machine speed probe (one-thread [100,256]x[256,256] product): {probe_before} before, {} after",
+        common::probe_text()
+    );
     Ok(())
 }
