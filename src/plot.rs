@@ -380,11 +380,17 @@ impl Run {
 pub fn load_runs(logdirs: &[PathBuf], legend: &[String]) -> Result<Vec<Run>> {
     if !legend.is_empty() && legend.len() != logdirs.len() {
         let list: Vec<String> = logdirs.iter().map(|d| d.display().to_string()).collect();
+        let names = match legend.len() {
+            1 => "1 name".to_string(),
+            n => format!("{n} names"),
+        };
+        let dirs = match logdirs.len() {
+            1 => "is 1 log directory".to_string(),
+            n => format!("are {n} log directories"),
+        };
         bail!(
-            "--legend gives {} names but there are {} log directories after autocompletion \
-             and selection ({}); give one legend name per directory",
-            legend.len(),
-            logdirs.len(),
+            "--legend gives {names} but there {dirs} after autocompletion and selection ({}); \
+             give one legend name per directory",
             list.join(", ")
         );
     }
@@ -1161,7 +1167,8 @@ fn colour_enabled() -> bool {
 // ---------------------------------------------------------------------------------------------
 
 /// Run `spinup-tutor plot`: find and load the runs, build one figure per `--value`, draw each
-/// in the terminal (`--term`) and/or write it to a file. Returns the files written.
+/// in the terminal (`--term`) and/or write it to a file. Returns the files written; the caller
+/// reports them (the `plot` subcommand prints a `wrote FILE` line for each).
 pub fn plot(args: &PlotArgs) -> Result<Vec<PathBuf>> {
     let logdirs = find_logdirs(&args.logdir, &args.select, &args.exclude)?;
     let rule = "=".repeat(50);
@@ -1200,7 +1207,6 @@ pub fn plot(args: &PlotArgs) -> Result<Vec<PathBuf>> {
         for fig in &figures {
             let path = output_path(args.output.as_deref(), &fig.value, several)?;
             write_figure(&path, fig)?;
-            println!("wrote {}", path.display());
             written.push(path);
         }
     }
@@ -1408,7 +1414,16 @@ mod tests {
         let conditions: Vec<&str> = runs.iter().map(|r| r.condition.as_str()).collect();
         assert_eq!(conditions, ["A", "A", "A", "C"]);
         let err = load_runs(&logdirs, &legend[..1]).unwrap_err();
-        assert!(err.to_string().contains("--legend gives 1 names"), "{err}");
+        let err = err.to_string();
+        assert!(
+            err.contains("--legend gives 1 name but there are 2 log directories"),
+            "{err}"
+        );
+        let err = load_runs(&logdirs[..1], &legend).unwrap_err().to_string();
+        assert!(
+            err.contains("--legend gives 2 names but there is 1 log directory"),
+            "{err}"
+        );
 
         fs::create_dir_all(root.join("empty")).unwrap();
         let err = load_runs(&[root.join("empty")], &[]).unwrap_err();

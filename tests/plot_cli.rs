@@ -286,3 +286,43 @@ fn terminal_only_writes_no_file() {
     args.value = vec![PERFORMANCE.into(), "Entropy".into()];
     assert!(plot::plot(&args).unwrap().is_empty());
 }
+
+/// The binary under test: Cargo's when this file is a test of the main crate, else
+/// `SPINUP_TUTOR_BIN` (a build of the library alone has no binary).
+fn binary() -> Option<PathBuf> {
+    option_env!("CARGO_BIN_EXE_spinup-tutor")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("SPINUP_TUTOR_BIN").map(PathBuf::from))
+        .filter(|p| p.exists())
+}
+
+#[test]
+fn the_command_reports_each_file_once() {
+    let Some(exe) = binary() else {
+        eprintln!("skipping: no spinup-tutor binary (set SPINUP_TUTOR_BIN)");
+        return;
+    };
+    let out = tempfile::tempdir().unwrap();
+    let logdir = format!("{}/", fixtures().join("tutor_runs").display());
+    let png_out = out.path().join("x.png");
+    let output = std::process::Command::new(exe)
+        .arg("plot")
+        .arg(&logdir)
+        .arg("-o")
+        .arg(&png_out)
+        .args(["-y", "Performance", "LossV"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for file in ["x_Performance.png", "x_LossV.png"] {
+        let line = format!("wrote {}", out.path().join(file).display());
+        let times = stdout.lines().filter(|l| *l == line).count();
+        assert_eq!(times, 1, "'{line}' printed {times} times:\n{stdout}");
+    }
+    assert_eq!(stdout.matches("wrote ").count(), 2, "{stdout}");
+}

@@ -1226,6 +1226,40 @@ impl Grid {
         Some(out)
     }
 
+    /// Whether the grid is one row holding a single word: letters and digits (Unicode
+    /// sub/superscript ones included, like the `ₖ` of `θₖ`), with any accents.
+    fn is_word(&self) -> bool {
+        self.height() == 1
+            && self.width > 0
+            && self.rows[0].iter().all(|cell| {
+                let mut chars = cell.sym.chars();
+                match chars.next() {
+                    // The right half of a double-width character.
+                    None => true,
+                    Some(c) => c.is_alphanumeric() && chars.all(|m| m.width() == Some(0)),
+                }
+            })
+    }
+
+    /// Whether the grid ends in a script written after a bare `_` or `^` mark (`∇_θ`), which
+    /// would run into a letter that follows it (`∇_θJ` reads as the subscript `θJ`).
+    fn ends_in_bare_script(&self) -> bool {
+        if self.height() != 1 {
+            return false;
+        }
+        let row = &self.rows[0];
+        let Some(mark) = row
+            .iter()
+            .rposition(|c| c.class == Class::Frame && (c.sym == "_" || c.sym == "^"))
+        else {
+            return false;
+        };
+        mark + 1 < row.len()
+            && row[mark + 1..]
+                .iter()
+                .all(|c| !matches!(c.class, Class::Frame | Class::Blank | Class::Op))
+    }
+
     /// Apply a combining accent to every cell (`every`) or only the last one.
     fn with_combining(&self, mark: char, every: bool) -> Grid {
         let mut out = self.clone();
@@ -1419,6 +1453,7 @@ impl Layout {
     fn row_parts(&self, items: &[Node], prev: Option<Kind>) -> Vec<(Grid, bool)> {
         let mut parts: Vec<(Grid, bool)> = Vec::new();
         let mut prev_kind = prev;
+        let mut bare_script_before = false;
         for (i, node) in items.iter().enumerate() {
             let (mut left, mut right) = kinds(node, self.mode);
             // A `+` or `-` with nothing to its left is a sign, not an operator.
@@ -1449,11 +1484,16 @@ impl Layout {
             }
             let breakable = matches!(left, Kind::Rel | Kind::Bin) && prev_kind.is_some();
             if let Some(p) = prev_kind {
-                let n = gap(p, left, self.tight);
+                let mut n = gap(p, left, self.tight);
+                // `∇_θ J`, not `∇_θJ`: a space ends a bare script before a letter.
+                if n == 0 && left == Kind::Ord && bare_script_before {
+                    n = 1;
+                }
                 if n > 0 {
                     parts.push((Grid::blank(n, 1, 0), false));
                 }
             }
+            bare_script_before = g.ends_in_bare_script();
             parts.push((g, breakable));
             prev_kind = Some(right);
         }
@@ -1568,19 +1608,12 @@ impl Layout {
             && sup_u.as_ref().is_none_or(|s| s.is_some());
         if self.mode == Mode::Inline || (all_unicode && b.height() == 1) {
             let mut parts = vec![b];
-            for (g, u, mark) in [(&sub_g, &sub_u, "_"), (&sup_g, &sup_u, "^")] {
-                let Some(g) = g else { continue };
-                match u {
-                    Some(Some(s)) => parts.push(Grid::text(s, Class::Ord)),
-                    _ if g.width == 1 => {
-                        parts.push(Grid::text(mark, Class::Frame));
-                        parts.push(g.clone());
-                    }
-                    _ => {
-                        parts.push(Grid::text(&format!("{mark}{{"), Class::Frame));
-                        parts.push(g.clone());
-                        parts.push(Grid::text("}", Class::Frame));
-                    }
+            for (g, map, mark) in [
+                (sub_g, subscript_char as fn(char) -> Option<char>, "_"),
+                (sup_g, superscript_char, "^"),
+            ] {
+                if let Some(g) = g {
+                    parts.extend(one_line_script(g, map, mark));
                 }
             }
             return Grid::hcat(&parts);
@@ -1613,19 +1646,7 @@ impl Layout {
                 (over, "^", superscript_char),
             ] {
                 if let Some(n) = n {
-                    let g = t.node(n);
-                    match g.to_script_chars(map) {
-                        Some(s) => parts.push(Grid::text(&s, Class::Ord)),
-                        None if g.width == 1 => {
-                            parts.push(Grid::text(mark, Class::Frame));
-                            parts.push(g);
-                        }
-                        None => {
-                            parts.push(Grid::text(&format!("{mark}{{"), Class::Frame));
-                            parts.push(g);
-                            parts.push(Grid::text("}", Class::Frame));
-                        }
-                    }
+                    parts.extend(one_line_script(t.node(n), map, mark));
                 }
             }
             return Grid::hcat(&parts);
@@ -1788,6 +1809,48 @@ impl Layout {
             other => self.node(other),
         }
     }
+}
+
+/// A script on the same line as its base. Unicode sub/superscript characters when every
+/// character has one (`sₜ₊₁`, `xⁿ`); otherwise the script after a `_` or `^` mark, bare when it
+/// is one symbol or one word (`π_θ`, `π_θₖ`, `a_Low`), in brackets when it is longer
+/// (`s_(T+1)`, `A^(π_θₖ)`, `μ_(θ_targ)`), so that it is clear where the script ends. `map` is
+/// [`subscript_char`] or [`superscript_char`], `mark` is `_` or `^`.
+fn one_line_script(g: Grid, map: fn(char) -> Option<char>, mark: &str) -> Vec<Grid> {
+    if let Some(s) = g.to_script_chars(map) {
+        return vec![Grid::text(&s, Class::Ord)];
+    }
+    let flat = g.flat();
+    if g.width == 1 || g.is_word() || wrapped_in_brackets(&flat) {
+        return vec![Grid::text(mark, Class::Frame), g];
+    }
+    vec![
+        Grid::text(&format!("{mark}("), Class::Frame),
+        g,
+        Grid::text(")", Class::Frame),
+    ]
+}
+
+/// Whether `s` is one bracketed group, `(...)`: its first `(` closes at its last character.
+fn wrapped_in_brackets(s: &str) -> bool {
+    if !(s.starts_with('(') && s.ends_with(')')) {
+        return false;
+    }
+    let mut depth = 0usize;
+    let last = s.chars().count() - 1;
+    for (i, c) in s.chars().enumerate() {
+        match c {
+            '(' => depth += 1,
+            ')' => {
+                depth = depth.saturating_sub(1);
+                if depth == 0 {
+                    return i == last;
+                }
+            }
+            _ => {}
+        }
+    }
+    false
 }
 
 /// Whether a linear fraction's part needs brackets (`(a+b)/2`, but `1/N`).
@@ -2079,7 +2142,7 @@ mod tests {
     #[test]
     fn greek_and_symbols_inline() {
         assert_eq!(inline(r"\alpha + \beta \leq \gamma"), "α + β ≤ γ");
-        assert_eq!(inline(r"\nabla_\theta J"), "∇_θJ");
+        assert_eq!(inline(r"\nabla_\theta J"), "∇_θ J");
         assert_eq!(inline(r"x \in \mathbb{R}^n"), "x ∈ ℝⁿ");
         assert_eq!(inline(r"a \sim \pi"), "a ∼ π");
         assert_eq!(inline(r"\mathcal{D}"), "𝒟");
@@ -2098,9 +2161,105 @@ mod tests {
     #[test]
     fn fallback_scripts_inline() {
         assert_eq!(inline(r"\pi_\theta"), "π_θ");
-        assert_eq!(inline(r"\pi_{\theta_k}"), "π_{θₖ}");
+        assert_eq!(inline(r"\pi_{\theta}"), "π_θ");
         assert_eq!(inline(r"Q_{\psi}(s,a)"), "Q_ψ(s, a)");
         assert_eq!(inline(r"Q_{\phi}"), "Qᵩ");
+    }
+
+    /// Scripts without Unicode forms never show LaTeX braces: one symbol or word goes bare after
+    /// `_` / `^`, anything longer in brackets, nested scripts by the same rules.
+    #[test]
+    fn nested_and_long_scripts_inline() {
+        // One symbol with a Unicode subscript of its own counts as one word.
+        assert_eq!(inline(r"\pi_{\theta_k}"), "π_θₖ");
+        assert_eq!(inline(r"s,a \sim \pi_{\theta_k}"), "s, a ∼ π_θₖ");
+        assert_eq!(inline(r"Q_{\phi_1}"), "Q_ϕ₁");
+        assert_eq!(inline(r"s_{T+1}"), "s_(T+1)");
+        assert_eq!(inline(r"A^{\pi_{\theta_k}}"), "A^(π_θₖ)");
+        assert_eq!(inline(r"A^{\pi_{\theta_k}}(s,a)"), "A^(π_θₖ)(s, a)");
+        assert_eq!(inline(r"\mu_{\theta_{targ}}"), "μ_(θ_targ)");
+        assert_eq!(
+            inline(r"a_{Low} \leq a \leq a_{High}"),
+            "a_Low ≤ a ≤ a_High"
+        );
+        assert_eq!(inline(r"\phi_{i,targ}"), "ϕ_(i,targ)");
+        assert_eq!(inline(r"\phi_{\text{targ}}"), "ϕ_targ");
+        // A bare script is kept apart from a letter after it.
+        assert_eq!(inline(r"\nabla_{\theta} J(\pi_{\theta})"), "∇_θ J(π_θ)");
+        assert_eq!(inline(r"\tau \sim \pi_{\theta}"), "τ ∼ π_θ");
+        // A script that is already one bracketed group gets no second pair.
+        assert_eq!(inline(r"x_{(T)}"), "x_(T)");
+        assert_eq!(inline(r"x_{(T)+(k)}"), "x_((T)+(k))");
+        // Scripts that have Unicode forms are unchanged.
+        assert_eq!(inline(r"\theta_{k+1}"), "θₖ₊₁");
+        assert_eq!(
+            inline(r"\mathcal{D} = \{\tau_i\}_{i=1,\ldots,N}"),
+            "𝒟 = {τᵢ}_(i=1,…,N)"
+        );
+    }
+
+    #[test]
+    fn nested_scripts_in_display_maths() {
+        // PPO: the advantage's superscript and the expectation's subscript.
+        let got = show(&display(r"A^{\pi_{\theta_k}}(s,a)"));
+        assert_eq!(got, " π_θₖ\nA    (s, a)");
+        let got = show(&display(r"\underE{s,a \sim \pi_{\theta_k}}{L}"));
+        assert!(got.contains("s,a∼π_θₖ"), "{got}");
+        // TD3: the target policy and the min over two targets.
+        let got = show(&display(r"\mu_{\theta_{targ}}(s')"));
+        assert!(got.contains("θ_targ"), "{got}");
+        let got = show(&display(r"\min_{i=1,2} Q_{\phi_{i,targ}}(s', a'(s'))"));
+        assert!(got.contains("ϕ_(i,targ)"), "{got}");
+        assert!(!got.contains(['{', '}']), "{got}");
+    }
+
+    /// Every formula of every lesson renders without LaTeX left over: no `{` `}` (except for
+    /// the lesson's own `\{ \}` set brackets and `cases` braces) and no `\command`.
+    #[test]
+    fn lesson_maths_shows_no_latex() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .filter_map(|entry| entry.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "md"))
+            .collect();
+        files.sort();
+        let mut formulas = 0;
+        let mut scripts = 0;
+        let mut bad = Vec::new();
+        for file in &files {
+            let text =
+                std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            for (line, src, is_display) in crate::lessons::scan_lesson(&text).math {
+                formulas += 1;
+                scripts += src.matches("_{").count() + src.matches("^{").count();
+                let out = if is_display {
+                    render_display(&src).map(|lines| lines.join("\n"))
+                } else {
+                    render_inline(&src)
+                };
+                let out = out.unwrap_or_else(|e| panic!("{}:{line}: {e}", file.display()));
+                // Braces the formula asks for, as `\{` `\}` or a `cases` brace (drawn as
+                // `{` when it is one row high).
+                let cases = src.matches(r"\begin{cases}").count();
+                let open_ok = src.matches(r"\{").count() + src.matches(r"\lbrace").count() + cases;
+                let close_ok = src.matches(r"\}").count() + src.matches(r"\rbrace").count();
+                let opens = out.matches('{').count();
+                let closes = out.matches('}').count();
+                if opens > open_ok || closes > close_ok || out.contains('\\') {
+                    let name = file.file_name().map(|n| n.to_string_lossy().to_string());
+                    bad.push(format!(
+                        "{}:{line}: `{src}` gives\n{out}",
+                        name.unwrap_or_default()
+                    ));
+                }
+            }
+        }
+        assert!(
+            formulas > 100 && scripts > 100,
+            "{formulas} formulas, {scripts} scripts"
+        );
+        assert!(bad.is_empty(), "{}", bad.join("\n\n"));
     }
 
     #[test]

@@ -14,11 +14,16 @@ pub const KEYS: &[(&str, &str)] = &[
         "type letters",
         "filter by title, author, year, algorithm or topic",
     ),
+    (
+        "Space",
+        "in a filter: a space (papers must match every word)",
+    ),
     ("Backspace", "delete the last letter of the filter"),
     ("Ctrl-U", "clear the filter"),
     ("↑ ↓", "move the selection"),
     ("PgUp PgDn  Home End", "move a page / to the ends"),
-    ("Space", "mark the selected paper read / unread"),
+    ("Ctrl-R", "mark the selected paper read / unread"),
+    ("Space (no filter)", "mark the selected paper read / unread"),
     ("Enter", "show the paper's link"),
     ("Esc", "clear the filter, or go back when it is empty"),
 ];
@@ -26,7 +31,7 @@ pub const KEYS: &[(&str, &str)] = &[
 pub const FOOTER: &[(&str, &str)] = &[
     ("type", "filter"),
     ("↑↓", "move"),
-    ("Space", "read"),
+    ("Ctrl-R", "read"),
     ("Enter", "link"),
     ("Esc", "back"),
 ];
@@ -53,13 +58,12 @@ pub struct Papers {
     height: usize,
 }
 
-/// Whether a paper matches a filter (case-insensitive, anywhere in its fields).
+/// Whether a paper matches a filter (case-insensitive). The filter is split into words at
+/// spaces, and every word must appear somewhere in the paper's fields (not necessarily all in
+/// the same field): "soft actor" finds "Soft Actor-Critic", "schulman 2017" Schulman's 2017
+/// papers. A word that is the paper's number also matches ("14").
 pub fn matches(p: &Paper, filter: &str) -> bool {
-    if filter.is_empty() {
-        return true;
-    }
-    let f = filter.to_lowercase();
-    [
+    let fields = [
         &p.title,
         &p.authors,
         &p.algorithm,
@@ -68,9 +72,12 @@ pub fn matches(p: &Paper, filter: &str) -> bool {
         &p.year,
         &p.note,
     ]
-    .iter()
-    .any(|field| field.to_lowercase().contains(&f))
-        || p.number.to_string() == f
+    .map(|field| field.to_lowercase());
+    let number = p.number.to_string();
+    filter
+        .to_lowercase()
+        .split_whitespace()
+        .all(|word| word == number || fields.iter().any(|field| field.contains(word)))
 }
 
 /// The rows for a filter: topic and subtopic headings with their matching papers.
@@ -130,6 +137,15 @@ impl Papers {
             .unwrap_or(0) as isize;
         let new = (pos + delta).clamp(0, vis.len() as isize - 1) as usize;
         self.selected = Some(vis[new]);
+    }
+
+    /// Mark the selected paper read, or unread when it was read.
+    fn toggle_read(&self, ctx: &mut Ctx<'_>) {
+        if let Some(n) = self.selected {
+            if !ctx.progress.papers_read.remove(&n) {
+                ctx.progress.papers_read.insert(n);
+            }
+        }
     }
 
     /// Keep the selection on a visible paper after the filter changed.
@@ -211,13 +227,10 @@ pub fn handle_key(p: &mut Papers, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
         KeyCode::PageUp => p.move_by(-page, ctx.course),
         KeyCode::Home => p.move_by(-10_000, ctx.course),
         KeyCode::End => p.move_by(10_000, ctx.course),
-        KeyCode::Char(' ') => {
-            if let Some(n) = p.selected {
-                if !ctx.progress.papers_read.remove(&n) {
-                    ctx.progress.papers_read.insert(n);
-                }
-            }
-        }
+        // Ctrl-R always marks read; Space only while no filter is being typed, since in a
+        // filter a space separates words.
+        KeyCode::Char('r') if ctrl => p.toggle_read(ctx),
+        KeyCode::Char(' ') if p.filter.is_empty() => p.toggle_read(ctx),
         KeyCode::Enter => {
             if let Some(paper) = p.selected.and_then(|n| ctx.course.paper(n)) {
                 return Action::Status(format!("Open in your browser: {}", paper.url));
@@ -354,14 +367,18 @@ pub fn draw(p: &Papers, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
                 Span::styled(paper.url.clone(), theme.link),
             ]));
             let read = ctx.progress.papers_read.contains(&paper.number);
-            d.push(Line::from(Span::styled(
-                if read {
-                    "✓ read (Space to unmark)"
-                } else {
-                    "not read yet (Space to mark read)"
-                },
-                theme.dim,
-            )));
+            // Space marks read only while the filter is empty (else it types a space).
+            let keys = if p.filter.is_empty() {
+                "Space or Ctrl-R"
+            } else {
+                "Ctrl-R"
+            };
+            let status = if read {
+                format!("✓ read ({keys} to unmark)")
+            } else {
+                format!("not read yet ({keys} to mark read)")
+            };
+            d.push(Line::from(Span::styled(status, theme.dim)));
             d
         }
     };
@@ -374,4 +391,92 @@ pub fn draw(p: &Papers, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         ),
         detail_area,
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Tests
+// ---------------------------------------------------------------------------------------------
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lessons::LessonSource;
+    use crate::tui::jobs::Lab;
+    use crate::tui::state::Progress;
+    use crate::tui::theme::Theme;
+
+    fn press(p: &mut Papers, code: KeyCode, modifiers: KeyModifiers, ctx: &mut Ctx<'_>) {
+        handle_key(p, KeyEvent::new(code, modifiers), ctx);
+    }
+
+    #[test]
+    fn space_in_a_filter_types_a_space_and_marks_nothing() {
+        let course = Course::load(LessonSource::Embedded).unwrap_or_else(|e| panic!("{e}"));
+        let sac = course
+            .papers
+            .iter()
+            .find(|p| p.title.starts_with("Soft Actor-Critic: Off-Policy"))
+            .map(|p| p.number)
+            .unwrap_or_else(|| panic!("the SAC paper is in the list"));
+        let mut progress = Progress::default();
+        let theme = Theme::plain();
+        let mut lab = Lab::default();
+        let mut ctx = Ctx {
+            course: &course,
+            progress: &mut progress,
+            theme: &theme,
+            lab: &mut lab,
+        };
+        let mut p = Papers::new(&course, None);
+        for c in "soft actor".chars() {
+            press(&mut p, KeyCode::Char(c), KeyModifiers::NONE, &mut ctx);
+        }
+        assert_eq!(p.filter, "soft actor");
+        assert!(
+            p.visible(&course).contains(&sac),
+            "{:?}",
+            p.visible(&course)
+        );
+        assert!(ctx.progress.papers_read.is_empty());
+        // Every paper shown matches both words.
+        assert!(p.visible(&course).iter().all(|n| {
+            let paper = course.paper(*n).unwrap_or_else(|| panic!("paper {n}"));
+            matches(paper, "soft") && matches(paper, "actor")
+        }));
+        // Ctrl-R marks the selected paper read, even while typing.
+        p.selected = Some(sac);
+        press(&mut p, KeyCode::Char('r'), KeyModifiers::CONTROL, &mut ctx);
+        assert!(ctx.progress.papers_read.contains(&sac));
+        assert_eq!(p.filter, "soft actor");
+        // With the filter cleared, Space toggles the mark again.
+        press(&mut p, KeyCode::Char('u'), KeyModifiers::CONTROL, &mut ctx);
+        assert!(p.filter.is_empty());
+        p.selected = Some(sac);
+        press(&mut p, KeyCode::Char(' '), KeyModifiers::NONE, &mut ctx);
+        assert!(!ctx.progress.papers_read.contains(&sac));
+        assert!(p.filter.is_empty());
+    }
+
+    #[test]
+    fn every_word_of_a_filter_must_match_somewhere() {
+        let paper = Paper {
+            number: 14,
+            topic: "1. Model-Free RL".into(),
+            subtopic: "e. Entropy-Regularized RL".into(),
+            title: "Soft Actor-Critic: Off-Policy Maximum Entropy Deep RL".into(),
+            authors: "Haarnoja et al".into(),
+            year: "2018".into(),
+            algorithm: "SAC".into(),
+            note: String::new(),
+            url: String::new(),
+        };
+        assert!(matches(&paper, ""));
+        assert!(matches(&paper, "soft actor"));
+        assert!(matches(&paper, "SOFT   Actor "));
+        // Words may come from different fields: title, authors, topic.
+        assert!(matches(&paper, "haarnoja entropy-regularized soft"));
+        assert!(matches(&paper, "14"));
+        assert!(!matches(&paper, "soft schulman"));
+        assert!(!matches(&paper, "soft actor q-prop"));
+    }
 }
