@@ -102,6 +102,13 @@ fn normalise_args(args: Vec<String>) -> Vec<String> {
 
 /// Parse the process arguments and run; returns the exit code.
 pub fn main() -> i32 {
+    // Output piped into `head` or `less`: end quietly when the reader goes away, as other
+    // command-line tools do, instead of failing on the next print.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of a signal has no other effect.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let args = normalise_args(std::env::args().collect());
     let cli = match Cli::try_parse_from(args) {
         Ok(c) => c,
@@ -130,7 +137,19 @@ pub fn main() -> i32 {
 fn dispatch(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         None => {
+            use std::io::IsTerminal;
+            if !(std::io::stdin().is_terminal() && std::io::stdout().is_terminal()) {
+                return Err(anyhow::Error::new(UsageError(
+                    "the tutor's screens need an interactive terminal; in scripts use the subcommands (see `spinup-tutor --help`)".into(),
+                )));
+            }
             crate::tui::run()?;
+            Ok(0)
+        }
+        Some(Command::Run { args })
+            if matches!(args.first().map(String::as_str), Some("--help" | "-h")) =>
+        {
+            print!("{}", crate::run::overview_text());
             Ok(0)
         }
         Some(Command::Run { args }) => {
@@ -166,6 +185,11 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
 fn test_policy(args: &TestPolicyArgs) -> anyhow::Result<i32> {
     use crate::algos::policy::{load_policy, run_policy};
     let usage = |e: anyhow::Error| anyhow::Error::new(UsageError(format!("{e:#}")));
+    if args.episodes == 0 {
+        return Err(usage(anyhow::anyhow!(
+            "-n/--episodes 0 runs nothing: give 1 or more episodes"
+        )));
+    }
     let policy = load_policy(&args.fpath, args.itr).map_err(usage)?;
     let mut env = crate::env::make(policy.env_id()).map_err(|e| usage(e.into()))?;
     policy.check_env(env.as_ref()).map_err(usage)?;

@@ -274,6 +274,9 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
         assert!(msg.contains("HalfCheetah-v5"), "{msg}");
         let msg = env::make("NoSuchThing").err().expect("unknown").to_string();
         assert!(!msg.contains("Did you mean"), "{msg}");
+        // Names are compared without their versions: sharing "-v" is not closeness.
+        let msg = env::make("Nope-v9").err().expect("unknown").to_string();
+        assert!(!msg.contains("Hopper"), "{msg}");
     }
 
     #[test]

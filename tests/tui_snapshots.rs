@@ -369,8 +369,12 @@ fn papers_filter_by_typing() {
     );
     assert!(contains(&s, "Algorithm: PPO"));
     assert_snapshot("papers_filter_80x24", &s);
-    // Space marks it read; Esc clears the filter, then goes back.
-    key(&mut app, KeyCode::Char(' '));
+    // Ctrl-R marks it read (Space would type a space in the filter); Esc clears the filter,
+    // then goes back.
+    app.handle_event(Event::Key(KeyEvent::new(
+        KeyCode::Char('r'),
+        KeyModifiers::CONTROL,
+    )));
     assert!(app.progress.papers_read.contains(&2));
     key(&mut app, KeyCode::Esc);
     let s = screen(&mut app, 80, 24);
@@ -730,7 +734,7 @@ fn experiments_form_80x24_validates_like_the_command_line() {
     key(&mut app, KeyCode::Enter);
     let s = screen(&mut app, 80, 24);
     assert!(
-        contains(&s, "✗ ppo: a hyperparameter has a value of the wrong type"),
+        contains(&s, "✗ --epochs ten: not a valid value"),
         "{}",
         s.join("\n")
     );
@@ -1256,7 +1260,7 @@ fn past_runs_resume_an_interrupted_run() {
     key(&mut app, KeyCode::Char('R'));
     assert!(
         app.status()
-            .is_some_and(|m| m.contains("Resuming cut from epoch 2 of 4")),
+            .is_some_and(|m| m.contains("Resuming cut at epoch 3 of 4")),
         "{:?}",
         app.status()
     );

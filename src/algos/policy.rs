@@ -186,6 +186,12 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
             if itr >= 0 && save_dir.join("model.json").is_file() {
                 msg.push_str(" (the latest model is loaded without --itr)");
             }
+            if itr < 0 && save_dir.join("checkpoint.safetensors").is_file() {
+                msg.push_str(&format!(
+                    " The run stopped before its first model save (models are saved every save_freq epochs and at the end); continue it with `spinup-tutor run ALGO --resume {}`.",
+                    run_dir.display()
+                ));
+            }
             return Err(PolicyError::MissingModel(msg).into());
         }
     }

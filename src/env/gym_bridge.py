@@ -173,12 +173,23 @@ def describe_space(space):
 
 
 def close_matches(env_id, candidates):
+    """Ids that may be meant: the same id in other case, then every version of the names close
+    to the name part (before "-v"), newest first. Names are compared without their versions, so
+    "Nope-v9" does not suggest "Hopper-v5" for sharing "-v"."""
     by_lower = {c.lower(): c for c in candidates}
     matches = [by_lower[env_id.lower()]] if env_id.lower() in by_lower else []
-    for match in difflib.get_close_matches(env_id, candidates, n=5, cutoff=0.6):
-        if match not in matches:
-            matches.append(match)
-    return matches
+
+    def name(s):
+        return s.split("-v")[0].lower()
+
+    by_name = {}
+    for c in candidates:
+        by_name.setdefault(name(c), []).append(c)
+    for close in difflib.get_close_matches(name(env_id), list(by_name), n=3, cutoff=0.7):
+        for match in sorted(by_name[close], reverse=True):
+            if match not in matches:
+                matches.append(match)
+    return matches[:5]
 
 
 def make(env_id, native_ids):

@@ -4,18 +4,19 @@
 //! Every flag names a hyperparameter of the algorithm (`--pi_lr 1e-3`, nested ones as
 //! `--ac_kwargs:hidden_sizes "[64,64]"`); several values after a flag run every combination.
 //! Special flags: `--env`/`--env_name`, `--hid` (= `--ac_kwargs:hidden_sizes`), `--act`
-//! (= `--ac_kwargs:activation`), `--exp_name`, `--data_dir`, `--datestamp`/`--dt`, `--parallel N`,
+//! (= `--ac_kwargs:activation`), `--exp_name`, `--data_dir`, `--datestamp`/`--dt`, `--overwrite`, `--parallel N`,
 //! `--cpu N|auto` (data-parallel workers), `--resume DIR` (continue an interrupted run from its
 //! last checkpoint). A shorthand for directory names is given in brackets: `--hid[h] [32] [64,64]`.
 //!
 //! Everything is checked before the first run starts, so bad input creates no directory.
 
+pub mod checks;
 pub mod grid;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use serde_json::Value as Json;
 
 use crate::algos::comm::Comm;
@@ -68,7 +69,7 @@ fn usage(msg: impl Into<String>) -> anyhow::Error {
 
 /// The algorithm's hyperparameters with their defaults, as nested JSON.
 pub fn default_config(algo: &str) -> Result<Json> {
-    Ok(match algo {
+    let mut config = match algo {
         "vpg" => serde_json::to_value(algos::vpg::VpgConfig::default())?,
         "trpo" => serde_json::to_value(algos::trpo::TrpoConfig::default())?,
         "ppo" => serde_json::to_value(algos::ppo::PpoConfig::default())?,
@@ -77,7 +78,9 @@ pub fn default_config(algo: &str) -> Result<Json> {
         "sac" => serde_json::to_value(algos::sac::SacConfig::default())?,
         "simple_pg" | "rtg_pg" => serde_json::to_value(algos::pg_math::PgConfig::default())?,
         _ => return Err(unknown_algo(algo)),
-    })
+    };
+    checks::tidy_f32(&mut config);
+    Ok(config)
 }
 
 fn unknown_algo(algo: &str) -> anyhow::Error {
@@ -272,16 +275,21 @@ pub fn check_resume_command(
             continue;
         }
         let mut given = default_config(&cmd.algo)?;
-        merge(&mut given, &grid::variant_to_json(&vec![(k.clone(), v)]));
+        merge(
+            &mut given,
+            &grid::variant_to_json(&vec![(k.clone(), v.clone())]),
+        );
         // Through the algorithm's config type, so that an f32 hyperparameter reads as the run's.
-        check_config(&cmd.algo, &given)?;
+        check_config(&cmd.algo, &given, &vec![(k.clone(), v.clone())])?;
         let given = typed(&cmd.algo, &given).unwrap_or(given);
         let given = flatten(&given)
             .into_iter()
             .find(|(gk, _)| *gk == k)
             .map(|(_, gv)| gv)
             .unwrap_or(Json::Null);
-        let had = flatten(&info.config)
+        let mut had_config = info.config.clone();
+        checks::tidy_f32(&mut had_config);
+        let had = flatten(&had_config)
             .into_iter()
             .find(|(hk, _)| *hk == k)
             .map(|(_, hv)| hv)
@@ -384,6 +392,7 @@ pub fn run_command(cmd: &RunCommand) -> Result<()> {
         return Ok(());
     }
     let runs = plan(cmd)?;
+    claim_run_dirs(&runs, cmd.overwrite, rank0)?;
     match comm {
         Some(c) => {
             if !ON_POLICY.contains(&cmd.algo.as_str()) {
@@ -424,12 +433,70 @@ pub fn run_command(cmd: &RunCommand) -> Result<()> {
     }
 }
 
+/// What a run writes into its directory (the logger's files and the saved models).
+const RUN_FILES: [&str; 3] = ["progress.txt", "config.json", "rs_save"];
+
+/// Whether `dir` already holds (part of) a run.
+pub fn holds_run(dir: &Path) -> bool {
+    RUN_FILES.iter().any(|f| dir.join(f).exists())
+}
+
+/// Remove a run's files from `dir` (the directory and anything else in it stay), so that a new
+/// run there never mixes with the old one's model or checkpoint.
+pub fn clear_run_dir(dir: &Path) -> Result<()> {
+    for f in RUN_FILES {
+        let p = dir.join(f);
+        let r = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else if p.exists() {
+            std::fs::remove_file(&p)
+        } else {
+            Ok(())
+        };
+        r.with_context(|| format!("cannot remove the old run's {}", p.display()))?;
+    }
+    Ok(())
+}
+
+/// Refuse to write over directories that already hold a run, unless `--overwrite` was given;
+/// then (on the process that writes, `clear`) remove the old runs' files first.
+fn claim_run_dirs(runs: &[PlannedRun], overwrite: bool, clear: bool) -> Result<()> {
+    let taken: Vec<&Path> = runs
+        .iter()
+        .map(|r| r.output_dir.as_path())
+        .filter(|d| holds_run(d))
+        .collect();
+    let Some(first) = taken.first() else {
+        return Ok(());
+    };
+    if !overwrite {
+        let more = match taken.len() {
+            1 => String::new(),
+            n => format!(" (and {} more of this grid's directories)", n - 1),
+        };
+        return Err(usage(format!(
+            "{} already holds a run{more}. Add --datestamp to keep both, choose another --exp_name, continue it with --resume {}, or pass --overwrite to replace it",
+            first.display(),
+            first.display()
+        )));
+    }
+    if clear {
+        for d in taken {
+            println!("replacing the run in {}", d.display());
+            clear_run_dir(d)?;
+        }
+    }
+    Ok(())
+}
+
 /// `config` read into the algorithm's config type and written back (as config.json has it).
 fn typed(algo: &str, config: &Json) -> Option<Json> {
     fn through<T: serde::de::DeserializeOwned + serde::Serialize>(c: &Json) -> Option<Json> {
-        serde_json::from_value::<T>(c.clone())
+        let mut v = serde_json::from_value::<T>(c.clone())
             .ok()
-            .and_then(|t| serde_json::to_value(t).ok())
+            .and_then(|t| serde_json::to_value(t).ok())?;
+        checks::tidy_f32(&mut v);
+        Some(v)
     }
     match algo {
         "vpg" => through::<algos::vpg::VpgConfig>(config),
@@ -442,8 +509,36 @@ fn typed(algo: &str, config: &Json) -> Option<Json> {
     }
 }
 
-/// Check that a config deserialises into the algorithm's type (catching wrong types).
-fn check_config(algo: &str, config: &Json) -> Result<()> {
+/// Check that a config deserialises into the algorithm's type (catching wrong types); on a
+/// wrong type, name the flag by trying the given values one at a time.
+fn check_config(algo: &str, config: &Json, given: &grid::Variant) -> Result<()> {
+    if deserialise_error(algo, config).is_none() {
+        return Ok(());
+    }
+    for (key, value) in given {
+        let mut one = default_config(algo)?;
+        merge(
+            &mut one,
+            &grid::variant_to_json(&vec![(key.clone(), value.clone())]),
+        );
+        if let Some(e) = deserialise_error(algo, &one) {
+            let want = e.to_string();
+            let want = match want.split_once("expected ").map(|(_, w)| w.trim()) {
+                Some("usize" | "u64" | "u32") => "a whole number >= 0".to_string(),
+                Some("f64" | "f32") => "a number".to_string(),
+                Some(w) => w.to_string(),
+                None => want,
+            };
+            return Err(usage(format!(
+                "--{key} {value}: not a valid value ({want} expected). See `spinup-tutor run {algo} --help`."
+            )));
+        }
+    }
+    let e = deserialise_error(algo, config).unwrap_or_default();
+    Err(usage(format!("{algo}: a hyperparameter has a value of the wrong type: {e}. See `spinup-tutor run {algo} --help`.")))
+}
+
+fn deserialise_error(algo: &str, config: &Json) -> Option<String> {
     let r: std::result::Result<(), serde_json::Error> = match algo {
         "vpg" => serde_json::from_value::<algos::vpg::VpgConfig>(config.clone()).map(|_| ()),
         "trpo" => serde_json::from_value::<algos::trpo::TrpoConfig>(config.clone()).map(|_| ()),
@@ -453,7 +548,7 @@ fn check_config(algo: &str, config: &Json) -> Result<()> {
         "sac" => serde_json::from_value::<algos::sac::SacConfig>(config.clone()).map(|_| ()),
         _ => serde_json::from_value::<algos::pg_math::PgConfig>(config.clone()).map(|_| ()),
     };
-    r.map_err(|e| usage(format!("{algo}: a hyperparameter has a value of the wrong type: {e}. See `spinup-tutor run {algo} --help`.")))
+    r.err().map(|e| e.to_string())
 }
 
 /// `a:b:c` keys of a nested JSON object, with their values.
@@ -509,6 +604,8 @@ pub struct RunCommand {
     pub cpu_given: bool,
     /// `--resume DIR`: continue that run from its last checkpoint.
     pub resume: Option<PathBuf>,
+    /// `--overwrite`: replace run directories that already hold a run.
+    pub overwrite: bool,
     pub help: bool,
 }
 
@@ -539,6 +636,7 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
         cpu: 1,
         cpu_given: false,
         resume: None,
+        overwrite: false,
         help: false,
     };
     let mut exp_name = None;
@@ -579,10 +677,22 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
                 cmd.datestamp = true;
                 continue;
             }
+            "overwrite" => {
+                cmd.overwrite = true;
+                continue;
+            }
             _ => {}
         }
         if values.is_empty() {
             return Err(usage(format!("--{name} needs a value")));
+        }
+        if let Some(v) = values
+            .iter()
+            .find(|v| v.len() > 1 && v.starts_with('-') && v[1..].starts_with(char::is_alphabetic))
+        {
+            return Err(usage(format!(
+                "'{v}' after --{name} looks like a flag: flags take two dashes (-{v})"
+            )));
         }
         let one = |values: &[String]| -> Result<String> {
             if values.len() > 1 {
@@ -723,11 +833,17 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
     if cmd.cpu > 1 && cmd.parallel > 1 {
         return Err(usage("--parallel runs whole experiments side by side; with --cpu N each run already uses N threads: choose one"));
     }
+    if let Some(m) = checks::data_dir_problem(&cmd.data_dir) {
+        return Err(usage(m));
+    }
     let now = chrono::Local::now().naive_local();
     let mut checked_envs: Vec<String> = Vec::new();
     let mut runs = Vec::new();
     for v in &variants {
         let exp_name = cmd.grid.variant_name(v);
+        if let Some(m) = checks::exp_name_problem(&cmd.grid.name) {
+            return Err(usage(m));
+        }
         let env_name = match v.iter().find(|(k, _)| k == "env_name") {
             Some((_, Value::Str(s))) => s.clone(),
             Some((_, other)) => {
@@ -754,7 +870,16 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
             v.iter().filter(|(k, _)| k != "env_name").cloned().collect();
         let mut config = default_config(&cmd.algo)?;
         merge(&mut config, &grid::variant_to_json(&without_env));
-        check_config(&cmd.algo, &config)?;
+        check_config(&cmd.algo, &config, &without_env)?;
+        let problems = checks::value_problems(&config);
+        if !problems.is_empty() {
+            return Err(usage(format!(
+                "{}: {}. See `spinup-tutor run {} --help`.",
+                cmd.algo,
+                problems.join("; "),
+                cmd.algo
+            )));
+        }
         let workers = cmd.cpu.max(mpi_processes);
         if let Some(steps) = config.get("steps_per_epoch").and_then(Json::as_u64) {
             if workers > 1 && (steps as usize) < workers {
@@ -772,6 +897,16 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
             cmd.datestamp,
             now,
         );
+        if let Some(twin) = runs
+            .iter()
+            .find(|r: &&PlannedRun| r.output_dir == output_dir)
+        {
+            return Err(usage(format!(
+                "two runs of the grid would write to {} (seed {} twice?): give each value once",
+                twin.output_dir.display(),
+                twin.seed
+            )));
+        }
         runs.push(PlannedRun {
             algo: cmd.algo.clone(),
             exp_name,
@@ -784,6 +919,24 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
     Ok(runs)
 }
 
+/// The `--help` text of `spinup-tutor run` without an algorithm.
+pub fn overview_text() -> String {
+    let mut s = String::from(
+        "Run an algorithm, as Spinning Up's `python -m spinup.run`.\n\n\
+         Usage: spinup-tutor run ALGO [--flag value ...]\n\n\
+         Algorithms:\n",
+    );
+    for a in ALGOS {
+        s.push_str(&format!("  {a:<10} {}\n", algo_summary(a)));
+    }
+    s.push_str(
+        "\nSeveral values for a flag run the grid of all combinations, e.g.\n\
+         \x20 spinup-tutor run ppo --env CartPole-v1 --seed 0 10 20\n\
+         `spinup-tutor run ALGO --help` lists the algorithm's hyperparameters with their defaults.\n",
+    );
+    s
+}
+
 /// The `--help` text of `spinup-tutor run ALGO`.
 pub fn help_text(algo: &str) -> Result<String> {
     let defaults = default_config(algo)?;
@@ -792,17 +945,17 @@ pub fn help_text(algo: &str) -> Result<String> {
         algo_summary(algo)
     );
     s.push_str(&format!(
-        "  {:<28} {:<18} {}\n",
+        "  {:<30} {:<18} {}\n",
         "--env / --env_name", "(required)", "environment id: native or Gymnasium"
     ));
     for (k, v) in flatten(&defaults) {
         let flag = match k.as_str() {
-            "ac_kwargs:hidden_sizes" => "--hid / --ac_kwargs:hidden_sizes".to_string(),
-            "ac_kwargs:activation" => "--act / --ac_kwargs:activation".to_string(),
+            "ac_kwargs:hidden_sizes" => "--hid (ac_kwargs:hidden_sizes)".to_string(),
+            "ac_kwargs:activation" => "--act (ac_kwargs:activation)".to_string(),
             _ => format!("--{k}"),
         };
         s.push_str(&format!(
-            "  {flag:<28} {:<18} {}\n",
+            "  {flag:<30} {:<18} {}\n",
             v.to_string(),
             meaning(&k)
         ));
@@ -811,6 +964,7 @@ pub fn help_text(algo: &str) -> Result<String> {
         "\nRun flags:\n  --exp_name NAME              default cmd_ALGO\n  --data_dir DIR               default ./data\n  \
          --datestamp / --dt           put date and time in the directory names\n  --parallel N                 run N experiments of the grid at once\n  \
          --cpu N|auto                 data-parallel workers (vpg, trpo, ppo)\n  --resume DIR                 continue an interrupted run from its last checkpoint\n  \
+         --overwrite                  replace runs already in the output directories\n  \
          --FLAG[sh] v1 v2             use 'sh' for FLAG in directory names\n",
     );
     Ok(s)
@@ -1007,7 +1161,32 @@ mod tests {
             ("ppo --env CartPole-v1 --pi_lrr 0.1", "Did you mean --pi_lr"),
             ("ppo --env NoSuchEnv-v0", "CartPole-v1"),
             ("td3 --env CartPole-v1", "continuous"),
-            ("ppo --env CartPole-v1 --epochs ten", "wrong type"),
+            (
+                "ppo --env CartPole-v1 --epochs ten",
+                "--epochs ten: not a valid value",
+            ),
+            (
+                "ppo --env CartPole-v1 --epochs 0",
+                "--epochs must be at least 1",
+            ),
+            (
+                "ppo --env CartPole-v1 --gamma 1.5",
+                "--gamma must be between 0 and 1",
+            ),
+            (
+                "sac --env Pendulum-v1 --alpha -1",
+                "--alpha must be 0 or more",
+            ),
+            (
+                "ppo --env CartPole-v1 --hid [100000,100000]",
+                "choose smaller layers",
+            ),
+            ("ppo --env CartPole-v1 --exp_name ../x", "not a plain name"),
+            ("ppo --env CartPole-v1 --seed 0 0", "seed 0 twice"),
+            (
+                "ppo --env CartPole-v1 --steps_per_epoch 9 -epochs 3",
+                "two dashes (--epochs)",
+            ),
             ("ppo --env CartPole-v1 --epochs", "needs a value"),
             ("ppo --env CartPole-v1 --hid [0]", "positive integers"),
             ("ppo", "which environment"),
@@ -1022,6 +1201,34 @@ mod tests {
             );
             assert!(err.to_string().contains(needle), "{args}: {err}");
         }
+    }
+
+    #[test]
+    fn an_existing_run_is_kept_unless_overwrite_is_given() {
+        let tmp = tempfile::tempdir().unwrap();
+        let line = format!(
+            "ppo --env CartPole-v1 --seed 0 1 --data_dir {}",
+            tmp.path().display()
+        );
+        let runs = plan(&parse_run_args(&words(&line)).unwrap()).unwrap();
+        assert!(
+            claim_run_dirs(&runs, false, true).is_ok(),
+            "fresh directories"
+        );
+        let old = &runs[1].output_dir;
+        std::fs::create_dir_all(old.join("rs_save")).unwrap();
+        std::fs::write(old.join("progress.txt"), "Epoch\n0\n").unwrap();
+        std::fs::write(old.join("rs_save/model.json"), "{}").unwrap();
+        std::fs::write(old.join("notes.md"), "mine").unwrap();
+
+        let err = claim_run_dirs(&runs, false, true).unwrap_err();
+        assert!(err.downcast_ref::<UsageError>().is_some());
+        assert!(err.to_string().contains("--overwrite"), "{err}");
+        assert!(old.join("progress.txt").exists() && old.join("rs_save/model.json").exists());
+
+        claim_run_dirs(&runs, true, true).unwrap();
+        assert!(!holds_run(old), "the old run's files are gone");
+        assert!(old.join("notes.md").exists(), "other files stay");
     }
 
     #[test]

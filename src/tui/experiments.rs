@@ -327,6 +327,12 @@ impl Experiments {
     }
 
     fn start(&mut self, p: Pending, ctx: &mut Ctx<'_>) -> Action {
+        // Replacing: the old runs' files go first, so no old model is left beside the new run.
+        for d in &p.existing {
+            if let Err(e) = crate::run::clear_run_dir(d) {
+                return Action::Status(format!("Cannot replace the old run: {e:#}"));
+            }
+        }
         let n = p.runs.len();
         let title = experiment_title(&p.runs, self.form.get("exp_name"));
         let mut exp = Experiment::new(
@@ -805,8 +811,10 @@ fn resume_past(e: &mut Experiments, ctx: &mut Ctx<'_>) -> Action {
         quote_words(&[past.dir.display().to_string()])
     );
     let status = format!(
-        "Resuming {} from epoch {} of {}",
-        info.exp_name, info.epochs_done, info.epochs
+        "Resuming {} at epoch {} of {}",
+        info.exp_name,
+        info.epochs_done + 1,
+        info.epochs
     );
     let title = format!("{} (resumed)", info.exp_name);
     let exp = Experiment::new(title, vec![command], vec![RunState::resuming(info, rows)]);

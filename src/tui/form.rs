@@ -402,7 +402,10 @@ mod tests {
         let mut form = Form::new("ppo", &envs());
         form.set("epochs", "ten");
         let err = form.plan(Path::new("data")).unwrap_err();
-        assert!(err.contains("wrong type"), "{err}");
+        assert!(err.contains("--epochs ten: not a valid value"), "{err}");
+        form.set("epochs", "0");
+        let err = form.plan(Path::new("data")).unwrap_err();
+        assert!(err.contains("--epochs must be at least 1"), "{err}");
         form.set("epochs", "");
         assert!(form.plan(Path::new("data")).unwrap_err().contains("empty"));
     }

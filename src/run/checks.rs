@@ -1,0 +1,224 @@
+//! Checks a planned run passes before anything is created: hyperparameter ranges, network
+//! sizes, the experiment name and the data directory. Each returns the problems as sentences
+//! that name the flag and say what it takes.
+
+use std::path::Path;
+
+use serde_json::Value as Json;
+
+/// The most weights (summed over the layers between hidden sizes) a run may ask for: 50
+/// million floats is 200 MB per network before Adam's two moment estimates and the target
+/// copies, already far beyond anything these algorithms are meant for on a laptop.
+pub const MAX_HIDDEN_WEIGHTS: u64 = 50_000_000;
+
+/// Values the algorithms cannot run with, one sentence each (empty: all fine).
+pub fn value_problems(config: &Json) -> Vec<String> {
+    let mut bad = Vec::new();
+    let num = |k: &str| config.get(k).and_then(Json::as_f64);
+    let int = |k: &str| config.get(k).and_then(Json::as_u64);
+
+    // Whole numbers that must be at least 1.
+    for k in [
+        "epochs",
+        "steps_per_epoch",
+        "max_ep_len",
+        "save_freq",
+        "train_pi_iters",
+        "cg_iters",
+        "batch_size",
+        "update_every",
+        "replay_size",
+        "policy_delay",
+        "num_test_episodes",
+    ] {
+        if int(k) == Some(0) {
+            bad.push(format!("--{k} must be at least 1"));
+        }
+    }
+    // Discount and averaging factors in [0, 1].
+    for k in ["gamma", "lam", "polyak"] {
+        if let Some(v) = num(k) {
+            if !(0.0..=1.0).contains(&v) {
+                bad.push(format!("--{k} must be between 0 and 1, got {v}"));
+            }
+        }
+    }
+    // Step sizes and trust-region sizes that must be positive.
+    for k in [
+        "pi_lr",
+        "vf_lr",
+        "q_lr",
+        "lr",
+        "clip_ratio",
+        "target_kl",
+        "delta",
+    ] {
+        if let Some(v) = num(k) {
+            if !(v > 0.0 && v.is_finite()) {
+                bad.push(format!("--{k} must be a positive number, got {v}"));
+            }
+        }
+    }
+    // Noise scales and coefficients that may be zero but not negative.
+    for k in [
+        "act_noise",
+        "target_noise",
+        "noise_clip",
+        "damping_coeff",
+        "alpha",
+    ] {
+        if let Some(v) = num(k) {
+            if !(v >= 0.0 && v.is_finite()) {
+                bad.push(format!("--{k} must be 0 or more, got {v}"));
+            }
+        }
+    }
+    if let Some(v) = num("backtrack_coeff") {
+        if !(v > 0.0 && v < 1.0) {
+            bad.push(format!(
+                "--backtrack_coeff must be between 0 and 1 (exclusive), got {v}"
+            ));
+        }
+    }
+    if let Some(sizes) = config
+        .get("ac_kwargs")
+        .and_then(|a| a.get("hidden_sizes"))
+        .and_then(Json::as_array)
+    {
+        let sizes: Vec<u64> = sizes.iter().filter_map(Json::as_u64).collect();
+        let weights: u64 = sizes
+            .windows(2)
+            .map(|w| w[0].saturating_mul(w[1]))
+            .fold(0u64, u64::saturating_add);
+        if weights > MAX_HIDDEN_WEIGHTS {
+            bad.push(format!(
+                "--hid {sizes:?} asks for {weights} weights between hidden layers, more than the {MAX_HIDDEN_WEIGHTS} this tutor allows; choose smaller layers"
+            ));
+        }
+    }
+    bad
+}
+
+/// The experiment name becomes a directory name under --data_dir.
+pub fn exp_name_problem(name: &str) -> Option<String> {
+    if name.trim().is_empty() {
+        return Some("--exp_name is empty: give the experiment a name".into());
+    }
+    if name.contains(['/', '\\']) || name == "." || name == ".." {
+        return Some(format!(
+            "--exp_name '{name}' is not a plain name (no '/', '\\', '.' or '..'): it names a directory inside --data_dir"
+        ));
+    }
+    None
+}
+
+/// --data_dir must be a directory or creatable as one: its nearest existing ancestor must be a
+/// directory.
+pub fn data_dir_problem(dir: &Path) -> Option<String> {
+    let mut at = Some(dir);
+    while let Some(p) = at {
+        if p.as_os_str().is_empty() {
+            return None;
+        }
+        if p.exists() {
+            if p.is_dir() {
+                return None;
+            }
+            return Some(if p == dir {
+                format!(
+                    "--data_dir {}: this is a file, not a directory; choose another --data_dir",
+                    dir.display()
+                )
+            } else {
+                format!(
+                    "--data_dir {}: {} is a file, so the directory cannot be made there; choose another --data_dir",
+                    dir.display(),
+                    p.display()
+                )
+            });
+        }
+        at = p.parent();
+    }
+    None
+}
+
+/// Replace every number that is an f32 widened to f64 (0.9900000095367432) by the f32's own
+/// shortest decimal (0.99), so that help text and config.json show the values as written.
+pub fn tidy_f32(v: &mut Json) {
+    match v {
+        Json::Number(n) if n.is_f64() => {
+            if let Some(x) = n.as_f64() {
+                let f = x as f32;
+                if f as f64 == x && f.is_finite() {
+                    if let Some(t) = format!("{f}")
+                        .parse::<f64>()
+                        .ok()
+                        .and_then(serde_json::Number::from_f64)
+                    {
+                        *n = t;
+                    }
+                }
+            }
+        }
+        Json::Array(xs) => xs.iter_mut().for_each(tidy_f32),
+        Json::Object(m) => m.values_mut().for_each(tidy_f32),
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn ranges_are_checked_and_named() {
+        let ok = json!({"epochs": 50, "gamma": 0.99, "lam": 0.97, "pi_lr": 3e-4, "clip_ratio": 0.2,
+                        "ac_kwargs": {"hidden_sizes": [64, 64]}});
+        assert!(value_problems(&ok).is_empty());
+        let bad = json!({"epochs": 0, "gamma": 1.5, "lam": -0.1, "pi_lr": -1.0, "clip_ratio": 0.0,
+                         "alpha": -1.0, "backtrack_coeff": 1.0,
+                         "ac_kwargs": {"hidden_sizes": [100000, 100000]}});
+        let p = value_problems(&bad).join("\n");
+        for flag in [
+            "--epochs",
+            "--gamma",
+            "--lam",
+            "--pi_lr",
+            "--clip_ratio",
+            "--alpha",
+            "--backtrack_coeff",
+            "--hid",
+        ] {
+            assert!(p.contains(flag), "{flag} not named in:\n{p}");
+        }
+    }
+
+    #[test]
+    fn names_and_directories() {
+        assert!(exp_name_problem("ppo_cartpole").is_none());
+        for bad in ["", " ", "../x", "a/b", "..", "a\\b"] {
+            assert!(exp_name_problem(bad).is_some(), "{bad:?} accepted");
+        }
+        let tmp = tempfile::tempdir().unwrap();
+        let file = tmp.path().join("afile");
+        std::fs::write(&file, "x").unwrap();
+        assert!(data_dir_problem(tmp.path()).is_none());
+        assert!(data_dir_problem(&tmp.path().join("new/deeper")).is_none());
+        assert!(data_dir_problem(&file).unwrap().contains("is a file"));
+        assert!(data_dir_problem(&file.join("sub"))
+            .unwrap()
+            .contains("is a file"));
+    }
+
+    #[test]
+    fn widened_f32_values_print_as_written() {
+        let mut v = json!({"gamma": 0.99f32 as f64, "lr": 1e-3f32 as f64, "exact": 0.1f64,
+                           "nested": [0.2f32 as f64], "int": 3});
+        tidy_f32(&mut v);
+        assert_eq!(
+            v.to_string(),
+            r#"{"exact":0.1,"gamma":0.99,"int":3,"lr":0.001,"nested":[0.2]}"#
+        );
+    }
+}
