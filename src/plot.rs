@@ -101,7 +101,7 @@ pub struct PlotArgs {
     pub count: bool,
 
     /// Smooth each curve with a moving average over this many epochs (1 = no smoothing).
-    #[arg(short = 's', long, default_value_t = 1)]
+    #[arg(short = 's', long, default_value_t = 1, value_parser = parse_smooth)]
     pub smooth: usize,
 
     /// Keep only log directories whose path contains all of these substrings.
@@ -1158,8 +1158,20 @@ fn terminal_size() -> (u16, u16) {
 
 /// True unless the `NO_COLOR` environment variable is set to a non-empty value
 /// (<https://no-color.org>).
+/// `--smooth k`: a window of at least one epoch.
+fn parse_smooth(s: &str) -> std::result::Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(k) if k >= 1 => Ok(k),
+        _ => Err(format!(
+            "'{s}' is not a window size: give a whole number of epochs, 1 or more (1 = no smoothing)"
+        )),
+    }
+}
+
+/// Colours only for a terminal (not a file or a pipe), and not when NO_COLOR is set.
 fn colour_enabled() -> bool {
-    std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
+    use std::io::IsTerminal;
+    std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -326,3 +326,33 @@ fn the_command_reports_each_file_once() {
     }
     assert_eq!(stdout.matches("wrote ").count(), 2, "{stdout}");
 }
+
+#[test]
+fn a_zero_window_is_refused_and_piped_charts_have_no_colour_codes() {
+    let Some(exe) = binary() else {
+        eprintln!("skipping: no spinup-tutor binary (set SPINUP_TUTOR_BIN)");
+        return;
+    };
+    let logdir = format!("{}/", fixtures().join("tutor_runs").display());
+    let out = std::process::Command::new(&exe)
+        .args(["plot", &logdir, "--smooth", "0", "--term"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("1 or more"));
+
+    // stdout is a pipe here, not a terminal: the chart is drawn without escape sequences.
+    let out = std::process::Command::new(&exe)
+        .args(["plot", &logdir, "--term"])
+        .env_remove("NO_COLOR")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains('│') || text.contains('|'), "a chart: {text}");
+    assert!(!text.contains('\x1b'), "colour codes in piped output");
+}
