@@ -141,7 +141,9 @@ impl Exercises {
             return;
         };
         let (_, right) = split(area);
-        let out = output_area(right, has_chart(&ex, ctx));
+        let (_, st) = status(self, &ex, ctx);
+        let head = head_rows(right, &title_text(&ex, &st), ex.task);
+        let out = output_area(right, has_chart(&ex, ctx), head);
         self.output_width = out.width.saturating_sub(2) as usize;
         self.output_len = output_lines(self, &ex, ctx).len();
         self.output_height = out.height.saturating_sub(2) as usize;
@@ -450,18 +452,58 @@ fn has_chart(ex: &Exercise, ctx: &Ctx<'_>) -> bool {
     ctx.lab.checks.get(ex.id).is_some_and(|c| c.epochs() > 0)
 }
 
-/// Rows above the output pane: title, task, file.
+/// Rows above the output pane at least: title, task, file.
 const HEAD_ROWS: u16 = 6;
 
-/// The area of the output pane inside the details.
-fn output_area(right: Rect, chart: bool) -> Rect {
-    let below = right.height.saturating_sub(HEAD_ROWS);
+/// Rows the output pane keeps when a long task takes more room above it.
+const MIN_OUTPUT_ROWS: u16 = 8;
+
+/// Rows of `text` wrapped at word boundaries to `width` columns.
+fn wrapped_rows(text: &str, width: usize) -> usize {
+    use unicode_width::UnicodeWidthStr;
+    let width = width.max(1);
+    let (mut rows, mut col) = (1, 0);
+    for word in text.split_whitespace() {
+        let w = word.width();
+        if col == 0 {
+            col = w;
+        } else if col + 1 + w <= width {
+            col += 1 + w;
+        } else {
+            rows += 1;
+            col = w;
+        }
+        while col > width {
+            rows += 1;
+            col -= width;
+        }
+    }
+    rows
+}
+
+/// Rows above the output pane: the title and the whole task as wrapped at this width, the file
+/// line, as far as the output pane keeps [`MIN_OUTPUT_ROWS`].
+fn head_rows(right: Rect, title: &str, task: &str) -> u16 {
+    let width = right.width.saturating_sub(2) as usize;
+    let want = wrapped_rows(title, width) + wrapped_rows(task, width) + 1;
+    let room = right.height.saturating_sub(MIN_OUTPUT_ROWS).max(HEAD_ROWS);
+    (want as u16).clamp(HEAD_ROWS, room)
+}
+
+/// The area of the output pane inside the details, below `head` rows.
+fn output_area(right: Rect, chart: bool, head: u16) -> Rect {
+    let below = right.height.saturating_sub(head);
     let chart_h = if chart { below * 2 / 5 } else { 0 };
     Rect {
-        y: right.y + HEAD_ROWS + chart_h,
+        y: right.y + head + chart_h,
         height: below - chart_h,
         ..right
     }
+}
+
+/// The title line of an exercise's details (as drawn, for measuring).
+fn title_text(ex: &Exercise, status: &str) -> String {
+    format!("Exercise {}: {}  {status}", ex.id, ex.title)
 }
 
 /// One entry of the check as lines.
@@ -771,29 +813,30 @@ fn draw_details(x: &Exercises, ex: &Exercise, frame: &mut Frame<'_>, right: Rect
         ]),
         Line::from(Span::styled(ex.task.to_string(), theme.text)),
     ];
+    let head_rows = head_rows(right, &title_text(ex, &status), ex.task);
     let head_area = Rect {
         x: right.x + 1,
         width: right.width.saturating_sub(2),
-        height: HEAD_ROWS - 1,
+        height: head_rows - 1,
         ..right
     };
     frame.render_widget(Paragraph::new(head).wrap(Wrap { trim: true }), head_area);
     frame.render_widget(
         Paragraph::new(file_line),
         Rect {
-            y: right.y + HEAD_ROWS - 1,
+            y: right.y + head_rows - 1,
             height: 1,
             ..head_area
         },
     );
 
     let chart = has_chart(ex, ctx);
-    let out_area = output_area(right, chart);
+    let out_area = output_area(right, chart, head_rows);
     if let (true, Some(c)) = (chart, ctx.lab.checks.get(ex.id)) {
         let curves = c.curves();
         let chart_area = Rect {
-            y: right.y + HEAD_ROWS,
-            height: out_area.y - right.y - HEAD_ROWS,
+            y: right.y + head_rows,
+            height: out_area.y - right.y - head_rows,
             ..right
         };
         widgets::chart(

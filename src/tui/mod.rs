@@ -575,11 +575,28 @@ fn draw_footer(
     let line = match status {
         Some(msg) => Line::from(Span::styled(format!(" {msg}"), theme.footer)),
         None => {
+            // Three spaces between keys where the line has room, else two, else one; `? help`
+            // always shows.
+            let all: Vec<(&str, &str)> = keys.iter().copied().chain([("?", "help")]).collect();
+            let width = |gap: usize| -> usize {
+                1 + all
+                    .iter()
+                    .map(|(k, w)| k.chars().count() + 1 + w.chars().count() + gap)
+                    .sum::<usize>()
+                    - gap
+            };
+            let gap = (1..=3)
+                .rev()
+                .find(|&g| width(g) <= area.width as usize)
+                .unwrap_or(1);
             let mut spans = vec![Span::styled(" ", theme.footer)];
-            let all = keys.iter().chain([("?", "help")].iter());
-            for (k, what) in all {
+            for (i, (k, what)) in all.iter().enumerate() {
                 spans.push(Span::styled(k.to_string(), theme.footer_key));
-                spans.push(Span::styled(format!(" {what}   "), theme.footer));
+                let sep = if i + 1 < all.len() { gap } else { 0 };
+                spans.push(Span::styled(
+                    format!(" {what}{}", " ".repeat(sep)),
+                    theme.footer,
+                ));
             }
             Line::from(spans)
         }
