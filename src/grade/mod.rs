@@ -733,13 +733,26 @@ pub fn hint(id: &str) -> i32 {
         .map(|f| f.load().record(ex.id).hints_shown)
         .unwrap_or(0);
     let n = (shown + 1).min(all.len());
+    // Wrapped to the terminal; unwrapped into a pipe (the TUI wraps it to its own pane).
+    let width = {
+        use std::io::IsTerminal;
+        std::io::stdout().is_terminal().then(|| {
+            crossterm::terminal::size()
+                .map(|(w, _)| (w as usize).clamp(40, 96))
+                .unwrap_or(96)
+        })
+    };
     for (i, h) in all.iter().take(n).enumerate() {
+        let text = match width {
+            Some(w) => wrap(h, w),
+            None => h.split_whitespace().collect::<Vec<_>>().join(" "),
+        };
         println!(
             "Hint {} of {} for exercise {}:\n{}\n",
             i + 1,
             all.len(),
             ex.id,
-            wrap(h, 96)
+            text
         );
     }
     if shown >= all.len() {
