@@ -296,6 +296,13 @@ pub fn save_model(
     };
     let tmp = save_dir.join(format!(".{stem}.safetensors.tmp"));
     params.save(&tmp)?;
+    // The safetensors writer creates its file private (0600); give it the mode the run's other
+    // files have.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o644))?;
+    }
     std::fs::rename(&tmp, save_dir.join(format!("{stem}.safetensors")))?;
     crate::logx::write_atomic(
         &save_dir.join(format!("{stem}.json")),
