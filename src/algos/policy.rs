@@ -161,7 +161,9 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
                 names.join(", ")
             ));
         } else {
-            msg.push_str(" A run saves its model after its first epoch.");
+            msg.push_str(
+                " Runs of vpg, trpo, ppo, ddpg, td3 and sac save their model every save_freq epochs and at the end; the Part 3 examples simple_pg and rtg_pg save none.",
+            );
         }
         return Err(PolicyError::MissingModel(msg).into());
     }
