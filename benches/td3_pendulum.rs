@@ -2,7 +2,9 @@
 //! (run: `cargo bench --bench td3_pendulum`).
 //!
 //! The reference is Spinning Up's PyTorch TD3 on this machine: about 129 s for the same run
-//! (6.6 ms per update). The target is at most a third of that.
+//! (6.6 ms per update). The target is at most a third of that. The machine's speed drifts, so
+//! for a ratio from one session time `python benches/reference/td3_pytorch.py` (a PyTorch TD3
+//! of the same shape) right before or after this bench, and compare the speed probes.
 
 use std::time::Instant;
 

@@ -125,17 +125,12 @@ fn run_help_without_an_algorithm_is_help() {
     let out = tutor(&["run", "--help"], tmp.path());
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let text = String::from_utf8_lossy(&out.stdout);
-    for algo in [
-        "vpg",
-        "trpo",
-        "ppo",
-        "ddpg",
-        "td3",
-        "sac",
-        "simple_pg",
-        "rtg_pg",
-    ] {
-        assert!(text.contains(algo), "{algo} missing from:\n{text}");
+    assert_eq!(spinup::run::ALGOS.len(), 8);
+    for algo in spinup::run::ALGOS {
+        assert!(
+            text.lines().any(|l| l.trim_start().starts_with(algo)),
+            "{algo} missing from:\n{text}"
+        );
     }
 }
 
