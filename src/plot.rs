@@ -624,7 +624,11 @@ pub fn build_figure(
         }
     }
     if curves.is_empty() {
-        bail!("no data to plot for {value} against {xaxis}: the runs have no finite values");
+        bail!(
+            "no data to plot for {value} against {xaxis}: the runs have no finite values \
+             (an epoch in which no episode finished logs NaN returns, and so does a run with \
+             num_test_episodes 0: try another --value, or runs with longer epochs)"
+        );
     }
     Ok(Figure {
         xaxis: xaxis.to_string(),
