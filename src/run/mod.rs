@@ -839,11 +839,11 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
     let now = chrono::Local::now().naive_local();
     let mut checked_envs: Vec<String> = Vec::new();
     let mut runs = Vec::new();
+    if let Some(m) = checks::exp_name_problem(&cmd.grid.name) {
+        return Err(usage(m));
+    }
     for v in &variants {
         let exp_name = cmd.grid.variant_name(v);
-        if let Some(m) = checks::exp_name_problem(&cmd.grid.name) {
-            return Err(usage(m));
-        }
         let env_name = match v.iter().find(|(k, _)| k == "env_name") {
             Some((_, Value::Str(s))) => s.clone(),
             Some((_, other)) => {

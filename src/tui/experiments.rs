@@ -310,7 +310,7 @@ impl Experiments {
         let existing: Vec<PathBuf> = runs
             .iter()
             .map(|r| r.output_dir.clone())
-            .filter(|d| d.join("progress.txt").exists())
+            .filter(|d| crate::run::holds_run(d))
             .collect();
         let pending = Pending {
             runs,
