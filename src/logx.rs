@@ -51,6 +51,10 @@ pub struct EpochLogger {
     hooks: Vec<RowHook>,
     /// The rows dumped so far in this process.
     pub rows: Vec<Vec<(String, f64)>>,
+    /// Keys logged with no stored values in this epoch (their statistics are NaN).
+    empty_now: Vec<String>,
+    /// Keys whose NaN has been explained once already; the note is not repeated.
+    empty_explained: Vec<String>,
 }
 
 impl EpochLogger {
@@ -97,6 +101,8 @@ impl EpochLogger {
             verbose: true,
             hooks: Vec::new(),
             rows: Vec::new(),
+            empty_now: Vec::new(),
+            empty_explained: Vec::new(),
         })
     }
 
@@ -177,6 +183,9 @@ impl EpochLogger {
     /// (or just `<key>` with `average_only`), plus `Max<key>` and `Min<key>` with `with_min_and_max`.
     pub fn log_tabular(&mut self, key: &str, with_min_and_max: bool, average_only: bool) {
         let vals = self.epoch_dict.remove(key).unwrap_or_default();
+        if vals.is_empty() && !self.empty_now.iter().any(|k| k == key) {
+            self.empty_now.push(key.to_string());
+        }
         let (mean, std, min, max) = stats(&vals);
         if average_only {
             self.log_value(key, mean);
@@ -218,7 +227,11 @@ impl EpochLogger {
             .collect();
         if self.verbose {
             println!("{}", format_table(&row));
+            for note in self.nan_notes() {
+                println!("{note}");
+            }
         }
+        self.empty_now.clear();
         if let Some(f) = self.file.as_mut() {
             if self.first_row {
                 writeln!(f, "{}", self.headers.join("\t"))?;
@@ -235,6 +248,48 @@ impl EpochLogger {
         self.current.clear();
         self.first_row = false;
         Ok(())
+    }
+}
+
+impl EpochLogger {
+    /// One line for each key that had nothing stored this epoch and has not been explained yet,
+    /// so a NaN in the table comes with its reason (the first time only).
+    fn nan_notes(&mut self) -> Vec<String> {
+        // Keys with the same reason share one line: "EpRet, EpLen are NaN ...".
+        let mut by_reason: Vec<(&'static str, Vec<String>)> = Vec::new();
+        for key in &self.empty_now {
+            if self.empty_explained.contains(key) {
+                continue;
+            }
+            self.empty_explained.push(key.clone());
+            let why = why_empty(key);
+            match by_reason.iter_mut().find(|(w, _)| *w == why) {
+                Some((_, keys)) => keys.push(key.clone()),
+                None => by_reason.push((why, vec![key.clone()])),
+            }
+        }
+        let mut notes: Vec<String> = by_reason
+            .iter()
+            .map(|(why, keys)| {
+                let verb = if keys.len() == 1 { "is" } else { "are" };
+                format!("note: {} {verb} NaN this epoch: {why}", keys.join(", "))
+            })
+            .collect();
+        if !notes.is_empty() {
+            notes.push("      (each note is shown once; plot skips NaN values)".to_string());
+        }
+        notes
+    }
+}
+
+/// Why a key usually has no values in an epoch.
+fn why_empty(key: &str) -> &'static str {
+    match key {
+        "EpRet" | "EpLen" => {
+            "no episode finished in it (an episode longer than the epoch ends in a later one)"
+        }
+        "TestEpRet" | "TestEpLen" => "no test episode was run (num_test_episodes is 0)",
+        _ => "nothing was stored for it (no update ran, or no episode finished)",
     }
 }
 
@@ -326,6 +381,32 @@ mod tests {
         );
         assert_eq!(lines.len(), 4);
         assert_eq!(lines[3], "2\t2\t1\t3\t1\t0.5\t1.5");
+    }
+
+    #[test]
+    fn an_empty_key_is_explained_once() {
+        let mut lg = EpochLogger::new(None, "t").unwrap();
+        lg.verbose = false;
+        lg.log_tabular("EpRet", true, false);
+        lg.store("TestEpRet", &[-150.0]);
+        lg.log_tabular("TestEpRet", true, false);
+        let notes = lg.nan_notes();
+        assert_eq!(notes.len(), 2, "{notes:?}");
+        assert!(notes[0].starts_with("note: EpRet is NaN this epoch: no episode finished"));
+        lg.log_tabular("EpLen", false, true);
+        lg.log_tabular("LossQ", false, true);
+        let notes = lg.nan_notes();
+        assert!(notes[0].starts_with("note: EpLen is NaN"), "{notes:?}");
+        assert!(notes[1].starts_with("note: LossQ is NaN"), "{notes:?}");
+        lg.dump_tabular().unwrap();
+        assert!(lg.rows[0].iter().any(|(k, v)| k == "AverageEpRet" && v.is_nan()));
+        // A second empty epoch: the row is NaN again, the note is not repeated.
+        lg.log_tabular("EpRet", true, false);
+        assert!(lg.nan_notes().is_empty());
+        // A key that was never empty before gets its own note.
+        lg.log_tabular("TestEpRet", true, false);
+        let notes = lg.nan_notes();
+        assert!(notes[0].contains("num_test_episodes is 0"), "{notes:?}");
     }
 
     #[test]

@@ -45,6 +45,8 @@ use std::sync::OnceLock;
 
 use anyhow::{anyhow, bail, Context, Result};
 
+mod glyphs;
+
 // ---------------------------------------------------------------------------------------------
 // Command-line arguments
 // ---------------------------------------------------------------------------------------------
@@ -274,6 +276,14 @@ pub fn find_logdirs<S: AsRef<str>>(
         if path.is_dir() && (trailing_slash || path.file_name().is_none()) {
             found.push(path.to_path_buf());
             continue;
+        }
+        if trailing_slash {
+            // A trailing `/` means "this directory", never a prefix.
+            let bare = arg.trim_end_matches(['/', std::path::MAIN_SEPARATOR]);
+            bail!(
+                "'{arg}' is not a directory (a trailing / takes the directory as it is; \
+                 write '{bare}' to match directories whose names start with it)"
+            );
         }
         let (Some(parent), Some(prefix)) = (path.parent(), path.file_name()) else {
             bail!("'{arg}' is not a directory or a prefix of one");
@@ -917,10 +927,12 @@ pub fn write_figure(path: &Path, fig: &Figure) -> Result<()> {
     }
     ensure_font()?;
     let result = match format {
-        ImageFormat::Png => draw_figure(
-            &BitMapBackend::new(path, IMAGE_SIZE).into_drawing_area(),
-            fig,
-        ),
+        ImageFormat::Png => {
+            // Text through GlyphFix: plotters' own glyph placement drops the side bearings.
+            let backend = glyphs::GlyphFix::new(BitMapBackend::new(path, IMAGE_SIZE), FONT_BYTES)
+                .map_err(|_| anyhow!("the embedded font assets/fonts/DejaVuSans.ttf is invalid"))?;
+            draw_figure(&backend.into_drawing_area(), fig)
+        }
         ImageFormat::Svg => {
             draw_figure(&SVGBackend::new(path, IMAGE_SIZE).into_drawing_area(), fig)
         }
@@ -1369,6 +1381,10 @@ mod tests {
             [d("bench_algo1")]
         );
         assert!(find_logdirs(&[&prefix], &["zzz".to_string()], &[]).is_err());
+
+        // A trailing slash on a name that is only a prefix is not completed.
+        let err = find_logdirs(&[format!("{}/bench_alg/", data.display())], &[], &[]).unwrap_err();
+        assert!(err.to_string().contains("is not a directory"), "{err}");
 
         let err = find_logdirs(&[format!("{}/nothing", data.display())], &[], &[]).unwrap_err();
         assert!(err.to_string().contains("matches no directory"), "{err}");

@@ -171,7 +171,11 @@ pub fn obs_dim(space: &Space) -> std::result::Result<usize, String> {
     match space {
         Space::Box { .. } => Ok(space.flat_dim()),
         Space::Discrete(_) => {
-            Err("discrete observation spaces are not supported; the networks need a Box".into())
+            Err("the environment's observations are Discrete (one whole number, as in FrozenLake or Taxi), and the \
+                 networks here take a vector of numbers (a Box space), as in Spinning Up. Choose \
+                 an environment with Box observations, e.g. CartPole-v1 or Acrobot-v1 (discrete \
+                 actions) or Pendulum-v1 (continuous)"
+                .into())
         }
     }
 }
