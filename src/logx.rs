@@ -399,7 +399,9 @@ mod tests {
         assert!(notes[0].starts_with("note: EpLen is NaN"), "{notes:?}");
         assert!(notes[1].starts_with("note: LossQ is NaN"), "{notes:?}");
         lg.dump_tabular().unwrap();
-        assert!(lg.rows[0].iter().any(|(k, v)| k == "AverageEpRet" && v.is_nan()));
+        assert!(lg.rows[0]
+            .iter()
+            .any(|(k, v)| k == "AverageEpRet" && v.is_nan()));
         // A second empty epoch: the row is NaN again, the note is not repeated.
         lg.log_tabular("EpRet", true, false);
         assert!(lg.nan_notes().is_empty());

@@ -930,7 +930,9 @@ pub fn write_figure(path: &Path, fig: &Figure) -> Result<()> {
         ImageFormat::Png => {
             // Text through GlyphFix: plotters' own glyph placement drops the side bearings.
             let backend = glyphs::GlyphFix::new(BitMapBackend::new(path, IMAGE_SIZE), FONT_BYTES)
-                .map_err(|_| anyhow!("the embedded font assets/fonts/DejaVuSans.ttf is invalid"))?;
+                .map_err(|_| {
+                anyhow!("the embedded font assets/fonts/DejaVuSans.ttf is invalid")
+            })?;
             draw_figure(&backend.into_drawing_area(), fig)
         }
         ImageFormat::Svg => {

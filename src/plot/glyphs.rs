@@ -182,11 +182,7 @@ mod tests {
 
     /// Columns that hold any ink, in order.
     fn inked_columns(pixels: &[(i32, i32, f32)]) -> Vec<i32> {
-        let mut cols: Vec<i32> = pixels
-            .iter()
-            .filter(|p| p.2 > 0.25)
-            .map(|p| p.0)
-            .collect();
+        let mut cols: Vec<i32> = pixels.iter().filter(|p| p.2 > 0.25).map(|p| p.0).collect();
         cols.sort_unstable();
         cols.dedup();
         cols
@@ -212,7 +208,10 @@ mod tests {
         let size = 40.0;
         let font = fix.font.as_scaled(size);
         let lsb = font.h_side_bearing(font.glyph_id('n'));
-        assert!(lsb > 2.0, "'n' should have a visible bearing at 40 px: {lsb}");
+        assert!(
+            lsb > 2.0,
+            "'n' should have a visible bearing at 40 px: {lsb}"
+        );
         let first = inked_columns(&fix.text_pixels("n", size))[0];
         assert!(
             (first as f32 - lsb).abs() <= 1.0,
