@@ -1295,3 +1295,238 @@ fn past_runs_resume_an_interrupted_run() {
         app.status()
     );
 }
+
+/// Focus field `label` of the New tab (by `/` search) and type `value` into it.
+fn set_form_field(app: &mut App, label: &str, value: &str) {
+    key(app, KeyCode::Char('/'));
+    typed(app, label);
+    key(app, KeyCode::Enter);
+    key(app, KeyCode::Enter);
+    app.handle_event(Event::Key(KeyEvent::new(
+        KeyCode::Char('u'),
+        KeyModifiers::CONTROL,
+    )));
+    typed(app, value);
+    key(app, KeyCode::Enter);
+}
+
+#[test]
+fn form_lists_every_error_and_keeps_the_command_80x24() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    app.lab.data_dir = PathBuf::from("data");
+    key(&mut app, KeyCode::Char('e'));
+    // Values the command line refuses: the command is still shown, every error listed.
+    set_form_field(&mut app, "Epochs", "0");
+    set_form_field(&mut app, "gamma", "1.5");
+    key(&mut app, KeyCode::Home);
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(
+        contains(
+            &s,
+            "Command: spinup-tutor run ppo --env CartPole-v1 --epochs 0 --gamma 1.5"
+        ),
+        "{text}"
+    );
+    assert!(contains(&s, "Errors:"), "{text}");
+    assert!(
+        contains(&s, "✗ Epochs: ppo: --epochs must be at least 1"),
+        "{text}"
+    );
+    assert!(contains(&s, "✗ gamma: ppo: --gamma"), "{text}");
+    // Each field with a problem is marked on its row.
+    let epochs_row = s.iter().find(|l| l.contains("│ Epochs")).cloned();
+    assert!(
+        epochs_row.is_some_and(|l| l.contains("0  ✗ --epochs must be at least 1 ")),
+        "{text}"
+    );
+    assert!(s.iter().all(|l| l.chars().count() <= 80));
+    assert_snapshot("experiments_form_errors_80x24", &s);
+    // An empty field: the command cannot be written, and the screen says so plainly.
+    set_form_field(&mut app, "Seeds", "");
+    key(&mut app, KeyCode::Home);
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(
+        contains(
+            &s,
+            "Command: cannot be written until the fields marked ✗ are fixed"
+        ),
+        "{text}"
+    );
+    assert!(
+        contains(&s, "✗ Seeds: empty; type a value (the default is 0"),
+        "{text}"
+    );
+    assert!(!contains(&s, "Command: Seeds"), "{text}");
+    key(&mut app, KeyCode::Char('r'));
+    assert!(
+        app.status().is_some_and(|m| m.starts_with("Cannot launch")),
+        "{:?}",
+        app.status()
+    );
+    assert_eq!(app.lab.experiments.len(), 0);
+}
+
+#[test]
+fn past_runs_with_one_name_in_two_folders_and_an_unreadable_one() {
+    let (dir, mut app) = lab_app(Theme::plain());
+    let data = dir.path().join("data");
+    for parent in ["res", "res_copy"] {
+        let run = data.join(parent).join("res_s0");
+        std::fs::create_dir_all(&run).expect("run dir");
+        let mut text = tui_fixture::PPO_COLUMNS.join("\t");
+        text.push('\n');
+        for e in 0..3 {
+            let row = tui_fixture::ppo_row(e, 0, 4000);
+            let vals: Vec<String> = row.iter().map(|(_, v)| format!("{v}")).collect();
+            text.push_str(&vals.join("\t"));
+            text.push('\n');
+        }
+        std::fs::write(run.join("progress.txt"), text).expect("progress.txt");
+        std::fs::write(run.join("config.json"), "{\"exp_name\": \"res\"}").expect("config");
+    }
+    let bad = data.join("tuippo/tuippo_s0");
+    std::fs::create_dir_all(&bad).expect("bad run dir");
+    std::fs::write(
+        bad.join("progress.txt"),
+        "Epoch\tAverageEpRet\n0\tnot-a-number\n1\t2\n",
+    )
+    .expect("bad progress");
+    app.apply(Action::OpenExperiments(ExpView::Past));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "res (2)"), "{text}");
+    assert!(contains(&s, "[ ] res/res_s0 3ep"), "{text}");
+    assert!(contains(&s, "[ ] res_copy/res_s0 3ep"), "{text}");
+    assert!(contains(&s, "⚠ 1 unreadable run (u: why)"), "{text}");
+    // u shows the whole reason, wrapped; any key closes it.
+    key(&mut app, KeyCode::Char('u'));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "Runs that could not be read"), "{text}");
+    let joined: String = s.iter().map(|l| l.trim()).collect::<Vec<_>>().join(" ");
+    assert!(joined.contains("tuippo_s0"), "{text}");
+    assert!(joined.contains("progress.txt"), "{text}");
+    key(&mut app, KeyCode::Char('x'));
+    let s = screen(&mut app, 80, 24);
+    assert!(
+        !contains(&s, "Runs that could not be read"),
+        "{}",
+        s.join("\n")
+    );
+}
+
+#[test]
+fn algorithms_details_say_there_is_more_below() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    key(&mut app, KeyCode::Char('a'));
+    key(&mut app, KeyCode::Down);
+    key(&mut app, KeyCode::Down);
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    // The heading of the Part 3 algorithms is whole, on two lines.
+    assert!(contains(&s, "From Part 3 of the"), "{text}");
+    assert!(contains(&s, " introduction:"), "{text}");
+    assert!(!contains(&s, "introdu…"), "{text}");
+    // The details pane's bottom border says how much is below.
+    let bottom = &s[22];
+    assert!(
+        bottom.contains("↓") && bottom.contains("more (PgDn)"),
+        "{text}"
+    );
+    // At the end, it says what is above instead.
+    for _ in 0..40 {
+        key(&mut app, KeyCode::PageDown);
+    }
+    let s = screen(&mut app, 80, 24);
+    assert!(s[22].contains("above (PgUp)"), "{}", s.join("\n"));
+    assert!(!s[22].contains("more (PgDn)"), "{}", s.join("\n"));
+}
+
+const TWO_QUIZZES: &str = r#"# Two quizzes
+
+```quiz
+q = "First?"
+choices = ["one", "two"]
+answer = 0
+why = "One."
+```
+
+```quiz
+q = "Second?"
+choices = ["one", "two"]
+answer = 1
+why = "Two."
+```
+"#;
+
+#[test]
+fn with_two_quizzes_in_view_the_letters_answer_the_marked_one() {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let index = "[[lesson]]\nid = \"quiz2\"\nfile = \"quiz2.md\"\ntitle = \"Two quizzes\"\ngroup = \"Intro\"\n";
+    for (name, text) in [
+        ("index.toml", index),
+        ("quiz2.md", TWO_QUIZZES),
+        ("papers.toml", PAPERS),
+    ] {
+        std::fs::write(dir.path().join(name), text).expect("write");
+    }
+    let course = Course::load(LessonSource::Dir(dir.path().to_path_buf())).expect("load");
+    let mut app = App::new(course, Progress::default(), None, Theme::plain());
+    key(&mut app, KeyCode::Enter);
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    let marked = |s: &[String]| -> Vec<String> {
+        s.iter().filter(|l| l.starts_with('▶')).cloned().collect()
+    };
+    // Both in view; the first is marked, and the footer names the quiz keys.
+    assert!(
+        contains(&s, "Question 1") && contains(&s, "Question 2"),
+        "{text}"
+    );
+    let m = marked(&s);
+    assert!(m.len() == 1 && m[0].contains("Question 1"), "{text}");
+    assert!(
+        s[23].contains("a-d answer ▶") && s[23].contains("< > other quiz"),
+        "{}",
+        s[23]
+    );
+    assert_snapshot("lesson_two_quizzes_80x24", &s);
+    // > marks the second; b answers it, not the first.
+    key(&mut app, KeyCode::Char('>'));
+    let s = screen(&mut app, 80, 24);
+    let m = marked(&s);
+    assert!(
+        m.len() == 1 && m[0].contains("Question 2"),
+        "{}",
+        s.join("\n")
+    );
+    key(&mut app, KeyCode::Char('b'));
+    assert!(
+        app.status()
+            .is_some_and(|m| m.starts_with("Question 2: correct")),
+        "{:?}",
+        app.status()
+    );
+    let answers = app
+        .progress
+        .quiz_answers
+        .get("quiz2")
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(answers.get(&1), Some(&1));
+    assert_eq!(answers.get(&0), None);
+    // < goes back to the first; there is none before it.
+    key(&mut app, KeyCode::Char('<'));
+    key(&mut app, KeyCode::Char('a'));
+    let answers = app
+        .progress
+        .quiz_answers
+        .get("quiz2")
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(answers.get(&0), Some(&0));
+    key(&mut app, KeyCode::Char('<'));
+    assert_eq!(app.status(), Some("No quiz before this one"));
+}

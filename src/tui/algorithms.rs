@@ -4,11 +4,12 @@
 
 use crossterm::event::{KeyCode, KeyEvent, MouseEvent, MouseEventKind};
 use ratatui::layout::Rect;
+use ratatui::style::Style;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph};
 use ratatui::Frame;
 
-use super::widgets::{pad, truncate};
+use super::widgets::{self, pad};
 use super::{Action, Ctx, ExpView};
 use crate::lessons::{scan_lesson, Course};
 
@@ -22,7 +23,7 @@ pub const KEYS: &[(&str, &str)] = &[
     ),
     (
         "PgUp PgDn  mouse wheel",
-        "scroll the details / move in the list",
+        "scroll the details (its bottom border says what is out of view) / move in the list",
     ),
     ("/", "find an algorithm by name"),
     ("q  Esc  h  ←", "back"),
@@ -278,10 +279,11 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         };
         lines.push(Line::from(Span::styled(pad(&text, inner), style)));
         if i == 5 {
-            lines.push(Line::from(Span::styled(
-                truncate(" From Part 3 of the introduction:", inner),
+            lines.extend(indented_wrap(
+                "From Part 3 of the introduction:",
+                inner,
                 theme.dim,
-            )));
+            ));
         }
     }
     if let Some(q) = &a.search {
@@ -304,20 +306,37 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
 
     let inner = right.width.saturating_sub(2) as usize;
     let d = detail_lines(a.info(), inner, ctx);
-    let scroll = a.detail_scroll.min(a.detail_max) as u16;
+    let scroll = a.detail_scroll.min(a.detail_max);
+    let visible = right.height.saturating_sub(2) as usize;
+    let mut block = Block::default()
+        .borders(Borders::ALL)
+        .border_style(if a.details_focus {
+            theme.h2
+        } else {
+            theme.rule
+        })
+        .title(Span::styled(" Details ", theme.h2));
+    // Lines out of view are announced in the bottom border.
+    if let Some(hint) = widgets::scroll_hint(scroll, visible, d.len()) {
+        block = block.title_bottom(Line::from(Span::styled(hint, theme.dim)).right_aligned());
+    }
     frame.render_widget(
-        Paragraph::new(d).scroll((scroll, 0)).block(
-            Block::default()
-                .borders(Borders::ALL)
-                .border_style(if a.details_focus {
-                    theme.h2
-                } else {
-                    theme.rule
-                })
-                .title(Span::styled(" Details ", theme.h2)),
-        ),
+        Paragraph::new(d).scroll((scroll as u16, 0)).block(block),
         right,
     );
+}
+
+/// `text` wrapped to `width` columns, every line indented by one space (a list heading).
+fn indented_wrap(text: &str, width: usize, style: Style) -> Vec<Line<'static>> {
+    let line = Line::from(Span::styled(text.to_string(), style));
+    widgets::wrap_line(&line, width.saturating_sub(1))
+        .into_iter()
+        .map(|l| {
+            let mut spans = vec![Span::raw(" ")];
+            spans.extend(l.spans);
+            Line::from(spans)
+        })
+        .collect()
 }
 
 /// The details pane of an algorithm, wrapped to `inner` columns.
@@ -375,7 +394,7 @@ fn detail_lines(info: &Info, inner: usize, ctx: &Ctx<'_>) -> Vec<Line<'static>> 
                         Span::styled(shown, theme.text),
                     ]));
                     // Wrapped here so the continuation lines stay indented.
-                    let wrapped = super::widgets::wrap_line(
+                    let wrapped = widgets::wrap_line(
                         &Line::from(Span::styled(meaning, theme.dim)),
                         inner.saturating_sub(2),
                     );
@@ -392,5 +411,5 @@ fn detail_lines(info: &Info, inner: usize, ctx: &Ctx<'_>) -> Vec<Line<'static>> 
             theme.warning,
         ))),
     }
-    super::widgets::wrap_lines(&d, inner)
+    widgets::wrap_lines(&d, inner)
 }

@@ -17,7 +17,7 @@ use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Clear, Paragraph, Wrap};
 use ratatui::Frame;
 
-use super::form::{quote_words, Form, Kind};
+use super::form::{problem_for, quote_words, Form, Kind, Problem};
 use super::history::{self, History};
 use super::jobs::{format_duration, Experiment, GymStatus, Lab, RunState, RunStatus};
 use super::theme::Theme;
@@ -67,7 +67,13 @@ pub const KEYS: &[(&str, &str)] = &[
         "R",
         "resume the run under the cursor if it was interrupted (from its last checkpoint)",
     ),
+    ("u", "why some runs could not be read (any key closes it)"),
 ];
+
+/// From this width on the New tab shows its information beside the form, not below it.
+const WIDE: u16 = 110;
+/// The least rows of the information box below the form: its top border and 5 lines.
+const INFO_MIN_HEIGHT: u16 = 6;
 
 const FOOTER_NEW: &[(&str, &str)] = &[
     ("↑↓", "field"),
@@ -129,8 +135,8 @@ pub struct Pending {
 pub struct Experiments {
     pub tab: Tab,
     pub form: Form,
-    /// Validation of the form as it stands: the plan's summary, or what is wrong.
-    pub check: Result<String, String>,
+    /// Validation of the form as it stands: the plan's summary, or everything that is wrong.
+    pub check: Result<String, Vec<Problem>>,
     /// The experiment shown in the Runs tab (index into the lab).
     pub selected: usize,
     /// The run whose diagnostics are shown (`None`: the one that logged last).
@@ -140,12 +146,16 @@ pub struct Experiments {
     pub history: History,
     /// Past runs: chart over the whole pane.
     pub zoom: bool,
+    /// Past runs: the box with the reasons some runs could not be read is open.
+    pub problems_open: bool,
     /// The `/` prompt, while typing.
     pub search: Option<String>,
     pub confirm: Option<Pending>,
     envs: Vec<String>,
     gym_seen: bool,
     form_height: usize,
+    /// Rows of the information box below the form (narrow screens; set by `layout`).
+    info_height: u16,
     past_height: usize,
 }
 
@@ -171,17 +181,19 @@ impl Experiments {
         let mut e = Experiments {
             tab: Tab::New,
             form,
-            check: Err(String::new()),
+            check: Err(Vec::new()),
             selected: 0,
             seed_view: None,
             full_table: false,
             history: History::default(),
             zoom: false,
+            problems_open: false,
             search: None,
             confirm: None,
             envs,
             gym_seen: gym != GymStatus::Unknown,
             form_height: 10,
+            info_height: INFO_MIN_HEIGHT,
             past_height: 10,
         };
         e.validate(&lab.data_dir);
@@ -255,8 +267,17 @@ impl Experiments {
         }
         let n = ctx.lab.experiments.len();
         self.selected = self.selected.min(n.saturating_sub(1));
-        // Body rows: tab bar, form, 5 lines of information below it (narrow screens).
-        let info_h = if area.width >= 110 { 0 } else { 6 };
+        // Body rows: tab bar, form, and the information below it (narrow screens): at least
+        // 5 lines, more when there are errors to list, at most half the body.
+        let info_h = if area.width >= WIDE {
+            0
+        } else {
+            let body_h = area.height.saturating_sub(1);
+            let lines = info_lines(self, ctx.lab.gym(), &ctx.lab.data_dir, ctx.theme);
+            let wrapped = widgets::wrap_lines(&lines, area.width as usize).len() as u16;
+            (wrapped + 1).clamp(INFO_MIN_HEIGHT, (body_h / 2).max(INFO_MIN_HEIGHT))
+        };
+        self.info_height = info_h;
         self.form_height = area.height.saturating_sub(3 + info_h) as usize;
         let rows = self.form.fields.len() + 1;
         let focus = self.form.focus;
@@ -285,9 +306,9 @@ impl Experiments {
     fn validate(&mut self, data_dir: &Path) {
         let env = self.form.get("env").unwrap_or("").trim().to_string();
         if !crate::env::native::is_native(&env) {
-            self.check = Ok(format!(
-                "{env} is checked when you launch (it is made by Gymnasium in Python)"
-            ));
+            self.check = self.form.words(data_dir).map(|_| {
+                format!("{env} is checked when you launch (it is made by Gymnasium in Python)")
+            });
             return;
         }
         self.check = self
@@ -301,12 +322,14 @@ impl Experiments {
         let data_dir = ctx.lab.data_dir.clone();
         let (runs, parallel) = match self.form.plan(&data_dir) {
             Ok(p) => p,
-            Err(e) => {
-                self.check = Err(e.clone());
-                return Action::Status(format!("Cannot launch: {}", first_line(&e)));
+            Err(problems) => {
+                let msg = format!("Cannot launch: {}", problems_summary(&problems));
+                self.check = Err(problems);
+                return Action::Status(msg);
             }
         };
-        let command = self.form.command_line(&data_dir);
+        // The plan succeeded, so the command can be written.
+        let command = self.form.command_line(&data_dir).unwrap_or_default();
         let existing: Vec<PathBuf> = runs
             .iter()
             .map(|r| r.output_dir.clone())
@@ -410,6 +433,33 @@ fn plan_summary(runs: &[PlannedRun]) -> String {
 
 fn first_line(s: &str) -> &str {
     s.lines().next().unwrap_or(s)
+}
+
+/// A problem as short as a field's row can show it: the first line, without the algorithm's
+/// name in front ("ppo: ") and the pointer to `--help` at the end (the Errors block has both).
+fn row_note(message: &str) -> &str {
+    let mut s = first_line(message);
+    if let Some((head, rest)) = s.split_once(": ") {
+        if !head.is_empty() && head.chars().all(|c| c.is_ascii_lowercase() || c == '_') {
+            s = rest;
+        }
+    }
+    match s.find(" See `") {
+        Some(i) => s[..i].trim_end_matches('.'),
+        None => s,
+    }
+}
+
+/// The first problem, and how many more there are: for the footer.
+fn problems_summary(problems: &[Problem]) -> String {
+    let Some(first) = problems.first() else {
+        return "the form has a problem".to_string();
+    };
+    let more = match problems.len() - 1 {
+        0 => String::new(),
+        n => format!(" (and {n} more under Errors)"),
+    };
+    format!("{}{more}", first_line(&first.message))
 }
 
 /// "cmd_ppo · ppo on CartPole-v1".
@@ -531,6 +581,11 @@ pub fn handle_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Acti
             KeyCode::Char('y') | KeyCode::Char('Y') => e.start(p, ctx),
             _ => Action::Status("Not launched; turn on “Date in folder names” to keep both".into()),
         };
+    }
+    if e.problems_open {
+        // Any key closes the box.
+        e.problems_open = false;
+        return Action::None;
     }
     if let Some(q) = e.search.as_mut() {
         match key.code {
@@ -659,9 +714,9 @@ fn edit_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
                 _ => {}
             }
             e.validate(&ctx.lab.data_dir);
-            if let Err(msg) = &e.check {
-                if !msg.is_empty() {
-                    return Action::Status(first_line(msg).to_string());
+            if let Err(problems) = &e.check {
+                if !problems.is_empty() {
+                    return Action::Status(problems_summary(problems));
                 }
             }
         }
@@ -761,6 +816,12 @@ fn past_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
         }
         KeyCode::Char('p') => return save_comparison(&e.history, &ctx.lab.data_dir),
         KeyCode::Char('R') => return resume_past(e, ctx),
+        KeyCode::Char('u') => {
+            if e.history.problems.is_empty() {
+                return Action::Status("Every run here could be read".to_string());
+            }
+            e.problems_open = true;
+        }
         _ => {}
     }
     Action::None
@@ -930,11 +991,22 @@ pub fn draw(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         lines.push("Launch anyway? (“Date in folder names” keeps old runs instead.)".to_string());
         widgets::confirm(frame, area, "Replace old runs?", &lines, theme);
     }
+    if e.problems_open && e.tab == Tab::Past {
+        let mut lines: Vec<String> = e
+            .history
+            .problems
+            .iter()
+            .map(|p| format!("• {p}"))
+            .collect();
+        lines.push(String::new());
+        lines.push("Any key closes this.".to_string());
+        widgets::message_box(frame, area, "Runs that could not be read", &lines, theme);
+    }
 }
 
 fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let theme = ctx.theme;
-    let wide = area.width >= 110;
+    let wide = area.width >= WIDE;
     let (form_area, info_area) = if wide {
         let w = area.width * 11 / 20;
         (
@@ -946,7 +1018,7 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             },
         )
     } else {
-        let info_h = 6.min(area.height / 2);
+        let info_h = e.info_height.min(area.height / 2);
         (
             Rect {
                 height: area.height - info_h,
@@ -962,6 +1034,7 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let inner_w = form_area.width.saturating_sub(2) as usize;
     let label_w = 22.min(inner_w / 2);
     let mut lines: Vec<Line<'static>> = Vec::new();
+    let problems: &[Problem] = e.check.as_ref().err().map_or(&[], Vec::as_slice);
     let total = e.form.fields.len() + 1;
     for i in (e.form.scroll..total).take(e.form_height) {
         let focused = i == e.form.focus;
@@ -983,14 +1056,15 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             value.push('█');
         }
         let value_w = inner_w.saturating_sub(label_w + 2);
-        let default_note = if f.is_default() || editing {
-            String::new()
-        } else {
-            format!("  (default {})", f.default)
+        // A field with a problem says so on its row (in full under Errors).
+        let (note, note_style) = match problem_for(problems, &f.key) {
+            Some(p) if !editing => (format!("  ✗ {}", row_note(&p.message)), theme.wrong),
+            _ if f.is_default() || editing => (String::new(), theme.dim),
+            _ => (format!("  (default {})", f.default), theme.dim),
         };
         let value_text = truncate(&value, value_w);
         let room = value_w.saturating_sub(value_text.chars().count());
-        let note = truncate(&default_note, room);
+        let note = truncate(&note, room);
         let label_style = if focused {
             theme.selected
         } else {
@@ -1009,7 +1083,7 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             Span::styled(format!(" {}", pad(&f.label, label_w)), label_style),
             Span::styled(" ", label_style),
             Span::styled(value_text, value_style),
-            Span::styled(note, theme.dim),
+            Span::styled(note, note_style),
         ]));
     }
     let algo = e.form.algo();
@@ -1023,7 +1097,32 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         form_area,
     );
 
-    // What the focused field means, the equivalent command, and whether it would run.
+    let info = info_lines(e, ctx.lab.gym(), &ctx.lab.data_dir, theme);
+    let block = if wide {
+        Block::default()
+            .borders(Borders::ALL)
+            .border_style(theme.rule)
+            .title(Span::styled(" About ", theme.h2))
+    } else {
+        Block::default()
+            .borders(Borders::TOP)
+            .border_style(theme.rule)
+    };
+    let inner = block.inner(info_area);
+    // Wrapped here, as `layout` counted them.
+    let info = widgets::wrap_lines(&info, inner.width as usize);
+    frame.render_widget(Paragraph::new(info).block(block), info_area);
+}
+
+/// The information box of the New tab: what the focused field means, the command the form
+/// stands for (or that it cannot be written yet), and whether it would run: the plan, or
+/// every problem under "Errors:".
+fn info_lines(
+    e: &Experiments,
+    gym: GymStatus,
+    data_dir: &Path,
+    theme: &Theme,
+) -> Vec<Line<'static>> {
     let mut info: Vec<Line<'static>> = Vec::new();
     if let Some(f) = e.form.fields.get(e.form.focus) {
         let mut about = vec![
@@ -1035,7 +1134,7 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         }
         info.push(Line::from(about));
         if f.key == "env" {
-            let note = match ctx.lab.gym() {
+            let note = match gym {
                 GymStatus::Unknown => "Looking for Gymnasium…".to_string(),
                 GymStatus::Available(_) => "Gymnasium works: its ids are in the list too.".into(),
                 GymStatus::Unavailable(why) => {
@@ -1050,31 +1149,43 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             theme.text,
         )));
     }
+    let command = match e.form.command_line(data_dir) {
+        Ok(c) => Span::styled(c, theme.code),
+        Err(_) => Span::styled(
+            "cannot be written until the fields marked ✗ are fixed",
+            theme.wrong,
+        ),
+    };
     info.push(Line::from(vec![
         Span::styled("Command: ", theme.strong),
-        Span::styled(e.form.command_line(&ctx.lab.data_dir), theme.code),
+        command,
     ]));
     match &e.check {
         Ok(msg) => info.push(Line::from(Span::styled(format!("✓ {msg}"), theme.correct))),
-        Err(msg) if !msg.is_empty() => {
-            info.push(Line::from(Span::styled(format!("✗ {msg}"), theme.wrong)))
+        Err(problems) if !problems.is_empty() => {
+            info.push(Line::from(Span::styled("Errors:", theme.wrong)));
+            for p in problems {
+                info.push(problem_line(p, &e.form, theme));
+            }
         }
         Err(_) => {}
     }
-    let block = if wide {
-        Block::default()
-            .borders(Borders::ALL)
-            .border_style(theme.rule)
-            .title(Span::styled(" About ", theme.h2))
-    } else {
-        Block::default()
-            .borders(Borders::TOP)
-            .border_style(theme.rule)
-    };
-    frame.render_widget(
-        Paragraph::new(info).wrap(Wrap { trim: false }).block(block),
-        info_area,
-    );
+    info
+}
+
+/// `✗ Epochs: --epochs must be at least 1`.
+fn problem_line(p: &Problem, form: &Form, theme: &Theme) -> Line<'static> {
+    let label = p
+        .key
+        .as_deref()
+        .and_then(|k| form.fields.iter().find(|f| f.key == k))
+        .map(|f| format!("{}: ", f.label));
+    let mut spans = vec![Span::styled("✗ ", theme.wrong)];
+    if let Some(label) = label {
+        spans.push(Span::styled(label, theme.strong));
+    }
+    spans.push(Span::styled(first_line(&p.message).to_string(), theme.text));
+    Line::from(spans)
 }
 
 /// Two lines per experiment for the side list: its title, then its progress.
@@ -1356,10 +1467,7 @@ fn draw_past(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
                 history::Row::Run(i) => {
                     let r = &h.runs[*i];
                     let mark = if h.selected.contains(i) { "[x]" } else { "[ ]" };
-                    let name = r
-                        .dir
-                        .file_name()
-                        .map_or_else(|| r.short_name(data_dir), |n| n.to_string_lossy().into());
+                    let name = h.label(*i, data_dir);
                     let perf = r
                         .last_performance()
                         .map_or_else(String::new, |p| format!(" {}", crate::logx::format_g(p)));
@@ -1377,13 +1485,15 @@ fn draw_past(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
             }
         }
         if !h.problems.is_empty() {
-            lines.push(Line::from(Span::styled(
-                truncate(
-                    &format!("{} unreadable: {}", h.problems.len(), h.problems[0]),
-                    inner,
+            let n = h.problems.len();
+            let note = Line::from(Span::styled(
+                format!(
+                    "⚠ {n} unreadable run{} (u: why)",
+                    if n == 1 { "" } else { "s" }
                 ),
                 theme.warning,
-            )));
+            ));
+            lines.extend(widgets::wrap_line(&note, inner));
         }
         // The folder's name only: the full path is in the message of r (look again).
         let folder = data_dir.file_name().map_or_else(
@@ -1415,4 +1525,22 @@ fn draw_past(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
         "Comparison: mean ± std over seeds"
     };
     widgets::chart(frame, chart_area, &curves, title, &note, theme);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::row_note;
+
+    #[test]
+    fn a_row_note_drops_the_algorithm_and_the_help_pointer() {
+        assert_eq!(
+            row_note("ppo: --epochs must be at least 1. See `spinup-tutor run ppo --help`."),
+            "--epochs must be at least 1"
+        );
+        assert_eq!(row_note("empty; type a value"), "empty; type a value");
+        assert_eq!(
+            row_note("Seeds: 1 x is not a number\nmore"),
+            "Seeds: 1 x is not a number"
+        );
+    }
 }

@@ -5,6 +5,10 @@
 //! that differ from the defaults, so the learner sees the shortest equivalent command) and
 //! [`Form::plan`] hands it to [`crate::run::parse_run_args`] and [`crate::run::plan`], which
 //! validate exactly as the command line does and give the runs with their output directories.
+//!
+//! The command line stops at the first thing wrong. So that the learner sees every problem at
+//! once, a form that does not plan is checked again one changed field at a time (each on top
+//! of the defaults); each field that fails alone is a [`Problem`] of its own.
 
 use std::path::Path;
 
@@ -114,6 +118,28 @@ const COMMON: &[&str] = &[
     "ac_kwargs:hidden_sizes",
     "ac_kwargs:activation",
 ];
+
+/// Something wrong with the form, in the command line's words.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Problem {
+    /// The field it is about (its key), or `None` for the form as a whole.
+    pub key: Option<String>,
+    pub message: String,
+}
+
+impl Problem {
+    fn of_field(f: &Field, message: String) -> Problem {
+        Problem {
+            key: Some(f.key.clone()),
+            message,
+        }
+    }
+}
+
+/// The problem about field `key`, if there is one.
+pub fn problem_for<'a>(problems: &'a [Problem], key: &str) -> Option<&'a Problem> {
+    problems.iter().find(|p| p.key.as_deref() == Some(key))
+}
 
 /// The form.
 #[derive(Debug, Clone)]
@@ -292,49 +318,145 @@ impl Form {
     }
 
     /// The words after `spinup-tutor run`: the algorithm, `--env`, then every flag whose value
-    /// differs from its default. `data_dir` is added unless it is `data`.
-    pub fn words(&self, data_dir: &Path) -> Result<Vec<String>, String> {
+    /// differs from its default. `data_dir` is added unless it is `data`. `Err` lists every
+    /// field whose value cannot be written as words (empty, or an unclosed quote).
+    pub fn words(&self, data_dir: &Path) -> Result<Vec<String>, Vec<Problem>> {
         let mut words = vec![self.algo(), "--env".to_string()];
         words.push(self.get("env").unwrap_or("").trim().to_string());
-        for f in &self.fields {
-            if matches!(f.key.as_str(), "algo" | "env") || f.is_default() {
-                continue;
+        let mut problems = Vec::new();
+        for f in self.changed_flags() {
+            match flag_words(f) {
+                Ok(w) => words.extend(w),
+                Err(message) => problems.push(Problem::of_field(f, message)),
             }
-            if f.kind == Kind::Toggle {
-                if f.value == "yes" {
-                    words.push("--dt".to_string());
-                }
-                continue;
-            }
-            let values = split_args(&f.value).map_err(|e| format!("{}: {e}", f.label))?;
-            if values.is_empty() {
-                return Err(format!("{} is empty (default: {})", f.label, f.default));
-            }
-            words.push(format!("--{}", f.key));
-            words.extend(values);
         }
-        if data_dir != Path::new("data") {
-            words.push("--data_dir".to_string());
-            words.push(data_dir.display().to_string());
+        if !problems.is_empty() {
+            return Err(problems);
         }
+        words.extend(data_dir_words(data_dir));
         Ok(words)
     }
 
-    /// The equivalent shell command.
-    pub fn command_line(&self, data_dir: &Path) -> String {
-        match self.words(data_dir) {
-            Ok(w) => format!("spinup-tutor run {}", quote_words(&w)),
-            Err(e) => e,
-        }
+    /// The fields after the algorithm and environment whose values differ from the defaults.
+    fn changed_flags(&self) -> impl Iterator<Item = &Field> {
+        self.fields
+            .iter()
+            .filter(|f| !matches!(f.key.as_str(), "algo" | "env") && !f.is_default())
+    }
+
+    /// The equivalent shell command, or the problems that stop it being written.
+    pub fn command_line(&self, data_dir: &Path) -> Result<String, Vec<Problem>> {
+        let words = self.words(data_dir)?;
+        Ok(format!("spinup-tutor run {}", quote_words(&words)))
     }
 
     /// Validate as `spinup-tutor run` does and give the runs; also the `parallel` setting.
-    pub fn plan(&self, data_dir: &Path) -> Result<(Vec<PlannedRun>, usize), String> {
+    /// `Err` lists every problem found (see the module documentation).
+    pub fn plan(&self, data_dir: &Path) -> Result<(Vec<PlannedRun>, usize), Vec<Problem>> {
         let words = self.words(data_dir)?;
-        let cmd = run::parse_run_args(&words).map_err(|e| e.to_string())?;
-        let runs = run::plan(&cmd).map_err(|e| e.to_string())?;
-        Ok((runs, cmd.parallel))
+        plan_words(&words).map_err(|whole| {
+            let mut problems = self.problems_one_by_one(data_dir);
+            if problems.is_empty() {
+                problems.push(Problem {
+                    key: None,
+                    message: whole,
+                });
+            }
+            problems
+        })
     }
+
+    /// Plan each changed field alone on top of the defaults (its own algorithm and data
+    /// directory); the fields that fail so are the problems. A message that several fields
+    /// give alike is not about any one of them (the data directory, say): it is listed once,
+    /// for the whole form. A Gymnasium environment is left to the launch (making one starts
+    /// Python).
+    fn problems_one_by_one(&self, data_dir: &Path) -> Vec<Problem> {
+        let algo = self.algo();
+        let env = self.get("env").unwrap_or("").trim().to_string();
+        let mut found: Vec<(&Field, String)> = Vec::new();
+        for f in &self.fields {
+            let is_env = f.key == "env";
+            if f.key == "algo" || f.is_default() {
+                continue;
+            }
+            if is_env && !crate::env::native::is_native(&env) {
+                continue;
+            }
+            let check_env = if is_env {
+                env.clone()
+            } else {
+                default_env(&algo).to_string()
+            };
+            let mut words = vec![algo.clone(), "--env".to_string(), check_env];
+            if !is_env {
+                match flag_words(f) {
+                    Ok(w) => words.extend(w),
+                    Err(message) => {
+                        found.push((f, message));
+                        continue;
+                    }
+                }
+            }
+            words.extend(data_dir_words(data_dir));
+            if let Err(message) = plan_words(&words) {
+                found.push((f, message));
+            }
+        }
+        let mut problems: Vec<Problem> = Vec::new();
+        for (f, message) in &found {
+            let shared = found.iter().filter(|(_, m)| m == message).count() > 1;
+            let problem = if shared {
+                Problem {
+                    key: None,
+                    message: message.clone(),
+                }
+            } else {
+                Problem::of_field(f, message.clone())
+            };
+            if !problems.contains(&problem) {
+                problems.push(problem);
+            }
+        }
+        problems
+    }
+}
+
+/// `--key value...` for a changed field (`--dt` for the date toggle), or what is wrong.
+fn flag_words(f: &Field) -> Result<Vec<String>, String> {
+    if f.kind == Kind::Toggle {
+        return Ok(if f.value == "yes" {
+            vec!["--dt".to_string()]
+        } else {
+            Vec::new()
+        });
+    }
+    let values = split_args(&f.value)?;
+    if values.is_empty() {
+        return Err(format!(
+            "empty; type a value (the default is {}, Delete puts it back)",
+            f.default
+        ));
+    }
+    let mut words = vec![format!("--{}", f.key)];
+    words.extend(values);
+    Ok(words)
+}
+
+/// `--data_dir DIR`, unless it is the default `data`.
+fn data_dir_words(data_dir: &Path) -> Vec<String> {
+    if data_dir == Path::new("data") {
+        Vec::new()
+    } else {
+        vec!["--data_dir".to_string(), data_dir.display().to_string()]
+    }
+}
+
+/// Parse and plan the words as `spinup-tutor run` would.
+fn plan_words(words: &[String]) -> Result<(Vec<PlannedRun>, usize), String> {
+    let cmd = run::parse_run_args(words).map_err(|e| e.to_string())?;
+    let runs = run::plan(&cmd).map_err(|e| e.to_string())?;
+    Ok((runs, cmd.parallel))
 }
 
 /// Words joined for a shell, quoting those with spaces or brackets.
@@ -387,7 +509,9 @@ mod tests {
             quote_words(&words),
             "ppo --env CartPole-v1 --epochs 2 --steps_per_epoch 500 --seed 0 10 --hid \"[32]\" --data_dir /tmp/d"
         );
-        let (runs, parallel) = form.plan(Path::new("/tmp/d")).unwrap();
+        let (runs, parallel) = form
+            .plan(Path::new("/tmp/d"))
+            .unwrap_or_else(|e| panic!("{e:?}"));
         assert_eq!(parallel, 1);
         assert_eq!(runs.len(), 2);
         assert_eq!(
@@ -397,17 +521,72 @@ mod tests {
         assert_eq!(runs[0].config["epochs"], serde_json::json!(2));
     }
 
+    fn messages(problems: &[Problem]) -> String {
+        problems
+            .iter()
+            .map(|p| format!("{:?}: {}", p.key, p.message))
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
     #[test]
     fn bad_values_are_reported_like_the_command_line() {
         let mut form = Form::new("ppo", &envs());
         form.set("epochs", "ten");
-        let err = form.plan(Path::new("data")).unwrap_err();
+        let err = messages(&form.plan(Path::new("data")).unwrap_err());
         assert!(err.contains("--epochs ten: not a valid value"), "{err}");
         form.set("epochs", "0");
-        let err = form.plan(Path::new("data")).unwrap_err();
+        let err = messages(&form.plan(Path::new("data")).unwrap_err());
         assert!(err.contains("--epochs must be at least 1"), "{err}");
         form.set("epochs", "");
-        assert!(form.plan(Path::new("data")).unwrap_err().contains("empty"));
+        let err = messages(&form.plan(Path::new("data")).unwrap_err());
+        assert!(err.contains("empty"), "{err}");
+    }
+
+    #[test]
+    fn every_problem_is_listed_and_the_command_still_shows() {
+        let mut form = Form::new("ppo", &envs());
+        form.set("seed", "");
+        form.set("hid", "");
+        // Two empty fields: the command cannot be written, and both are named.
+        let problems = form.command_line(Path::new("data")).unwrap_err();
+        let keys: Vec<Option<&str>> = problems.iter().map(|p| p.key.as_deref()).collect();
+        assert_eq!(
+            keys,
+            vec![Some("seed"), Some("hid")],
+            "{}",
+            messages(&problems)
+        );
+        assert!(problems[0].message.contains("the default is 0"));
+        // Values the command line refuses: the command is written, every bad field named.
+        form.set("seed", "0");
+        form.set("hid", "[64,64]");
+        form.set("epochs", "0");
+        form.set("gamma", "1.5");
+        form.set("steps_per_epoch", "many");
+        let command = form.command_line(Path::new("data"));
+        assert_eq!(
+            command.as_deref(),
+            Ok("spinup-tutor run ppo --env CartPole-v1 --epochs 0 --steps_per_epoch many --gamma 1.5")
+        );
+        let problems = form.plan(Path::new("data")).unwrap_err();
+        let text = messages(&problems);
+        assert_eq!(problems.len(), 3, "{text}");
+        for key in ["epochs", "gamma", "steps_per_epoch"] {
+            assert!(problem_for(&problems, key).is_some(), "{key}: {text}");
+        }
+        assert!(text.contains("--steps_per_epoch many"), "{text}");
+    }
+
+    #[test]
+    fn a_problem_shared_by_every_field_is_the_forms() {
+        let mut form = Form::new("ppo", &envs());
+        form.set("epochs", "2");
+        form.set("gamma", "0.9");
+        // A data directory under a file: every field alone fails the same way.
+        let problems = form.plan(Path::new("/dev/null/sub")).unwrap_err();
+        assert_eq!(problems.len(), 1, "{}", messages(&problems));
+        assert_eq!(problems[0].key, None);
     }
 
     #[test]

@@ -117,6 +117,27 @@ impl History {
         self.cursor = self.cursor.min(self.rows().len().saturating_sub(1));
     }
 
+    /// How run `i` is named in the list: its folder's name (`res_s0`, or with the date
+    /// `2026-01-02_10-00-00-res_s0`), unless another run of its group has a folder of the same
+    /// name (copies under other parents): then its path under the data directory
+    /// (`res_copy/res_s0`), so the two can be told apart.
+    pub fn label(&self, i: usize, data_dir: &Path) -> String {
+        let Some(run) = self.runs.get(i) else {
+            return String::new();
+        };
+        let Some(name) = run.dir.file_name() else {
+            return run.short_name(data_dir);
+        };
+        let twin = self.runs.iter().enumerate().any(|(j, other)| {
+            j != i && other.exp_name == run.exp_name && other.dir.file_name() == Some(name)
+        });
+        if twin {
+            run.short_name(data_dir)
+        } else {
+            name.to_string_lossy().into()
+        }
+    }
+
     /// Groups and runs in list order.
     pub fn rows(&self) -> Vec<Row> {
         let mut out = Vec::new();
@@ -275,5 +296,23 @@ mod tests {
         // Rescanning keeps the selection.
         h.scan(tmp.path());
         assert_eq!(h.selected.len(), 3);
+        assert_eq!(h.label(0, tmp.path()), "a_s0");
+    }
+
+    #[test]
+    fn runs_of_one_name_in_two_folders_are_told_apart() {
+        let tmp = tempfile::tempdir().unwrap();
+        write_run(tmp.path(), "res", 0, &[1.0]);
+        write_run(tmp.path(), "res", 10, &[1.0]);
+        // A copy of the experiment's folder: same exp_name, same run folder names.
+        let copy = tmp.path().join("res_copy/res_s0");
+        std::fs::create_dir_all(&copy).unwrap();
+        for f in ["progress.txt", "config.json"] {
+            std::fs::copy(tmp.path().join("res/res_s0").join(f), copy.join(f)).unwrap();
+        }
+        let mut h = History::default();
+        h.scan(tmp.path());
+        let labels: Vec<String> = (0..h.runs.len()).map(|i| h.label(i, tmp.path())).collect();
+        assert_eq!(labels, vec!["res/res_s0", "res_s10", "res_copy/res_s0"]);
     }
 }

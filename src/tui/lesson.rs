@@ -32,7 +32,12 @@ pub const KEYS: &[(&str, &str)] = &[
         "Enter",
         "follow the link, answer with the choice, or start the demo",
     ),
-    ("a b c d …", "answer the quiz in view with that choice"),
+    (
+        "a b c d …",
+        "answer the quiz marked ▶ with that choice (the one with a focused choice, else the \
+         one chosen with < >, else the first in view)",
+    ),
+    ("<  >", "mark the previous / next quiz for the letter keys"),
     ("/", "search (Enter to search, Esc to cancel)"),
     ("n  N", "next / previous match"),
     ("t", "table of contents"),
@@ -50,8 +55,25 @@ pub const FOOTER: &[(&str, &str)] = &[
     ("q", "back"),
 ];
 
+/// The footer while a quiz is in view: which keys answer it and how to pick another.
+pub const FOOTER_QUIZ: &[(&str, &str)] = &[
+    ("↑↓", "scroll"),
+    ("a-d", "answer ▶"),
+    ("< >", "other quiz"),
+    ("Tab", "choices"),
+    ("q", "back"),
+];
+
 /// Widest text column; wider terminals get margins rather than very long lines.
 const MAX_TEXT_WIDTH: usize = 100;
+
+/// The width the lesson text is rendered at in a screen `area_width` columns wide: room for
+/// the margins and the scrollbar, never more than [`MAX_TEXT_WIDTH`].
+pub fn text_width(area_width: u16) -> usize {
+    (area_width as usize)
+        .saturating_sub(3)
+        .clamp(20, MAX_TEXT_WIDTH)
+}
 
 // ---------------------------------------------------------------------------------------------
 // State
@@ -89,6 +111,8 @@ pub struct Reader {
     /// Lines of text in view.
     height: usize,
     focus: Option<Focus>,
+    /// The quiz chosen with `<` `>` for the letter keys (see [`Reader::answering_quiz`]).
+    active_quiz: Option<usize>,
     search: Search,
     /// The table of contents, when open: the selected heading.
     toc: Option<usize>,
@@ -135,6 +159,7 @@ impl Reader {
             scroll: 0,
             height: 1,
             focus: None,
+            active_quiz: None,
             search: Search::default(),
             toc: None,
             restore,
@@ -153,6 +178,15 @@ impl Reader {
 
     pub fn takes_text(&self) -> bool {
         self.search.editing
+    }
+
+    /// The footer keys: the quiz keys while a quiz is in view.
+    pub fn footer(&self) -> &'static [(&'static str, &'static str)] {
+        if self.quizzes_in_view().next().is_some() {
+            FOOTER_QUIZ
+        } else {
+            FOOTER
+        }
     }
 
     /// The rendered lesson (for tests and other screens).
@@ -218,9 +252,7 @@ impl Reader {
     /// Re-render for the area if needed, keep the position, and apply pending jumps.
     pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
         self.height = area.height.saturating_sub(1).max(1) as usize;
-        let width = (area.width as usize)
-            .saturating_sub(3)
-            .clamp(20, MAX_TEXT_WIDTH);
+        let width = text_width(area.width);
         if width != self.width || self.needs_render {
             let keep = (self.width != 0).then(|| self.position());
             let was_render = self.width != 0;
@@ -367,6 +399,7 @@ impl Reader {
         let correct = choice == parsed.answer;
         let right_letter = (b'a' + parsed.answer as u8) as char;
         self.answers.insert(quiz, choice);
+        self.active_quiz = Some(quiz);
         let id = ctx.course.lessons[self.index].entry.id.clone();
         ctx.progress
             .quiz_answers
@@ -375,25 +408,75 @@ impl Reader {
             .insert(quiz, choice);
         self.needs_render = true;
         self.focus = Some(Focus::Choice { quiz, choice });
+        let n = quiz + 1;
         Action::Status(if correct {
-            "Correct! The explanation is below the choices.".to_string()
+            format!("Question {n}: correct! The explanation is below the choices.")
         } else {
             format!(
-                "Not quite: the answer is {right_letter}). The explanation is below the choices."
+                "Question {n}: not quite, the answer is {right_letter}). The explanation is \
+                 below the choices."
             )
         })
     }
 
-    /// The quiz a letter key answers: the focused one, else the first one in view.
-    fn quiz_in_view(&self) -> Option<usize> {
-        if let Some(Focus::Choice { quiz, .. }) = self.focus {
-            return Some(quiz);
-        }
+    /// The quizzes at least partly in view, in reading order.
+    fn quizzes_in_view(&self) -> impl Iterator<Item = &markdown::QuizPos> {
         self.rendered
             .quizzes
             .iter()
-            .find(|q| q.last_line >= self.scroll && q.first_line < self.scroll + self.height)
-            .map(|q| q.index)
+            .filter(|q| q.last_line >= self.scroll && q.first_line < self.scroll + self.height)
+    }
+
+    /// The quiz the letter keys answer, marked ▶ on screen: the one with a focused choice,
+    /// else the one chosen with `<` `>` while it is in view, else the first one in view.
+    pub fn answering_quiz(&self) -> Option<usize> {
+        if let Some(Focus::Choice { quiz, .. }) = self.focus {
+            return Some(quiz);
+        }
+        let mut in_view = self.quizzes_in_view().map(|q| q.index).peekable();
+        let first = in_view.peek().copied();
+        match self.active_quiz {
+            Some(a) if in_view.any(|q| q == a) => Some(a),
+            _ => first,
+        }
+    }
+
+    /// Mark the next (or previous) quiz of the lesson for the letter keys and bring it into
+    /// view; a message when there is none that way.
+    fn next_quiz(&mut self, forward: bool) -> Option<String> {
+        let quizzes: Vec<(usize, usize)> = self
+            .rendered
+            .quizzes
+            .iter()
+            .map(|q| (q.index, q.first_line))
+            .collect();
+        if quizzes.is_empty() {
+            return Some("This lesson has no quiz".to_string());
+        }
+        let current = self
+            .answering_quiz()
+            .and_then(|a| quizzes.iter().position(|(i, _)| *i == a));
+        let next = match (current, forward) {
+            (Some(c), true) => (c + 1 < quizzes.len()).then_some(c + 1),
+            (Some(c), false) => c.checked_sub(1),
+            (None, true) => quizzes.iter().position(|(_, l)| *l >= self.scroll),
+            (None, false) => quizzes.iter().rposition(|(_, l)| *l < self.scroll),
+        };
+        let Some(k) = next else {
+            return Some(if forward {
+                "No quiz after this one".to_string()
+            } else {
+                "No quiz before this one".to_string()
+            });
+        };
+        let (index, line) = quizzes[k];
+        self.active_quiz = Some(index);
+        // The letter keys follow the marked quiz, not a choice focused in another one.
+        if matches!(self.focus, Some(Focus::Choice { .. })) {
+            self.focus = None;
+        }
+        self.reveal(line);
+        None
     }
 
     fn activate(&mut self, ctx: &mut Ctx<'_>) -> Action {
@@ -544,8 +627,13 @@ pub fn handle_key(r: &mut Reader, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
             };
         }
         KeyCode::Char(c @ 'a'..='f') if !ctrl => {
-            if let Some(quiz) = r.quiz_in_view() {
+            if let Some(quiz) = r.answering_quiz() {
                 return r.answer(quiz, (c as u8 - b'a') as usize, ctx);
+            }
+        }
+        KeyCode::Char(c @ ('<' | '>')) => {
+            if let Some(msg) = r.next_quiz(c == '>') {
+                return Action::Status(msg);
             }
         }
         _ => {}
@@ -626,6 +714,10 @@ pub fn draw(r: &Reader, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         ..area
     };
     let focus_lines = r.focus.map(|f| (f, r.rendered.focus_lines(f)));
+    let answering = r
+        .answering_quiz()
+        .and_then(|a| r.rendered.quizzes.iter().find(|q| q.index == a))
+        .map(|q| (q.first_line, q.last_line));
     let mut lines: Vec<Line<'static>> = Vec::new();
     for i in r.scroll..(r.scroll + r.height).min(r.rendered.lines.len()) {
         let mut line = r.rendered.lines[i].clone();
@@ -661,9 +753,16 @@ pub fn draw(r: &Reader, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
                 };
             }
         }
+        // The quiz the letter keys answer: its top border stands out.
+        if answering.is_some_and(|(first, _)| first == i) {
+            line = markdown::restyle_columns(&line, 0, r.width, theme.focus);
+        }
         lines.push(line);
     }
     frame.render_widget(Paragraph::new(lines), body);
+    if let Some((first, last)) = answering {
+        draw_quiz_mark(frame, area, body, r.scroll, (first, last), theme);
+    }
 
     // Scrollbar on the right edge.
     let bar = Rect {
@@ -727,6 +826,29 @@ pub fn draw(r: &Reader, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     if let Some(sel) = r.toc {
         draw_toc(r, sel, frame, area, ctx);
     }
+}
+
+/// `▶` in the margin beside the quiz the letter keys answer (lines `first..=last`), on its
+/// first line in view.
+fn draw_quiz_mark(
+    frame: &mut Frame<'_>,
+    area: Rect,
+    body: Rect,
+    scroll: usize,
+    (first, last): (usize, usize),
+    theme: &super::theme::Theme,
+) {
+    let row = first.max(scroll);
+    if body.x <= area.x || row > last || row >= scroll + body.height as usize {
+        return;
+    }
+    let mark = Rect {
+        x: body.x - 1,
+        y: body.y + (row - scroll) as u16,
+        width: 1,
+        height: 1,
+    };
+    frame.render_widget(Paragraph::new(Span::styled("▶", theme.quiz)), mark);
 }
 
 fn draw_toc(r: &Reader, sel: usize, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {

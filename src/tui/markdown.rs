@@ -31,6 +31,12 @@ use super::math;
 use super::theme::Theme;
 use crate::lessons::{self, Quiz, Slugger, TryAction, TryIt};
 
+/// The widest a display formula may be in text `width` columns wide: two columns are kept
+/// for the indent that sets it off from the text.
+pub fn display_math_width(width: usize) -> usize {
+    width.saturating_sub(2)
+}
+
 /// What to render for.
 pub struct RenderOptions<'a> {
     /// Width in terminal columns (at least 20 is sensible).
@@ -1147,7 +1153,7 @@ impl<'a> Renderer<'a> {
         self.start_block();
         let width = self.avail();
         let theme = self.theme();
-        match math::display_lines(src, width.saturating_sub(2), &theme.math) {
+        match math::display_lines(src, display_math_width(width), &theme.math) {
             Ok(lines) => {
                 let w = lines.iter().map(|l| l.width()).max().unwrap_or(0);
                 let indent = if w + 4 <= width {
@@ -1288,6 +1294,9 @@ impl<'a> Renderer<'a> {
             format!("? Question {}", index + 1),
             theme.quiz.add_modifier(Modifier::BOLD),
         )];
+        // The blank line before the box is not part of the quiz: its first line is the top
+        // of the box.
+        self.start_block();
         let first_line = self.out.lines.len();
         let answer = self.opts.answers.get(&index).copied();
         let mut choices = Vec::new();
@@ -2086,5 +2095,38 @@ mod tests {
             vec![(0, 6), (7, 13)]
         );
         assert_eq!(find_columns("∇θ log", "log"), vec![(3, 6)]);
+    }
+
+    /// Every lesson rendered at the width the reader gives an 80-column terminal: no line is
+    /// wider than the pane, so nothing (an equation's closing bracket, the end of a table) is
+    /// cut off at its right edge.
+    #[test]
+    fn every_lesson_fits_the_80_column_pane() {
+        let width = super::super::lesson::text_width(super::super::MIN_WIDTH);
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .filter_map(|entry| entry.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "md"))
+            .collect();
+        files.sort();
+        assert!(files.len() > 10, "{} lessons", files.len());
+        let mut too_wide = Vec::new();
+        for file in &files {
+            let md =
+                std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            let r = render_plain(&md, width);
+            for (i, line) in text(&r).iter().enumerate() {
+                if line.width() > width {
+                    too_wide.push(format!(
+                        "{}:{}: {} columns: {line}",
+                        file.display(),
+                        r.source_lines.get(i).copied().unwrap_or(0),
+                        line.width()
+                    ));
+                }
+            }
+        }
+        assert!(too_wide.is_empty(), "{}", too_wide.join("\n"));
     }
 }

@@ -1176,6 +1176,32 @@ impl Grid {
         out
     }
 
+    /// Columns `start..end` of the grid.
+    fn columns(&self, start: usize, end: usize) -> Grid {
+        let end = end.min(self.width);
+        let start = start.min(end);
+        Grid {
+            rows: self
+                .rows
+                .iter()
+                .map(|r| {
+                    (start..end)
+                        .map(|c| r.get(c).cloned().unwrap_or_else(Cell::blank))
+                        .collect()
+                })
+                .collect(),
+            width: end - start,
+            baseline: self.baseline,
+        }
+    }
+
+    /// Whether column `col` holds the right half of a double-width character in some row.
+    fn starts_inside_a_char(&self, col: usize) -> bool {
+        self.rows
+            .iter()
+            .any(|r| r.get(col).is_some_and(|c| c.sym.is_empty()))
+    }
+
     /// Widen to `width`, placing the content by `align`.
     fn pad_to(&self, width: usize, align: Align) -> Grid {
         if width <= self.width {
@@ -1441,19 +1467,24 @@ impl Layout {
     /// before the row (for cells of an aligned environment).
     fn row(&self, items: &[Node], prev: Option<Kind>) -> Grid {
         let parts = self.row_parts(items, prev);
-        let grids: Vec<Grid> = parts.into_iter().map(|(g, _)| g).collect();
+        let grids: Vec<Grid> = parts.into_iter().map(|p| p.grid).collect();
         if grids.is_empty() {
             return Grid::empty();
         }
         Grid::hcat(&grids)
     }
 
-    /// The grids of a row with the spaces between them, each grid paired with whether a line
-    /// break may come before it (before a relation or a binary operator).
-    fn row_parts(&self, items: &[Node], prev: Option<Kind>) -> Vec<(Grid, bool)> {
-        let mut parts: Vec<(Grid, bool)> = Vec::new();
+    /// The grids of a row with the spaces between them, each with whether a line break may
+    /// come before it (before a relation or a binary operator, or after a comma) and the node
+    /// it was laid out from.
+    fn row_parts<'n>(&self, items: &'n [Node], prev: Option<Kind>) -> Vec<Part<'n>> {
+        let mut parts: Vec<Part<'n>> = Vec::new();
         let mut prev_kind = prev;
         let mut bare_script_before = false;
+        // Whether a comma came before, with nothing but spaces since; commas inside plain
+        // brackets (the arguments of `P(s, a)`) are not places to break.
+        let mut after_punct = false;
+        let mut depth = 0usize;
         for (i, node) in items.iter().enumerate() {
             let (mut left, mut right) = kinds(node, self.mode);
             // A `+` or `-` with nothing to its left is a sign, not an operator.
@@ -1482,7 +1513,8 @@ impl Layout {
                     ]);
                 }
             }
-            let breakable = matches!(left, Kind::Rel | Kind::Bin) && prev_kind.is_some();
+            let breakable = prev_kind.is_some()
+                && (matches!(left, Kind::Rel | Kind::Bin) || (after_punct && left != Kind::Space));
             if let Some(p) = prev_kind {
                 let mut n = gap(p, left, self.tight);
                 // `∇_θ J`, not `∇_θJ`: a space ends a bare script before a letter.
@@ -1490,14 +1522,143 @@ impl Layout {
                     n = 1;
                 }
                 if n > 0 {
-                    parts.push((Grid::blank(n, 1, 0), false));
+                    parts.push(Part {
+                        grid: Grid::blank(n, 1, 0),
+                        breakable: false,
+                        node: None,
+                    });
                 }
             }
             bare_script_before = g.ends_in_bare_script();
-            parts.push((g, breakable));
+            match node {
+                Node::Open(_) => depth += 1,
+                Node::Close(_) => depth = depth.saturating_sub(1),
+                _ => {}
+            }
+            after_punct =
+                (left == Kind::Punct && depth == 0) || (after_punct && left == Kind::Space);
+            parts.push(Part {
+                grid: g,
+                breakable,
+                node: Some(node),
+            });
             prev_kind = Some(right);
         }
         parts
+    }
+
+    /// Lay a row out onto `out`, starting new lines (indented by `indent`) where a break is
+    /// allowed and the next piece would pass `max` columns. A piece still too wide on a line
+    /// of its own is opened up if it is a `\left( ... \right)` group (see
+    /// [`Layout::fill_delimited`]).
+    fn fill(&self, items: &[Node], prev: Option<Kind>, out: &mut Lines, max: usize, indent: usize) {
+        // Segments start where a break is allowed.
+        let mut segments: Vec<Vec<Part<'_>>> = vec![Vec::new()];
+        for part in self.row_parts(items, prev) {
+            if part.breakable {
+                segments.push(Vec::new());
+            }
+            if let Some(seg) = segments.last_mut() {
+                seg.push(part);
+            }
+        }
+        for seg in segments {
+            let w: usize = seg.iter().map(|p| p.grid.width).sum();
+            if out.col + w > max && out.col > indent {
+                out.new_line(indent);
+            }
+            for part in seg {
+                match part.node {
+                    Some(Node::Delimited { left, body, right })
+                        if out.col + part.grid.width > max =>
+                    {
+                        self.fill_delimited(left, body, right, part.grid, out, max);
+                    }
+                    _ => out.push(part.grid),
+                }
+            }
+        }
+    }
+
+    /// A bracketed group too wide for its line, broken inside: the opening bracket on the
+    /// first line, the closing one on the last, each as tall as its own line, and the lines
+    /// between indented to just inside the opening bracket. `whole` is the group laid out on
+    /// one line, used when its body cannot be broken.
+    fn fill_delimited(
+        &self,
+        left: &str,
+        body: &Node,
+        right: &str,
+        whole: Grid,
+        out: &mut Lines,
+        max: usize,
+    ) {
+        const MIN_ROOM: usize = 10;
+        let inner_indent = out.col + 1;
+        let items = match body {
+            Node::Row(items) => items.as_slice(),
+            other => std::slice::from_ref(other),
+        };
+        // One column stays free on every line for the closing bracket.
+        if inner_indent + MIN_ROOM + 1 > max {
+            out.push(whole);
+            return;
+        }
+        let mut inner = Lines::starting_at(inner_indent);
+        self.fill(items, Some(Kind::Open), &mut inner, max - 1, inner_indent);
+        let mut lines = inner.into_lines();
+        if lines.len() < 2 {
+            out.push(whole);
+            return;
+        }
+        let last = lines.pop().unwrap_or_else(Grid::empty);
+        let mut lines = lines.into_iter();
+        if let Some(first) = lines.next() {
+            out.push(Grid::hcat(&[delimiter_grid(left, &first), first]));
+        }
+        for line in lines {
+            out.new_line(0);
+            out.push(line);
+        }
+        out.new_line(0);
+        let close = delimiter_grid(right, &last);
+        out.push(Grid::hcat(&[last, close]));
+    }
+
+    /// An aligned environment whose rows are too wide, as lines: each right-hand side is
+    /// broken onto further lines, indented past the alignment column. `None` when the
+    /// environment has more than one alignment point per row (it is then left to
+    /// [`fit_by_cutting`]).
+    fn aligned_broken(&self, rows: &[Vec<Node>], max: usize) -> Option<Vec<Grid>> {
+        if rows.iter().any(|r| r.len() > 2) {
+            return None;
+        }
+        let lhs: Vec<Grid> = rows
+            .iter()
+            .map(|r| r.first().map_or_else(Grid::empty, |c| self.cell(c, None)))
+            .collect();
+        let lhs_w = lhs.iter().map(|g| g.width).max().unwrap_or(0);
+        let tall = rows
+            .iter()
+            .flatten()
+            .any(|c| self.cell(c, None).height() > 1);
+        let mut lines: Vec<Grid> = Vec::new();
+        for (i, (row, left)) in rows.iter().zip(&lhs).enumerate() {
+            if i > 0 && tall {
+                lines.push(Grid::blank(0, 1, 0));
+            }
+            let mut out = Lines::starting_at(0);
+            out.push(left.pad_to(lhs_w, Align::Right));
+            if let Some(rhs) = row.get(1) {
+                let items = match rhs {
+                    Node::Row(items) => items.as_slice(),
+                    other => std::slice::from_ref(other),
+                };
+                self.fill(items, Some(Kind::Ord), &mut out, max, lhs_w + 4);
+            }
+            lines.extend(out.into_lines());
+        }
+        Some(lines)
     }
 
     fn frac(&self, num: &Node, den: &Node) -> Grid {
@@ -1965,9 +2126,14 @@ pub fn layout_inline(src: &str) -> Result<Grid, MathError> {
     Ok(l.node(&node))
 }
 
-/// Lay out a display formula in two dimensions. If it is wider than `max_width` and is a plain
-/// sequence (no top-level environment), it is broken before relations or operators onto several
-/// lines, each continuation indented by two columns.
+/// Lay out a display formula in two dimensions, at most `max_width` columns wide where that
+/// can be done:
+/// - a row is broken before relations and operators, or after commas, onto several lines, each
+///   continuation indented by two columns;
+/// - a `\left( ... \right)` group still too wide is broken inside, the same way;
+/// - the right-hand sides of an aligned environment are broken past the alignment column;
+/// - whatever is still too wide is cut into pieces that fit, each piece after the first
+///   starting with `↪`, so no character is lost ([`fit_by_cutting`]).
 pub fn layout_display(src: &str, max_width: usize) -> Result<Grid, MathError> {
     let node = parse(src)?;
     let l = Layout {
@@ -1978,46 +2144,116 @@ pub fn layout_display(src: &str, max_width: usize) -> Result<Grid, MathError> {
     if full.width <= max_width {
         return Ok(full);
     }
-    let Node::Row(items) = &node else {
-        return Ok(full);
-    };
-    // Cut the row into segments that each start at a place where a break is allowed, then pack
-    // the segments greedily into lines.
-    let mut segments: Vec<Vec<Grid>> = vec![Vec::new()];
-    for (g, breakable) in l.row_parts(items, None) {
-        if breakable {
-            segments.push(Vec::new());
-        }
-        if let Some(seg) = segments.last_mut() {
-            seg.push(g);
-        }
-    }
-    let indent = 2;
-    let seg_width = |seg: &[Grid]| seg.iter().map(|g| g.width).sum::<usize>();
-    let mut lines: Vec<Vec<Grid>> = vec![Vec::new()];
-    let mut width = 0;
-    for seg in segments {
-        let w = seg_width(&seg);
-        if width + w > max_width && width > indent {
-            // The space that ended the finished line is not needed any more.
-            if let Some(last) = lines.last_mut() {
-                if last
-                    .last()
-                    .is_some_and(|g| g.to_strings().iter().all(|s| s.is_empty()))
-                {
-                    last.pop();
-                }
+    let lines = match &node {
+        Node::Env {
+            kind: EnvKind::Aligned,
+            rows,
+        } => l.aligned_broken(rows, max_width),
+        Node::Row(items) => match items.as_slice() {
+            [Node::Env {
+                kind: EnvKind::Aligned,
+                rows,
+            }] => l.aligned_broken(rows, max_width),
+            _ => {
+                let mut out = Lines::starting_at(0);
+                l.fill(items, None, &mut out, max_width, 2);
+                Some(out.into_lines())
             }
-            lines.push(vec![Grid::blank(indent, 1, 0)]);
-            width = indent;
-        }
-        width += w;
-        if let Some(last) = lines.last_mut() {
-            last.extend(seg);
+        },
+        _ => None,
+    };
+    let baseline = if lines.is_some() { 0 } else { full.baseline };
+    let lines: Vec<Grid> = lines
+        .unwrap_or_else(|| vec![full])
+        .into_iter()
+        .map(|g| fit_by_cutting(g, max_width))
+        .collect();
+    Ok(Grid::vstack(&lines, Align::Left, baseline))
+}
+
+/// A piece of a row being broken into lines (see [`Layout::row_parts`]).
+struct Part<'n> {
+    grid: Grid,
+    /// Whether a line may start with this piece.
+    breakable: bool,
+    /// The node the piece was laid out from; `None` for the spaces between nodes.
+    node: Option<&'n Node>,
+}
+
+/// Lines of a display formula being filled from left to right.
+struct Lines {
+    lines: Vec<Vec<Grid>>,
+    /// The column the next piece goes to.
+    col: usize,
+}
+
+impl Lines {
+    /// No lines yet; the first starts at column `col` (the columns before it are someone
+    /// else's).
+    fn starting_at(col: usize) -> Lines {
+        Lines {
+            lines: vec![Vec::new()],
+            col,
         }
     }
-    let grids: Vec<Grid> = lines.iter().map(|parts| Grid::hcat(parts)).collect();
-    Ok(Grid::vstack(&grids, Align::Left, 0))
+
+    fn push(&mut self, g: Grid) {
+        self.col += g.width;
+        if let Some(line) = self.lines.last_mut() {
+            line.push(g);
+        }
+    }
+
+    /// End the line (dropping the spaces it ended with) and start one indented by `indent`.
+    fn new_line(&mut self, indent: usize) {
+        if let Some(line) = self.lines.last_mut() {
+            while line
+                .last()
+                .is_some_and(|g| g.to_strings().iter().all(|s| s.is_empty()))
+            {
+                line.pop();
+            }
+        }
+        self.lines.push(vec![Grid::blank(indent, 1, 0)]);
+        self.col = indent;
+    }
+
+    fn into_lines(self) -> Vec<Grid> {
+        self.lines.iter().map(|parts| Grid::hcat(parts)).collect()
+    }
+}
+
+/// The last resort for a formula wider than `max_width`: cut it into vertical slices that
+/// fit, stacked one below the other. Every slice after the first starts with `↪` on its
+/// baseline, so the learner sees that the formula goes on rather than losing its end.
+fn fit_by_cutting(grid: Grid, max_width: usize) -> Grid {
+    const MARK: usize = 2;
+    if grid.width <= max_width || max_width <= MARK + 2 {
+        return grid;
+    }
+    let mut slices = Vec::new();
+    let mut start = 0;
+    while start < grid.width {
+        let room = if start == 0 {
+            max_width
+        } else {
+            max_width - MARK
+        };
+        let mut end = (start + room).min(grid.width);
+        // Never cut a double-width character in two.
+        while end > start + 1 && end < grid.width && grid.starts_inside_a_char(end) {
+            end -= 1;
+        }
+        let piece = grid.columns(start, end);
+        slices.push(if start == 0 {
+            piece
+        } else {
+            let mark = Grid::text("↪ ", Class::Frame);
+            Grid::hcat(&[mark, piece])
+        });
+        start = end;
+    }
+    Grid::vstack(&slices, Align::Left, grid.baseline)
 }
 
 /// An inline formula as a plain string.
@@ -2213,10 +2449,8 @@ mod tests {
         assert!(!got.contains(['{', '}']), "{got}");
     }
 
-    /// Every formula of every lesson renders without LaTeX left over: no `{` `}` (except for
-    /// the lesson's own `\{ \}` set brackets and `cases` braces) and no `\command`.
-    #[test]
-    fn lesson_maths_shows_no_latex() {
+    /// Every formula of every lesson: (file name, line, source, whether it is display maths).
+    fn lesson_formulas() -> Vec<(String, usize, String, bool)> {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
         let mut files: Vec<_> = std::fs::read_dir(&dir)
             .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
@@ -2224,35 +2458,46 @@ mod tests {
             .filter(|p| p.extension().is_some_and(|x| x == "md"))
             .collect();
         files.sort();
-        let mut formulas = 0;
-        let mut scripts = 0;
-        let mut bad = Vec::new();
+        let mut out = Vec::new();
         for file in &files {
             let text =
                 std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            let name = file
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default();
             for (line, src, is_display) in crate::lessons::scan_lesson(&text).math {
-                formulas += 1;
-                scripts += src.matches("_{").count() + src.matches("^{").count();
-                let out = if is_display {
-                    render_display(&src).map(|lines| lines.join("\n"))
-                } else {
-                    render_inline(&src)
-                };
-                let out = out.unwrap_or_else(|e| panic!("{}:{line}: {e}", file.display()));
-                // Braces the formula asks for, as `\{` `\}` or a `cases` brace (drawn as
-                // `{` when it is one row high).
-                let cases = src.matches(r"\begin{cases}").count();
-                let open_ok = src.matches(r"\{").count() + src.matches(r"\lbrace").count() + cases;
-                let close_ok = src.matches(r"\}").count() + src.matches(r"\rbrace").count();
-                let opens = out.matches('{').count();
-                let closes = out.matches('}').count();
-                if opens > open_ok || closes > close_ok || out.contains('\\') {
-                    let name = file.file_name().map(|n| n.to_string_lossy().to_string());
-                    bad.push(format!(
-                        "{}:{line}: `{src}` gives\n{out}",
-                        name.unwrap_or_default()
-                    ));
-                }
+                out.push((name.clone(), line, src, is_display));
+            }
+        }
+        out
+    }
+
+    /// Every formula of every lesson renders without LaTeX left over: no `{` `}` (except for
+    /// the lesson's own `\{ \}` set brackets and `cases` braces) and no `\command`.
+    #[test]
+    fn lesson_maths_shows_no_latex() {
+        let mut formulas = 0;
+        let mut scripts = 0;
+        let mut bad = Vec::new();
+        for (name, line, src, is_display) in lesson_formulas() {
+            formulas += 1;
+            scripts += src.matches("_{").count() + src.matches("^{").count();
+            let out = if is_display {
+                render_display(&src).map(|lines| lines.join("\n"))
+            } else {
+                render_inline(&src)
+            };
+            let out = out.unwrap_or_else(|e| panic!("{name}:{line}: {e}"));
+            // Braces the formula asks for, as `\{` `\}` or a `cases` brace (drawn as
+            // `{` when it is one row high).
+            let cases = src.matches(r"\begin{cases}").count();
+            let open_ok = src.matches(r"\{").count() + src.matches(r"\lbrace").count() + cases;
+            let close_ok = src.matches(r"\}").count() + src.matches(r"\rbrace").count();
+            let opens = out.matches('{').count();
+            let closes = out.matches('}').count();
+            if opens > open_ok || closes > close_ok || out.contains('\\') {
+                bad.push(format!("{name}:{line}: `{src}` gives\n{out}"));
             }
         }
         assert!(
@@ -2260,6 +2505,38 @@ mod tests {
             "{formulas} formulas, {scripts} scripts"
         );
         assert!(bad.is_empty(), "{}", bad.join("\n\n"));
+    }
+
+    /// At the smallest terminal (80 columns) every display formula of every lesson fits the
+    /// room the lesson pane gives it, so no character is cut off at the right edge.
+    #[test]
+    fn lesson_display_maths_fits_the_80_column_pane() {
+        let width = super::super::markdown::display_math_width(super::super::lesson::text_width(
+            super::super::MIN_WIDTH,
+        ));
+        let mut checked = 0;
+        let mut too_wide = Vec::new();
+        for (name, line, src, is_display) in lesson_formulas() {
+            if !is_display {
+                continue;
+            }
+            checked += 1;
+            let grid = layout_display(&src, width).unwrap_or_else(|e| panic!("{name}:{line}: {e}"));
+            let lines = grid.to_strings();
+            let widest = lines
+                .iter()
+                .map(|l| unicode_width::UnicodeWidthStr::width(l.trim_end()))
+                .max()
+                .unwrap_or(0);
+            if widest > width {
+                too_wide.push(format!(
+                    "{name}:{line}: {widest} > {width} columns\n{}",
+                    lines.join("\n")
+                ));
+            }
+        }
+        assert!(checked > 50, "only {checked} display formulas");
+        assert!(too_wide.is_empty(), "{}", too_wide.join("\n\n"));
     }
 
     #[test]
@@ -2527,6 +2804,65 @@ mod tests {
         assert!(lines.len() > 1, "{lines:?}");
         assert!(lines.iter().all(|l| l.chars().count() <= 12), "{lines:?}");
         assert!(lines[1].starts_with("  +"), "{lines:?}");
+    }
+
+    fn widest(lines: &[String]) -> usize {
+        lines
+            .iter()
+            .map(|l| unicode_width::UnicodeWidthStr::width(l.as_str()))
+            .max()
+            .unwrap_or(0)
+    }
+
+    const PPO_CLIP: &str = r"L(s,a,\theta_k,\theta) = \min\left( \frac{\pi_{\theta}(a|s)}{\pi_{\theta_k}(a|s)} A^{\pi_{\theta_k}}(s,a), \; \text{clip}\left( \frac{\pi_{\theta}(a|s)}{\pi_{\theta_k}(a|s)}, 1-\epsilon, 1+\epsilon \right) A^{\pi_{\theta_k}}(s,a) \right)";
+
+    #[test]
+    fn wide_bracket_group_breaks_inside_after_a_comma() {
+        let g = layout_display(PPO_CLIP, 50).unwrap_or_else(|e| panic!("{e}"));
+        let lines = g.to_strings();
+        let text = show(&lines);
+        assert!(widest(&lines) <= 50, "{text}");
+        assert!(!text.contains('↪'), "nothing needs cutting:\n{text}");
+        // The min's brackets open on one line and close on a later one; the break comes
+        // after the comma between its two arguments, not inside `(s, a)`.
+        let open = lines.iter().position(|l| l.contains("min⎜")).unwrap_or(99);
+        let close = lines.iter().rposition(|l| l.ends_with('⎞')).unwrap_or(0);
+        assert!(open < close, "{text}");
+        assert!(lines[open].ends_with("(s, a),"), "{text}");
+        assert!(text.contains("clip⎜"), "{text}");
+    }
+
+    #[test]
+    fn aligned_rows_break_past_the_alignment_column() {
+        let src = r"\begin{aligned} \nabla_{\theta} \log P(\tau | \theta) &= \nabla_{\theta} \log \rho_0 (s_0) + \sum_{t=0}^{T} \Big( \nabla_{\theta} \log P(s_{t+1}|s_t, a_t) + \nabla_{\theta} \log \pi_{\theta}(a_t |s_t)\Big) \\ &= 0 \end{aligned}";
+        let full = display(src);
+        assert!(widest(&full) > 60, "{}", show(&full));
+        let g = layout_display(src, 60).unwrap_or_else(|e| panic!("{e}"));
+        let lines = g.to_strings();
+        let text = show(&lines);
+        assert!(widest(&lines) <= 60, "{text}");
+        assert!(!text.contains('↪'), "{text}");
+        // The second term moved to a line of its own, indented past the `=`.
+        let col = |l: &str, c: char| l.chars().position(|x| x == c);
+        let eq = lines.iter().find_map(|l| col(l, '=')).unwrap_or(0);
+        let cont = lines
+            .iter()
+            .find(|l| l.trim_start().starts_with("+ ∇"))
+            .unwrap_or_else(|| panic!("{text}"));
+        assert!(col(cont, '+').unwrap_or(0) > eq, "{text}");
+        assert!(text.contains("P(sₜ₊₁|sₜ, aₜ)"), "{text}");
+    }
+
+    #[test]
+    fn what_cannot_be_broken_is_cut_visibly() {
+        let src = r"\text{abcdefghijklmnopqrstuvwxyz}";
+        let g = layout_display(src, 10).unwrap_or_else(|e| panic!("{e}"));
+        let lines = g.to_strings();
+        assert!(widest(&lines) <= 10, "{lines:?}");
+        assert!(lines.len() > 2, "{lines:?}");
+        assert!(lines[1..].iter().all(|l| l.starts_with("↪ ")), "{lines:?}");
+        let joined: String = lines.iter().map(|l| l.trim_start_matches("↪ ")).collect();
+        assert_eq!(joined, "abcdefghijklmnopqrstuvwxyz");
     }
 
     /// Random token soup must give an error or a layout, never a panic.

@@ -165,7 +165,7 @@ impl Screen {
     fn footer_keys(&self) -> &'static [(&'static str, &'static str)] {
         match self {
             Screen::Home(_) => home::FOOTER,
-            Screen::Lesson(_) => lesson::FOOTER,
+            Screen::Lesson(r) => r.footer(),
             Screen::Papers(_) => papers::FOOTER,
             Screen::Algorithms(_) => algorithms::FOOTER,
             Screen::Experiments(s) => s.footer(),

@@ -78,6 +78,53 @@ pub fn confirm(frame: &mut Frame<'_>, area: Rect, title: &str, lines: &[String],
     );
 }
 
+/// A box in the middle of `area` showing `lines`, wrapped to fit (long paths and error
+/// messages are read in full here).
+pub fn message_box(
+    frame: &mut Frame<'_>,
+    area: Rect,
+    title: &str,
+    lines: &[String],
+    theme: &Theme,
+) {
+    let width = area.width.saturating_sub(4).min(72);
+    let inner = width.saturating_sub(2).max(1) as usize;
+    let text: Vec<Line<'static>> = lines
+        .iter()
+        .map(|l| Line::from(Span::styled(l.clone(), theme.text)))
+        .collect();
+    let text = wrap_lines(&text, inner);
+    let height = (text.len() as u16 + 2).min(area.height);
+    let rect = Rect {
+        x: area.x + (area.width - width) / 2,
+        y: area.y + (area.height - height) / 2,
+        width,
+        height,
+    };
+    frame.render_widget(Clear, rect);
+    frame.render_widget(
+        Paragraph::new(text).block(
+            Block::default()
+                .borders(Borders::ALL)
+                .border_style(theme.warning)
+                .title(Span::styled(format!(" {title} "), theme.warning)),
+        ),
+        rect,
+    );
+}
+
+/// What a scrolled pane has out of view, for its bottom border: `↑ 3 · ↓ 21 more (PgUp PgDn)`.
+/// `None` when everything is in view.
+pub fn scroll_hint(scroll: usize, visible: usize, total: usize) -> Option<String> {
+    let below = total.saturating_sub(scroll + visible);
+    match (scroll, below) {
+        (0, 0) => None,
+        (0, b) => Some(format!(" ↓ {b} more (PgDn) ")),
+        (a, 0) => Some(format!(" ↑ {a} above (PgUp) ")),
+        (a, b) => Some(format!(" ↑ {a} · ↓ {b} more (PgUp PgDn) ")),
+    }
+}
+
 /// A learning-curve chart in `area`, framed and titled; a note instead of an empty chart.
 /// With the plain theme (NO_COLOR) its colours are removed after drawing.
 pub fn chart(
@@ -289,6 +336,24 @@ mod tests {
         // A word longer than the width is cut.
         let long = wrap_line(&Line::from("abcdefghij"), 4);
         assert_eq!(long.len(), 3);
+    }
+
+    #[test]
+    fn scroll_hint_says_what_is_out_of_view() {
+        assert_eq!(scroll_hint(0, 10, 8), None);
+        assert_eq!(scroll_hint(0, 10, 10), None);
+        assert_eq!(
+            scroll_hint(0, 10, 31).as_deref(),
+            Some(" ↓ 21 more (PgDn) ")
+        );
+        assert_eq!(
+            scroll_hint(3, 10, 31).as_deref(),
+            Some(" ↑ 3 · ↓ 18 more (PgUp PgDn) ")
+        );
+        assert_eq!(
+            scroll_hint(21, 10, 31).as_deref(),
+            Some(" ↑ 21 above (PgUp) ")
+        );
     }
 
     #[test]
