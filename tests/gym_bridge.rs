@@ -280,6 +280,31 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
     }
 
     #[test]
+    fn an_unregistered_namespace_names_its_package() {
+        if !gymnasium_or_skip() {
+            return;
+        }
+        // A namespace no package has registered (the test venv has no ale-py).
+        let msg = env::make("NoSuchNamespace/Thing-v0")
+            .err()
+            .expect("unknown")
+            .to_string();
+        assert!(msg.contains("namespace 'NoSuchNamespace'"), "{msg}");
+        assert!(msg.contains("--env module:"), "{msg}");
+        if std::process::Command::new(spinup::env::gym::python_choice().python.as_os_str())
+            .args(["-c", "import ale_py"])
+            .status()
+            .is_ok_and(|s| !s.success())
+        {
+            let msg = env::make("ALE/Pong-v5")
+                .err()
+                .expect("no ale-py")
+                .to_string();
+            assert!(msg.contains("-m pip install ale-py"), "{msg}");
+        }
+    }
+
+    #[test]
     fn spaces_other_than_box_and_discrete_are_refused_by_name() {
         if !gymnasium_or_skip() {
             return;

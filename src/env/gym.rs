@@ -91,6 +91,8 @@ pub struct PythonChoice {
     pub source: String,
     /// Candidates that were passed over, and why.
     pub notes: Vec<String>,
+    /// The virtualenv's directory, when the choice is one.
+    pub venv: Option<PathBuf>,
 }
 
 impl PythonChoice {
@@ -131,6 +133,7 @@ fn choose_python() -> PythonChoice {
                     python,
                     source: format!("{source} at {}", dir.display()),
                     notes,
+                    venv: Some(dir),
                 }
             }
             Err(why) => notes.push(format!("{source} at {}: {why}", dir.display())),
@@ -141,6 +144,7 @@ fn choose_python() -> PythonChoice {
             python: PathBuf::from(BUILD_PYTHON),
             source: "the Python the tutor was built with".to_string(),
             notes,
+            venv: None,
         };
     }
     if let Some(python) = find_on_path("python3") {
@@ -149,6 +153,7 @@ fn choose_python() -> PythonChoice {
             python,
             source: "python3 on PATH".to_string(),
             notes,
+            venv: None,
         };
     }
     PythonChoice {
@@ -159,6 +164,7 @@ fn choose_python() -> PythonChoice {
         }),
         source: "the Python the tutor was built with (not found)".to_string(),
         notes,
+        venv: None,
     }
 }
 
@@ -753,6 +759,28 @@ fn read_space(
     })
 }
 
+/// Why an id whose namespace (`ALE` in `ALE/Pong-v5`) no registered id has is unknown: the
+/// namespace belongs to a package that registers it when imported.
+fn namespace_hint(id: &str) -> String {
+    let name = id.rsplit_once(':').map_or(id, |(_, rest)| rest);
+    let namespace = name.split_once('/').map_or(name, |(ns, _)| ns);
+    let pip = |package: &str| python_choice().pip_install(package);
+    match namespace {
+        "ALE" => format!(
+            "the ALE namespace (Atari) comes with the package ale-py, which the Python the tutor \
+             uses does not have. Install it with:  {}\n\
+             Note that Atari observations are images, and the networks here are MLPs made for \
+             vectors of numbers, as in Spinning Up.",
+            pip("ale-py")
+        ),
+        _ => format!(
+            "no package has registered the namespace '{namespace}'. A namespace comes from a \
+             package that registers it when imported: install that package, and write \
+             --env module:{id} to have the tutor import it first."
+        ),
+    }
+}
+
 /// The message for a failure `gym_bridge.make` reported as `("error", kind, detail)`.
 fn make_error(id: &str, kind: &str, detail: &Bound<'_, PyAny>) -> EnvError {
     let native_ids = native::NATIVE_IDS.join(", ");
@@ -775,6 +803,10 @@ fn make_error(id: &str, kind: &str, detail: &Bound<'_, PyAny>) -> EnvError {
              Native environments: {native_ids}.\n\
              Gymnasium's ids: python -c \"import gymnasium; gymnasium.pprint_registry()\"",
             suggestions(detail),
+        )),
+        "no-namespace" => EnvError::UnknownId(format!(
+            "{id} is not registered in Gymnasium: {}",
+            namespace_hint(id)
         )),
         "no-mujoco" => EnvError::Backend(format!("{id}: {}", no_mujoco_message())),
         _ => {

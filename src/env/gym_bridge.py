@@ -192,6 +192,15 @@ def close_matches(env_id, candidates):
     return matches[:5]
 
 
+def namespace_registered(env_id, registry):
+    """False when env_id names a namespace ("ALE/Pong-v5") that no registered id has."""
+    name = env_id.rsplit(":", 1)[-1]
+    if "/" not in name:
+        return True
+    prefix = name.split("/", 1)[0] + "/"
+    return any(key.startswith(prefix) for key in registry)
+
+
 def make(env_id, native_ids):
     """Make a Gymnasium environment.
 
@@ -209,6 +218,8 @@ def _make(env_id, native_ids):
 
     # "module:EnvId" asks Gymnasium to import `module` first, which registers more ids.
     if ":" not in env_id and env_id not in gymnasium.registry:
+        if not namespace_registered(env_id, gymnasium.registry):
+            return ("error", "no-namespace", "")
         return ("error", "unknown", close_matches(env_id, list(native_ids) + list(gymnasium.registry)))
 
     spec = gymnasium.registry.get(env_id)
@@ -222,6 +233,8 @@ def _make(env_id, native_ids):
         env = gymnasium.make(env_id)
     except gymnasium.error.DependencyNotInstalled as error:
         return ("error", "dependency", str(error))
+    except gymnasium.error.NamespaceNotFound:
+        return ("error", "no-namespace", "")
     except (gymnasium.error.NameNotFound, gymnasium.error.VersionNotFound):
         return ("error", "unknown", close_matches(env_id, list(native_ids) + list(gymnasium.registry)))
     if "mujoco" in sys.modules:
