@@ -184,6 +184,18 @@ impl Case {
                 Mistake::LogTermNoHalf,
                 self.row_sums(|d, ls| -0.5 * (d / ls.exp()).powi(2) - 2.0 * ls - 0.5 * LOG_2PI),
             ),
+            (
+                Mistake::NoLogStdTerm,
+                self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + LOG_2PI)),
+            ),
+            (
+                Mistake::LogTermWrongSign,
+                self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) - 2.0 * ls + LOG_2PI)),
+            ),
+            (
+                Mistake::ConstantWrongSign,
+                self.row_sums(|d, ls| -0.5 * ((d / ls.exp()).powi(2) + 2.0 * ls - LOG_2PI)),
+            ),
             (Mistake::SignFlipped, self.row_sums(|d, ls| -correct(d, ls))),
             (
                 Mistake::MeanOverDims,
@@ -222,6 +234,9 @@ pub enum Mistake {
     NotDividedBySigma,
     LogTermFactor2,
     LogTermNoHalf,
+    NoLogStdTerm,
+    LogTermWrongSign,
+    ConstantWrongSign,
     SignFlipped,
     MeanOverDims,
     WrongAxis,
@@ -242,6 +257,9 @@ impl Mistake {
             Mistake::NotDividedBySigma => "(x - mu)^2 was not divided by sigma^2: the squared term is ((x - mu) / sigma)^2 with sigma = exp(log_std).",
             Mistake::LogTermFactor2 => "the log sigma term is missing its factor 2: inside the -1/2 (...) it is 2 log sigma (that is, -log sigma once the -1/2 is applied).",
             Mistake::LogTermNoHalf => "the 2 log sigma term was not multiplied by the -1/2: after the -1/2 it contributes -log sigma per dimension, not -2 log sigma.",
+            Mistake::NoLogStdTerm => "the normalising term is missing: besides ((x - mu) / sigma)^2 and log(2 pi), each dimension has 2 log sigma inside the -1/2 (...), that is -log_std once the -1/2 is applied. It is what makes the density integrate to 1 for every sigma.",
+            Mistake::LogTermWrongSign => "the log sigma term has the wrong sign: a wider Gaussian (larger sigma) spreads its density thinner, so each dimension contributes -log sigma = -log_std.",
+            Mistake::ConstantWrongSign => "the constant has the wrong sign: it is -1/2 k log(2 pi), subtracted, because a density's normaliser divides by sqrt(2 pi) per dimension.",
             Mistake::SignFlipped => "the sign is flipped: a log-likelihood of a continuous density is -1/2 (...), so it is usually negative for samples far from the mean.",
             Mistake::MeanOverDims => "you averaged over the dimensions; the log-likelihood of independent dimensions is their sum (use sum over the last axis, not mean).",
             Mistake::WrongAxis => "summing over the wrong axis: you summed over the batch (axis 0). Sum over the last axis, the action dimensions, so that each row keeps its own number.",
@@ -287,8 +305,20 @@ pub fn cases(seed: u64) -> Vec<Case> {
 /// What one case found.
 enum CaseResult {
     Ok,
-    /// The check failed; the message says why.
-    Failed(String),
+    /// The check failed: one line saying why, then (possibly empty) the rows that differ.
+    Failed {
+        summary: String,
+        detail: String,
+    },
+}
+
+impl CaseResult {
+    fn failed(summary: impl Into<String>) -> CaseResult {
+        CaseResult::Failed {
+            summary: summary.into(),
+            detail: String::new(),
+        }
+    }
 }
 
 fn check_case<F>(f: &F, case: &Case) -> CaseResult
@@ -297,11 +327,11 @@ where
 {
     let (x, mu, ls) = match case.tensors() {
         Ok(t) => t,
-        Err(e) => return CaseResult::Failed(format!("could not make the test tensors: {e}")),
+        Err(e) => return CaseResult::failed(format!("could not make the test tensors: {e}")),
     };
     let out = match report::call(|| f(&x, &mu, &ls)) {
         Ok(t) => t,
-        Err(msg) => return CaseResult::Failed(format!("gaussian_likelihood {msg}")),
+        Err(msg) => return CaseResult::failed(format!("gaussian_likelihood {msg}")),
     };
     let dims = out.dims().to_vec();
     let want_shape = [case.batch];
@@ -310,7 +340,7 @@ where
             Some(m) => m.message().to_string(),
             None => "the result must have one number per row of x.".to_string(),
         };
-        return CaseResult::Failed(format!(
+        return CaseResult::failed(format!(
             "the result has shape {}, expected {}: {why}",
             shape_str(&dims),
             shape_str(&want_shape)
@@ -318,7 +348,7 @@ where
     }
     let got = match report::values(&out) {
         Ok(v) => v,
-        Err(e) => return CaseResult::Failed(format!("cannot read the result as numbers: {e}")),
+        Err(e) => return CaseResult::failed(format!("cannot read the result as numbers: {e}")),
     };
     let (want, scale) = case.reference();
     let bad: Vec<usize> = (0..case.batch)
@@ -327,27 +357,33 @@ where
     if bad.is_empty() {
         return CaseResult::Ok;
     }
-    let mut msg = String::new();
     let named = case.mistakes().into_iter().find(|(_, v)| {
         v.len() == got.len()
             && (0..got.len()).all(|i| report::close(got[i], v[i], 1e-4, 1e-4 * (1.0 + scale[i])))
     });
-    match named {
-        Some((m, _)) => msg.push_str(&format!("Looks like {}\n", m.message())),
-        None if got.iter().all(|v| *v == 0.0) => msg.push_str("Every value is 0: is the function still the stub? Replace the placeholder under YOUR CODE HERE.\n"),
-        None if got.iter().any(|v| !v.is_finite()) => msg.push_str("Some values are NaN or infinite: look for a log of a negative number, or a division by zero.\n"),
-        None => {}
-    }
-    msg.push_str(&format!(
+    let i0 = bad[0];
+    let summary = match named {
+        Some((m, _)) => format!("Looks like {}", m.message()),
+        None if got.iter().all(|v| *v == 0.0) => "Every value is 0: is the function still the stub? Replace the placeholder under YOUR CODE HERE.".to_string(),
+        None if got.iter().any(|v| !v.is_finite()) => "Some values are NaN or infinite: look for a log of a negative number, or a division by zero.".to_string(),
+        None => format!(
+            "{} of {} rows differ; row {i0}: expected {}, got {}",
+            bad.len(),
+            case.batch,
+            format_num(want[i0]),
+            format_num(got[i0])
+        ),
+    };
+    let mut detail = format!(
         "{} of {} rows differ. The first ones:",
         bad.len(),
         case.batch
-    ));
+    );
     for &i in bad.iter().take(3) {
         let row =
             |v: &[f32]| -> Vec<f64> { (0..case.dim).map(|j| v[i * case.dim + j] as f64).collect() };
         let ls: Vec<f64> = (0..case.dim).map(|j| case.ls(i, j)).collect();
-        msg.push_str(&format!(
+        detail.push_str(&format!(
             "\n  row {i}: x = {}, mu = {}, log_std = {}\n          expected {}, got {}",
             short_list(&row(&case.x), 4),
             short_list(&row(&case.mu), 4),
@@ -356,7 +392,7 @@ where
             format_num(got[i])
         ));
     }
-    CaseResult::Failed(msg)
+    CaseResult::Failed { summary, detail }
 }
 
 /// Gradients must reach `mu` and `log_std` (PPO's policy update needs them):
@@ -370,7 +406,8 @@ where
     let ls = Var::from_tensor(&ls).map_err(|e| e.to_string())?;
     let out = report::call(|| f(&x, mu.as_tensor(), ls.as_tensor()))
         .map_err(|m| format!("gaussian_likelihood {m}"))?;
-    let grads = report::call(|| out.sum_all()?.backward())?;
+    let grads = report::call(|| out.sum_all()?.backward())
+        .map_err(|m| format!("the backward pass through your result {m}"))?;
     let (Some(g_mu), Some(g_ls)) = (grads.get(mu.as_tensor()), grads.get(ls.as_tensor())) else {
         return Err("no gradient reaches mu or log_std: the result must be computed with tensor operations all the way (going through a Vec and back cuts the gradient), otherwise PPO cannot learn from it".into());
     };
@@ -429,13 +466,19 @@ where
             CaseResult::Ok => {
                 r.pass(case.name(), "");
             }
-            CaseResult::Failed(msg) => {
+            CaseResult::Failed { summary, detail } => {
                 failed += 1;
+                // The first failure in full; the others in one line each.
                 if first.is_none() {
-                    first = Some(msg.lines().next().unwrap_or("").to_string());
-                    r.fail(case.name(), msg);
+                    let full = if detail.is_empty() {
+                        summary.clone()
+                    } else {
+                        format!("{summary}\n{detail}")
+                    };
+                    r.fail(case.name(), full);
+                    first = Some(summary);
                 } else {
-                    r.fail(case.name(), msg.lines().next().unwrap_or("").to_string());
+                    r.fail(case.name(), summary);
                 }
             }
         }
@@ -512,6 +555,76 @@ mod tests {
                 let same = (0..case.batch)
                     .all(|i| report::close(v[i], want[i], 1e-4, 1e-4 * (1.0 + scale[i])));
                 assert!(!same, "{m:?} is indistinguishable on {}", case.name());
+            }
+        }
+    }
+
+    #[test]
+    fn no_two_mistakes_compute_the_same_thing() {
+        // Otherwise the first match would name the wrong one.
+        let cs = cases(0);
+        let all: Vec<Vec<(Mistake, Vec<f64>)>> = cs.iter().map(|c| c.mistakes()).collect();
+        for a in 0..all[0].len() {
+            for b in a + 1..all[0].len() {
+                let same_everywhere = cs.iter().zip(&all).all(|(c, ms)| {
+                    let (_, scale) = c.reference();
+                    match (ms.get(a), ms.get(b)) {
+                        (Some((_, va)), Some((_, vb))) => (0..c.batch)
+                            .all(|i| report::close(va[i], vb[i], 1e-4, 1e-4 * (1.0 + scale[i]))),
+                        _ => true,
+                    }
+                });
+                assert!(!same_everywhere, "{:?} and {:?}", all[0][a].0, all[0][b].0);
+            }
+        }
+    }
+
+    /// The learner's most common slip: leaving out the 2 log sigma term.
+    fn no_log_std(x: &Tensor, mu: &Tensor, ls: &Tensor) -> candle_core::Result<Tensor> {
+        let z = x.broadcast_sub(mu)?.broadcast_div(&ls.exp()?)?;
+        let k = x.dim(candle_core::D::Minus1)? as f64;
+        (z.sqr()? * -0.5)?
+            .sum(candle_core::D::Minus1)?
+            .affine(1.0, -0.5 * k * LOG_2PI)
+    }
+
+    /// Off by a factor on one row only: no mistake of the list.
+    fn odd(x: &Tensor, mu: &Tensor, ls: &Tensor) -> candle_core::Result<Tensor> {
+        let y = crate::nn::gaussian_log_prob(x, mu, ls)?;
+        y.affine(1.5, 0.25)
+    }
+
+    #[test]
+    fn a_missing_log_std_term_is_named_and_every_verdict_is_a_sentence() {
+        let (r, events) = Reporter::collecting();
+        let out = grade(&no_log_std, &Request::default(), &r);
+        assert!(!out.passed);
+        assert!(
+            out.message.contains("the normalising term is missing"),
+            "{}",
+            out.message
+        );
+        // Unnamed wrong values: the verdict quotes a row, and no line ends with an empty list.
+        let (r2, events2) = Reporter::collecting();
+        let out = grade(&odd, &Request::default(), &r2);
+        assert!(!out.passed);
+        assert!(
+            out.message.contains("expected") && out.message.contains("got"),
+            "{}",
+            out.message
+        );
+        assert!(!out.message.trim_end().ends_with(':'), "{}", out.message);
+        for ev in events
+            .lock()
+            .unwrap()
+            .iter()
+            .chain(events2.lock().unwrap().iter())
+        {
+            if let crate::grade::events::Event::Check { message, .. } = ev {
+                assert!(
+                    !message.trim_end().ends_with("The first ones:"),
+                    "{message}"
+                );
             }
         }
     }

@@ -201,7 +201,8 @@ where
         }
     }
     // Every parameter must get a gradient.
-    let grads = report::call(|| y.sum_all()?.backward())?;
+    let grads = report::call(|| y.sum_all()?.backward())
+        .map_err(|m| format!("the backward pass through your network {m}"))?;
     for (n, v) in ps.names().iter().zip(ps.vars()) {
         if grads.get(v.as_tensor()).is_none() {
             return Err(format!(
@@ -229,7 +230,8 @@ where
         .and_then(|t| t.broadcast_as((n, 2))?.contiguous())
         .map_err(|e| e.to_string())?;
     let log_std = Tensor::from_slice(&ls, 2, dev).map_err(|e| e.to_string())?;
-    let dist = report::guard(|| gaussian(mu.clone(), log_std.clone()))?;
+    let dist = report::guard(|| gaussian(mu.clone(), log_std.clone()))
+        .map_err(|m| format!("making your distribution {m}"))?;
     let mut rng = crate::nn::seeded_rng(seed);
     let a = report::call(|| dist.sample(&mut rng)).map_err(|m| format!("sample {m}"))?;
     if a.dims() != [n, 2] {
@@ -353,7 +355,8 @@ where
             shape_str(logp.dims())
         ));
     }
-    let grads = report::call(|| logp.sum_all()?.backward())?;
+    let grads = report::call(|| logp.sum_all()?.backward())
+        .map_err(|m| format!("the backward pass through your log_prob {m}"))?;
     for (n, v) in ps.names().iter().zip(ps.vars()) {
         if grads.get(v.as_tensor()).is_none() {
             return Err(format!("parameter '{n}' gets no gradient from log_prob: the distribution must use the registered parameters themselves (e.g. `self.log_std.as_tensor()`), not copies"));
@@ -456,6 +459,9 @@ where
     r.section(format!(
         "Training PPO with your actor: {EPOCHS} epochs x {STEPS_PER_EPOCH} steps on {env_name}"
     ));
+    if let Some(note) = super::mujoco_fallback_note(req, "InvertedPendulum-v5", &env_name) {
+        r.info(note);
+    }
     r.info(format!(
         "passes when the mean AverageEpRet of the last 5 epochs is above {BAR}, or one of them reaches {MAX_RETURN} (the most an episode can score)"
     ));
@@ -512,7 +518,7 @@ where
                     report::first_line(&format!("{e:#}"))
                 ))
             }
-            Err(msg) => return Outcome::fail(format!("PPO stopped: {msg}")),
+            Err(msg) => return Outcome::fail(format!("PPO stopped: your code {msg}")),
         };
     judge(&summary.column("AverageEpRet"), r)
 }

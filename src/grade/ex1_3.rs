@@ -652,6 +652,9 @@ where
 
     let (env_name, bar) = env_and_bar(req);
     r.section(format!("Stage 2: TD3 with your losses on {env_name}: hidden {HIDDEN:?}, episodes of at most {MAX_EP_LEN} steps, {EPOCHS} epochs"));
+    if let Some(note) = super::mujoco_fallback_note(req, "HalfCheetah-v5", &env_name) {
+        r.info(note);
+    }
     match bar {
         Some(b) => r.info(format!(
             "passes when the last epoch's AverageTestEpRet is above {b}"
@@ -702,7 +705,7 @@ where
                 report::first_line(&format!("{e:#}"))
             ))
         }
-        Err(msg) => return Outcome::fail(format!("TD3 stopped: {msg}")),
+        Err(msg) => return Outcome::fail(format!("TD3 stopped: your code {msg}")),
     };
     let last = summary
         .column("AverageTestEpRet")

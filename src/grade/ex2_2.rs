@@ -254,9 +254,9 @@ where
     };
     let mut rng = nn::seeded_rng(seed.wrapping_add(2202));
     let ac = report::call(|| build(&obs_space, &act_space, &kw, &mut rng))
-        .map_err(|m| format!("building the actor-critic: {m}"))?;
+        .map_err(|m| format!("building the actor-critic (your code) {m}"))?;
     let ac_targ = report::call(|| build(&obs_space, &act_space, &kw, &mut rng))
-        .map_err(|m| format!("building the actor-critic: {m}"))?;
+        .map_err(|m| format!("building the actor-critic (your code) {m}"))?;
     let n = 8;
     let data = random_batch(n, obs_dim, act_dim, &mut rng).map_err(|e| e.to_string())?;
     let a = report::call(|| ac.pi(&data.obs)).map_err(|m| format!("pi {m}"))?;
@@ -276,7 +276,7 @@ where
                     report::first_line(&e.to_string())
                 ))
             }
-            Err(m) => return Err(m),
+            Err(m) => return Err(format!("DDPG's Q loss with your actor-critic {m}")),
         };
     let want = reference_loss(ac.as_ref(), ac_targ.as_ref(), &data, cfg.gamma)
         .map_err(|e| e.to_string())?;

@@ -304,45 +304,114 @@ pub fn build(
     })
 }
 
+/// How long an exercise program may print nothing before the check stops it. The quick checks
+/// answer within seconds; the learning checks print a row every epoch. The environment
+/// variable [`IDLE_VAR`] (seconds) overrides it, for slow machines.
+pub fn idle_limit(exercise: &str) -> Duration {
+    if let Some(secs) = std::env::var(IDLE_VAR)
+        .ok()
+        .and_then(|v| v.trim().parse::<u64>().ok())
+        .filter(|&s| s > 0)
+    {
+        return Duration::from_secs(secs);
+    }
+    match exercise {
+        "1.2" | "1.3" => Duration::from_secs(600),
+        _ => Duration::from_secs(120),
+    }
+}
+
+/// Seconds an exercise program may stay silent, overriding [`idle_limit`].
+pub const IDLE_VAR: &str = "SPINUP_TUTOR_CHECK_IDLE";
+
+/// A line from the exercise program.
+enum ChildLine {
+    Out(String),
+    Err(String),
+    /// Bytes of stderr as they come (progress bars redraw a line without ending it).
+    ErrBytes(Vec<u8>),
+}
+
 /// Run an exercise binary with `req`, passing its events to `r`; its verdict is returned.
-pub fn run_binary(exe: &Path, req: &Request, json: bool, r: &Reporter) -> Outcome {
+/// A program that prints nothing for `idle` (an endless loop in the learner's code) is stopped.
+pub fn run_binary(exe: &Path, req: &Request, json: bool, idle: Duration, r: &Reporter) -> Outcome {
     let request = serde_json::to_string(req).unwrap_or_default();
-    let mut child = match Command::new(exe)
-        .env(report::REQUEST_VAR, request)
+    let mut cmd = Command::new(exe);
+    cmd.env(report::REQUEST_VAR, request)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
-        .stderr(if json {
-            Stdio::piped()
-        } else {
-            Stdio::inherit()
-        })
-        .spawn()
-    {
+        .stderr(Stdio::piped());
+    // The exercise program uses the same Python as the tutor, even when its own workspace has
+    // no .venv (it was built elsewhere) and no virtualenv is active.
+    #[cfg(feature = "gymnasium")]
+    if std::env::var_os("VIRTUAL_ENV").is_none() {
+        if let Some(venv) = &crate::env::gym::python_choice().venv {
+            cmd.env("VIRTUAL_ENV", venv);
+        }
+    }
+    let mut child = match cmd.spawn() {
         Ok(c) => c,
         Err(e) => return Outcome::fail(format!("cannot start {}: {e}", exe.display())),
     };
-    let stderr_thread = child.stderr.take().map(|err| {
-        let r = r.clone();
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                r.emit(Event::Output { line });
-            }
-        })
-    });
-    let mut verdict = None;
+    // Both streams go through one channel, so silence on both can be timed.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut readers = Vec::new();
     if let Some(out) = child.stdout.take() {
-        for line in BufReader::new(out).lines().map_while(Result::ok) {
-            match Event::parse(&line) {
+        let tx = tx.clone();
+        readers.push(std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(ChildLine::Out(line)).is_err() {
+                    break;
+                }
+            }
+        }));
+    }
+    if let Some(mut err) = child.stderr.take() {
+        let tx = tx.clone();
+        readers.push(std::thread::spawn(move || {
+            if json {
+                for line in BufReader::new(err).lines().map_while(Result::ok) {
+                    if tx.send(ChildLine::Err(line)).is_err() {
+                        break;
+                    }
+                }
+                return;
+            }
+            let mut buf = [0u8; 4096];
+            while let Ok(n @ 1..) = std::io::Read::read(&mut err, &mut buf) {
+                if tx.send(ChildLine::ErrBytes(buf[..n].to_vec())).is_err() {
+                    break;
+                }
+            }
+        }));
+    }
+    drop(tx);
+    let mut verdict = None;
+    loop {
+        match rx.recv_timeout(idle) {
+            Ok(ChildLine::Out(line)) => match Event::parse(&line) {
                 Some(Event::Verdict { passed, message }) => {
                     verdict = Some(Outcome { passed, message })
                 }
                 Some(e) => r.emit(e),
                 None => r.emit(Event::Output { line }),
+            },
+            Ok(ChildLine::Err(line)) => r.emit(Event::Output { line }),
+            Ok(ChildLine::ErrBytes(bytes)) => {
+                let mut err = std::io::stderr().lock();
+                let _ = err.write_all(&bytes);
+                let _ = err.flush();
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Outcome::fail(silent_message(idle));
             }
         }
     }
     let status = child.wait();
-    if let Some(t) = stderr_thread {
+    for t in readers {
         let _ = t.join();
     }
     match verdict {
@@ -354,6 +423,17 @@ pub fn run_binary(exe: &Path, req: &Request, json: bool, r: &Reporter) -> Outcom
         ))
         }
     }
+}
+
+/// The verdict for a program stopped after `idle` without output.
+fn silent_message(idle: Duration) -> String {
+    let secs = idle.as_secs();
+    format!(
+        "your program printed nothing for {secs} s and was stopped. Is there an endless loop \
+         (a `loop` without `break`, or a `while` whose condition never changes)? If it is only \
+         slow, give it longer: {IDLE_VAR}={} spinup-tutor check ...",
+        secs * 2
+    )
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -547,7 +627,7 @@ fn check_code(ex: &Exercise, args: &CheckArgs, r: &Reporter) -> Outcome {
         quick: false,
         use_soln: args.use_soln,
     };
-    let outcome = run_binary(&exe, &req, args.json, r);
+    let outcome = run_binary(&exe, &req, args.json, idle_limit(ex.id), r);
     if ex.id != "2.2" || !outcome.passed {
         return outcome;
     }
@@ -577,6 +657,23 @@ fn quiz_step(
             questions.len()
         ))
     }
+}
+
+/// Why a learning check runs on `native` instead of Spinning Up's MuJoCo `mujoco_env`, when
+/// the learner gave no `--env` and MuJoCo cannot be used; `None` when there is nothing to say.
+pub fn mujoco_fallback_note(req: &Request, mujoco_env: &str, native: &str) -> Option<String> {
+    if req.env.is_some() {
+        return None;
+    }
+    #[cfg(feature = "gymnasium")]
+    let why = crate::env::gym::mujoco_available().err()?;
+    #[cfg(not(feature = "gymnasium"))]
+    let why = "this tutor was built without the Gymnasium bridge (feature `gymnasium`)".to_string();
+    let why = why.lines().next().unwrap_or_default().to_string();
+    Some(format!(
+        "running on {native} instead of Spinning Up's {mujoco_env}: {why} \
+         (`spinup-tutor doctor` shows the Python in use; `--env {mujoco_env}` asks for it)"
+    ))
 }
 
 fn mujoco() -> bool {
@@ -900,6 +997,92 @@ pub fn solution(id: &str, force: bool) -> i32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A stand-in exercise program: a shell script with `body`.
+    #[cfg(unix)]
+    fn script(dir: &Path, body: &str) -> PathBuf {
+        use std::os::unix::fs::PermissionsExt as _;
+        let path = dir.join("exercise.sh");
+        std::fs::write(&path, format!("#!/bin/sh\n{body}\n")).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+        path
+    }
+
+    fn request() -> Request {
+        Request {
+            seed: 0,
+            env: None,
+            quick: true,
+            use_soln: false,
+        }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_silent_program_is_stopped_with_a_clear_verdict() {
+        let tmp = tempfile::tempdir().unwrap();
+        // Prints one line, then hangs (as an endless loop in the learner's function would).
+        let exe = script(tmp.path(), "echo started; exec sleep 60");
+        let (r, events) = Reporter::collecting();
+        let started = std::time::Instant::now();
+        let out = run_binary(&exe, &request(), true, Duration::from_millis(500), &r);
+        assert!(!out.passed);
+        assert!(
+            out.message.contains("printed nothing for"),
+            "{}",
+            out.message
+        );
+        assert!(out.message.contains("endless loop"), "{}", out.message);
+        assert!(out.message.contains(IDLE_VAR), "{}", out.message);
+        // The line before the silence was passed on, and the program did not run its 60 s.
+        assert!(events
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|e| matches!(e, Event::Output { line } if line == "started")));
+        assert!(started.elapsed() < Duration::from_secs(30));
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_program_that_keeps_printing_gets_its_verdict() {
+        let tmp = tempfile::tempdir().unwrap();
+        let verdict = Event::Verdict {
+            passed: true,
+            message: "fine".into(),
+        }
+        .to_json();
+        // Silent gaps shorter than the limit, on both streams, are fine.
+        let exe = script(
+            tmp.path(),
+            &format!("for i in 1 2 3; do echo row $i; sleep 0.2; echo err $i >&2; done; echo '{verdict}'"),
+        );
+        let (r, events) = Reporter::collecting();
+        let out = run_binary(&exe, &request(), true, Duration::from_secs(5), &r);
+        assert!(out.passed, "{}", out.message);
+        assert_eq!(out.message, "fine");
+        let lines: Vec<String> = events
+            .lock()
+            .unwrap()
+            .iter()
+            .filter_map(|e| match e {
+                Event::Output { line } => Some(line.clone()),
+                _ => None,
+            })
+            .collect();
+        assert!(
+            lines.contains(&"row 3".to_string()) && lines.contains(&"err 3".to_string()),
+            "{lines:?}"
+        );
+    }
+
+    #[test]
+    fn the_idle_limit_is_longer_for_the_learning_checks() {
+        if std::env::var_os(IDLE_VAR).is_none() {
+            assert!(idle_limit("1.3") > idle_limit("1.1"));
+            assert!(idle_limit("1.1") >= Duration::from_secs(60));
+        }
+    }
 
     #[test]
     fn ids_are_found_in_several_spellings() {

@@ -78,8 +78,8 @@ pub fn guard<T>(f: impl FnOnce() -> T) -> Result<T, String> {
             };
             let place = LAST_PANIC.lock().ok().and_then(|mut p| p.take());
             Err(match place {
-                Some(p) => format!("your code panicked: {p}"),
-                None => format!("your code panicked: {msg}"),
+                Some(p) => format!("panicked: {p}"),
+                None => format!("panicked: {msg}"),
             })
         }
     }
@@ -89,10 +89,7 @@ pub fn guard<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 pub fn call<T>(f: impl FnOnce() -> candle_core::Result<T>) -> Result<T, String> {
     match guard(f) {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(format!(
-            "it returned an error: {}",
-            first_line(&e.to_string())
-        )),
+        Ok(Err(e)) => Err(format!("returned an error: {}", first_line(&e.to_string()))),
         Err(msg) => Err(msg),
     }
 }
@@ -138,7 +135,7 @@ pub fn serve(exercise: &str, grade: impl FnOnce(&Request, &Reporter) -> Outcome)
         ));
     }
     let outcome = guard(|| grade(&req, &reporter))
-        .unwrap_or_else(|msg| Outcome::fail(format!("the check stopped: {msg}")));
+        .unwrap_or_else(|msg| Outcome::fail(format!("the check stopped: the program {msg}")));
     let passed = outcome.passed;
     reporter.emit(Event::Verdict {
         passed,
@@ -452,7 +449,7 @@ mod tests {
             Err(candle_core::Error::Msg("not written yet\nmore".into()))
         })
         .unwrap_err();
-        assert_eq!(e, "it returned an error: not written yet");
+        assert_eq!(e, "returned an error: not written yet");
     }
 
     #[test]

@@ -21,11 +21,10 @@
 //   spinup-tutor check 2.2
 //   spinup-tutor hint 2.2
 //
-// RUST AND CANDLE IN FOUR LINES
-//   `t.dims()` is a tensor's shape, e.g. [64, 1]; `println!("{:?}", t.dims());` prints it (the
+// RUST AND CANDLE IN THREE LINES
+//   `t.dims()` is a tensor's shape, e.g. [64, 3]; `println!("{:?}", t.dims());` prints it (the
 //   check shows what you print). `Tensor::cat(&[a, b], D::Minus1)?` joins along the last axis.
-//   `t.squeeze(D::Minus1)?` removes a last axis of size 1; `t.unsqueeze(1)?` adds one.
-//   Broadcasting aligns shapes from the right: [64, 1] and [64] combine to [64, 64].
+//   Stuck? `spinup-tutor hint 2.2` gives one hint at a time.
 
 #[allow(unused_imports)]
 use candle_core::{Result, Tensor, D};
