@@ -152,7 +152,14 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             print!("{}", crate::run::overview_text());
             Ok(0)
         }
-        Some(Command::Run { args }) => {
+        Some(Command::Run { mut args }) => {
+            // `--verbose` is the tutor's flag, not a hyperparameter: take it wherever it is.
+            let before = args.len();
+            args.retain(|a| a != "--verbose");
+            if args.len() != before {
+                #[cfg(feature = "gymnasium")]
+                crate::env::gym::set_verbose(true);
+            }
             let cmd = crate::run::parse_run_args(&args)?;
             if cmd.help {
                 print!("{}", crate::run::help_text(&cmd.algo)?);

@@ -149,3 +149,47 @@ fn a_closed_pipe_ends_the_program_without_a_panic() {
     let out = child.wait_with_output().unwrap();
     assert!(!stderr(&out).contains("panicked"), "{}", stderr(&out));
 }
+
+#[test]
+fn verbose_is_the_tutors_flag_wherever_it_is_written() {
+    // Error messages say "run with --verbose"; after `run ALGO` it must not be a hyperparameter.
+    let tmp = tempfile::tempdir().unwrap();
+    for args in [
+        &[
+            "run",
+            "ppo",
+            "--env",
+            "CartPole-v1",
+            "--epochs",
+            "0",
+            "--verbose",
+        ][..],
+        &[
+            "run",
+            "ppo",
+            "--verbose",
+            "--env",
+            "CartPole-v1",
+            "--epochs",
+            "0",
+        ],
+        &[
+            "--verbose",
+            "run",
+            "ppo",
+            "--env",
+            "CartPole-v1",
+            "--epochs",
+            "0",
+        ],
+    ] {
+        let out = tutor(args, tmp.path());
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        // The real problem is reported, not the flag.
+        assert!(
+            stderr(&out).contains("--epochs must be at least 1"),
+            "{args:?}: {}",
+            stderr(&out)
+        );
+    }
+}
