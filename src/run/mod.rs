@@ -957,7 +957,7 @@ pub fn help_text(algo: &str) -> Result<String> {
         s.push_str(&format!(
             "  {flag:<30} {:<18} {}\n",
             v.to_string(),
-            meaning(&k)
+            meaning_for(algo, &k)
         ));
     }
     s.push_str(
@@ -980,6 +980,17 @@ fn algo_summary(algo: &str) -> &'static str {
         "sac" => "Soft Actor-Critic (off-policy; Box actions only). --alpha auto tunes the entropy coefficient (an addition beyond Spinning Up, off by default).",
         "simple_pg" => "The simplest policy gradient of Part 3: weights R(tau) (Discrete actions).",
         _ => "Reward-to-go policy gradient of Part 3 (Discrete actions).",
+    }
+}
+
+/// What a hyperparameter means for `algo` (the few whose meaning depends on it), else as
+/// [`meaning`] says.
+pub fn meaning_for(algo: &str, key: &str) -> &'static str {
+    match (algo, key) {
+        ("simple_pg" | "rtg_pg", "batch_size") => {
+            "environment steps per epoch (one policy gradient step on them)"
+        }
+        _ => meaning(key),
     }
 }
 
@@ -1013,7 +1024,7 @@ pub fn meaning(key: &str) -> &'static str {
         "algo" => "trpo (with line search) or npg (without)",
         "replay_size" => "replay buffer capacity",
         "polyak" => "target networks: theta_targ <- polyak theta_targ + (1 - polyak) theta",
-        "batch_size" => "minibatch size (simple_pg/rtg_pg: steps per epoch)",
+        "batch_size" => "minibatch size: transitions sampled from the replay buffer per update",
         "start_steps" => "uniform-random actions for this many steps at the start",
         "update_after" => "environment steps before the first gradient update",
         "update_every" => "environment steps between updates (then as many gradient steps)",

@@ -381,7 +381,7 @@ fn detail_lines(info: &Info, inner: usize, ctx: &Ctx<'_>) -> Vec<Line<'static>> 
             let beside = inner >= key_w + 11 + 50;
             for (k, v) in flat {
                 let shown = super::form::show_value(&v);
-                let meaning = crate::run::meaning(&k).to_string();
+                let meaning = crate::run::meaning_for(info.algo, &k).to_string();
                 if beside {
                     d.push(Line::from(vec![
                         Span::styled(format!("{k:<key_w$} "), theme.code),

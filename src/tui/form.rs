@@ -240,12 +240,25 @@ impl Form {
                 } else {
                     Kind::Text
                 };
-                fields.push(Field::new(flag, label, d, kind, run::meaning(key)));
+                fields.push(Field::new(
+                    flag,
+                    label,
+                    d,
+                    kind,
+                    run::meaning_for(algo, key),
+                ));
             }
         };
         common("epochs", "epochs", "Epochs");
         common("steps_per_epoch", "steps_per_epoch", "Steps per epoch");
-        common("batch_size", "batch_size", "Steps per epoch");
+        // The simplest policy gradients call their steps per epoch `batch_size`; elsewhere it is
+        // the minibatch of an update.
+        let batch_label = if matches!(algo, "simple_pg" | "rtg_pg") {
+            "Steps per epoch"
+        } else {
+            "Batch size"
+        };
+        common("batch_size", "batch_size", batch_label);
         common("seed", "seed", "Seeds");
         common("ac_kwargs:hidden_sizes", "hid", "Hidden sizes");
         common("ac_kwargs:activation", "act", "Activation");
@@ -258,7 +271,7 @@ impl Form {
                 key,
                 show_value(v),
                 Kind::Text,
-                run::meaning(key),
+                run::meaning_for(algo, key),
             ));
         }
         fields.push(Field::new(
@@ -483,6 +496,18 @@ mod tests {
             .iter()
             .map(|s| s.to_string())
             .collect()
+    }
+
+    #[test]
+    fn no_two_fields_share_a_label() {
+        for algo in run::ALGOS {
+            let form = Form::new(algo, &envs());
+            let mut labels: Vec<&str> = form.fields.iter().map(|f| f.label.as_str()).collect();
+            let n = labels.len();
+            labels.sort_unstable();
+            labels.dedup();
+            assert_eq!(labels.len(), n, "{algo}: {labels:?}");
+        }
     }
 
     #[test]
