@@ -1471,8 +1471,14 @@ fn draw_past(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) 
                     let perf = r
                         .last_performance()
                         .map_or_else(String::new, |p| format!(" {}", crate::logx::format_g(p)));
+                    // A run still training here shows so (its epochs are those read last).
+                    let live = if ctx.lab.is_training_in(&r.dir) {
+                        " ● running"
+                    } else {
+                        ""
+                    };
                     (
-                        format!(" {mark} {name} {}ep{perf}", r.progress.len()),
+                        format!(" {mark} {name} {}ep{perf}{live}", r.progress.len()),
                         theme.text,
                     )
                 }

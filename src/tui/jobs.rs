@@ -378,6 +378,17 @@ impl Default for Lab {
 }
 
 impl Lab {
+    /// Whether a run of this session is training in `dir` right now.
+    pub fn is_training_in(&self, dir: &Path) -> bool {
+        let same = |a: &Path| {
+            a == dir || matches!((a.canonicalize(), dir.canonicalize()), (Ok(x), Ok(y)) if x == y)
+        };
+        self.experiments
+            .iter()
+            .flat_map(|e| &e.runs)
+            .any(|r| r.status == RunStatus::Running && same(&r.output_dir))
+    }
+
     pub fn new(data_dir: PathBuf) -> Lab {
         let (tx, rx) = channel();
         Lab {
@@ -678,6 +689,21 @@ mod tests {
         }
         r.status = RunStatus::Running;
         r
+    }
+
+    #[test]
+    fn a_running_run_is_found_by_its_directory() {
+        let mut lab = Lab::new(PathBuf::from("data"));
+        let mut done = run_with_rows(10, &[1.0]);
+        done.status = RunStatus::Done;
+        lab.experiments.push(Experiment::new(
+            "t",
+            vec![],
+            vec![run_with_rows(0, &[1.0]), done],
+        ));
+        assert!(lab.is_training_in(Path::new("data/cmd_ppo/cmd_ppo_s0")));
+        assert!(!lab.is_training_in(Path::new("data/cmd_ppo/cmd_ppo_s10")));
+        assert!(!lab.is_training_in(Path::new("data/other/other_s0")));
     }
 
     #[test]
