@@ -110,6 +110,19 @@ pub const TRYIT_FLAGS: &[&str] = &[
     "cpu",
 ];
 
+/// Every `lessons/*.md` of the checkout, sorted: for tests that go over all lessons.
+#[cfg(test)]
+pub fn markdown_files_for_tests() -> Vec<std::path::PathBuf> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "md"))
+        .collect();
+    files.sort();
+    files
+}
+
 /// The Markdown extensions lessons use: CommonMark plus tables and `$` maths.
 pub fn markdown_options() -> Options {
     Options::ENABLE_TABLES | Options::ENABLE_MATH

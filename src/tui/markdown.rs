@@ -2103,13 +2103,7 @@ mod tests {
     #[test]
     fn every_lesson_fits_the_80_column_pane() {
         let width = super::super::lesson::text_width(super::super::MIN_WIDTH);
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
-        let mut files: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-            .filter_map(|entry| entry.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "md"))
-            .collect();
-        files.sort();
+        let files = crate::lessons::markdown_files_for_tests();
         assert!(files.len() > 10, "{} lessons", files.len());
         let mut too_wide = Vec::new();
         for file in &files {

@@ -2451,13 +2451,7 @@ mod tests {
 
     /// Every formula of every lesson: (file name, line, source, whether it is display maths).
     fn lesson_formulas() -> Vec<(String, usize, String, bool)> {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
-        let mut files: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-            .filter_map(|entry| entry.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "md"))
-            .collect();
-        files.sort();
+        let files = crate::lessons::markdown_files_for_tests();
         let mut out = Vec::new();
         for file in &files {
             let text =
