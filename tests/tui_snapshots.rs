@@ -1529,4 +1529,43 @@ fn with_two_quizzes_in_view_the_letters_answer_the_marked_one() {
     assert_eq!(answers.get(&0), Some(&0));
     key(&mut app, KeyCode::Char('<'));
     assert_eq!(app.status(), Some("No quiz before this one"));
+    // After answering the first, > then Tab and Enter answer the marked second quiz: Tab
+    // starts at its choices, and the first quiz's saved answer stays.
+    key(&mut app, KeyCode::Char('>'));
+    key(&mut app, KeyCode::Tab);
+    key(&mut app, KeyCode::Tab);
+    key(&mut app, KeyCode::Enter);
+    assert!(
+        app.status().is_some_and(|m| m.starts_with("Question 2")),
+        "{:?}",
+        app.status()
+    );
+    let answers = app
+        .progress
+        .quiz_answers
+        .get("quiz2")
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(answers.get(&0), Some(&0), "the first quiz's answer is kept");
+    assert_eq!(
+        answers.get(&1),
+        Some(&1),
+        "Tab Tab Enter chose b) of the second"
+    );
+}
+
+#[test]
+fn the_form_keeps_its_edits_when_experiments_is_left_and_reopened() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    key(&mut app, KeyCode::Char('e'));
+    set_form_field(&mut app, "Epochs", "7");
+    set_form_field(&mut app, "Experiment name", "mine");
+    key(&mut app, KeyCode::Char('q'));
+    let home = screen(&mut app, 100, 30);
+    assert!(contains(&home, "Course map"), "{}", home.join("\n"));
+    key(&mut app, KeyCode::Char('e'));
+    let s = screen(&mut app, 100, 30);
+    let text = s.join("\n");
+    assert!(contains(&s, "--epochs 7"), "{text}");
+    assert!(contains(&s, "--exp_name mine"), "{text}");
 }

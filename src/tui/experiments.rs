@@ -200,6 +200,14 @@ impl Experiments {
         e
     }
 
+    /// Back on screen after being left: the form as the learner left it, checked again
+    /// (runs may have been written into its folders meanwhile).
+    pub fn reopen(&mut self, lab: &Lab) {
+        self.form.editing = None;
+        self.confirm = None;
+        self.validate(&lab.data_dir);
+    }
+
     pub fn takes_text(&self) -> bool {
         self.form.editing.is_some() || self.search.is_some()
     }

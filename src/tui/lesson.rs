@@ -214,6 +214,17 @@ impl Reader {
         }
     }
 
+    /// Scroll so that lines `first..=last` are in view (their start, if they are too many).
+    fn reveal_range(&mut self, first: usize, last: usize) {
+        let in_view = first >= self.scroll && last < self.scroll + self.height;
+        if !in_view {
+            let len = last.saturating_sub(first) + 1;
+            // One line of context above when there is room for it.
+            let above = usize::from(len < self.height);
+            self.scroll_to(first.saturating_sub(above));
+        }
+    }
+
     /// The reading position: the source line of the top line in view, and how far into it.
     fn position(&self) -> Position {
         let source_line = self
@@ -368,13 +379,20 @@ impl Reader {
         let next = match (current, forward) {
             (Some(i), true) => (i + 1) % items.len(),
             (Some(i), false) => (i + items.len() - 1) % items.len(),
-            (None, true) => items
-                .iter()
-                .position(|(_, l)| *l >= self.scroll)
+            // From the quiz marked for the letter keys (after `<` `>`), else from the view.
+            (None, true) => self
+                .marked_quiz_choices(&items)
+                .map(|(first, _)| first)
+                .or_else(|| items.iter().position(|(_, l)| *l >= self.scroll))
                 .unwrap_or(0),
-            (None, false) => items
-                .iter()
-                .rposition(|(_, l)| *l < self.scroll + self.height)
+            (None, false) => self
+                .marked_quiz_choices(&items)
+                .map(|(_, last)| last)
+                .or_else(|| {
+                    items
+                        .iter()
+                        .rposition(|(_, l)| *l < self.scroll + self.height)
+                })
                 .unwrap_or(items.len() - 1),
         };
         let (f, _) = items[next];
@@ -383,6 +401,19 @@ impl Reader {
         if end > self.scroll + self.height || start < self.scroll {
             self.reveal(start);
         }
+    }
+
+    /// Positions in `items` of the first and last choice of the quiz chosen with `<` `>`, when
+    /// one is chosen and in view.
+    fn marked_quiz_choices(&self, items: &[(Focus, usize)]) -> Option<(usize, usize)> {
+        let marked = self.active_quiz?;
+        if self.answering_quiz() != Some(marked) {
+            return None;
+        }
+        let is_marked = |f: &Focus| matches!(f, Focus::Choice { quiz, .. } if *quiz == marked);
+        let first = items.iter().position(|(f, _)| is_marked(f))?;
+        let last = items.iter().rposition(|(f, _)| is_marked(f))?;
+        Some((first, last))
     }
 
     /// Answer quiz `quiz` with `choice`.
@@ -444,23 +475,23 @@ impl Reader {
     /// Mark the next (or previous) quiz of the lesson for the letter keys and bring it into
     /// view; a message when there is none that way.
     fn next_quiz(&mut self, forward: bool) -> Option<String> {
-        let quizzes: Vec<(usize, usize)> = self
+        let quizzes: Vec<(usize, usize, usize)> = self
             .rendered
             .quizzes
             .iter()
-            .map(|q| (q.index, q.first_line))
+            .map(|q| (q.index, q.first_line, q.last_line))
             .collect();
         if quizzes.is_empty() {
             return Some("This lesson has no quiz".to_string());
         }
         let current = self
             .answering_quiz()
-            .and_then(|a| quizzes.iter().position(|(i, _)| *i == a));
+            .and_then(|a| quizzes.iter().position(|(i, _, _)| *i == a));
         let next = match (current, forward) {
             (Some(c), true) => (c + 1 < quizzes.len()).then_some(c + 1),
             (Some(c), false) => c.checked_sub(1),
-            (None, true) => quizzes.iter().position(|(_, l)| *l >= self.scroll),
-            (None, false) => quizzes.iter().rposition(|(_, l)| *l < self.scroll),
+            (None, true) => quizzes.iter().position(|(_, l, _)| *l >= self.scroll),
+            (None, false) => quizzes.iter().rposition(|(_, l, _)| *l < self.scroll),
         };
         let Some(k) = next else {
             return Some(if forward {
@@ -469,13 +500,14 @@ impl Reader {
                 "No quiz before this one".to_string()
             });
         };
-        let (index, line) = quizzes[k];
+        let (index, first, last) = quizzes[k];
         self.active_quiz = Some(index);
         // The letter keys follow the marked quiz, not a choice focused in another one.
         if matches!(self.focus, Some(Focus::Choice { .. })) {
             self.focus = None;
         }
-        self.reveal(line);
+        // The whole quiz in view: the letters must answer a question that can be read.
+        self.reveal_range(first, last);
         None
     }
 

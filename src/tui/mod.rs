@@ -257,6 +257,8 @@ pub struct App {
     too_small: bool,
     /// A program the event loop should run with the terminal handed over.
     external: Option<External>,
+    /// The Experiments screen as it was left, so that its form keeps the learner's edits.
+    parked_experiments: Option<Box<experiments::Experiments>>,
 }
 
 /// Borrow the parts of an [`App`] that make a [`Ctx`], leaving the stack free to borrow too.
@@ -289,6 +291,7 @@ impl App {
             quit: false,
             too_small: false,
             external: None,
+            parked_experiments: None,
         }
     }
 
@@ -398,7 +401,9 @@ impl App {
                     s.leave(ctx);
                     Action::None
                 });
-                self.stack.pop();
+                if let Some(Screen::Experiments(e)) = self.stack.pop() {
+                    self.parked_experiments = Some(e);
+                }
                 if self.stack.is_empty() {
                     self.apply(Action::Quit);
                 }
@@ -481,8 +486,14 @@ impl App {
     fn open_experiments(&mut self, view: ExpView) {
         let on_top = matches!(self.stack.last(), Some(Screen::Experiments(_)));
         if !on_top {
-            let screen = experiments::Experiments::new(&mut self.lab);
-            self.stack.push(Screen::Experiments(Box::new(screen)));
+            let screen = match self.parked_experiments.take() {
+                Some(mut e) => {
+                    e.reopen(&self.lab);
+                    e
+                }
+                None => Box::new(experiments::Experiments::new(&mut self.lab)),
+            };
+            self.stack.push(Screen::Experiments(screen));
         }
         let mut ctx = ctx!(self);
         if let Some(Screen::Experiments(e)) = self.stack.last_mut() {
