@@ -1569,3 +1569,30 @@ fn the_form_keeps_its_edits_when_experiments_is_left_and_reopened() {
     assert!(contains(&s, "--epochs 7"), "{text}");
     assert!(contains(&s, "--exp_name mine"), "{text}");
 }
+
+#[test]
+fn many_form_errors_are_all_listed_or_say_that_more_follow() {
+    let (_dir, mut app) = lab_app(Theme::plain());
+    app.lab.data_dir = PathBuf::from("data");
+    key(&mut app, KeyCode::Char('e'));
+    for (label, value) in [
+        ("Epochs", "0"),
+        ("Steps per epoch", "0"),
+        ("Seeds", "x y"),
+        ("gamma", "1.5"),
+        ("lam", "2"),
+        ("clip_ratio", "-1"),
+        ("Experiment name", "../esc"),
+    ] {
+        set_form_field(&mut app, label, value);
+    }
+    key(&mut app, KeyCode::Home);
+    for (w, h) in [(80, 24), (100, 30)] {
+        let s = screen(&mut app, w, h);
+        let text = s.join("\n");
+        let listed = s.iter().filter(|l| l.starts_with('✗')).count();
+        let more = contains(&s, "more lines: each field marked ✗");
+        assert!(listed >= 7 || more, "{w}x{h}: {listed} listed\n{text}");
+        assert!(s.iter().all(|l| l.chars().count() <= w as usize), "{text}");
+    }
+}

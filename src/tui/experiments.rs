@@ -1117,8 +1117,17 @@ fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             .border_style(theme.rule)
     };
     let inner = block.inner(info_area);
-    // Wrapped here, as `layout` counted them.
-    let info = widgets::wrap_lines(&info, inner.width as usize);
+    // Wrapped here, as `layout` counted them; what does not fit says so in its last row.
+    let mut info = widgets::wrap_lines(&info, inner.width as usize);
+    let rows = inner.height as usize;
+    if info.len() > rows && rows > 0 {
+        let hidden = info.len() - (rows - 1);
+        info.truncate(rows - 1);
+        info.push(Line::from(Span::styled(
+            format!("… {hidden} more lines: each field marked ✗ shows its own problem"),
+            theme.dim,
+        )));
+    }
     frame.render_widget(Paragraph::new(info).block(block), info_area);
 }
 

@@ -366,7 +366,15 @@ impl Form {
     /// Validate as `spinup-tutor run` does and give the runs; also the `parallel` setting.
     /// `Err` lists every problem found (see the module documentation).
     pub fn plan(&self, data_dir: &Path) -> Result<(Vec<PlannedRun>, usize), Vec<Problem>> {
-        let words = self.words(data_dir)?;
+        // A field that gives no flag (an empty one) must not hide the other fields' problems.
+        let words = self.words(data_dir).map_err(|unwritable| {
+            let all = self.problems_one_by_one(data_dir);
+            if all.is_empty() {
+                unwritable
+            } else {
+                all
+            }
+        })?;
         plan_words(&words).map_err(|whole| {
             let mut problems = self.problems_one_by_one(data_dir);
             if problems.is_empty() {
@@ -496,6 +504,21 @@ mod tests {
             .iter()
             .map(|s| s.to_string())
             .collect()
+    }
+
+    #[test]
+    fn an_empty_field_does_not_hide_the_other_problems() {
+        let mut form = Form::new("sac", &envs());
+        let set = |form: &mut Form, key: &str, v: &str| {
+            let f = form.fields.iter_mut().find(|f| f.key == key).unwrap();
+            f.value = v.to_string();
+        };
+        set(&mut form, "epochs", "0");
+        set(&mut form, "batch_size", "");
+        let problems = form.plan(Path::new("data")).err().expect("two problems");
+        let keys: Vec<_> = problems.iter().filter_map(|p| p.key.clone()).collect();
+        assert!(keys.iter().any(|k| k == "epochs"), "{problems:?}");
+        assert!(keys.iter().any(|k| k == "batch_size"), "{problems:?}");
     }
 
     #[test]
