@@ -515,7 +515,7 @@ mod tests {
         };
         set(&mut form, "epochs", "0");
         set(&mut form, "batch_size", "");
-        let problems = form.plan(Path::new("data")).err().expect("two problems");
+        let problems = form.plan(Path::new("data")).expect_err("two problems");
         let keys: Vec<_> = problems.iter().filter_map(|p| p.key.clone()).collect();
         assert!(keys.iter().any(|k| k == "epochs"), "{problems:?}");
         assert!(keys.iter().any(|k| k == "batch_size"), "{problems:?}");
