@@ -987,6 +987,31 @@ fn exercises_list_80x24() {
     assert!(contains(&s, "Reset the exercise?"), "{}", s.join("\n"));
     key(&mut app, KeyCode::Char('n'));
     assert_eq!(app.status(), Some("Not reset"));
+    // Without MuJoCo, 2.1 runs its native setting at once (the status above says so).
+    // With it, 2.1 asks which setting first: Spinning Up's takes an hour or more.
+    app.lab
+        .set_gym(GymStatus::Available(vec!["Hopper-v5".into()]));
+    for _ in 0..3 {
+        key(&mut app, KeyCode::Down);
+    }
+    let s = screen(&mut app, 80, 24);
+    assert!(contains(&s, "2.1"), "{}", s.join("\n"));
+    key(&mut app, KeyCode::Char('c'));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "Which setting for exercise 2.1?"), "{text}");
+    assert!(
+        contains(&s, "hour or more") && contains(&s, "Acrobot-v1"),
+        "{text}"
+    );
+    key(&mut app, KeyCode::Char('n'));
+    assert_eq!(app.status(), Some("Not started"));
+    // `a` goes on to the check (here: no grader program, so the keys explain).
+    key(&mut app, KeyCode::Char('c'));
+    key(&mut app, KeyCode::Char('a'));
+    assert!(app
+        .status()
+        .is_some_and(|m| m.contains("no spinup-tutor program")));
 }
 
 /// Lines like those of `spinup-tutor check 1.2 --json` (see `spinup::grade::events`).

@@ -140,10 +140,18 @@ impl Check {
 
     /// Start `EXE check ID --json`; its output arrives through `tx`. With `colour`, cargo is
     /// asked for coloured messages (`CARGO_TERM_COLOR=always`).
-    pub fn start(exe: &Path, id: &str, generation: u64, colour: bool, tx: Sender<Msg>) -> Check {
+    /// Start `spinup-tutor check ID --json` (with `--env ENV` when given).
+    pub fn start(
+        exe: &Path,
+        id: &str,
+        env: Option<&str>,
+        generation: u64,
+        colour: bool,
+        tx: Sender<Msg>,
+    ) -> Check {
         let mut check = Check::new(id, generation);
         let mut cmd = Command::new(exe);
-        cmd.args(grading::check_args(id))
+        cmd.args(grading::check_args(id, env))
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
@@ -157,7 +165,7 @@ impl Check {
                 check.state = CheckState::NotStarted(format!(
                     "could not run {} {}: {e}",
                     exe.display(),
-                    grading::check_args(id).join(" ")
+                    grading::check_args(id, env).join(" ")
                 ));
             }
             Ok(mut child) => {
@@ -473,7 +481,7 @@ echo '{"type":"verdict","passed":true,"message":"PASSED"}'
         let mut lab = super::super::jobs::Lab::default();
         lab.checks.insert(
             "2.1".into(),
-            Check::start(&exe, "2.1", 0, false, lab.sender()),
+            Check::start(&exe, "2.1", None, 0, false, lab.sender()),
         );
         let deadline = Instant::now() + std::time::Duration::from_secs(20);
         let mut answered = false;

@@ -84,6 +84,8 @@ pub struct Exercises {
     pub shown: BTreeMap<String, (String, String)>,
     /// Asking "reset the file?".
     pub confirm_reset: bool,
+    /// Asking which setting of exercise 2.1 to run (Spinning Up's takes an hour or more).
+    pub confirm_long: bool,
     pub search: Option<String>,
     /// The grader's progress file as last read.
     pub saved: ExerciseState,
@@ -211,6 +213,16 @@ pub fn handle_key(x: &mut Exercises, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action
     let Some(ex) = x.exercise() else {
         return Action::Back;
     };
+    if x.confirm_long {
+        x.confirm_long = false;
+        return match key.code {
+            KeyCode::Char('h') | KeyCode::Char('H') => start_check(x, &ex, None, ctx),
+            KeyCode::Char('a') | KeyCode::Char('A') => {
+                start_check(x, &ex, Some(QUICK_2_1_ENV), ctx)
+            }
+            _ => Action::Status("Not started".to_string()),
+        };
+    }
     if x.confirm_reset {
         x.confirm_reset = false;
         if !matches!(key.code, KeyCode::Char('y') | KeyCode::Char('Y')) {
@@ -274,7 +286,10 @@ pub fn handle_key(x: &mut Exercises, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action
                 )),
             };
         }
-        KeyCode::Char('c') => return start_check(x, &ex, ctx),
+        KeyCode::Char('c') if ex.id == "2.1" && mujoco_setting(ctx) => {
+            x.confirm_long = true;
+        }
+        KeyCode::Char('c') => return start_check(x, &ex, None, ctx),
         KeyCode::Char('x') => {
             return match ctx.lab.checks.get_mut(ex.id) {
                 Some(c) if c.is_running() => {
@@ -347,7 +362,20 @@ pub fn handle_key(x: &mut Exercises, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action
     Action::None
 }
 
-fn start_check(x: &mut Exercises, ex: &Exercise, ctx: &mut Ctx<'_>) -> Action {
+/// The quick environment of exercise 2.1 (its native setting).
+const QUICK_2_1_ENV: &str = "Acrobot-v1";
+
+/// Whether exercise 2.1 would run Spinning Up's MuJoCo setting (Hopper-v5, an hour or more):
+/// Gymnasium offers MuJoCo ids, or is still being looked for.
+fn mujoco_setting(ctx: &Ctx<'_>) -> bool {
+    match ctx.lab.gym() {
+        super::jobs::GymStatus::Available(ids) => ids.iter().any(|id| id.starts_with("Hopper-")),
+        super::jobs::GymStatus::Unknown => true,
+        super::jobs::GymStatus::Unavailable(_) => false,
+    }
+}
+
+fn start_check(x: &mut Exercises, ex: &Exercise, env: Option<&str>, ctx: &mut Ctx<'_>) -> Action {
     if ctx.lab.checks.get(ex.id).is_some_and(Check::is_running) {
         return Action::Status("A check of this exercise is already running (x stops it)".into());
     }
@@ -356,7 +384,14 @@ fn start_check(x: &mut Exercises, ex: &Exercise, ctx: &mut Ctx<'_>) -> Action {
         Err(e) => return Action::Status(e),
     };
     let generation = ctx.lab.checks.get(ex.id).map_or(0, |c| c.generation + 1);
-    let check = Check::start(&exe, ex.id, generation, !ctx.theme.plain, ctx.lab.sender());
+    let check = Check::start(
+        &exe,
+        ex.id,
+        env,
+        generation,
+        !ctx.theme.plain,
+        ctx.lab.sender(),
+    );
     ctx.lab.checks.insert(ex.id.to_string(), check);
     x.shown.remove(ex.id);
     x.scroll = None;
@@ -760,6 +795,20 @@ pub fn draw(x: &Exercises, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
                 Span::styled("  Enter find · Esc cancel", theme.dim),
             ])),
             line,
+        );
+    }
+    if x.confirm_long {
+        widgets::confirm(
+            frame,
+            area,
+            "Which setting for exercise 2.1?",
+            &[
+                "h: Spinning Up's: TRPO on Hopper-v5, 6 runs of 250 epochs (an hour or more)"
+                    .to_string(),
+                format!("a: the quick one: {QUICK_2_1_ENV}, 6 runs of 30 epochs (a few minutes)"),
+                "any other key: cancel".to_string(),
+            ],
+            theme,
         );
     }
     if x.confirm_reset {

@@ -76,8 +76,12 @@ pub fn exercise(id: &str) -> Option<Exercise> {
 }
 
 /// The words after the program name that check an exercise.
-pub fn check_args(id: &str) -> Vec<String> {
-    vec!["check".to_string(), id.to_string(), "--json".to_string()]
+pub fn check_args(id: &str, env: Option<&str>) -> Vec<String> {
+    let mut args = vec!["check".to_string(), id.to_string(), "--json".to_string()];
+    if let Some(env) = env {
+        args.extend(["--env".to_string(), env.to_string()]);
+    }
+    args
 }
 
 /// The workspace holding `exercises/`, as the grader finds it (else the source tree).
@@ -148,6 +152,15 @@ pub fn solution(exe: &Path, id: &str) -> Result<String, String> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn check_args_pass_the_environment_on() {
+        assert_eq!(super::check_args("1.1", None), ["check", "1.1", "--json"]);
+        assert_eq!(
+            super::check_args("2.1", Some("Acrobot-v1")),
+            ["check", "2.1", "--json", "--env", "Acrobot-v1"]
+        );
+    }
     use super::*;
 
     #[test]
