@@ -1486,6 +1486,15 @@ why = "Two."
 ```
 "#;
 
+/// The saved answers of lesson `id`'s quizzes: quiz number to choice.
+fn quiz_answers(app: &App, id: &str) -> std::collections::BTreeMap<usize, usize> {
+    app.progress
+        .quiz_answers
+        .get(id)
+        .map(|a| a.iter().map(|(q, c)| (*q, *c)).collect())
+        .unwrap_or_default()
+}
+
 #[test]
 fn with_two_quizzes_in_view_the_letters_answer_the_marked_one() {
     let dir = tempfile::tempdir().expect("a temporary folder");
@@ -1534,23 +1543,13 @@ fn with_two_quizzes_in_view_the_letters_answer_the_marked_one() {
         "{:?}",
         app.status()
     );
-    let answers = app
-        .progress
-        .quiz_answers
-        .get("quiz2")
-        .cloned()
-        .unwrap_or_default();
+    let answers = quiz_answers(&app, "quiz2");
     assert_eq!(answers.get(&1), Some(&1));
     assert_eq!(answers.get(&0), None);
     // < goes back to the first; there is none before it.
     key(&mut app, KeyCode::Char('<'));
     key(&mut app, KeyCode::Char('a'));
-    let answers = app
-        .progress
-        .quiz_answers
-        .get("quiz2")
-        .cloned()
-        .unwrap_or_default();
+    let answers = quiz_answers(&app, "quiz2");
     assert_eq!(answers.get(&0), Some(&0));
     key(&mut app, KeyCode::Char('<'));
     assert_eq!(app.status(), Some("No quiz before this one"));
@@ -1565,12 +1564,7 @@ fn with_two_quizzes_in_view_the_letters_answer_the_marked_one() {
         "{:?}",
         app.status()
     );
-    let answers = app
-        .progress
-        .quiz_answers
-        .get("quiz2")
-        .cloned()
-        .unwrap_or_default();
+    let answers = quiz_answers(&app, "quiz2");
     assert_eq!(answers.get(&0), Some(&0), "the first quiz's answer is kept");
     assert_eq!(
         answers.get(&1),

@@ -57,12 +57,7 @@ pub fn draw(
     let text_w = lines.iter().map(|l| l.width()).max().unwrap_or(20) as u16;
     let width = (text_w + 4).min(area.width);
     let height = (lines.len() as u16 + 2).min(area.height);
-    let rect = Rect {
-        x: area.x + (area.width - width) / 2,
-        y: area.y + (area.height - height) / 2,
-        width,
-        height,
-    };
+    let rect = super::widgets::centered(area, width, height);
     let inner_h = height.saturating_sub(2) as usize;
     let max_scroll = lines.len().saturating_sub(inner_h);
     *scroll = (*scroll).min(max_scroll);

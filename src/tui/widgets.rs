@@ -60,22 +60,32 @@ pub fn confirm(frame: &mut Frame<'_>, area: Rect, title: &str, lines: &[String],
     let inner = width.saturating_sub(4).max(1) as usize;
     let wrapped: usize = text.iter().map(|l| l.width().max(1).div_ceil(inner)).sum();
     let height = (wrapped as u16 + 2).min(area.height);
-    let rect = Rect {
-        x: area.x + (area.width - width) / 2,
-        y: area.y + (area.height - height) / 2,
-        width,
-        height,
-    };
+    let rect = centered(area, width, height);
     frame.render_widget(Clear, rect);
     frame.render_widget(
-        Paragraph::new(text).wrap(Wrap { trim: false }).block(
-            Block::default()
-                .borders(Borders::ALL)
-                .border_style(theme.warning)
-                .title(Span::styled(format!(" {title} "), theme.warning)),
-        ),
+        Paragraph::new(text)
+            .wrap(Wrap { trim: false })
+            .block(warning_block(title, theme)),
         rect,
     );
+}
+
+/// A `width` x `height` rectangle in the middle of `area`.
+pub fn centered(area: Rect, width: u16, height: u16) -> Rect {
+    Rect {
+        x: area.x + area.width.saturating_sub(width) / 2,
+        y: area.y + area.height.saturating_sub(height) / 2,
+        width,
+        height,
+    }
+}
+
+/// The bordered, titled block of the boxes drawn over a screen.
+fn warning_block<'a>(title: &str, theme: &Theme) -> Block<'a> {
+    Block::default()
+        .borders(Borders::ALL)
+        .border_style(theme.warning)
+        .title(Span::styled(format!(" {title} "), theme.warning))
 }
 
 /// A box in the middle of `area` showing `lines`, wrapped to fit (long paths and error
@@ -95,20 +105,10 @@ pub fn message_box(
         .collect();
     let text = wrap_lines(&text, inner);
     let height = (text.len() as u16 + 2).min(area.height);
-    let rect = Rect {
-        x: area.x + (area.width - width) / 2,
-        y: area.y + (area.height - height) / 2,
-        width,
-        height,
-    };
+    let rect = centered(area, width, height);
     frame.render_widget(Clear, rect);
     frame.render_widget(
-        Paragraph::new(text).block(
-            Block::default()
-                .borders(Borders::ALL)
-                .border_style(theme.warning)
-                .title(Span::styled(format!(" {title} "), theme.warning)),
-        ),
+        Paragraph::new(text).block(warning_block(title, theme)),
         rect,
     );
 }
