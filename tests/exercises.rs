@@ -30,6 +30,9 @@ use spinup::grade::{ex1_1, ex1_2, ex1_3, ex2_2};
 use spinup::nn::distributions::LOG_2PI;
 
 #[allow(dead_code, unused_imports)]
+#[path = "common/deps.rs"]
+mod deps;
+
 #[path = "../solutions/src/bin/exercise1_1_soln.rs"]
 mod soln1_1;
 #[allow(dead_code, unused_imports)]
@@ -319,16 +322,10 @@ fn solution_1_2_learns_for_seeds_0_to_4_native() {
 }
 
 fn mujoco_or_note(what: &str) -> bool {
-    match spinup::env::gym::mujoco_available() {
-        Ok(()) => true,
-        Err(why) => {
-            eprintln!(
-                "NOTE: {what} skipped: Gymnasium with MuJoCo is not available here ({})",
-                why.lines().next().unwrap_or("")
-            );
-            false
-        }
-    }
+    deps::require(
+        &format!("Gymnasium with MuJoCo (for {what})"),
+        spinup::env::gym::mujoco_available(),
+    )
 }
 
 #[test]
@@ -668,29 +665,40 @@ fn solution_2_2_passes_and_the_bugged_stub_fails_with_a_message() {
 // The starting files
 // ---------------------------------------------------------------------------------------------
 
-/// The exercise files in the repository are the pristine stubs. A learner who has edited them
-/// sees a note instead of a failure; CI (which never edits them) insists.
+/// The exercise files in the repository are the pristine stubs: each file equals its copy in
+/// `src/grade/stubs/`, in the working tree or, where a learner has edited it, as committed in
+/// git's HEAD. Outside a git checkout an edited file fails the test.
 #[test]
 fn exercise_files_match_the_embedded_stubs() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut checked = 0;
     for ex in spinup::grade::EXERCISES {
         let (Some(file), Some(stub)) = (ex.file(), ex.stub) else {
             continue;
         };
-        let text = std::fs::read_to_string(root.join(&file)).unwrap_or_default();
-        if text != stub {
-            if std::env::var_os("CI").is_some() {
-                panic!(
-                    "{} differs from src/grade/stubs/: keep the two copies identical",
-                    file.display()
-                );
-            }
-            eprintln!(
-                "NOTE: {} differs from its starting version (edited by you?)",
-                file.display()
-            );
+        checked += 1;
+        let working = std::fs::read_to_string(root.join(&file)).unwrap_or_default();
+        if working == stub {
+            continue;
         }
+        let committed = std::process::Command::new("git")
+            .arg("-C")
+            .arg(root)
+            .arg("show")
+            .arg(format!("HEAD:{}", file.display()))
+            .output()
+            .ok()
+            .filter(|out| out.status.success())
+            .map(|out| String::from_utf8_lossy(&out.stdout).into_owned());
+        assert!(
+            committed.as_deref() == Some(stub),
+            "{} differs from its copy in src/grade/stubs/ (in the working tree{}): keep the \
+             two identical",
+            file.display(),
+            if committed.is_some() { " and as committed" } else { "; no git checkout to compare with" }
+        );
     }
+    assert!(checked >= 4, "only {checked} exercise files were compared");
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,9 +1,13 @@
 //! The Gymnasium bridge (src/env/gym.rs): reset, step, spaces, truncation and action
 //! clipping through Python's Gymnasium, and the messages for what is missing.
 //!
-//! These tests need Python's `gymnasium` (and `mujoco` for HalfCheetah). Without it they print
-//! "skipping: ..." and pass; `scripts/setup-python.sh` installs both into the project's .venv.
-//! Built without the `gymnasium` feature, only the last test runs.
+//! These tests need Python's `gymnasium` (and `mujoco` for HalfCheetah);
+//! `scripts/setup-python.sh` installs both into the project's .venv. Without them the tests
+//! fail, unless the learner chose the native-only tutor (`tests/common/deps.rs`). Built
+//! without the `gymnasium` feature, only the last test runs.
+
+#[path = "common/deps.rs"]
+mod deps;
 
 #[cfg(feature = "gymnasium")]
 mod bridge {
@@ -11,26 +15,10 @@ mod bridge {
     use spinup::env::gym::{self, GymEnv};
     use spinup::env::{self, Action, Env, EnvError, Space};
 
-    /// `true` if Gymnasium is importable; otherwise says why the test is skipped.
+    /// `true` if Gymnasium is importable; otherwise skips (only where the learner chose the
+    /// native-only tutor) or fails the test (see tests/common/deps.rs).
     fn gymnasium_or_skip() -> bool {
-        match gym::available() {
-            Ok(()) => true,
-            Err(why) => {
-                skip_note("gymnasium", &why);
-                false
-            }
-        }
-    }
-
-    /// Written to stderr itself, not with `eprintln!`, so that `cargo test` shows it even
-    /// though the test passes.
-    fn skip_note(package: &str, why: &str) {
-        use std::io::Write as _;
-        let first_line = why.lines().next().unwrap_or_default();
-        let _ = writeln!(
-            std::io::stderr(),
-            "skipping: {package} not installed ({first_line})"
-        );
+        super::deps::gymnasium()
     }
 
     /// Overwrite `env.unwrapped.state` in Python.
@@ -324,8 +312,7 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
         if !gymnasium_or_skip() {
             return;
         }
-        if let Err(why) = gym::mujoco_available() {
-            skip_note("mujoco", &why);
+        if !super::deps::mujoco() {
             return;
         }
         let log = std::path::Path::new("MUJOCO_LOG.TXT");

@@ -8,7 +8,8 @@
 //! Gymnasium sees them, while MountainCarContinuous, in Python as natively, charges its action
 //! penalty on the unclipped action.)
 //!
-//! Needs Python's `gymnasium`; without it the test prints "skipping: ..." and passes.
+//! Needs Python's `gymnasium`; without it the tests fail, unless the learner chose the
+//! native-only tutor (`tests/common/deps.rs`).
 #![cfg(feature = "gymnasium")]
 
 use pyo3::prelude::*;
@@ -17,6 +18,9 @@ use rand_chacha::ChaCha8Rng;
 use spinup::env::gym::{self, GymEnv};
 use spinup::env::native::{self, NativeEnv};
 use spinup::env::{Action, Env, Space};
+
+#[path = "common/deps.rs"]
+mod deps;
 
 const TOLERANCE: f64 = 1e-5;
 const STEPS_PER_ENV: usize = 1500;
@@ -152,11 +156,7 @@ macro_rules! parity_tests {
     ($($name:ident => $id:literal),* $(,)?) => {$(
         #[test]
         fn $name() {
-            if let Err(why) = gym::available() {
-                // Straight to stderr, so that `cargo test` shows it for a passing test.
-                use std::io::Write as _;
-                let first_line = why.lines().next().unwrap_or_default();
-                let _ = writeln!(std::io::stderr(), "skipping: gymnasium not installed ({first_line})");
+            if !deps::gymnasium() {
                 return;
             }
             check_parity($id);

@@ -1,8 +1,9 @@
-//! Learning through the Gymnasium bridge (MuJoCo tasks). Without Gymnasium and MuJoCo these
-//! tests print a note and pass; `scripts/test-all.sh` installs both into `.venv`.
+//! Learning through the Gymnasium bridge (MuJoCo tasks). `scripts/test-all.sh` installs
+//! Gymnasium and MuJoCo into `.venv`; without them these tests fail, unless the learner chose
+//! the native-only tutor (`tests/common/deps.rs`).
 //!
-//! The TD3 HalfCheetah run takes a few minutes, so it is not in the default suite:
-//! `cargo test --release --test learn_gym -- --ignored`.
+//! Both run in the default suite: PPO on InvertedPendulum-v5 (two seeds, about 20 s) and TD3 on
+//! HalfCheetah-v5 (about 50 s on the reference machine).
 
 #![cfg(feature = "gymnasium")]
 
@@ -11,14 +12,11 @@ use spinup::algos::td3::{td3, Td3Config};
 use spinup::algos::{AcKwargs, RunOptions};
 use spinup::nn::Activation;
 
+#[path = "common/deps.rs"]
+mod deps;
+
 fn mujoco_or_skip() -> bool {
-    match spinup::env::gym::mujoco_available() {
-        Ok(()) => true,
-        Err(why) => {
-            eprintln!("skipping: {why}");
-            false
-        }
-    }
+    deps::mujoco()
 }
 
 fn make(id: &'static str) -> impl Fn() -> anyhow::Result<Box<dyn spinup::env::Env>> + Sync {

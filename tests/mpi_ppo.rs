@@ -6,6 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "common/deps.rs"]
+mod deps;
+
 fn binary() -> Option<PathBuf> {
     option_env!("CARGO_BIN_EXE_spinup-tutor")
         .map(PathBuf::from)
@@ -41,12 +44,8 @@ fn progress_files(dir: &Path) -> usize {
 
 #[test]
 fn mpirun_two_processes_write_one_progress_file() {
-    let Some(bin) = binary() else {
-        eprintln!("skipping: no spinup-tutor binary");
-        return;
-    };
-    if Command::new("mpirun").arg("--version").output().is_err() {
-        eprintln!("skipping: mpirun is not installed (apt-get install openmpi-bin libopenmpi-dev)");
+    let bin = binary().expect("cargo builds the spinup-tutor binary for integration tests");
+    if !deps::mpirun() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();

@@ -298,10 +298,7 @@ fn binary() -> Option<PathBuf> {
 
 #[test]
 fn the_command_reports_each_file_once() {
-    let Some(exe) = binary() else {
-        eprintln!("skipping: no spinup-tutor binary (set SPINUP_TUTOR_BIN)");
-        return;
-    };
+    let exe = binary().expect("cargo builds the spinup-tutor binary for integration tests");
     let out = tempfile::tempdir().unwrap();
     let logdir = format!("{}/", fixtures().join("tutor_runs").display());
     let png_out = out.path().join("x.png");
@@ -329,10 +326,7 @@ fn the_command_reports_each_file_once() {
 
 #[test]
 fn a_zero_window_is_refused_and_piped_charts_have_no_colour_codes() {
-    let Some(exe) = binary() else {
-        eprintln!("skipping: no spinup-tutor binary (set SPINUP_TUTOR_BIN)");
-        return;
-    };
+    let exe = binary().expect("cargo builds the spinup-tutor binary for integration tests");
     let logdir = format!("{}/", fixtures().join("tutor_runs").display());
     let out = std::process::Command::new(&exe)
         .args(["plot", &logdir, "--smooth", "0", "--term"])

@@ -352,10 +352,7 @@ fn rows(dir: &Path) -> usize {
 
 #[test]
 fn a_run_killed_mid_epoch_resumes_to_the_same_end() {
-    let Some(bin) = binary() else {
-        eprintln!("skipping: no spinup-tutor binary (set SPINUP_TUTOR_BIN)");
-        return;
-    };
+    let bin = binary().expect("cargo builds the spinup-tutor binary for integration tests");
     let tmp = tempfile::tempdir().unwrap();
     let args = |data: &Path| -> Vec<String> {
         let a = "run ppo --env CartPole-v1 --exp_name kill --seed 3 --epochs 6 --steps_per_epoch 1500 --hid [32,32] --data_dir";
