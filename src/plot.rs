@@ -46,6 +46,7 @@ use std::sync::OnceLock;
 use anyhow::{anyhow, bail, Context, Result};
 
 mod glyphs;
+mod lines;
 
 // ---------------------------------------------------------------------------------------------
 // Command-line arguments

@@ -83,6 +83,11 @@ fn a_rerun_keeps_the_old_run_unless_overwrite_is_given() {
         stderr(&out)
     );
     assert!(stderr(&out).contains("--overwrite"));
+    assert!(
+        !stderr(&out).contains("--resume"),
+        "a finished run cannot be resumed: {}",
+        stderr(&out)
+    );
     assert_eq!(
         std::fs::read_to_string(dir.join("progress.txt")).unwrap(),
         progress

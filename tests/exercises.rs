@@ -29,10 +29,10 @@ use spinup::grade::report::Request;
 use spinup::grade::{ex1_1, ex1_2, ex1_3, ex2_2};
 use spinup::nn::distributions::LOG_2PI;
 
-#[allow(dead_code, unused_imports)]
 #[path = "common/deps.rs"]
 mod deps;
 
+#[allow(dead_code, unused_imports)]
 #[path = "../solutions/src/bin/exercise1_1_soln.rs"]
 mod soln1_1;
 #[allow(dead_code, unused_imports)]
@@ -695,7 +695,11 @@ fn exercise_files_match_the_embedded_stubs() {
             "{} differs from its copy in src/grade/stubs/ (in the working tree{}): keep the \
              two identical",
             file.display(),
-            if committed.is_some() { " and as committed" } else { "; no git checkout to compare with" }
+            if committed.is_some() {
+                " and as committed"
+            } else {
+                "; no git checkout to compare with"
+            }
         );
     }
     assert!(checked >= 4, "only {checked} exercise files were compared");
@@ -722,15 +726,10 @@ fn profile_sections(manifest: &str) -> String {
     out
 }
 
-/// `spinup-tutor check 1.1` on a scratch workspace (a copy of `exercises/` with an error put
-/// into exercise1_1.rs, depending on this package): exit 1, the compiler's message shown,
-/// NOT YET, and the real exercise file untouched.
-#[test]
-fn a_compile_error_is_reported_cleanly() {
+/// A scratch workspace: a copy of `exercises/` depending on this package, with `file` written
+/// as its exercise1_1.rs.
+fn scratch_workspace(file: &str) -> tempfile::TempDir {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let real = root.join("exercises/src/bin/exercise1_1.rs");
-    let before = std::fs::read(&real).unwrap();
-
     let tmp = tempfile::tempdir().unwrap();
     let ws = tmp.path();
     let manifest = std::fs::read_to_string(root.join("Cargo.toml")).unwrap();
@@ -755,13 +754,27 @@ fn a_compile_error_is_reported_cleanly() {
         ws.join("exercises/build.rs"),
     )
     .unwrap();
+    std::fs::write(ws.join("exercises/src/bin/exercise1_1.rs"), file).unwrap();
+    tmp
+}
+
+/// `spinup-tutor check 1.1` on a scratch workspace (a copy of `exercises/` with an error put
+/// into exercise1_1.rs, depending on this package): exit 1, the compiler's message shown,
+/// NOT YET, and the real exercise file untouched.
+#[test]
+fn a_compile_error_is_reported_cleanly() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let real = root.join("exercises/src/bin/exercise1_1.rs");
+    let before = std::fs::read(&real).unwrap();
+
     let stub = spinup::grade::find("1.1").and_then(|e| e.stub).unwrap();
     let broken = stub.replace(
         "    x.zeros_like()?.sum(D::Minus1)\n",
         "    let oops: u32 = x.zeros_like()?;\n    x.zeros_like()?.sum(D::Minus1)\n",
     );
     assert_ne!(broken, stub, "the error was not injected");
-    std::fs::write(ws.join("exercises/src/bin/exercise1_1.rs"), broken).unwrap();
+    let tmp = scratch_workspace(&broken);
+    let ws = tmp.path();
 
     // Build into the same target directory as this test, so compiled dependencies are reused.
     let exe = std::path::PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
@@ -835,6 +848,47 @@ fn a_compile_error_is_reported_cleanly() {
         "{events:?}"
     );
     assert_eq!(std::fs::read(&real).unwrap(), before);
+}
+
+/// With `RUST_BACKTRACE=1` set, a panic on a candle error in the learner's code (whose message
+/// carries candle's backtrace) is reported by its message and place, with no frames.
+#[test]
+fn a_panic_in_the_learners_code_shows_no_backtrace() {
+    let stub = spinup::grade::find("1.1").and_then(|e| e.stub).unwrap();
+    let panicking = stub.replace(
+        "    x.zeros_like()?.sum(D::Minus1)\n",
+        "    x.broadcast_sub(&mu.t().unwrap()).unwrap().sum(D::Minus1)\n",
+    );
+    assert_ne!(panicking, stub, "the panic was not injected");
+    let tmp = scratch_workspace(&panicking);
+    let ws = tmp.path();
+    let exe = std::path::PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
+    let target = exe.parent().and_then(|p| p.parent()).unwrap().to_path_buf();
+    let out = std::process::Command::new(&exe)
+        .args(["check", "1.1"])
+        .env("SPINUP_TUTOR_WORKSPACE", ws)
+        .env("SPINUP_TUTOR_HOME", ws.join("home"))
+        .env("CARGO_TARGET_DIR", &target)
+        .env("NO_COLOR", "1")
+        .env("RUST_BACKTRACE", "1")
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("gaussian_likelihood panicked") && stdout.contains("shape mismatch"),
+        "{stdout}"
+    );
+    for shown in [&stdout, &stderr] {
+        assert!(
+            !shown.contains("candle_core::")
+                && !shown.contains("stack backtrace")
+                && !shown.contains("lang_start"),
+            "a backtrace reached the learner:\n{shown}"
+        );
+    }
 }
 
 /// `check --json` prints one event per line, starting with `start` and ending with `verdict`,

@@ -389,6 +389,16 @@ fn a_run_killed_mid_epoch_resumes_to_the_same_end() {
     let done = rows(&dir);
     assert!((2..6).contains(&done), "killed after {done} epochs");
 
+    // The same command again, without --resume: refused, and --resume is offered.
+    let out = Command::new(&bin).args(args(&killed)).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("continue it with --resume {}", dir.display()))
+            && err.contains("of its 6 epochs"),
+        "{err}"
+    );
+
     let mut resume_args = args(&killed);
     resume_args.extend([
         // An f32 hyperparameter given again with its value is no difference.
@@ -416,6 +426,14 @@ fn a_run_killed_mid_epoch_resumes_to_the_same_end() {
         String::from_utf8_lossy(&out.stderr).contains("finished all its 6 epochs"),
         "{}",
         String::from_utf8_lossy(&out.stderr)
+    );
+    // The same command once more, without --resume: the finished run is not offered for it.
+    let out = Command::new(&bin).args(args(&killed)).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("finished (6 epochs)") && !err.contains("--resume"),
+        "{err}"
     );
     let mut changed = args(&killed);
     changed.extend(["--gamma", "0.9", "--resume"].map(str::to_string));

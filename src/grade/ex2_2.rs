@@ -266,14 +266,21 @@ where
             shape_str(a.dims())
         ));
     }
+    // The critic's shape first, in the exercise's terms: anything but [n] (or the starting
+    // file's [n, 1], which the loss check below is about) cannot be one Q value per sample.
+    let q = report::call(|| ac.q(&data.obs, &data.act)).map_err(|m| format!("q {m}"))?;
+    if q.dims() != [n] && q.dims() != [n, 1] {
+        return Err(critic_shape_message(q.dims(), n));
+    }
     let cfg = DdpgConfig::default();
     let (loss, _) =
         match report::guard(|| ddpg::compute_loss_q(ac.as_ref(), ac_targ.as_ref(), &data, &cfg)) {
             Ok(Ok(x)) => x,
             Ok(Err(e)) => {
                 return Err(format!(
-                    "DDPG's Q loss fails with your actor-critic: {}",
-                    report::first_line(&e.to_string())
+                    "DDPG's Q loss fails with your actor-critic ({}). Your critic returns shape {} for a batch of {n}; DDPG's loss needs one Q value per sample, shape [{n}]",
+                    report::first_line(&e.to_string()),
+                    shape_str(q.dims())
                 ))
             }
             Err(m) => return Err(format!("DDPG's Q loss with your actor-critic {m}")),
@@ -296,9 +303,8 @@ where
             format_num(w)
         ));
     }
-    let q = report::call(|| ac.q(&data.obs, &data.act)).map_err(|m| format!("q {m}"))?;
     if q.dims() != [n] {
-        return Err(format!("the critic returns shape {} for a batch of {n}; DDPG needs one number per sample, shape [{n}]", shape_str(q.dims())));
+        return Err(critic_shape_message(q.dims(), n));
     }
     let params = ac.q_params();
     let grads = |t: &Tensor| {
@@ -317,6 +323,22 @@ where
         return Err("the loss value is right but its gradient with respect to the critic is not: is the critic's output detached?".into());
     }
     Ok(())
+}
+
+/// What is wrong with a critic that returns `dims` for a batch of `n`.
+fn critic_shape_message(dims: &[usize], n: usize) -> String {
+    let what = match dims {
+        [] => " (a single number for the whole batch)".to_string(),
+        d if d.iter().product::<usize>() == n => format!(" ({n} numbers, but not as a vector)"),
+        d if d.first() == Some(&n) => {
+            format!(" ({} numbers per sample)", d[1..].iter().product::<usize>())
+        }
+        _ => String::new(),
+    };
+    format!(
+        "the critic returns shape {}{what} for a batch of {n} observation-action pairs; DDPG needs one Q value per sample, shape [{n}]",
+        shape_str(dims)
+    )
 }
 
 /// Grade the learner's actor-critic builder (the code part of 2.2).
@@ -385,6 +407,44 @@ mod tests {
         assert!(!out.passed);
         assert!(
             out.message.contains("mean squared Bellman error"),
+            "{}",
+            out.message
+        );
+    }
+
+    /// The starting file's critic, reduced to one number for the whole batch.
+    struct ScalarCritic(Box<dyn DdpgModel>);
+
+    impl DdpgModel for ScalarCritic {
+        fn pi(&self, obs: &Tensor) -> candle_core::Result<Tensor> {
+            self.0.pi(obs)
+        }
+        fn q(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
+            self.0.q(obs, act)?.mean_all()
+        }
+        fn pi_params(&self) -> &ParamSet {
+            self.0.pi_params()
+        }
+        fn q_params(&self) -> &ParamSet {
+            self.0.q_params()
+        }
+    }
+
+    #[test]
+    fn a_critic_of_another_shape_is_named_in_the_exercises_terms() {
+        let scalar = |o: &Space, a: &Space, kw: &AcKwargs, rng: &mut SeededRng| {
+            Ok(
+                Box::new(ScalarCritic(BuggedActorCritic::build(o, a, kw, rng)?))
+                    as Box<dyn DdpgModel>,
+            )
+        };
+        let out = grade(&scalar, &Request::default(), &Reporter::silent());
+        assert!(!out.passed);
+        assert!(
+            out.message
+                .contains("the critic returns shape [] (a single number")
+                && out.message.contains("shape [8]")
+                && !out.message.contains("shape mismatch"),
             "{}",
             out.message
         );

@@ -337,7 +337,10 @@ enum ChildLine {
 pub fn run_binary(exe: &Path, req: &Request, json: bool, idle: Duration, r: &Reporter) -> Outcome {
     let request = serde_json::to_string(req).unwrap_or_default();
     let mut cmd = Command::new(exe);
-    cmd.env(report::REQUEST_VAR, request)
+    // No backtraces in verdicts: candle captures one in every error when these are set.
+    cmd.env_remove("RUST_BACKTRACE")
+        .env_remove("RUST_LIB_BACKTRACE")
+        .env(report::REQUEST_VAR, request)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());

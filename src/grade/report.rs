@@ -79,7 +79,7 @@ pub fn guard<T>(f: impl FnOnce() -> T) -> Result<T, String> {
             let place = LAST_PANIC.lock().ok().and_then(|mut p| p.take());
             Err(match place {
                 Some(p) => format!("panicked: {p}"),
-                None => format!("panicked: {msg}"),
+                None => format!("panicked: {}", without_backtrace(&msg)),
             })
         }
     }
@@ -99,6 +99,20 @@ pub fn first_line(s: &str) -> String {
     s.lines().next().unwrap_or("").trim().to_string()
 }
 
+/// `s` without a backtrace: candle appends one to its errors when `RUST_BACKTRACE` is set (so a
+/// panic on `unwrap()` of such an error carries it too), and the frames (`   0: candle_core::…`)
+/// mean nothing to a learner. Everything from the first frame line (or a `stack backtrace:`
+/// line) on is dropped, along with the blank lines before it.
+pub fn without_backtrace(s: &str) -> String {
+    let is_frame = |l: &str| {
+        let t = l.trim_start();
+        let digits = t.bytes().take_while(u8::is_ascii_digit).count();
+        (digits > 0 && t[digits..].starts_with(": ")) || t.starts_with("stack backtrace:")
+    };
+    let kept: Vec<&str> = s.lines().take_while(|l| !is_frame(l)).collect();
+    kept.join("\n").trim_end().to_string()
+}
+
 fn install_panic_hook() {
     std::panic::set_hook(Box::new(|info| {
         let msg = if let Some(s) = info.payload().downcast_ref::<&str>() {
@@ -108,6 +122,7 @@ fn install_panic_hook() {
         } else {
             "a panic without a message".to_string()
         };
+        let msg = without_backtrace(&msg);
         let text = match info.location() {
             Some(l) => format!("'{msg}' at {}:{}", l.file(), l.line()),
             None => format!("'{msg}'"),
@@ -450,6 +465,21 @@ mod tests {
         })
         .unwrap_err();
         assert_eq!(e, "returned an error: not written yet");
+    }
+
+    #[test]
+    fn backtraces_are_cut_from_messages() {
+        let candle = "called `Result::unwrap()` on an `Err` value: shape mismatch in broadcast_sub, lhs: [4, 2], rhs: [2, 4]\n   0: candle_core::error::Error::bt\n   1: candle_core::shape::Shape::broadcast_shape_binary_op\n  13: __libc_start_call_main\n             at ./csu/../sysdeps/nptl/libc_start_call_main.h:58:16";
+        assert_eq!(
+            without_backtrace(candle),
+            "called `Result::unwrap()` on an `Err` value: shape mismatch in broadcast_sub, lhs: [4, 2], rhs: [2, 4]"
+        );
+        assert_eq!(
+            without_backtrace("boom\n\nstack backtrace:\n   0: main"),
+            "boom"
+        );
+        let plain = "index out of bounds: the len is 3 but the index is 7\nsecond line";
+        assert_eq!(without_backtrace(plain), plain);
     }
 
     #[test]

@@ -6,6 +6,8 @@
 //! placed at its pen position (advance plus kerning, as plotters measures it) and rasterised at
 //! its real pixel bounds. Anchoring, rotation and the vertical placement stay plotters' own, so
 //! the layout of a figure is unchanged; only the letters sit where the font says.
+//!
+//! The same wrapper draws lines wider than a pixel itself, at constant width ([`super::lines`]).
 
 use ab_glyph::{point, Font, FontRef, ScaleFont};
 use plotters_backend::text_anchor::{HPos, VPos};
@@ -99,12 +101,28 @@ impl<B: DrawingBackend> DrawingBackend for GlyphFix<'_, B> {
         self.inner.draw_rect(upper_left, bottom_right, style, fill)
     }
 
+    /// Lines wider than one pixel are drawn here, at constant width and anti-aliased
+    /// ([`super::lines`]); plotters' own make steep segments thin.
     fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
         &mut self,
         path: I,
         style: &S,
     ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.draw_path(path, style)
+        let width = style.stroke_width();
+        if width <= 1 {
+            return self.inner.draw_path(path, style);
+        }
+        let points: Vec<BackendCoord> = path.into_iter().collect();
+        let color = style.color();
+        for (x, y, coverage) in super::lines::stroke_pixels(&points, width as f64, self.get_size())
+        {
+            let ink = BackendColor {
+                alpha: color.alpha * coverage as f64,
+                rgb: color.rgb,
+            };
+            self.inner.draw_pixel((x, y), ink)?;
+        }
+        Ok(())
     }
 
     fn draw_circle<S: BackendStyle>(

@@ -475,9 +475,9 @@ fn claim_run_dirs(runs: &[PlannedRun], overwrite: bool, clear: bool) -> Result<(
             n => format!(" (and {} more of this grid's directories)", n - 1),
         };
         return Err(usage(format!(
-            "{} already holds a run{more}. Add --datestamp to keep both, choose another --exp_name, continue it with --resume {}, or pass --overwrite to replace it",
+            "{} already holds a run{more}{}",
             first.display(),
-            first.display()
+            taken_run_choices(first)
         )));
     }
     if clear {
@@ -487,6 +487,25 @@ fn claim_run_dirs(runs: &[PlannedRun], overwrite: bool, clear: bool) -> Result<(
         }
     }
     Ok(())
+}
+
+/// What the learner can do about a directory that already holds a run: `--resume` is offered
+/// only for a run that can be continued (a checkpoint with epochs left).
+pub fn taken_run_choices(dir: &Path) -> String {
+    let keep = "Add --datestamp to keep both, choose another --exp_name";
+    match resume_info(dir) {
+        Ok(info) if !info.finished() => format!(
+            ", stopped after {} of its {} epochs. {keep}, continue it with --resume {}, or pass --overwrite to replace it",
+            info.epochs_done,
+            info.epochs,
+            dir.display()
+        ),
+        Ok(info) => format!(
+            ", finished ({} epochs). {keep}, or pass --overwrite to replace it",
+            info.epochs
+        ),
+        Err(_) => format!(". {keep}, or pass --overwrite to replace it"),
+    }
 }
 
 /// `config` read into the algorithm's config type and written back (as config.json has it).

@@ -255,12 +255,24 @@ impl Experiment {
         curves
     }
 
-    /// The figure written by "save plot".
+    /// The figure written by "save plot": one line per run. When the runs are seeds of one
+    /// configuration, the band over the seeds goes with a line of their mean, drawn first and
+    /// in the band's colour, so that it does not read as one seed's spread.
     pub fn figure(&self) -> Figure {
+        let mut curves = self.curves();
+        if curves.len() > 1 && !curves[0].upper.is_empty() {
+            let mut mean = Curve::new(
+                format!("mean of {} seeds (band: min to max)", curves.len()),
+                mean_points(&curves),
+            );
+            mean.lower = std::mem::take(&mut curves[0].lower);
+            mean.upper = std::mem::take(&mut curves[0].upper);
+            curves.insert(0, mean);
+        }
         Figure {
             xaxis: X_AXIS.to_string(),
             value: "Performance".to_string(),
-            curves: self.curves(),
+            curves,
         }
     }
 
@@ -335,6 +347,20 @@ pub fn min_max_band(curves: &[Curve]) -> (Points, Points) {
         upper.push((x, hi));
     }
     (lower, upper)
+}
+
+/// Point-by-point mean over the curves, at each epoch index that every curve has reached (the
+/// points of [`min_max_band`]).
+pub fn mean_points(curves: &[Curve]) -> Points {
+    let n = curves.iter().map(|c| c.points.len()).min().unwrap_or(0);
+    (0..n)
+        .map(|i| {
+            let k = curves.len() as f64;
+            let x = curves.iter().map(|c| c.points[i].0).sum::<f64>() / k;
+            let y = curves.iter().map(|c| c.points[i].1).sum::<f64>() / k;
+            (x, y)
+        })
+        .collect()
 }
 
 /// Whether the Gymnasium bridge can be used, found out once in the background (starting
@@ -726,6 +752,38 @@ mod tests {
             exp.plot_path(),
             Some(PathBuf::from("data/cmd_ppo/cmd_ppo_performance.png"))
         );
+    }
+
+    #[test]
+    fn the_saved_figures_band_goes_with_the_mean_over_seeds() {
+        let exp = Experiment::new(
+            "t",
+            vec![],
+            vec![
+                run_with_rows(0, &[1.0, 3.0]),
+                run_with_rows(10, &[2.0, 5.0]),
+                run_with_rows(20, &[6.0]),
+            ],
+        );
+        let fig = exp.figure();
+        assert_eq!(fig.curves.len(), 4, "the mean, then one line per seed");
+        let mean = &fig.curves[0];
+        assert!(mean.label.starts_with("mean of 3 seeds"), "{}", mean.label);
+        assert_eq!(mean.points, vec![(1000.0, 3.0)]);
+        assert_eq!(mean.lower, vec![(1000.0, 1.0)]);
+        assert_eq!(mean.upper, vec![(1000.0, 6.0)]);
+        for seed in &fig.curves[1..] {
+            assert!(
+                seed.lower.is_empty() && seed.upper.is_empty(),
+                "{} has a band",
+                seed.label
+            );
+        }
+        // One run alone: no mean, no band.
+        let one = Experiment::new("t", vec![], vec![run_with_rows(0, &[1.0, 3.0])]);
+        let fig = one.figure();
+        assert_eq!(fig.curves.len(), 1);
+        assert!(fig.curves[0].upper.is_empty());
     }
 
     #[test]
