@@ -41,10 +41,7 @@ fn a_missing_dependency_fails_unless_skipping_was_chosen() {
         Some(_) => assert_eq!(outcome.ok(), Some(false)),
         None => {
             let panic = outcome.expect_err("a missing dependency must fail the test");
-            let msg = panic
-                .downcast_ref::<String>()
-                .cloned()
-                .unwrap_or_default();
+            let msg = panic.downcast_ref::<String>().cloned().unwrap_or_default();
             assert!(msg.contains("Frobnicator") && msg.contains("gone"), "{msg}");
             assert!(msg.contains("scripts/test-all.sh"), "{msg}");
         }

@@ -60,7 +60,10 @@ pub fn gymnasium() -> bool {
 /// Gymnasium with MuJoCo.
 #[cfg(feature = "gymnasium")]
 pub fn mujoco() -> bool {
-    require("Gymnasium with MuJoCo", spinup::env::gym::mujoco_available())
+    require(
+        "Gymnasium with MuJoCo",
+        spinup::env::gym::mujoco_available(),
+    )
 }
 
 /// `mpirun` on the PATH.
