@@ -233,7 +233,7 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
         "td3" => {
             let (act_dim, act_limit) = off_policy_action()?;
             let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, &mut rng)?;
-            (ac.params(), PolicyNet::Deterministic(ac.pi))
+            (ac.params().clone(), PolicyNet::Deterministic(ac.pi))
         }
         "sac" => {
             let (act_dim, act_limit) = off_policy_action()?;

@@ -245,6 +245,89 @@ pub fn compute_loss_v(v: &MlpCritic, data: &PpoBatch) -> Result<Tensor> {
     Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
 }
 
+/// What one PPO update logs, each value averaged over the workers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UpdateStats {
+    /// L^CLIP and V's loss before the update.
+    pub loss_pi: f64,
+    pub loss_v: f64,
+    /// Approximate KL and clip fraction at the last policy step taken.
+    pub kl: f64,
+    pub clip_frac: f64,
+    /// Entropy of the policy before the update.
+    pub entropy: f64,
+    pub delta_loss_pi: f64,
+    pub delta_loss_v: f64,
+    /// The policy step at which early stopping on KL ended the loop (else the last one).
+    pub stop_iter: usize,
+}
+
+/// PPO's update (Spinning Up's `update()`): up to `train_pi_iters` Adam steps on L^CLIP, stopping
+/// early once the mean approximate KL passes 1.5 x `target_kl`, then `train_v_iters` steps on
+/// V's loss; gradients are averaged over the workers before each step.
+pub fn update(
+    ac: &MlpActorCritic,
+    data: &PpoBatch,
+    cfg: &PpoConfig,
+    pi_optimizer: &mut Adam,
+    vf_optimizer: &mut Adam,
+    comm: &dyn Comm,
+    verbose: bool,
+) -> Result<UpdateStats> {
+    let (pi_l_old, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), data, cfg.clip_ratio)?;
+    let pi_l_old = pi_l_old.to_scalar::<f32>()?;
+    let v_l_old = compute_loss_v(&ac.v, data)?.to_scalar::<f32>()?;
+
+    // Train policy with multiple steps of gradient descent.
+    let mut stop_iter = cfg.train_pi_iters.saturating_sub(1);
+    let mut last = (
+        pi_l_old,
+        PiInfo {
+            kl: 0.0,
+            ent: pi_info_old.ent,
+            clipfrac: 0.0,
+        },
+    );
+    for i in 0..cfg.train_pi_iters {
+        let (loss_pi, pi_info) = compute_loss_pi(ac.pi.as_ref(), data, cfg.clip_ratio)?;
+        let kl = comm.mean_f64(pi_info.kl as f64)? as f32; // mpi_avg(pi_info['kl'])
+        last = (loss_pi.to_scalar::<f32>()?, pi_info);
+        if kl > 1.5 * cfg.target_kl {
+            if verbose {
+                println!("Early stopping at step {i} due to reaching max kl.");
+            }
+            stop_iter = i;
+            break;
+        }
+        let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
+        comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
+        pi_optimizer.step(ac.pi.params(), &g)?;
+    }
+
+    // Value function learning.
+    let mut loss_v_last = v_l_old;
+    for _ in 0..cfg.train_v_iters {
+        let loss_v = compute_loss_v(&ac.v, data)?;
+        loss_v_last = loss_v.to_scalar::<f32>()?;
+        let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
+        comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
+        vf_optimizer.step(&ac.v.params, &g)?;
+    }
+
+    let (loss_pi_new, info) = last;
+    let avg = |x: f32| comm.mean_f64(x as f64);
+    Ok(UpdateStats {
+        loss_pi: avg(pi_l_old)?,
+        loss_v: avg(v_l_old)?,
+        kl: avg(info.kl)?,
+        entropy: avg(pi_info_old.ent)?,
+        clip_frac: avg(info.clipfrac)?,
+        delta_loss_pi: avg(loss_pi_new - pi_l_old)?,
+        delta_loss_v: avg(loss_v_last - v_l_old)?,
+        stop_iter,
+    })
+}
+
 /// PPO with Spinning Up's MLP actor-critic, one worker.
 pub fn ppo(env_fn: &EnvFn, cfg: &PpoConfig, opts: RunOptions) -> Result<RunSummary> {
     ppo_with_actor(env_fn, cfg, opts, None)
@@ -384,65 +467,6 @@ fn ppo_worker(
             Ok(ck)
         };
 
-    // The update: policy steps with early stopping on KL, then value steps; gradients and
-    // logged values are averaged over the workers.
-    let update = |buf: &mut PpoBuffer,
-                  pi_opt: &mut Adam,
-                  vf_opt: &mut Adam,
-                  logger: &mut crate::logx::EpochLogger|
-     -> Result<()> {
-        let data = buf.get(comm)?;
-        let (pi_l_old, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data, cfg.clip_ratio)?;
-        let pi_l_old = pi_l_old.to_scalar::<f32>()?;
-        let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
-
-        let mut stop_iter = cfg.train_pi_iters.saturating_sub(1);
-        let mut last = (
-            pi_l_old,
-            PiInfo {
-                kl: 0.0,
-                ent: pi_info_old.ent,
-                clipfrac: 0.0,
-            },
-        );
-        for i in 0..cfg.train_pi_iters {
-            let (loss_pi, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data, cfg.clip_ratio)?;
-            let kl = comm.mean_f64(pi_info.kl as f64)? as f32; // mpi_avg(pi_info['kl'])
-            last = (loss_pi.to_scalar::<f32>()?, pi_info);
-            if kl > 1.5 * cfg.target_kl {
-                if logger.verbose {
-                    println!("Early stopping at step {i} due to reaching max kl.");
-                }
-                stop_iter = i;
-                break;
-            }
-            let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
-            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
-            pi_opt.step(ac.pi.params(), &g)?;
-        }
-        logger.log_value("StopIter", stop_iter as f64);
-
-        let mut loss_v_last = v_l_old;
-        for _ in 0..cfg.train_v_iters {
-            let loss_v = compute_loss_v(&ac.v, &data)?;
-            loss_v_last = loss_v.to_scalar::<f32>()?;
-            let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
-            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
-            vf_opt.step(&ac.v.params, &g)?;
-        }
-
-        let (loss_pi_new, info) = last;
-        let avg = |x: f32| comm.mean_f64(x as f64);
-        logger.log_value("LossPi", avg(pi_l_old)?);
-        logger.log_value("LossV", avg(v_l_old)?);
-        logger.log_value("KL", avg(info.kl)?);
-        logger.log_value("Entropy", avg(pi_info_old.ent)?);
-        logger.log_value("ClipFrac", avg(info.clipfrac)?);
-        logger.log_value("DeltaLossPi", avg(loss_pi_new - pi_l_old)?);
-        logger.log_value("DeltaLossV", avg(loss_v_last - v_l_old)?);
-        Ok(())
-    };
-
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
     if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
@@ -504,7 +528,16 @@ fn ppo_worker(
         }
 
         // PPO update.
-        update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
+        let data = buf.get(comm)?;
+        let stats = update(
+            &ac,
+            &data,
+            cfg,
+            &mut pi_optimizer,
+            &mut vf_optimizer,
+            comm,
+            logger.verbose,
+        )?;
         if w.check_sync {
             comm::check_in_sync(
                 comm,
@@ -524,8 +557,15 @@ fn ppo_worker(
             "TotalEnvInteracts",
             ((epoch + 1) * cfg.steps_per_epoch) as f64,
         );
+        logger.log_value("LossPi", stats.loss_pi);
+        logger.log_value("LossV", stats.loss_v);
+        logger.log_value("DeltaLossPi", stats.delta_loss_pi);
+        logger.log_value("DeltaLossV", stats.delta_loss_v);
+        logger.log_value("Entropy", stats.entropy);
+        logger.log_value("KL", stats.kl);
+        logger.log_value("ClipFrac", stats.clip_frac);
+        logger.log_value("StopIter", stats.stop_iter as f64);
         logger.log_value("Time", elapsed);
-        order_columns(&mut logger);
         logger.dump_tabular()?;
 
         // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -564,7 +604,3 @@ pub const COLUMNS: &[&str] = &[
     "StopIter",
     "Time",
 ];
-
-fn order_columns(logger: &mut crate::logx::EpochLogger) {
-    logger.set_column_order(COLUMNS);
-}

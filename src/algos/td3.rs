@@ -324,6 +324,9 @@ pub struct Td3ActorCritic {
     pub pi: MlpDetActor,
     pub q1: MlpQFunction,
     pub q2: MlpQFunction,
+    /// `pi.*`, `q1.*`, `q2.*` and `q1.*`, `q2.*`: handles on the same storage, made once.
+    all: ParamSet,
+    q: ParamSet,
 }
 
 impl Td3ActorCritic {
@@ -336,28 +339,27 @@ impl Td3ActorCritic {
         rng: &mut dyn rand::RngCore,
     ) -> candle_core::Result<Self> {
         let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
-        Ok(Td3ActorCritic {
-            pi: MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
-            q1: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
-            q2: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
-        })
+        let pi = MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?;
+        let q1 = MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?;
+        let q2 = MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?;
+        let mut q = ParamSet::new();
+        q.extend("q1", &q1.params);
+        q.extend("q2", &q2.params);
+        let mut all = ParamSet::new();
+        all.extend("pi", &pi.params);
+        all.extend("q1", &q1.params);
+        all.extend("q2", &q2.params);
+        Ok(Td3ActorCritic { pi, q1, q2, all, q })
     }
 
     /// All parameters: `pi.*`, then `q1.*`, then `q2.*` (the saved layout).
-    pub fn params(&self) -> ParamSet {
-        let mut ps = ParamSet::new();
-        ps.extend("pi", &self.pi.params);
-        ps.extend("q1", &self.q1.params);
-        ps.extend("q2", &self.q2.params);
-        ps
+    pub fn params(&self) -> &ParamSet {
+        &self.all
     }
 
     /// The Q-functions' parameters, `q1.*` then `q2.*`: one optimizer steps both.
-    pub fn q_params(&self) -> ParamSet {
-        let mut ps = ParamSet::new();
-        ps.extend("q1", &self.q1.params);
-        ps.extend("q2", &self.q2.params);
-        ps
+    pub fn q_params(&self) -> &ParamSet {
+        &self.q
     }
 
     /// The deterministic action mu(o) for one observation, without noise.
@@ -459,6 +461,51 @@ fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
             .collect(),
         Space::Discrete(_) => vec![0.0],
     }
+}
+
+/// TD3's update (Spinning Up's `update(data, timer)`): one Adam step on Q1 and Q2, and when
+/// `timer` is a multiple of `policy_delay` one step on the policy (the Q-networks frozen) and
+/// the polyak update of the targets. `noise` is the smoothing noise eps ~ N(0, I) of
+/// [`compute_loss_q`]. Stores LossQ, Q1Vals, Q2Vals (and LossPi) in `logger`.
+#[allow(clippy::too_many_arguments)]
+pub fn update(
+    ac: &Td3ActorCritic,
+    ac_targ: &Td3ActorCritic,
+    data: &Batch,
+    noise: &Tensor,
+    timer: usize,
+    cfg: &Td3Config,
+    losses: Td3Losses,
+    (pi_optimizer, q_optimizer): (&mut Adam, &mut Adam),
+    logger: &mut EpochLogger,
+) -> Result<()> {
+    // First run one gradient descent step for Q1 and Q2.
+    let (loss_q, q_info) = (losses.loss_q)(ac, ac_targ, data, noise, cfg)?;
+    let grads = loss_q.backward()?;
+    let q_params = ac.q_params();
+    q_optimizer.step(q_params, &q_params.flat_grad(&grads)?)?;
+    logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
+    logger.store(
+        "Q1Vals",
+        &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+    );
+    logger.store(
+        "Q2Vals",
+        &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
+    );
+
+    // Possibly update pi and the target networks.
+    if timer.is_multiple_of(cfg.policy_delay) {
+        // The Q-networks are frozen during this step (no gradients are computed for them).
+        let loss_pi = (losses.loss_pi)(ac, data)?;
+        let grads = loss_pi.backward()?;
+        pi_optimizer.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
+        logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
+
+        // Finally, update the target networks by polyak averaging.
+        ac_targ.params().polyak_from(ac.params(), cfg.polyak)?;
+    }
+    Ok(())
 }
 
 /// TD3 with Spinning Up's MLP actor-critic.
@@ -616,43 +663,6 @@ fn td3_worker(
         Ok(ck)
     };
 
-    // One Q step, and every `policy_delay`-th time a policy step and the target update.
-    let update = |data: &Batch,
-                  timer: usize,
-                  pi_opt: &mut Adam,
-                  q_opt: &mut Adam,
-                  logger: &mut EpochLogger,
-                  rng: &mut nn::SeededRng|
-     -> Result<()> {
-        // First run one gradient descent step for Q1 and Q2.
-        let noise = standard_normal(data.act.dims(), rng)?;
-        let (loss_q, q_info) = (losses.loss_q)(&ac, &ac_targ, data, &noise, cfg)?;
-        let grads = loss_q.backward()?;
-        q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
-        logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
-        logger.store(
-            "Q1Vals",
-            &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-        );
-        logger.store(
-            "Q2Vals",
-            &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-        );
-
-        // Possibly update pi and the target networks.
-        if timer.is_multiple_of(cfg.policy_delay) {
-            // The Q-networks are frozen during this step (no gradients are computed for them).
-            let loss_pi = (losses.loss_pi)(&ac, data)?;
-            let grads = loss_pi.backward()?;
-            pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
-            logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
-
-            // Finally, update the target networks by polyak averaging.
-            targ_params.polyak_from(&ac_params, cfg.polyak)?;
-        }
-        Ok(())
-    };
-
     // Run the deterministic policy (no noise) on the test environment.
     let test_env_seed = cfg.seed.wrapping_add(10_000);
     test_env.reset(Some(test_env_seed))?;
@@ -724,13 +734,17 @@ fn td3_worker(
         if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for j in 0..cfg.update_every {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
+                let noise = standard_normal(batch.act.dims(), &mut rng)?;
                 update(
+                    &ac,
+                    &ac_targ,
                     &batch,
+                    &noise,
                     j,
-                    &mut pi_optimizer,
-                    &mut q_optimizer,
+                    cfg,
+                    losses,
+                    (&mut pi_optimizer, &mut q_optimizer),
                     &mut logger,
-                    &mut rng,
                 )?;
             }
         }
