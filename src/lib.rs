@@ -1,6 +1,7 @@
 //! spinup-tutor: a terminal tutor for deep reinforcement learning.
 pub mod algos;
 pub mod cli;
+pub mod config;
 pub mod doctor;
 pub mod env;
 pub mod grade;

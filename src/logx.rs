@@ -125,7 +125,7 @@ impl EpochLogger {
     /// Write `config.json` (pretty-printed, with `exp_name` added).
     pub fn save_config(&self, config: &serde_json::Value) -> io::Result<()> {
         let mut config = config.clone();
-        crate::run::checks::tidy_f32(&mut config);
+        crate::config::tidy_f32(&mut config);
         if let Some(obj) = config.as_object_mut() {
             obj.insert(
                 "exp_name".into(),

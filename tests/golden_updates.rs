@@ -6,7 +6,8 @@
 use candle_core::{Device, Tensor};
 use serde_json::Value as Json;
 use spinup::algos::comm::SingleComm;
-use spinup::algos::ppo::{self, PpoBuffer, PpoConfig};
+use spinup::algos::ppo::{self, PpoConfig};
+use spinup::algos::rollout::GaeBuffer;
 use spinup::algos::td3::{self, Batch, Td3ActorCritic, Td3Config, Td3Losses};
 use spinup::algos::AcKwargs;
 use spinup::env::Space;
@@ -92,7 +93,7 @@ fn one_ppo_update_matches_numpy() {
         floats(&f["val"]),
         floats(&f["logp"]),
     );
-    let mut buf = PpoBuffer::new(obs_dim, 1, rew.len(), cfg.gamma, cfg.lam);
+    let mut buf = GaeBuffer::new(obs_dim, 1, rew.len(), cfg.gamma, cfg.lam);
     let mut ends = f["path_ends"].as_array().unwrap().iter();
     let mut next_end = ends.next();
     for t in 0..rew.len() {

@@ -260,7 +260,7 @@ impl Checkpoint {
 /// The hyperparameters whose values differ, as `--key: the run has A, now B`.
 pub fn config_differences(run: &Json, now: &Json) -> Vec<String> {
     let strip = |j: &Json| -> Vec<(String, Json)> {
-        crate::run::flatten(j)
+        crate::config::flatten(j)
             .into_iter()
             .filter(|(k, _)| k != "exp_name")
             .collect()

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use anyhow::bail;
 use candle_core::{Device, Tensor};
+use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{Action, Env, Space};
@@ -23,6 +25,8 @@ pub mod ddpg;
 pub mod pg_math;
 pub mod policy;
 pub mod ppo;
+pub mod replay;
+pub mod rollout;
 pub mod sac;
 pub mod td3;
 pub mod trpo;
@@ -327,6 +331,36 @@ pub fn to_action(space: &Space, a: &[f32]) -> Action {
 /// Box observations only: the networks take real vectors.
 pub fn check_obs_space(space: &Space, algo: &str) -> anyhow::Result<usize> {
     crate::nn::obs_dim(space).map_err(|e| anyhow::anyhow!("{algo}: {e}"))
+}
+
+/// The action space's dimension and limit; the actor's tanh output is scaled by the limit.
+pub fn action_bounds(space: &Space, algo: &str) -> anyhow::Result<(usize, f64)> {
+    let (act_dim, act_limit) = crate::nn::box_action(space, algo).map_err(anyhow::Error::msg)?;
+    if let Space::Box { low, high, .. } = space {
+        if low.iter().chain(high).any(|x| !x.is_finite()) {
+            bail!("{algo} needs a bounded action space (its actor is act_limit * tanh), but the bounds are low {low:?}, high {high:?}");
+        }
+        if low
+            .iter()
+            .chain(high)
+            .any(|x| (x.abs() as f64 - act_limit).abs() > 1e-6)
+        {
+            eprintln!("{algo}: warning: the actions are bounded by low {low:?}, high {high:?}; like Spinning Up, the actor uses [-{act_limit}, {act_limit}] in every dimension");
+        }
+    }
+    Ok((act_dim, act_limit))
+}
+
+/// A uniform-random action from a Box (Spinning Up's `env.action_space.sample()`).
+pub fn random_action(space: &Space, rng: &mut impl Rng) -> Vec<f32> {
+    match space {
+        Space::Box { low, high, .. } => low
+            .iter()
+            .zip(high)
+            .map(|(l, h)| l + (h - l) * rng.random::<f32>())
+            .collect(),
+        Space::Discrete(_) => vec![0.0],
+    }
 }
 
 /// Discounted cumulative sums: y[t] = sum_{k>=0} discount^k x[t+k].

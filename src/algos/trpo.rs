@@ -22,16 +22,17 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use candle_core::{Device, Tensor};
+use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
 use rand::Rng;
 
 use super::checkpoint::Checkpoint;
-use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
+use super::comm::{self, share_stored, sync_params};
+use super::rollout::{GaeBatch, GaeBuffer};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, save_model, to_action, worker_seed,
-    AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
+    check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
+    ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
 use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpActorCritic, MlpCritic};
 
@@ -91,132 +92,8 @@ impl Default for TrpoConfig {
     }
 }
 
-/// Storage for one epoch of experience, with GAE-lambda advantages.
-pub struct TrpoBuffer {
-    obs: Vec<f32>,
-    act: Vec<f32>,
-    rew: Vec<f32>,
-    val: Vec<f32>,
-    logp: Vec<f32>,
-    adv: Vec<f32>,
-    ret: Vec<f32>,
-    obs_dim: usize,
-    act_dim: usize,
-    gamma: f32,
-    lam: f32,
-    path_start: usize,
-}
-
-/// One epoch's batch as tensors.
-pub struct TrpoBatch {
-    pub obs: Tensor,
-    pub act: Tensor,
-    pub ret: Tensor,
-    pub adv: Tensor,
-    pub logp_old: Tensor,
-}
-
-impl TrpoBuffer {
-    pub fn new(obs_dim: usize, act_dim: usize, size: usize, gamma: f32, lam: f32) -> TrpoBuffer {
-        TrpoBuffer {
-            obs: Vec::with_capacity(size * obs_dim),
-            act: Vec::with_capacity(size * act_dim),
-            rew: Vec::with_capacity(size),
-            val: Vec::with_capacity(size),
-            logp: Vec::with_capacity(size),
-            adv: Vec::with_capacity(size),
-            ret: Vec::with_capacity(size),
-            obs_dim,
-            act_dim,
-            gamma,
-            lam,
-            path_start: 0,
-        }
-    }
-
-    pub fn store(&mut self, obs: &[f32], act: &[f32], rew: f32, val: f32, logp: f32) {
-        self.obs.extend_from_slice(obs);
-        self.act.extend_from_slice(act);
-        self.rew.push(rew);
-        self.val.push(val);
-        self.logp.push(logp);
-    }
-
-    /// Close the current trajectory. `last_val` is V(s_T) when it was cut off (time limit or end
-    /// of epoch) and 0 when it terminated. Computes
-    /// delta_t = r_t + gamma V(s_{t+1}) - V(s_t),  A_t = sum_l (gamma lam)^l delta_{t+l},
-    /// and the rewards-to-go R_t = sum_l gamma^l r_{t+l} (with last_val appended), V's targets.
-    pub fn finish_path(&mut self, last_val: f32) {
-        let rews: Vec<f32> = self.rew[self.path_start..]
-            .iter()
-            .copied()
-            .chain([last_val])
-            .collect();
-        let vals: Vec<f32> = self.val[self.path_start..]
-            .iter()
-            .copied()
-            .chain([last_val])
-            .collect();
-        let deltas: Vec<f32> = (0..rews.len() - 1)
-            .map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t])
-            .collect();
-        self.adv
-            .extend(discount_cumsum(&deltas, self.gamma * self.lam));
-        let rtg = discount_cumsum(&rews, self.gamma);
-        self.ret.extend_from_slice(&rtg[..rtg.len() - 1]);
-        self.path_start = self.rew.len();
-    }
-
-    pub fn len(&self) -> usize {
-        self.rew.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.rew.is_empty()
-    }
-
-    /// The batch, with advantages normalised to mean 0 and std 1 over all workers' data
-    /// (Spinning Up's `mpi_statistics_scalar`); empties the buffer.
-    pub fn get(&mut self, comm: &dyn Comm) -> Result<TrpoBatch> {
-        let n = self.len();
-        let (mean, std) = statistics_scalar(
-            comm,
-            &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>(),
-        )?;
-        let adv: Vec<f32> = self
-            .adv
-            .iter()
-            .map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32)
-            .collect();
-        let dev = &Device::Cpu;
-        // Always [n, act_dim]: a 1-D Box action of shape [n] would broadcast against the mean
-        // [n, 1] into [n, n] (Categorical::log_prob flattens its indices, so [n, 1] suits it too).
-        let act = Tensor::from_slice(&self.act, (n, self.act_dim), dev)?;
-        let batch = TrpoBatch {
-            obs: Tensor::from_slice(&self.obs, (n, self.obs_dim), dev)?,
-            act,
-            ret: Tensor::from_slice(&self.ret, n, dev)?,
-            adv: Tensor::from_vec(adv, n, dev)?,
-            logp_old: Tensor::from_slice(&self.logp, n, dev)?,
-        };
-        for v in [
-            &mut self.obs,
-            &mut self.act,
-            &mut self.rew,
-            &mut self.val,
-            &mut self.logp,
-            &mut self.adv,
-            &mut self.ret,
-        ] {
-            v.clear();
-        }
-        self.path_start = 0;
-        Ok(batch)
-    }
-}
-
 /// The surrogate loss -mean(ratio * adv), ratio = pi_theta(a|s) / pi_old(a|s).
-pub fn compute_loss_pi(pi: &dyn Actor, data: &TrpoBatch) -> Result<Tensor> {
+pub fn compute_loss_pi(pi: &dyn Actor, data: &GaeBatch) -> Result<Tensor> {
     let logp = pi.distribution(&data.obs)?.log_prob(&data.act)?;
     let ratio = (&logp - &data.logp_old)?.exp()?;
     Ok((ratio * &data.adv)?.mean_all()?.neg()?)
@@ -329,7 +206,7 @@ pub fn conjugate_gradient(
 }
 
 /// Mean squared error of V against the rewards-to-go.
-pub fn compute_loss_v(v: &MlpCritic, data: &TrpoBatch) -> Result<Tensor> {
+pub fn compute_loss_v(v: &MlpCritic, data: &GaeBatch) -> Result<Tensor> {
     Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
 }
 
@@ -411,7 +288,7 @@ fn trpo_worker(
             comm.size()
         );
     }
-    let mut buf = TrpoBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
+    let mut buf = GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
 
     // Optimizer (the value function only: the policy step is computed by hand).
     let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
@@ -450,7 +327,7 @@ fn trpo_worker(
     };
 
     // The update: natural gradient step with line search, then value-function regression.
-    let update = |buf: &mut TrpoBuffer,
+    let update = |buf: &mut GaeBuffer,
                   vf_opt: &mut Adam,
                   logger: &mut crate::logx::EpochLogger|
      -> Result<()> {
@@ -668,109 +545,5 @@ fn order_columns(logger: &mut crate::logx::EpochLogger) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::env::Space;
-
-    /// On a tiny categorical policy, the finite-difference H v equals F v with the dense Fisher
-    /// matrix F = mean_s sum_a p(a|s) grad log p(a|s) grad log p(a|s)^T, the Hessian of the mean
-    /// KL at theta_old.
-    #[test]
-    fn hessian_vector_product_matches_dense_fisher() {
-        let mut rng = nn::seeded_rng(3);
-        let ac = MlpActorCritic::new(
-            &Space::uniform_box(-1.0, 1.0, 3),
-            &Space::Discrete(3),
-            &[4],
-            Activation::Tanh,
-            &mut rng,
-        )
-        .unwrap();
-        let pi = ac.pi.as_ref();
-        let obs_v: Vec<f32> = (0..15)
-            .map(|i| ((i * 37 % 11) as f32 - 5.0) / 4.0)
-            .collect();
-        let obs = Tensor::from_slice(&obs_v, (5, 3), &Device::Cpu).unwrap();
-        let old = old_distribution(pi, &obs).unwrap();
-        let n = pi.params().numel();
-
-        // Dense Fisher from per-(s, a) score vectors.
-        let mut fisher = vec![0f64; n * n];
-        let probs = pi.distribution(&obs).unwrap().params().unwrap();
-        let DistParams::Categorical { logp_all } = probs else {
-            panic!("categorical expected")
-        };
-        let p = logp_all.exp().unwrap().to_vec2::<f32>().unwrap();
-        for (s, p_s) in p.iter().enumerate().take(5) {
-            let o = obs.narrow(0, s, 1).unwrap();
-            for (a, &p_sa) in p_s.iter().enumerate().take(3) {
-                let lp = pi
-                    .distribution(&o)
-                    .unwrap()
-                    .log_prob(&Tensor::new(&[a as f32], &Device::Cpu).unwrap())
-                    .unwrap();
-                let score = pi
-                    .params()
-                    .flat_grad(&lp.sum_all().unwrap().backward().unwrap())
-                    .unwrap();
-                for i in 0..n {
-                    for j in 0..n {
-                        fisher[i * n + j] += p_sa as f64 * score[i] as f64 * score[j] as f64 / 5.0;
-                    }
-                }
-            }
-        }
-        let v: Vec<f32> = (0..n).map(|i| ((i * 13 % 7) as f32 - 3.0) / 3.0).collect();
-        let hv = hessian_vector_product(pi, &obs, &old, &v, 0.0).unwrap();
-        let mut max_err = 0f64;
-        let mut max_val = 0f64;
-        for i in 0..n {
-            let fv: f64 = (0..n).map(|j| fisher[i * n + j] * v[j] as f64).sum();
-            max_err = max_err.max((fv - hv[i] as f64).abs());
-            max_val = max_val.max(fv.abs());
-        }
-        assert!(
-            max_err < 2e-3 * max_val + 1e-5,
-            "max error {max_err}, max |Fv| {max_val}"
-        );
-    }
-
-    /// pi_old must stay put while the parameters move: the KL of a Gaussian policy whose
-    /// log_std alone changes is then positive.
-    #[test]
-    fn the_old_distribution_does_not_move_with_the_parameters() {
-        let mut rng = nn::seeded_rng(0);
-        let ac = MlpActorCritic::new(
-            &Space::uniform_box(-1.0, 1.0, 2),
-            &Space::uniform_box(-1.0, 1.0, 1),
-            &[4],
-            Activation::Tanh,
-            &mut rng,
-        )
-        .unwrap();
-        let pi = ac.pi.as_ref();
-        let obs = Tensor::new(&[[0.1f32, -0.3], [0.5, 0.2]], &Device::Cpu).unwrap();
-        let old = old_distribution(pi, &obs).unwrap();
-        let mut theta = pi.params().flat().unwrap();
-        theta[0] += 0.5; // log_std comes first in the Gaussian actor's parameters
-        pi.params().set_flat(&theta).unwrap();
-        let kl = compute_kl(pi, &obs, &old)
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
-        // KL between N(0, s^2) and N(0, (s e^0.5)^2) per dimension: 0.5 + (e^-1 - 1) / 2.
-        let want = 0.5 + ((-1f32).exp() - 1.0) / 2.0;
-        assert!((kl - want).abs() < 1e-5, "{kl} vs {want}");
-    }
-
-    #[test]
-    fn conjugate_gradient_solves_a_small_system() {
-        // A = [[4, 1], [1, 3]], b = [1, 2] -> x = [1/11, 7/11]
-        let a = |v: &[f32]| -> Result<Vec<f32>> { Ok(vec![4.0 * v[0] + v[1], v[0] + 3.0 * v[1]]) };
-        let x = conjugate_gradient(a, &[1.0, 2.0], 10).unwrap();
-        assert!(
-            (x[0] - 1.0 / 11.0).abs() < 1e-5 && (x[1] - 7.0 / 11.0).abs() < 1e-5,
-            "{x:?}"
-        );
-    }
-}
+#[path = "tests/trpo.rs"]
+mod tests;

@@ -142,29 +142,7 @@ pub fn data_dir_problem(dir: &Path) -> Option<String> {
     None
 }
 
-/// Replace every number that is an f32 widened to f64 (0.9900000095367432) by the f32's own
-/// shortest decimal (0.99), so that help text and config.json show the values as written.
-pub fn tidy_f32(v: &mut Json) {
-    match v {
-        Json::Number(n) if n.is_f64() => {
-            if let Some(x) = n.as_f64() {
-                let f = x as f32;
-                if f as f64 == x && f.is_finite() {
-                    if let Some(t) = format!("{f}")
-                        .parse::<f64>()
-                        .ok()
-                        .and_then(serde_json::Number::from_f64)
-                    {
-                        *n = t;
-                    }
-                }
-            }
-        }
-        Json::Array(xs) => xs.iter_mut().for_each(tidy_f32),
-        Json::Object(m) => m.values_mut().for_each(tidy_f32),
-        _ => {}
-    }
-}
+pub use crate::config::tidy_f32;
 
 #[cfg(test)]
 mod tests {

@@ -551,27 +551,7 @@ fn deserialise_error(algo: &str, config: &Json) -> Option<String> {
     r.err().map(|e| e.to_string())
 }
 
-/// `a:b:c` keys of a nested JSON object, with their values.
-pub fn flatten(config: &Json) -> Vec<(String, Json)> {
-    fn walk(prefix: &str, v: &Json, out: &mut Vec<(String, Json)>) {
-        match v {
-            Json::Object(m) if !m.is_empty() => {
-                for (k, x) in m {
-                    let key = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}:{k}")
-                    };
-                    walk(&key, x, out);
-                }
-            }
-            _ => out.push((prefix.to_string(), v.clone())),
-        }
-    }
-    let mut out = Vec::new();
-    walk("", config, &mut out);
-    out
-}
+pub use crate::config::flatten;
 
 /// Deep-merge `over` into `base`.
 fn merge(base: &mut Json, over: &Json) {
