@@ -25,25 +25,11 @@ use std::path::{Path, PathBuf};
 use pulldown_cmark::{CodeBlockKind, Event, HeadingLevel, Options, Parser, Tag, TagEnd};
 use serde::Deserialize;
 
+use crate::algos::registry::Actions;
 use crate::tui::math;
 
-/// The algorithms a `tryit` block may run.
-pub const TRYIT_ALGOS: &[&str] = &[
-    "vpg",
-    "trpo",
-    "ppo",
-    "ddpg",
-    "td3",
-    "sac",
-    "simple_pg",
-    "rtg_pg",
-];
-
-/// Algorithms that need a continuous (Box) action space.
-pub const CONTINUOUS_ONLY_ALGOS: &[&str] = &["ddpg", "td3", "sac"];
-
-/// Algorithms that need a discrete action space.
-pub const DISCRETE_ONLY_ALGOS: &[&str] = &["simple_pg", "rtg_pg"];
+/// The algorithms a `tryit` block may run: those of the registry.
+pub const TRYIT_ALGOS: &[&str] = &crate::algos::registry::NAMES;
 
 /// The native environments whose action space is discrete.
 pub const DISCRETE_ENVS: &[&str] = &["CartPole-v1", "Acrobot-v1", "MountainCar-v0"];
@@ -758,12 +744,13 @@ pub fn check_algo_env(algo: &str, env: &str) -> Result<(), String> {
         ));
     }
     let discrete = DISCRETE_ENVS.contains(&env);
-    if discrete && CONTINUOUS_ONLY_ALGOS.contains(&algo) {
+    let actions = crate::algos::registry::get(algo).map(|a| a.actions);
+    if discrete && actions == Some(Actions::Continuous) {
         return Err(format!(
             "{algo} needs continuous actions, but {env} has a discrete action space"
         ));
     }
-    if !discrete && DISCRETE_ONLY_ALGOS.contains(&algo) {
+    if !discrete && actions == Some(Actions::Discrete) {
         return Err(format!(
             "{algo} needs discrete actions, but {env} has a continuous action space"
         ));

@@ -25,6 +25,7 @@ pub mod ddpg;
 pub mod pg_math;
 pub mod policy;
 pub mod ppo;
+pub mod registry;
 pub mod replay;
 pub mod rollout;
 pub mod sac;

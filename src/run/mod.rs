@@ -20,35 +20,17 @@ use anyhow::{anyhow, bail, Context, Result};
 use serde_json::Value as Json;
 
 use crate::algos::comm::Comm;
-use crate::algos::{self, EnvFn, Exec, RunOptions, RunSummary};
+use crate::algos::{self, registry, EnvFn, Exec, RunOptions, RunSummary};
 use crate::env::{self, Space};
 use crate::nn::Activation;
 use grid::{ExperimentGrid, Value};
 
-/// The algorithms `run` knows.
-pub const ALGOS: &[&str] = &[
-    "vpg",
-    "trpo",
-    "ppo",
-    "ddpg",
-    "td3",
-    "sac",
-    "simple_pg",
-    "rtg_pg",
-];
+/// The algorithms `run` knows (the names of [`algos::registry::ALGORITHMS`]).
+pub const ALGOS: &[&str] = &algos::registry::NAMES;
 
 /// Which action spaces an algorithm accepts.
 pub fn action_space_ok(algo: &str, space: &Space) -> std::result::Result<(), String> {
-    match (algo, space) {
-        ("ddpg" | "td3" | "sac", Space::Discrete(n)) => Err(format!(
-            "{algo} needs a continuous (Box) action space, but this environment has Discrete({n}) actions: \
-             try vpg, trpo or ppo, or a continuous environment such as Pendulum-v1"
-        )),
-        ("simple_pg" | "rtg_pg", Space::Box { .. }) => Err(format!(
-            "{algo} needs a discrete action space (e.g. CartPole-v1); for continuous actions try vpg or ppo"
-        )),
-        _ => Ok(()),
-    }
+    registry::get(algo).map_or(Ok(()), |a| a.action_space_ok(space))
 }
 
 /// An input error: shown to the learner as it is, exit code 2.
@@ -69,18 +51,9 @@ fn usage(msg: impl Into<String>) -> anyhow::Error {
 
 /// The algorithm's hyperparameters with their defaults, as nested JSON.
 pub fn default_config(algo: &str) -> Result<Json> {
-    let mut config = match algo {
-        "vpg" => serde_json::to_value(algos::vpg::VpgConfig::default())?,
-        "trpo" => serde_json::to_value(algos::trpo::TrpoConfig::default())?,
-        "ppo" => serde_json::to_value(algos::ppo::PpoConfig::default())?,
-        "ddpg" => serde_json::to_value(algos::ddpg::DdpgConfig::default())?,
-        "td3" => serde_json::to_value(algos::td3::Td3Config::default())?,
-        "sac" => serde_json::to_value(algos::sac::SacConfig::default())?,
-        "simple_pg" | "rtg_pg" => serde_json::to_value(algos::pg_math::PgConfig::default())?,
-        _ => return Err(unknown_algo(algo)),
-    };
-    checks::tidy_f32(&mut config);
-    Ok(config)
+    Ok((registry::get(algo)
+        .ok_or_else(|| unknown_algo(algo))?
+        .default_config)())
 }
 
 fn unknown_algo(algo: &str) -> anyhow::Error {
@@ -88,6 +61,15 @@ fn unknown_algo(algo: &str) -> anyhow::Error {
         "unknown algorithm '{algo}': choose one of {}",
         ALGOS.join(", ")
     ))
+}
+
+/// Why `algo` cannot run as several data-parallel workers, if it cannot.
+fn not_data_parallel(algo: &str) -> Option<String> {
+    match registry::get(algo) {
+        Some(a) if a.data_parallel => None,
+        Some(a) => Some(a.not_parallel()),
+        None => Some(format!("{algo} runs in one process; --cpu must be 1 (and no mpirun); vpg, trpo and ppo can use several")),
+    }
 }
 
 /// Run one experiment with a complete config (defaults merged with the variant), one worker.
@@ -110,42 +92,17 @@ pub fn run_one_exec(
         env_name: Some(env_name),
         ..*exec
     };
+    let a = registry::get(algo).ok_or_else(|| unknown_algo(algo))?;
     let workers = exec.comm.map(|c| c.size()).unwrap_or(exec.cpu);
-    if workers > 1 && !ON_POLICY.contains(&algo) {
-        return Err(usage(not_parallel(algo)));
+    if workers > 1 && !a.data_parallel {
+        return Err(usage(a.not_parallel()));
     }
-    if exec.resume && !RESUMABLE.contains(&algo) {
+    if exec.resume && !a.resumable {
         return Err(usage(format!(
             "{algo} runs cannot be resumed (it keeps no checkpoints); start it again"
         )));
     }
-    let c = config.clone();
-    Ok(match algo {
-        "vpg" => algos::vpg::vpg_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
-        "trpo" => algos::trpo::trpo_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
-        "ppo" => algos::ppo::ppo_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
-        "ddpg" => algos::ddpg::ddpg_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
-        "td3" => algos::td3::td3_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
-        "sac" => algos::sac::sac_exec(env_fn, &serde_json::from_value(c)?, opts, exec)?,
-        "simple_pg" => {
-            algos::pg_math::simple_pg::simple_pg(env_fn, &serde_json::from_value(c)?, opts)?
-        }
-        "rtg_pg" => algos::pg_math::rtg_pg::rtg_pg(env_fn, &serde_json::from_value(c)?, opts)?,
-        _ => return Err(unknown_algo(algo)),
-    })
-}
-
-/// The algorithms that run data-parallel (`--cpu N`), as in Spinning Up.
-pub const ON_POLICY: &[&str] = &["vpg", "trpo", "ppo"];
-
-/// The algorithms that write checkpoints and can be resumed.
-pub const RESUMABLE: &[&str] = &["vpg", "trpo", "ppo", "ddpg", "td3", "sac"];
-
-fn not_parallel(algo: &str) -> String {
-    match algo {
-        "ddpg" | "td3" | "sac" => format!("{algo} is off-policy and runs in one process; --cpu must be 1 (and no mpirun), as in Spinning Up"),
-        _ => format!("{algo} runs in one process; --cpu must be 1 (and no mpirun); vpg, trpo and ppo can use several"),
-    }
+    (a.run)(env_fn, config, opts, exec)
 }
 
 /// What the checkpoint of a run directory says, for `--resume` and the TUI's "Resume" action.
@@ -395,8 +352,8 @@ pub fn run_command(cmd: &RunCommand) -> Result<()> {
     claim_run_dirs(&runs, cmd.overwrite, rank0)?;
     match comm {
         Some(c) => {
-            if !ON_POLICY.contains(&cmd.algo.as_str()) {
-                return Err(usage(not_parallel(&cmd.algo)));
+            if let Some(why) = not_data_parallel(&cmd.algo) {
+                return Err(usage(why));
             }
             for r in runs {
                 let root = c.rank() == 0;
@@ -491,22 +448,7 @@ fn claim_run_dirs(runs: &[PlannedRun], overwrite: bool, clear: bool) -> Result<(
 
 /// `config` read into the algorithm's config type and written back (as config.json has it).
 fn typed(algo: &str, config: &Json) -> Option<Json> {
-    fn through<T: serde::de::DeserializeOwned + serde::Serialize>(c: &Json) -> Option<Json> {
-        let mut v = serde_json::from_value::<T>(c.clone())
-            .ok()
-            .and_then(|t| serde_json::to_value(t).ok())?;
-        checks::tidy_f32(&mut v);
-        Some(v)
-    }
-    match algo {
-        "vpg" => through::<algos::vpg::VpgConfig>(config),
-        "trpo" => through::<algos::trpo::TrpoConfig>(config),
-        "ppo" => through::<algos::ppo::PpoConfig>(config),
-        "ddpg" => through::<algos::ddpg::DdpgConfig>(config),
-        "td3" => through::<algos::td3::Td3Config>(config),
-        "sac" => through::<algos::sac::SacConfig>(config),
-        _ => through::<algos::pg_math::PgConfig>(config),
-    }
+    (registry::get(algo)?.typed_config)(config).ok()
 }
 
 /// Check that a config deserialises into the algorithm's type (catching wrong types); on a
@@ -539,16 +481,11 @@ fn check_config(algo: &str, config: &Json, given: &grid::Variant) -> Result<()> 
 }
 
 fn deserialise_error(algo: &str, config: &Json) -> Option<String> {
-    let r: std::result::Result<(), serde_json::Error> = match algo {
-        "vpg" => serde_json::from_value::<algos::vpg::VpgConfig>(config.clone()).map(|_| ()),
-        "trpo" => serde_json::from_value::<algos::trpo::TrpoConfig>(config.clone()).map(|_| ()),
-        "ppo" => serde_json::from_value::<algos::ppo::PpoConfig>(config.clone()).map(|_| ()),
-        "ddpg" => serde_json::from_value::<algos::ddpg::DdpgConfig>(config.clone()).map(|_| ()),
-        "td3" => serde_json::from_value::<algos::td3::Td3Config>(config.clone()).map(|_| ()),
-        "sac" => serde_json::from_value::<algos::sac::SacConfig>(config.clone()).map(|_| ()),
-        _ => serde_json::from_value::<algos::pg_math::PgConfig>(config.clone()).map(|_| ()),
-    };
-    r.err().map(|e| e.to_string())
+    let typed_config = registry::get(algo).map_or(
+        registry::ALGORITHMS[registry::ALGORITHMS.len() - 1].typed_config,
+        |a| a.typed_config,
+    );
+    typed_config(config).err().map(|e| e.to_string())
 }
 
 pub use crate::config::flatten;
@@ -807,8 +744,10 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
         return Err(usage("the grid is empty: a flag was given without values"));
     }
     let mpi_processes = algos::comm::launched_processes().unwrap_or(1);
-    if (cmd.cpu > 1 || mpi_processes > 1) && !ON_POLICY.contains(&cmd.algo.as_str()) {
-        return Err(usage(not_parallel(&cmd.algo)));
+    if cmd.cpu > 1 || mpi_processes > 1 {
+        if let Some(why) = not_data_parallel(&cmd.algo) {
+            return Err(usage(why));
+        }
     }
     if cmd.cpu > 1 && cmd.parallel > 1 {
         return Err(usage("--parallel runs whole experiments side by side; with --cpu N each run already uses N threads: choose one"));
@@ -951,16 +890,7 @@ pub fn help_text(algo: &str) -> Result<String> {
 }
 
 fn algo_summary(algo: &str) -> &'static str {
-    match algo {
-        "vpg" => "Vanilla Policy Gradient with GAE-lambda advantages (on-policy; Discrete or Box actions).",
-        "trpo" => "Trust Region Policy Optimization (on-policy; Discrete or Box actions). --algo npg gives the Natural Policy Gradient.",
-        "ppo" => "Proximal Policy Optimization, clipped objective with early stopping on KL (on-policy; Discrete or Box actions).",
-        "ddpg" => "Deep Deterministic Policy Gradient (off-policy; Box actions only).",
-        "td3" => "Twin Delayed DDPG (off-policy; Box actions only).",
-        "sac" => "Soft Actor-Critic (off-policy; Box actions only). --alpha auto tunes the entropy coefficient (an addition beyond Spinning Up, off by default).",
-        "simple_pg" => "The simplest policy gradient of Part 3: weights R(tau) (Discrete actions).",
-        _ => "Reward-to-go policy gradient of Part 3 (Discrete actions).",
-    }
+    registry::get(algo).map_or("", |a| a.summary)
 }
 
 /// What a hyperparameter means for `algo` (the few whose meaning depends on it), else as

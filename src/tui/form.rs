@@ -103,10 +103,7 @@ pub fn show_value(v: &Json) -> String {
 
 /// Environments suited to an algorithm's action space, first the best default.
 pub fn default_env(algo: &str) -> &'static str {
-    match algo {
-        "ddpg" | "td3" | "sac" => "Pendulum-v1",
-        _ => "CartPole-v1",
-    }
+    crate::algos::registry::get(algo).map_or("CartPole-v1", |a| a.default_env)
 }
 
 /// Keys the form shows in its first part, not among "hyperparameters".
