@@ -14,16 +14,17 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use candle_core::{Device, Tensor};
+use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
 use rand::Rng;
 
 use super::checkpoint::Checkpoint;
-use super::comm::{self, share_stored, statistics_scalar, sync_params, Comm};
+use super::comm::{self, share_stored, sync_params, Comm};
+use super::rollout::{GaeBatch, GaeBuffer};
 use super::{
-    check_obs_space, discount_cumsum, epoch_rng, launch, save_model, to_action, worker_seed,
-    AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
+    check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
+    ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
 use crate::env::Space;
 use crate::nn::{self, Activation, Actor, Adam, MlpActorCritic, MlpCritic};
@@ -72,130 +73,6 @@ impl Default for PpoConfig {
     }
 }
 
-/// Storage for one epoch of experience, with GAE-lambda advantages.
-pub struct PpoBuffer {
-    obs: Vec<f32>,
-    act: Vec<f32>,
-    rew: Vec<f32>,
-    val: Vec<f32>,
-    logp: Vec<f32>,
-    adv: Vec<f32>,
-    ret: Vec<f32>,
-    obs_dim: usize,
-    act_dim: usize,
-    gamma: f32,
-    lam: f32,
-    path_start: usize,
-}
-
-/// One epoch's batch as tensors.
-pub struct PpoBatch {
-    pub obs: Tensor,
-    pub act: Tensor,
-    pub ret: Tensor,
-    pub adv: Tensor,
-    pub logp_old: Tensor,
-}
-
-impl PpoBuffer {
-    pub fn new(obs_dim: usize, act_dim: usize, size: usize, gamma: f32, lam: f32) -> PpoBuffer {
-        PpoBuffer {
-            obs: Vec::with_capacity(size * obs_dim),
-            act: Vec::with_capacity(size * act_dim),
-            rew: Vec::with_capacity(size),
-            val: Vec::with_capacity(size),
-            logp: Vec::with_capacity(size),
-            adv: Vec::with_capacity(size),
-            ret: Vec::with_capacity(size),
-            obs_dim,
-            act_dim,
-            gamma,
-            lam,
-            path_start: 0,
-        }
-    }
-
-    pub fn store(&mut self, obs: &[f32], act: &[f32], rew: f32, val: f32, logp: f32) {
-        self.obs.extend_from_slice(obs);
-        self.act.extend_from_slice(act);
-        self.rew.push(rew);
-        self.val.push(val);
-        self.logp.push(logp);
-    }
-
-    /// Close the current trajectory. `last_val` is V(s_T) when it was cut off (time limit or end
-    /// of epoch) and 0 when it terminated. Computes
-    /// delta_t = r_t + gamma V(s_{t+1}) - V(s_t),  A_t = sum_l (gamma lam)^l delta_{t+l},
-    /// and the rewards-to-go R_t = sum_l gamma^l r_{t+l} (with last_val appended), V's targets.
-    pub fn finish_path(&mut self, last_val: f32) {
-        let rews: Vec<f32> = self.rew[self.path_start..]
-            .iter()
-            .copied()
-            .chain([last_val])
-            .collect();
-        let vals: Vec<f32> = self.val[self.path_start..]
-            .iter()
-            .copied()
-            .chain([last_val])
-            .collect();
-        let deltas: Vec<f32> = (0..rews.len() - 1)
-            .map(|t| rews[t] + self.gamma * vals[t + 1] - vals[t])
-            .collect();
-        self.adv
-            .extend(discount_cumsum(&deltas, self.gamma * self.lam));
-        let rtg = discount_cumsum(&rews, self.gamma);
-        self.ret.extend_from_slice(&rtg[..rtg.len() - 1]);
-        self.path_start = self.rew.len();
-    }
-
-    pub fn len(&self) -> usize {
-        self.rew.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.rew.is_empty()
-    }
-
-    /// The batch, with advantages normalised to mean 0 and std 1 over all workers' data
-    /// (Spinning Up's `mpi_statistics_scalar`); empties the buffer.
-    pub fn get(&mut self, comm: &dyn Comm) -> Result<PpoBatch> {
-        let n = self.len();
-        let (mean, std) = statistics_scalar(
-            comm,
-            &self.adv.iter().map(|&x| x as f64).collect::<Vec<_>>(),
-        )?;
-        let adv: Vec<f32> = self
-            .adv
-            .iter()
-            .map(|&a| ((a as f64 - mean) / (std + 1e-8)) as f32)
-            .collect();
-        let dev = &Device::Cpu;
-        // Always [n, act_dim]: a 1-D Box action of shape [n] would broadcast against the mean
-        // [n, 1] into [n, n] (Categorical::log_prob flattens its indices, so [n, 1] suits it too).
-        let act = Tensor::from_slice(&self.act, (n, self.act_dim), dev)?;
-        let batch = PpoBatch {
-            obs: Tensor::from_slice(&self.obs, (n, self.obs_dim), dev)?,
-            act,
-            ret: Tensor::from_slice(&self.ret, n, dev)?,
-            adv: Tensor::from_vec(adv, n, dev)?,
-            logp_old: Tensor::from_slice(&self.logp, n, dev)?,
-        };
-        for v in [
-            &mut self.obs,
-            &mut self.act,
-            &mut self.rew,
-            &mut self.val,
-            &mut self.logp,
-            &mut self.adv,
-            &mut self.ret,
-        ] {
-            v.clear();
-        }
-        self.path_start = 0;
-        Ok(batch)
-    }
-}
-
 /// Builds the policy network; lets exercise 1.2 plug in the learner's actor.
 pub type ActorFn =
     dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn Actor>>;
@@ -210,7 +87,7 @@ pub struct PiInfo {
 /// L^CLIP: -mean(min(r A, clip(r, 1-eps, 1+eps) A)), with approximate KL, entropy and clip fraction.
 pub fn compute_loss_pi(
     pi: &dyn Actor,
-    data: &PpoBatch,
+    data: &GaeBatch,
     clip_ratio: f32,
 ) -> Result<(Tensor, PiInfo)> {
     let dist = pi.distribution(&data.obs)?;
@@ -241,8 +118,91 @@ pub fn compute_loss_pi(
 }
 
 /// Mean squared error of V against the rewards-to-go.
-pub fn compute_loss_v(v: &MlpCritic, data: &PpoBatch) -> Result<Tensor> {
+pub fn compute_loss_v(v: &MlpCritic, data: &GaeBatch) -> Result<Tensor> {
     Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
+}
+
+/// What one PPO update logs, each value averaged over the workers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UpdateStats {
+    /// L^CLIP and V's loss before the update.
+    pub loss_pi: f64,
+    pub loss_v: f64,
+    /// Approximate KL and clip fraction at the last policy step taken.
+    pub kl: f64,
+    pub clip_frac: f64,
+    /// Entropy of the policy before the update.
+    pub entropy: f64,
+    pub delta_loss_pi: f64,
+    pub delta_loss_v: f64,
+    /// The policy step at which early stopping on KL ended the loop (else the last one).
+    pub stop_iter: usize,
+}
+
+/// PPO's update (Spinning Up's `update()`): up to `train_pi_iters` Adam steps on L^CLIP, stopping
+/// early once the mean approximate KL passes 1.5 x `target_kl`, then `train_v_iters` steps on
+/// V's loss; gradients are averaged over the workers before each step.
+pub fn update(
+    ac: &MlpActorCritic,
+    data: &GaeBatch,
+    cfg: &PpoConfig,
+    pi_optimizer: &mut Adam,
+    vf_optimizer: &mut Adam,
+    comm: &dyn Comm,
+    verbose: bool,
+) -> Result<UpdateStats> {
+    let (pi_l_old, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), data, cfg.clip_ratio)?;
+    let pi_l_old = pi_l_old.to_scalar::<f32>()?;
+    let v_l_old = compute_loss_v(&ac.v, data)?.to_scalar::<f32>()?;
+
+    // Train policy with multiple steps of gradient descent.
+    let mut stop_iter = cfg.train_pi_iters.saturating_sub(1);
+    let mut last = (
+        pi_l_old,
+        PiInfo {
+            kl: 0.0,
+            ent: pi_info_old.ent,
+            clipfrac: 0.0,
+        },
+    );
+    for i in 0..cfg.train_pi_iters {
+        let (loss_pi, pi_info) = compute_loss_pi(ac.pi.as_ref(), data, cfg.clip_ratio)?;
+        let kl = comm.mean_f64(pi_info.kl as f64)? as f32; // mpi_avg(pi_info['kl'])
+        last = (loss_pi.to_scalar::<f32>()?, pi_info);
+        if kl > 1.5 * cfg.target_kl {
+            if verbose {
+                println!("Early stopping at step {i} due to reaching max kl.");
+            }
+            stop_iter = i;
+            break;
+        }
+        let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
+        comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
+        pi_optimizer.step(ac.pi.params(), &g)?;
+    }
+
+    // Value function learning.
+    let mut loss_v_last = v_l_old;
+    for _ in 0..cfg.train_v_iters {
+        let loss_v = compute_loss_v(&ac.v, data)?;
+        loss_v_last = loss_v.to_scalar::<f32>()?;
+        let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
+        comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
+        vf_optimizer.step(&ac.v.params, &g)?;
+    }
+
+    let (loss_pi_new, info) = last;
+    let avg = |x: f32| comm.mean_f64(x as f64);
+    Ok(UpdateStats {
+        loss_pi: avg(pi_l_old)?,
+        loss_v: avg(v_l_old)?,
+        kl: avg(info.kl)?,
+        entropy: avg(pi_info_old.ent)?,
+        clip_frac: avg(info.clipfrac)?,
+        delta_loss_pi: avg(loss_pi_new - pi_l_old)?,
+        delta_loss_v: avg(loss_v_last - v_l_old)?,
+        stop_iter,
+    })
 }
 
 /// PPO with Spinning Up's MLP actor-critic, one worker.
@@ -342,7 +302,7 @@ fn ppo_worker(
             comm.size()
         );
     }
-    let mut buf = PpoBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
+    let mut buf = GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
 
     // Optimizers.
     let mut pi_optimizer = Adam::new(ac.pi.params(), cfg.pi_lr);
@@ -383,65 +343,6 @@ fn ppo_worker(
             ck.put_adam("vf_optimizer", vf_opt);
             Ok(ck)
         };
-
-    // The update: policy steps with early stopping on KL, then value steps; gradients and
-    // logged values are averaged over the workers.
-    let update = |buf: &mut PpoBuffer,
-                  pi_opt: &mut Adam,
-                  vf_opt: &mut Adam,
-                  logger: &mut crate::logx::EpochLogger|
-     -> Result<()> {
-        let data = buf.get(comm)?;
-        let (pi_l_old, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data, cfg.clip_ratio)?;
-        let pi_l_old = pi_l_old.to_scalar::<f32>()?;
-        let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
-
-        let mut stop_iter = cfg.train_pi_iters.saturating_sub(1);
-        let mut last = (
-            pi_l_old,
-            PiInfo {
-                kl: 0.0,
-                ent: pi_info_old.ent,
-                clipfrac: 0.0,
-            },
-        );
-        for i in 0..cfg.train_pi_iters {
-            let (loss_pi, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data, cfg.clip_ratio)?;
-            let kl = comm.mean_f64(pi_info.kl as f64)? as f32; // mpi_avg(pi_info['kl'])
-            last = (loss_pi.to_scalar::<f32>()?, pi_info);
-            if kl > 1.5 * cfg.target_kl {
-                if logger.verbose {
-                    println!("Early stopping at step {i} due to reaching max kl.");
-                }
-                stop_iter = i;
-                break;
-            }
-            let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
-            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
-            pi_opt.step(ac.pi.params(), &g)?;
-        }
-        logger.log_value("StopIter", stop_iter as f64);
-
-        let mut loss_v_last = v_l_old;
-        for _ in 0..cfg.train_v_iters {
-            let loss_v = compute_loss_v(&ac.v, &data)?;
-            loss_v_last = loss_v.to_scalar::<f32>()?;
-            let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
-            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
-            vf_opt.step(&ac.v.params, &g)?;
-        }
-
-        let (loss_pi_new, info) = last;
-        let avg = |x: f32| comm.mean_f64(x as f64);
-        logger.log_value("LossPi", avg(pi_l_old)?);
-        logger.log_value("LossV", avg(v_l_old)?);
-        logger.log_value("KL", avg(info.kl)?);
-        logger.log_value("Entropy", avg(pi_info_old.ent)?);
-        logger.log_value("ClipFrac", avg(info.clipfrac)?);
-        logger.log_value("DeltaLossPi", avg(loss_pi_new - pi_l_old)?);
-        logger.log_value("DeltaLossV", avg(loss_v_last - v_l_old)?);
-        Ok(())
-    };
 
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
@@ -504,7 +405,16 @@ fn ppo_worker(
         }
 
         // PPO update.
-        update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
+        let data = buf.get(comm)?;
+        let stats = update(
+            &ac,
+            &data,
+            cfg,
+            &mut pi_optimizer,
+            &mut vf_optimizer,
+            comm,
+            logger.verbose,
+        )?;
         if w.check_sync {
             comm::check_in_sync(
                 comm,
@@ -524,8 +434,15 @@ fn ppo_worker(
             "TotalEnvInteracts",
             ((epoch + 1) * cfg.steps_per_epoch) as f64,
         );
+        logger.log_value("LossPi", stats.loss_pi);
+        logger.log_value("LossV", stats.loss_v);
+        logger.log_value("DeltaLossPi", stats.delta_loss_pi);
+        logger.log_value("DeltaLossV", stats.delta_loss_v);
+        logger.log_value("Entropy", stats.entropy);
+        logger.log_value("KL", stats.kl);
+        logger.log_value("ClipFrac", stats.clip_frac);
+        logger.log_value("StopIter", stats.stop_iter as f64);
         logger.log_value("Time", elapsed);
-        order_columns(&mut logger);
         logger.dump_tabular()?;
 
         // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -564,7 +481,3 @@ pub const COLUMNS: &[&str] = &[
     "StopIter",
     "Time",
 ];
-
-fn order_columns(logger: &mut crate::logx::EpochLogger) {
-    logger.set_column_order(COLUMNS);
-}
