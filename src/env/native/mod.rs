@@ -13,6 +13,9 @@
 //! | `MountainCarContinuous-v0` | `continuous_mountain_car.rs`  | 999        |
 //! | `Pendulum-v1`              | `pendulum.rs`                 | 200        |
 //! | `InvertedPendulum-rs-v0`   | `inverted_pendulum.rs`        | 1000       |
+//! | `FrozenLake-v1`            | `grid.rs`                     | 100        |
+//! | `FrozenLake8x8-v1`         | `grid.rs`                     | 200        |
+//! | `CliffWalking-v1`          | `grid.rs`                     | none       |
 //!
 //! The first five are checked against trajectories recorded from Gymnasium itself, and the
 //! last against MuJoCo's `InvertedPendulum-v5` (`tests/fixtures/gym_*.json`, replayed by
@@ -28,6 +31,7 @@ use super::{Action, Env, EnvError, EnvResult, Space, Step};
 pub mod acrobot;
 pub mod cartpole;
 pub mod continuous_mountain_car;
+pub mod grid;
 pub mod inverted_pendulum;
 pub mod mountain_car;
 pub mod pendulum;
@@ -43,6 +47,11 @@ pub const NATIVE_IDS: &[&str] = &[
     "InvertedPendulum-rs-v0",
 ];
 
+/// The grid worlds of [`grid`], made by [`make_native`] and [`grid_world`]. Not yet in
+/// [`NATIVE_IDS`]: `run` and the TUI still refuse discrete observations, so until they take
+/// them, [`crate::env::make`] sends these ids to Gymnasium as before.
+pub const GRID_IDS: &[&str] = &["FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1"];
+
 /// The bare dynamics of an environment: Gymnasium's `env.unwrapped`.
 ///
 /// It knows nothing about time limits or seeding; [`TimeLimit`] adds those.
@@ -57,6 +66,16 @@ pub trait Dynamics: Send {
     fn reset(&mut self, rng: &mut ChaCha8Rng);
     /// Advance one step and return `(reward, terminated)`.
     fn step(&mut self, action: &Action) -> EnvResult<(f64, bool)>;
+    /// [`Dynamics::step`] for dynamics whose steps are random (a slippery lake): they draw from
+    /// the environment's generator `rng`. The others ignore it.
+    fn step_with(&mut self, action: &Action, _rng: &mut ChaCha8Rng) -> EnvResult<(f64, bool)> {
+        self.step(action)
+    }
+    /// `false` for an environment Gymnasium registers without a time limit (CliffWalking-v1):
+    /// its episodes are never truncated.
+    fn has_time_limit(&self) -> bool {
+        true
+    }
     /// The observation of the current state, as the float32 vector Gymnasium returns.
     fn observe(&self) -> Vec<f32>;
     /// The internal state, laid out as Gymnasium's `env.unwrapped.state`.
@@ -156,11 +175,11 @@ impl<D: Dynamics> Env for TimeLimit<D> {
                     .to_string(),
             });
         }
-        let (reward, terminated) = self.inner.step(action)?;
+        let (reward, terminated) = self.inner.step_with(action, &mut self.rng)?;
         // Gymnasium's TimeLimit: truncate once the step count reaches the limit. Both flags
         // can be true on the same step.
         self.elapsed_steps += 1;
-        let truncated = self.elapsed_steps >= self.max_episode_steps;
+        let truncated = self.inner.has_time_limit() && self.elapsed_steps >= self.max_episode_steps;
         Ok(Step {
             obs: self.inner.observe(),
             reward,
@@ -178,7 +197,9 @@ impl<D: Dynamics> Env for TimeLimit<D> {
     }
 
     fn max_episode_steps(&self) -> Option<usize> {
-        Some(self.max_episode_steps)
+        self.inner
+            .has_time_limit()
+            .then_some(self.max_episode_steps)
     }
 }
 
@@ -216,9 +237,28 @@ pub fn make_native(id: &str) -> EnvResult<Box<dyn NativeEnv>> {
         "InvertedPendulum-rs-v0" => {
             Box::new(TimeLimit::new(inverted_pendulum::InvertedPendulum::new()))
         }
+        "FrozenLake-v1" | "FrozenLake8x8-v1" | "CliffWalking-v1" => {
+            Box::new(TimeLimit::new(grid_world(id)?))
+        }
         _ => return Err(unknown_id(id)),
     };
     Ok(env)
+}
+
+/// The grid world of a grid id (`FrozenLake-v1`, `FrozenLake8x8-v1`, `CliffWalking-v1`) with
+/// Gymnasium's default settings, for planning algorithms that need its model
+/// ([`grid::GridWorld::model`]).
+pub fn grid_world(id: &str) -> EnvResult<grid::GridWorld> {
+    match id {
+        "FrozenLake-v1" => grid::GridWorld::frozen_lake("FrozenLake-v1", &grid::LAKE_4X4, true, 100),
+        "FrozenLake8x8-v1" => {
+            grid::GridWorld::frozen_lake("FrozenLake8x8-v1", &grid::LAKE_8X8, true, 200)
+        }
+        "CliffWalking-v1" => Ok(grid::GridWorld::cliff_walking()),
+        _ => Err(EnvError::UnknownId(format!(
+            "'{id}' is not a grid world; the grid worlds are FrozenLake-v1, FrozenLake8x8-v1 and CliffWalking-v1"
+        ))),
+    }
 }
 
 /// Whether `id` names a native environment.
