@@ -3,6 +3,18 @@
 /// The hints of an exercise, gentlest first.
 pub fn hints(id: &str) -> &'static [&'static str] {
     match id {
+        "0.1" => &[
+            "Work the example of the file by hand first: for [1, 2, 3] with gamma 0.5 the last value is 3, the one before it 2 + 0.5 * 3 = 3.5, \
+             the first 1 + 0.5 * 3.5 = 2.75. Each value is the current reward plus gamma times the NEXT value, so the loop runs backwards.",
+            "In Rust: `let mut out = vec![0.0; x.len()]; let mut acc = 0.0;` then `for t in (0..x.len()).rev() { acc = x[t] + gamma * acc; out[t] = acc; }`. \
+             Storing at `out[t]` keeps the order; pushing onto a Vec inside a reversed loop gives the values back to front.",
+            "For the buffer, each episode is its own sum: the rewards of the next episode must not leak into this one. Either cut the buffer into episodes \
+             (an episode ends at every t with dones[t] true) and call discount_cumsum on each slice `&rews[start..=t]`, or walk backwards once and set \
+             acc = 0 BEFORE adding rews[t] whenever dones[t] is true.",
+            "The discount counts from the current step: the reward of step t itself has weight 1, the next gamma, and so on, whatever t is. \
+             If only the first case passes, look for gamma.powi(k) with k counted from 0 of the buffer or of the episode instead of from t. \
+             The check prints the first steps that differ, with the rewards and dones around them.",
+        ],
         "1.1" => &[
             "Write the formula for one dimension first: log N(x; mu, sigma) = -1/2 ((x - mu)/sigma)^2 - log sigma - 1/2 log(2 pi). \
              Independent dimensions multiply their densities, so their log-densities add up: sum the per-dimension terms over the last axis.",
@@ -59,10 +71,10 @@ pub fn hints(id: &str) -> &'static [&'static str] {
 #[cfg(test)]
 mod tests {
     #[test]
-    fn every_exercise_has_three_or_four_hints() {
-        for id in ["1.1", "1.2", "1.3", "2.1", "2.2"] {
-            let n = super::hints(id).len();
-            assert!((3..=4).contains(&n), "{id}: {n} hints");
+    fn every_exercise_has_three_to_five_hints() {
+        for ex in crate::grade::EXERCISES {
+            let n = super::hints(ex.id).len();
+            assert!((3..=5).contains(&n), "{}: {n} hints", ex.id);
         }
     }
 }

@@ -26,6 +26,7 @@
 //! `Cargo.toml` is a workspace with an `exercises` member.
 
 pub mod events;
+pub mod ex0_1;
 pub mod ex1_1;
 pub mod ex1_2;
 pub mod ex1_3;
@@ -113,6 +114,14 @@ pub const EXERCISES: &[Exercise] = &[
         lesson: "algo_ddpg.md",
         stub: Some(include_str!("stubs/exercise2_2.rs")),
         solution: include_str!("../../solutions/src/bin/exercise2_2_soln.rs"),
+    },
+    Exercise {
+        id: "0.1",
+        title: ex0_1::TITLE,
+        bin: Some("exercise0_1"),
+        lesson: "rl_intro1_key_concepts.md (Reward and return), rl_intro3_policy_optimization.md (reward-to-go)",
+        stub: Some(include_str!("stubs/exercise0_1.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise0_1_soln.rs"),
     },
 ];
 
