@@ -614,7 +614,13 @@ fn home_lists_the_practice_screens() {
     assert!(contains(&s, "Practice"), "{}", s.join("\n"));
     assert!(contains(&s, "Algorithms (8)"));
     assert!(contains(&s, "Experiments"));
-    assert!(contains(&s, "Exercises (5 in problem sets 1 and 2)"));
+    assert!(contains(
+        &s,
+        &format!(
+            "Exercises ({} in course order)",
+            spinup::grade::EXERCISES.len()
+        )
+    ));
 }
 
 #[test]
@@ -969,10 +975,14 @@ fn exercises_list_80x24() {
     key(&mut app, KeyCode::Char('x'));
     let s = screen(&mut app, 80, 24);
     let text = s.join("\n");
-    for id in ["1.1", "1.2", "1.3", "2.1", "2.2"] {
-        assert!(contains(&s, id), "{id}:\n{text}");
+    // The whole track, in course order (Part 1's exercises first).
+    let track: Vec<&str> = spinup::grade::track().iter().map(|e| e.id).collect();
+    let row = |id: &str| s.iter().position(|l| l.contains(&format!(" {id} ")));
+    for id in &track {
+        assert!(row(id).is_some(), "{id}:\n{text}");
     }
-    assert!(contains(&s, "Problem set 1"), "{text}");
+    assert!(row("0.1") < row("1.1") && row("1.1") < row("1.3"), "{text}");
+    assert!(contains(&s, "Part 1: Key concepts in RL"), "{text}");
     assert!(contains(&s, "Not checked yet"), "{text}");
     assert_snapshot("exercises_80x24", &s);
     // Without a grader program the keys explain instead of failing.
@@ -991,11 +1001,12 @@ fn exercises_list_80x24() {
     // With it, 2.1 asks which setting first: Spinning Up's takes an hour or more.
     app.lab
         .set_gym(GymStatus::Available(vec!["Hopper-v5".into()]));
-    for _ in 0..3 {
+    let at_2_1 = track.iter().position(|id| *id == "2.1").unwrap();
+    for _ in 0..at_2_1 {
         key(&mut app, KeyCode::Down);
     }
     let s = screen(&mut app, 80, 24);
-    assert!(contains(&s, "2.1"), "{}", s.join("\n"));
+    assert!(contains(&s, "Exercise 2.1"), "{}", s.join("\n"));
     key(&mut app, KeyCode::Char('c'));
     let s = screen(&mut app, 80, 24);
     let text = s.join("\n");

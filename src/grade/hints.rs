@@ -15,6 +15,27 @@ pub fn hints(id: &str) -> &'static [&'static str] {
              If only the first case passes, look for gamma.powi(k) with k counted from 0 of the buffer or of the episode instead of from t. \
              The check prints the first steps that differ, with the rewards and dones around them.",
         ],
+        "3.1" => &[
+            "Two separate pieces. The weights are plain numbers: cut the buffer into episodes (one ends at every t with dones[t] true), then either \
+             repeat the episode's total for each of its steps (R(tau)) or sum from each step to the episode's end (reward-to-go, a backward loop). \
+             Exercise 0.1's reward_to_go with gamma = 1 is exactly the second.",
+            "The loss in words: the log-probability of each action that was actually taken, times its weight, averaged over the batch, with a minus sign. \
+             `let logp = pi.distribution(obs)?.log_prob(act)?;` gives the first part, one number per step.",
+            "`(logp * weights.detach())?.mean_all()?.neg()`: `detach` makes the weights constants (no gradient may flow into a baseline network that \
+             produced them), `mean_all` gives the 1/|D| average (not `sum_all`), and `neg` is the minus that turns gradient descent into ascent on the return.",
+            "If the quick checks pass but the policy gets worse during training, look at the sign. If the check names the greedy action, you took the \
+             log-probability of `dist.mode()` or of an argmax instead of `act`: the gradient must be of the actions the data was collected with.",
+        ],
+        "3.2" => &[
+            "Do it in three lines of thought: decide `last` (0 after a terminal state, path.v_last when the path was cut), compute the TD residuals \
+             delta_t = r_t + gamma V(s_{t+1}) - V(s_t) using `last` as V(s_T), then sum them backwards with discount gamma * lambda.",
+            "Appending `last` to a copy of the values makes V(s_{t+1}) simply `vals[t + 1]` for every t, the last step included. The value targets are \
+             exercise 0.1's discount_cumsum of the rewards with `last` appended (discount gamma), without its final entry.",
+            "Why the end matters: a time limit or the end of the epoch stops the path in a state that still has a future, so the critic's V(s_T) stands in \
+             for it; a terminal state has no future at all, so it is 0 even if the critic says otherwise. A `match` on path.end makes that explicit.",
+            "normalize_advantages works on the whole buffer at once: mean, then std = sqrt(mean((A - mean)^2)), then (A - mean) / (std + 1e-8). \
+             The 1e-8 keeps a buffer of equal advantages finite. finish_path must not normalise: every path on its own would lose its scale.",
+        ],
         "1.1" => &[
             "Write the formula for one dimension first: log N(x; mu, sigma) = -1/2 ((x - mu)/sigma)^2 - log sigma - 1/2 log(2 pi). \
              Independent dimensions multiply their densities, so their log-densities add up: sum the per-dimension terms over the last axis.",

@@ -32,6 +32,8 @@ pub mod ex1_2;
 pub mod ex1_3;
 pub mod ex2_1;
 pub mod ex2_2;
+pub mod ex3_1;
+pub mod ex3_2;
 pub mod hints;
 pub mod quiz;
 pub mod report;
@@ -123,7 +125,73 @@ pub const EXERCISES: &[Exercise] = &[
         stub: Some(include_str!("stubs/exercise0_1.rs")),
         solution: include_str!("../../solutions/src/bin/exercise0_1_soln.rs"),
     },
+    Exercise {
+        id: "3.1",
+        title: ex3_1::TITLE,
+        bin: Some("exercise3_1"),
+        lesson: "rl_intro3_policy_optimization.md (Implementing the simplest policy gradient)",
+        stub: Some(include_str!("stubs/exercise3_1.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_1_soln.rs"),
+    },
+    Exercise {
+        id: "3.2",
+        title: ex3_2::TITLE,
+        bin: Some("exercise3_2"),
+        lesson: "algo_vpg.md (Key equations), rl_intro3_policy_optimization.md (Generalized advantage estimation in brief)",
+        stub: Some(include_str!("stubs/exercise3_2.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_2_soln.rs"),
+    },
 ];
+
+/// The course's lessons in order, from `lessons/index.toml`: (file, title).
+pub fn course_lessons() -> Vec<(String, String)> {
+    #[derive(serde::Deserialize)]
+    struct Index {
+        lesson: Vec<Entry>,
+    }
+    #[derive(serde::Deserialize)]
+    struct Entry {
+        file: String,
+        title: String,
+    }
+    toml::from_str::<Index>(include_str!("../../lessons/index.toml"))
+        .map(|i| i.lesson.into_iter().map(|e| (e.file, e.title)).collect())
+        .unwrap_or_default()
+}
+
+/// The lesson file an exercise belongs to: the first one its `lesson` names.
+pub fn lesson_file(ex: &Exercise) -> &'static str {
+    ex.lesson
+        .split([' ', ','])
+        .find(|w| w.ends_with(".md"))
+        .unwrap_or(ex.lesson)
+}
+
+/// The title of the lesson an exercise belongs to (its file name when the index lacks it).
+pub fn lesson_title(ex: &Exercise) -> String {
+    let file = lesson_file(ex);
+    course_lessons()
+        .into_iter()
+        .find(|(f, _)| f == file)
+        .map(|(_, t)| t)
+        .unwrap_or_else(|| file.to_string())
+}
+
+/// The whole track in course order: by the position of each exercise's lesson in the course,
+/// and by id within a lesson. `spinup-tutor list` and the TUI's Exercises screen show this.
+pub fn track() -> Vec<&'static Exercise> {
+    let lessons = course_lessons();
+    let pos = |ex: &Exercise| {
+        let file = lesson_file(ex);
+        lessons
+            .iter()
+            .position(|(f, _)| f == file)
+            .unwrap_or(usize::MAX)
+    };
+    let mut out: Vec<&'static Exercise> = EXERCISES.iter().collect();
+    out.sort_by(|a, b| pos(a).cmp(&pos(b)).then_with(|| a.id.cmp(b.id)));
+    out
+}
 
 /// The exercise with this id (`1.1`; `1_1`, `ex1.1` and `exercise1_1` work too).
 pub fn find(id: &str) -> Option<&'static Exercise> {
@@ -139,11 +207,7 @@ pub fn find(id: &str) -> Option<&'static Exercise> {
 fn unknown(id: &str) -> String {
     format!(
         "no exercise '{id}': choose one of {} (see `spinup-tutor list`)",
-        EXERCISES
-            .iter()
-            .map(|e| e.id)
-            .collect::<Vec<_>>()
-            .join(", ")
+        track().iter().map(|e| e.id).collect::<Vec<_>>().join(", ")
     )
 }
 
@@ -452,7 +516,7 @@ fn silent_message(idle: Duration) -> String {
 /// `spinup-tutor check ID [--use-soln] [--watch] [--seed N] [--env ENV] [--json]`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct CheckArgs {
-    /// The exercise: 1.1, 1.2, 1.3, 2.1 or 2.2.
+    /// The exercise: an id of `spinup-tutor list` (0.1, 1.1, ..., 3.2, ...).
     pub id: String,
     /// Run the worked solution through the same check, to see what passing looks like.
     #[arg(long = "use-soln", alias = "use_soln")]
@@ -802,27 +866,36 @@ pub fn status(ex: &Exercise, rec: &state::Record, workspace: Option<&Path>) -> &
     }
 }
 
-/// `spinup-tutor list`.
+/// `spinup-tutor list`: the whole track in course order, with each exercise's status and
+/// the lesson it belongs to.
 pub fn list() -> i32 {
     let st = state::StateFile::default_location()
         .map(|f| f.load())
         .unwrap_or_default();
     let ws = workspace_root().ok();
-    println!("{:<5} {:<34} {:<12} file", "id", "exercise", "status");
-    for ex in EXERCISES {
+    let track = track();
+    let title_w = track
+        .iter()
+        .map(|e| e.title.len())
+        .max()
+        .unwrap_or(8)
+        .max(8);
+    println!(
+        "{:<5} {:<title_w$} {:<12} lesson",
+        "id", "exercise", "status"
+    );
+    for ex in &track {
         let rec = st.record(ex.id);
-        let file = ex
-            .file()
-            .map(|f| f.display().to_string())
-            .unwrap_or_else(|| "(no code: an experiment and questions)".into());
         println!(
-            "{:<5} {:<34} {:<12} {file}",
+            "{:<5} {:<title_w$} {:<12} {}",
             ex.id,
             ex.title,
-            status(ex, &rec, ws.as_deref())
+            status(ex, &rec, ws.as_deref()),
+            lesson_title(ex)
         );
     }
-    println!("\nspinup-tutor check ID grades one; spinup-tutor hint ID gives a nudge.");
+    println!("\nYour files: exercises/src/bin/exerciseN_M.rs (2.1 has no code: an experiment and questions).");
+    println!("spinup-tutor check ID grades one; spinup-tutor hint ID gives a nudge.");
     0
 }
 
@@ -1098,8 +1171,33 @@ mod tests {
         for s in ["1.1", "1_1", "ex1.1", "exercise1_1", " 1.1 "] {
             assert_eq!(find(s).map(|e| e.id), Some("1.1"), "{s}");
         }
-        assert!(find("3.1").is_none());
-        assert!(unknown("3.1").contains("1.1, 1.2, 1.3, 2.1, 2.2"));
+        assert!(find("9.1").is_none());
+        assert!(unknown("9.1").contains("0.1, 1.1"), "{}", unknown("9.1"));
+    }
+
+    #[test]
+    fn the_track_follows_the_course() {
+        let ids: Vec<&str> = track().iter().map(|e| e.id).collect();
+        assert_eq!(ids.len(), EXERCISES.len());
+        let at = |id: &str| ids.iter().position(|i| *i == id).unwrap();
+        // Part 1 before Part 3 before the algorithm pages, each lesson's in id order.
+        assert!(at("0.1") < at("1.1") && at("1.1") < at("3.1"), "{ids:?}");
+        assert!(at("3.1") < at("3.2") && at("3.2") < at("2.1"), "{ids:?}");
+        assert!(at("2.1") < at("1.2") && at("2.2") < at("1.3"), "{ids:?}");
+        // Every exercise's lesson is in the course.
+        let lessons = course_lessons();
+        for ex in EXERCISES {
+            assert!(
+                lessons.iter().any(|(f, _)| f == lesson_file(ex)),
+                "{}: {}",
+                ex.id,
+                ex.lesson
+            );
+        }
+        assert_eq!(
+            lesson_title(find("0.1").unwrap()),
+            "Part 1: Key concepts in RL"
+        );
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! The exercises screen: problem sets 1 and 2.
+//! The exercises screen: the whole track in course order.
 //!
 //! Left, the exercises with their status; right, the selected one's task and file, and a pane
 //! with the latest check: the build output (with cargo's colours when it sends them), the
@@ -112,7 +112,7 @@ impl Exercises {
     }
 
     pub fn select(&mut self, id: &str) {
-        if let Some(i) = crate::grade::EXERCISES.iter().position(|e| e.id == id) {
+        if let Some(i) = crate::grade::track().iter().position(|e| e.id == id) {
             self.selected = i;
             self.scroll = None;
         }
@@ -727,20 +727,8 @@ pub fn draw(x: &Exercises, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let inner = left.width.saturating_sub(2) as usize;
     let all = grading::exercises();
     let mut lines: Vec<Line<'static>> = Vec::new();
+    // The whole track in course order (the lesson of each is shown beside it, with its task).
     for (i, ex) in all.iter().enumerate() {
-        let set = ex.id.split('.').next().unwrap_or("");
-        let first_of_set = i == 0 || !all[i - 1].id.starts_with(set);
-        if first_of_set {
-            if i > 0 {
-                lines.push(Line::from(""));
-            }
-            let name = if set == "1" {
-                "Problem set 1: basics"
-            } else {
-                "Problem set 2: failure modes"
-            };
-            lines.push(Line::from(Span::styled(truncate(name, inner), theme.h3)));
-        }
         let (mark, _) = status(x, ex, ctx);
         let text = format!(" {mark} {} {}", ex.id, ex.title);
         let style = if i == x.selected {
@@ -833,6 +821,7 @@ pub fn draw(x: &Exercises, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
 fn draw_details(x: &Exercises, ex: &Exercise, frame: &mut Frame<'_>, right: Rect, ctx: &Ctx<'_>) {
     let theme = ctx.theme;
     let (_, status) = status(x, ex, ctx);
+    let status = format!("{status} · {}", crate::grade::lesson_title(ex.grade));
     let file_line = match grading::exercise_file(ex, &ctx.lab.workspace) {
         Some(path) => {
             let shown = ex

@@ -53,12 +53,30 @@ const TASKS: &[(&str, &str)] = &[
         "DDPG with the normal network builder and with a buggy one, three seeds each. How big \
          is the difference? Find the bug; the check runs the experiment and asks about it.",
     ),
+    (
+        "0.1",
+        "Write discount_cumsum (the discounted sum of what is still to come, for every step) \
+         and the reward-to-go of every step of a buffer holding several episodes, each sum \
+         stopping at its episode's end. The check compares both with a reference.",
+    ),
+    (
+        "3.1",
+        "Write the weights of the simplest policy gradient (R(tau) or reward-to-go) and the \
+         loss whose gradient is the policy gradient estimate. The check compares values and \
+         gradients with the reference, then trains a CartPole-v1 policy with them.",
+    ),
+    (
+        "3.2",
+        "Write the on-policy buffer's finish-path step: GAE-lambda advantages and value \
+         targets, bootstrapping with V(s_T) when a path is cut and not after a terminal state, \
+         and the buffer-wide normalisation of the advantages.",
+    ),
 ];
 
 /// Every exercise, in order.
 pub fn exercises() -> Vec<Exercise> {
-    crate::grade::EXERCISES
-        .iter()
+    crate::grade::track()
+        .into_iter()
         .map(|g| Exercise {
             id: g.id,
             title: g.title,

@@ -47,7 +47,7 @@ pub enum Entry {
     Algorithms,
     /// Training runs: the form, live charts, past runs.
     Experiments,
-    /// Problem sets 1 and 2.
+    /// The graded exercises, in course order.
     Exercises,
 }
 
@@ -331,7 +331,7 @@ pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
                 Span::raw("    "),
                 Span::styled(
                     format!(
-                        "Exercises ({} in problem sets 1 and 2)",
+                        "Exercises ({} in course order)",
                         crate::grade::EXERCISES.len()
                     ),
                     theme.text,

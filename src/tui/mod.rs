@@ -145,7 +145,7 @@ impl Screen {
             Screen::Papers(_) => "Key papers in deep RL".to_string(),
             Screen::Algorithms(_) => "Algorithms".to_string(),
             Screen::Experiments(_) => "Experiments".to_string(),
-            Screen::Exercises(_) => "Exercises: problem sets 1 and 2".to_string(),
+            Screen::Exercises(_) => "Exercises: the whole track, in course order".to_string(),
         }
     }
 
