@@ -1116,7 +1116,7 @@ fn the_0_1_worked_examples_and_mistakes_are_distinct() {
     assert_eq!(b.ep_lens(), vec![3, 4]);
     assert_eq!(
         reference_rtg(b),
-        vec![1.75, 1.5, 1.0, 2.875, 1.75, 2.5, 3.0]
+        vec![1.75, 1.5, 1.0, 2.625, 1.25, 2.5, 3.0]
     );
     // The project's own discount_cumsum agrees with the grader's reference.
     for c in cumsum_cases(1) {

@@ -17,7 +17,7 @@
 //     always true). Each step's sum stops at the end of its own episode:
 //
 //       rews  [1, 1, 1, 2, 0, 1, 3]   dones [F, F, T, F, F, F, T]   gamma 0.5
-//       ->    [1.75, 1.5, 1, 2.875, 1.75, 2.5, 3]
+//       ->    [1.75, 1.5, 1, 2.625, 1.25, 2.5, 3]
 //
 //   Both return one value per input, in the same order. An empty input gives an empty result.
 //
