@@ -274,8 +274,8 @@ fn rtg_buffer_exponent(rews: &[f32], dones: &[bool], g: f32) -> Vec<f32> {
     // gamma^k with k the index in the buffer.
     let mut out = Vec::new();
     let mut start = 0;
-    for t in 0..rews.len() {
-        if dones[t] {
+    for (t, &done) in dones.iter().enumerate() {
+        if done {
             for i in start..=t {
                 out.push((i..=t).map(|k| g.powi(k as i32) * rews[k]).sum());
             }

@@ -295,7 +295,7 @@ fn normalise(x: &[f64], ddof: usize) -> Vec<f64> {
 }
 
 /// The advantages and value targets as `v` computes them, in f64.
-fn compute(case: &Case, v: &Variant) -> (Vec<f64>, Vec<f64>) {
+fn compute(case: &Case, v: &Variant) -> Outputs {
     let (g, l) = (case.gamma as f64, case.lam as f64);
     let r: Vec<f64> = case.rews.iter().map(|&x| x as f64).collect();
     let vals: Vec<f64> = case.vals.iter().map(|&x| x as f64).collect();
@@ -349,8 +349,11 @@ fn compute(case: &Case, v: &Variant) -> (Vec<f64>, Vec<f64>) {
     (adv, ret)
 }
 
+/// The advantages and the value targets of one path, in f64.
+pub type Outputs = (Vec<f64>, Vec<f64>);
+
 /// The reference advantages (not normalised) and value targets of one path.
-pub fn reference(case: &Case) -> (Vec<f64>, Vec<f64>) {
+pub fn reference(case: &Case) -> Outputs {
     compute(case, &REFERENCE)
 }
 
@@ -469,10 +472,7 @@ where
     if adv_ok && ret_ok {
         return Ok(());
     }
-    let variants: Vec<(Mistake, (Vec<f64>, Vec<f64>))> = path_mistakes()
-        .into_iter()
-        .map(|(m, v)| (m, compute(case, &v)))
-        .collect();
+    let variants = mistake_outputs(case);
     let mtol = tol.max(1e-4);
     // Both outputs agreeing with one mistake first; then the advantages alone, then the targets.
     let named = variants
@@ -656,8 +656,8 @@ where
     ))
 }
 
-/// What every named mistake of `finish_path` gives on `case` (for the tests).
-pub fn mistake_outputs(case: &Case) -> Vec<(Mistake, (Vec<f64>, Vec<f64>))> {
+/// What every named mistake of `finish_path` gives on `case`.
+pub fn mistake_outputs(case: &Case) -> Vec<(Mistake, Outputs)> {
     path_mistakes()
         .into_iter()
         .map(|(m, v)| (m, compute(case, &v)))
