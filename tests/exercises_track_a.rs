@@ -87,6 +87,9 @@ fn solution_0_1_passes_and_the_stub_fails_with_a_message() {
     }
     let (out, ev) = grade_0_1(stub0_1::discount_cumsum, stub0_1::reward_to_go, 0);
     assert!(!out.passed);
+    for f in failed_checks(&ev) {
+        assert!(f.contains("still the stub"), "{f}");
+    }
     assert!(
         out.message.contains("discount_cumsum still the stub"),
         "{}",
@@ -650,8 +653,12 @@ fn solution_3_2_passes_and_the_stub_fails_with_a_message() {
         let (out, ev) = grade_3_2(soln3_2::finish_path, soln3_2::normalize_advantages, seed);
         assert!(out.passed, "seed {seed}: {out:?} {:?}", failed_checks(&ev));
     }
-    let (out, _) = grade_3_2(stub3_2::finish_path, stub3_2::normalize_advantages, 0);
+    let (out, ev) = grade_3_2(stub3_2::finish_path, stub3_2::normalize_advantages, 0);
     assert!(!out.passed);
+    // Every path says so, the one-step ones too (per-path normalisation also gives 0 there).
+    for f in failed_checks(&ev) {
+        assert!(f.contains("still the stub"), "{f}");
+    }
     assert!(
         out.message.contains("finish_path still the stub"),
         "{}",

@@ -392,13 +392,16 @@ fn check_case(
     if bad.is_empty() {
         return Ok(());
     }
+    // The stub (all zeros) first: on a one-step case some mistakes give zeros too.
+    let all_zero = got.iter().all(|v| *v == 0.0);
     let named = mistakes(case, buffer)
         .into_iter()
+        .filter(|_| !all_zero)
         .find(|(_, v)| agrees(&got, v, tol.max(1e-4)));
     let t0 = bad[0];
     let summary = match named {
         Some((m, _)) => format!("Looks like {}", m.message()),
-        None if got.iter().all(|v| *v == 0.0) => format!(
+        None if all_zero => format!(
             "every value is 0: is {what} still the stub? Replace the placeholder under YOUR CODE HERE."
         ),
         None if got.iter().any(|v| !v.is_finite()) => {

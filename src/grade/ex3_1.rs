@@ -235,14 +235,14 @@ where
     let Some(&t0) = bad.first() else {
         return Ok(());
     };
+    if got.iter().all(|v| *v == 0.0) {
+        return Err(format!("every weight is 0 with {weighting}: is batch_weights still the stub? Replace the placeholder under YOUR CODE HERE."));
+    }
     if let Some((m, _)) = weight_mistakes(rews, dones, weighting)
         .into_iter()
         .find(|(_, v)| agrees(&got, v, tol.max(1e-4)))
     {
         return Err(format!("Looks like {}", m.message()));
-    }
-    if got.iter().all(|v| *v == 0.0) {
-        return Err(format!("every weight is 0 with {weighting}: is batch_weights still the stub? Replace the placeholder under YOUR CODE HERE."));
     }
     Err(format!(
         "with {weighting}, {} of {} weights differ; at t = {t0}: expected {}, got {}",

@@ -472,7 +472,13 @@ where
     if adv_ok && ret_ok {
         return Ok(());
     }
-    let variants = mistake_outputs(case);
+    // The stub (all zeros) first: on a one-step path some mistakes give zeros too.
+    let all_zero = adv.iter().chain(&ret).all(|v| *v == 0.0);
+    let variants = if all_zero {
+        Vec::new()
+    } else {
+        mistake_outputs(case)
+    };
     let mtol = tol.max(1e-4);
     // Both outputs agreeing with one mistake first; then the advantages alone, then the targets.
     let named = variants
@@ -496,7 +502,7 @@ where
     let t0 = first_diff(got, want, tol).unwrap_or(0);
     let summary = match named {
         Some((m, _)) => format!("Looks like {}", m.message()),
-        None if adv.iter().chain(&ret).all(|v| *v == 0.0) => "every advantage and value target is 0: is finish_path still the stub? Replace the placeholder under YOUR CODE HERE.".to_string(),
+        None if all_zero => "every advantage and value target is 0: is finish_path still the stub? Replace the placeholder under YOUR CODE HERE.".to_string(),
         None if adv.iter().chain(&ret).any(|v| !v.is_finite()) => "some values are NaN or infinite.".to_string(),
         None => format!(
             "the {what} differ; at t = {t0}: expected {}, got {}",
