@@ -402,10 +402,10 @@ fn check_case(
     let summary = match named {
         Some((m, _)) => format!("Looks like {}", m.message()),
         None if all_zero => format!(
-            "every value is 0: is {what} still the stub? Replace the placeholder under YOUR CODE HERE."
+            "Every value is 0: is {what} still the stub? Replace the placeholder under YOUR CODE HERE."
         ),
         None if got.iter().any(|v| !v.is_finite()) => {
-            "some values are NaN or infinite: look for a division by zero or an overflowing power.".to_string()
+            "Some values are NaN or infinite: look for a division by zero or an overflowing power.".to_string()
         }
         None => format!(
             "{} of {} values differ; at t = {t0}: expected {}, got {}",

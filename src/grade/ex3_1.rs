@@ -236,7 +236,7 @@ where
         return Ok(());
     };
     if got.iter().all(|v| *v == 0.0) {
-        return Err(format!("every weight is 0 with {weighting}: is batch_weights still the stub? Replace the placeholder under YOUR CODE HERE."));
+        return Err(format!("Every weight is 0 with {weighting}: is batch_weights still the stub? Replace the placeholder under YOUR CODE HERE."));
     }
     if let Some((m, _)) = weight_mistakes(rews, dones, weighting)
         .into_iter()
@@ -245,7 +245,7 @@ where
         return Err(format!("Looks like {}", m.message()));
     }
     Err(format!(
-        "with {weighting}, {} of {} weights differ; at t = {t0}: expected {}, got {}",
+        "With {weighting}, {} of {} weights differ; at t = {t0}: expected {}, got {}",
         bad.len(),
         got.len(),
         format_num(want[t0]),

@@ -502,10 +502,10 @@ where
     let t0 = first_diff(got, want, tol).unwrap_or(0);
     let summary = match named {
         Some((m, _)) => format!("Looks like {}", m.message()),
-        None if all_zero => "every advantage and value target is 0: is finish_path still the stub? Replace the placeholder under YOUR CODE HERE.".to_string(),
-        None if adv.iter().chain(&ret).any(|v| !v.is_finite()) => "some values are NaN or infinite.".to_string(),
+        None if all_zero => "Every advantage and value target is 0: is finish_path still the stub? Replace the placeholder under YOUR CODE HERE.".to_string(),
+        None if adv.iter().chain(&ret).any(|v| !v.is_finite()) => "Some values are NaN or infinite.".to_string(),
         None => format!(
-            "the {what} differ; at t = {t0}: expected {}, got {}",
+            "The {what} differ; at t = {t0}: expected {}, got {}",
             format_num(want[t0]),
             format_num(got[t0])
         ),
@@ -543,7 +543,7 @@ where
     let x: Vec<f64> = adv.iter().map(|&v| v as f64).collect();
     let tol = 1e-4;
     if got.iter().any(|v| !v.is_finite()) {
-        return Err("some values are NaN or infinite: when all advantages are equal their std is 0; add 1e-8 to it before dividing.".into());
+        return Err("Some values are NaN or infinite: when all advantages are equal their std is 0; add 1e-8 to it before dividing.".into());
     }
     if agrees(&got, &normalise(&x, 0), tol) || agrees(&got, &normalise(&x, 1), tol) {
         return Ok(());
@@ -579,12 +579,12 @@ where
         }
     }
     if got.iter().all(|v| *v == 0.0) {
-        return Err("every value is 0: is normalize_advantages still the stub?".into());
+        return Err("Every value is 0: is normalize_advantages still the stub?".into());
     }
     let want = normalise(&x, 0);
     let t0 = first_diff(&got, &want, tol).unwrap_or(0);
     Err(format!(
-        "at index {t0}: expected {}, got {} ((A - mean) / (std + 1e-8) over the whole buffer).",
+        "At index {t0}: expected {}, got {} ((A - mean) / (std + 1e-8) over the whole buffer).",
         format_num(want[t0]),
         format_num(got[t0])
     ))
