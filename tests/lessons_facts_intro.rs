@@ -357,7 +357,7 @@ fn loss_gradient_is_n_over_s_times_minus_g_hat() {
     let act: Vec<f32> = (0..s).map(|i| (i % 2) as f32).collect();
     let weights: Vec<f32> = lens
         .iter()
-        .flat_map(|&l| std::iter::repeat(l as f32).take(l))
+        .flat_map(|&l| std::iter::repeat_n(l as f32, l))
         .collect();
     let dev = Device::Cpu;
     let obs_t = Tensor::from_slice(&obs, (s, 3), &dev).unwrap();
