@@ -230,11 +230,8 @@ fn same_default(page: &str, code: &Value) -> bool {
                 .is_ok_and(|got| (got - want).abs() <= 1e-6 * want.abs().max(1e-12))
         }
         Value::String(s) => page == s,
-        Value::Array(_) => {
-            let compact: String = page.chars().filter(|c| !c.is_whitespace()).collect();
-            compact == code.to_string()
-        }
-        other => page == other.to_string(),
+        // `[64,64]` and the like: the table's text read as JSON.
+        other => serde_json::from_str::<Value>(page).is_ok_and(|v| v == *other),
     }
 }
 
