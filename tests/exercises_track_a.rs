@@ -971,7 +971,7 @@ fn wrong_3_2_normalisations_are_named() {
 #[test]
 fn the_3_2_reference_agrees_with_the_projects_buffer() {
     use spinup::algos::comm::SingleComm;
-    use spinup::algos::vpg::VpgBuffer;
+    use spinup::algos::rollout::GaeBuffer;
     let (gamma, lam) = (0.99f32, 0.95f32);
     let paths = [
         (
@@ -993,7 +993,7 @@ fn the_3_2_reference_agrees_with_the_projects_buffer() {
             2.5,
         ),
     ];
-    let mut buf = VpgBuffer::new(1, 1, 13, gamma, lam);
+    let mut buf = GaeBuffer::new(1, 1, 13, gamma, lam);
     let (mut adv, mut ret) = (Vec::new(), Vec::new());
     for (rews, vals, end, v_last) in &paths {
         for t in 0..rews.len() {

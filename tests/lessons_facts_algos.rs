@@ -11,8 +11,9 @@ use candle_core::{Device, Tensor};
 use serde_json::Value;
 
 use spinup::algos::comm::SingleComm;
-use spinup::algos::ppo::{compute_loss_pi, PpoBatch, PpoConfig};
-use spinup::algos::vpg::{VpgBuffer, VpgConfig};
+use spinup::algos::ppo::{compute_loss_pi, PpoConfig};
+use spinup::algos::rollout::{GaeBatch, GaeBuffer};
+use spinup::algos::vpg::VpgConfig;
 use spinup::algos::{ddpg::DdpgConfig, discount_cumsum, sac::SacConfig, td3::Td3Config};
 use spinup::algos::{sac, trpo};
 use spinup::nn::{self, Activation, Actor, MlpCategoricalActor, MlpGaussianActor};
@@ -163,7 +164,7 @@ fn the_buffer_computes_the_pages_gae_and_targets() {
         (&[1.0, 0.0, 2.0], &[1.5, 1.0, 1.2], 0.0),
         (&[0.5, -1.0, 0.25, 3.0], &[0.2, 0.7, -0.4, 1.1], 0.9),
     ];
-    let mut buf = VpgBuffer::new(1, 1, 7, g, lam);
+    let mut buf = GaeBuffer::new(1, 1, 7, g, lam);
     let (mut want_adv, mut want_ret, mut want_short) = (Vec::new(), Vec::new(), Vec::new());
     for (rew, val, last) in paths {
         for (r, v) in rew.iter().zip(val) {
@@ -276,7 +277,7 @@ fn hyperparameter_tables_list_the_code_defaults() {
 // ---------------------------------------------------------------------------------------------
 
 /// A one-state, two-action batch whose ratios are `ratios` and advantages `advs`.
-fn ppo_batch(pi: &dyn Actor, ratios: &[f32], advs: &[f32]) -> PpoBatch {
+fn ppo_batch(pi: &dyn Actor, ratios: &[f32], advs: &[f32]) -> GaeBatch {
     let dev = &Device::Cpu;
     let n = ratios.len();
     let obs = Tensor::from_vec(vec![0.3f32; n], (n, 1), dev).unwrap();
@@ -289,7 +290,7 @@ fn ppo_batch(pi: &dyn Actor, ratios: &[f32], advs: &[f32]) -> PpoBatch {
         .zip(ratios)
         .map(|(l, r)| l - r.ln())
         .collect();
-    PpoBatch {
+    GaeBatch {
         obs,
         act,
         ret: Tensor::zeros(n, candle_core::DType::F32, dev).unwrap(),
