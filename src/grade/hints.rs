@@ -52,6 +52,16 @@ pub fn hints(id: &str) -> &'static [&'static str] {
             "The critic's MLP ends in one output unit, so its output has shape [batch, 1]. Squeeze that last axis (`.squeeze(D::Minus1)`) so that q \
              returns shape [batch]. For the bonus question: in which setting is [B, 1] - [B] the same as the correct [B]-shaped difference?",
         ],
+        "3.3" => &[
+            "Three steps: the ratio r = exp(logp - logp_old), the clipped objective min(r A, clip(r, 1 - eps, 1 + eps) A) per sample, then minus its mean. \
+             The two diagnostics are plain means over the same samples.",
+            "The check hands you a logp_old that is still attached to logp's graph. If you do not cut it, the gradient of logp - logp_old is 1 - 1 = 0 and PPO \
+             cannot learn: start with `let logp_old = logp_old.detach();`.",
+            "With candle: `let ratio = (logp - &logp_old)?.exp()?;`, `let clip_adv = ratio.clamp(1.0 - clip_ratio, 1.0 + clip_ratio)?.mul(adv)?;`, then \
+             `ratio.mul(adv)?.minimum(&clip_adv)?.mean_all()?.neg()?`. It is the min, not the max: the objective must be a pessimistic bound.",
+            "approx_kl = mean(logp_old - logp) (not logp - logp_old): `(&logp_old - logp)?.mean_all()?.to_scalar::<f32>()? as f64`. clip_frac counts both sides: \
+             `ratio.gt(1.0 + clip_ratio)?` and `ratio.lt(1.0 - clip_ratio)?`, each `.to_dtype(DType::F32)?`, added, then `mean_all()`.",
+        ],
         _ => &[],
     }
 }
@@ -60,7 +70,7 @@ pub fn hints(id: &str) -> &'static [&'static str] {
 mod tests {
     #[test]
     fn every_exercise_has_three_or_four_hints() {
-        for id in ["1.1", "1.2", "1.3", "2.1", "2.2"] {
+        for id in crate::grade::EXERCISES.iter().map(|e| e.id) {
             let n = super::hints(id).len();
             assert!((3..=4).contains(&n), "{id}: {n} hints");
         }

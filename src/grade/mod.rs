@@ -31,6 +31,7 @@ pub mod ex1_2;
 pub mod ex1_3;
 pub mod ex2_1;
 pub mod ex2_2;
+pub mod ex3_3;
 pub mod hints;
 pub mod quiz;
 pub mod report;
@@ -113,6 +114,14 @@ pub const EXERCISES: &[Exercise] = &[
         lesson: "algo_ddpg.md",
         stub: Some(include_str!("stubs/exercise2_2.rs")),
         solution: include_str!("../../solutions/src/bin/exercise2_2_soln.rs"),
+    },
+    Exercise {
+        id: "3.3",
+        title: ex3_3::TITLE,
+        bin: Some("exercise3_3"),
+        lesson: "algo_ppo.md (Key equations, Pseudocode)",
+        stub: Some(include_str!("stubs/exercise3_3.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_3_soln.rs"),
     },
 ];
 
