@@ -62,6 +62,27 @@ pub fn hints(id: &str) -> &'static [&'static str] {
             "approx_kl = mean(logp_old - logp) (not logp - logp_old): `(&logp_old - logp)?.mean_all()?.to_scalar::<f32>()? as f64`. clip_frac counts both sides: \
              `ratio.gt(1.0 + clip_ratio)?` and `ratio.lt(1.0 - clip_ratio)?`, each `.to_dtype(DType::F32)?`, added, then `mean_all()`.",
         ],
+        "3.4" => &[
+            "Write conjugate_gradient first and get stage 1 to pass: it is the textbook loop, with x = 0, r = p = b, and per step alpha = r.r / p.Ap, \
+             x += alpha p, r -= alpha Ap, beta = r_new.r_new / r_old.r_old, p = r + beta p. A wrong sign in the residual update is the classic slip.",
+            "In trpo_step, CG needs the product with the damped matrix: build a closure `|v: &[f64]| -> Vec<f64>` that returns \
+             problem.fisher_vector_product(v)[i] + s.damping * v[i], and hand `&closure` to your conjugate_gradient with g = problem.grad().",
+            "The step size comes from the KL's quadratic model: 1/2 (alpha x)^T H (alpha x) = delta, so alpha = sqrt(2 delta / x^T H x), where H x is \
+             the same damped product applied to x. It depends on x, not only on delta.",
+            "The line search: remember theta_old = problem.theta() and surr_old = problem.surrogate() before moving. For each j, set \
+             theta_old + coeff^j * alpha * x (always from theta_old, never from the previous try), then accept only if problem.kl() <= delta AND \
+             problem.surrogate() >= surr_old. After the loop, set theta_old back and return None.",
+        ],
+        "3.5" => &[
+            "Do squashed_sample first: u = mu + exp(log_std) * eps, a = act_limit * tanh(u), and logp = log N(u; mu, sigma) minus the sum over \
+             dimensions of log(1 - tanh(u)^2). gaussian_log_prob(&u, mu, log_std) gives the first part, one number per row.",
+            "For large |u|, tanh(u) is exactly 1 in float32 and log(1 - tanh(u)^2) is log 0. Use log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2 u)): \
+             `(u.affine(-1.0, LN_2)? - softplus(&(&u * -2.0)?)?)? * 2.0`, summed with `.sum(D::Minus1)?` and subtracted.",
+            "compute_loss_q: `let dist = nets.pi.distribution(o2)?;` then your squashed_sample(&dist.mu, &dist.log_std, noise, dist.act_limit) gives a2 and \
+             logp2 at s' (not at s). y = r + gamma (1 - d) (min(q1_targ, q2_targ)(o2, a2) - alpha logp2), `.detach()`ed; the loss is the two MSEs added.",
+            "compute_loss_pi: sample at o with the given noise, q = min(q1, q2)(o, a) (use forward_frozen), loss = mean(alpha logp - q). \
+             The entropy term enters with a minus in the target and a plus in the policy loss: both reward a high entropy.",
+        ],
         _ => &[],
     }
 }

@@ -32,6 +32,8 @@ pub mod ex1_3;
 pub mod ex2_1;
 pub mod ex2_2;
 pub mod ex3_3;
+pub mod ex3_4;
+pub mod ex3_5;
 pub mod hints;
 pub mod quiz;
 pub mod report;
@@ -122,6 +124,22 @@ pub const EXERCISES: &[Exercise] = &[
         lesson: "algo_ppo.md (Key equations, Pseudocode)",
         stub: Some(include_str!("stubs/exercise3_3.rs")),
         solution: include_str!("../../solutions/src/bin/exercise3_3_soln.rs"),
+    },
+    Exercise {
+        id: "3.4",
+        title: ex3_4::TITLE,
+        bin: Some("exercise3_4"),
+        lesson: "algo_trpo.md (Key equations, Pseudocode)",
+        stub: Some(include_str!("stubs/exercise3_4.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_4_soln.rs"),
+    },
+    Exercise {
+        id: "3.5",
+        title: ex3_5::TITLE,
+        bin: Some("exercise3_5"),
+        lesson: "algo_sac.md (Key equations, Pseudocode)",
+        stub: Some(include_str!("stubs/exercise3_5.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_5_soln.rs"),
     },
 ];
 
