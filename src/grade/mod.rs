@@ -34,6 +34,9 @@ pub mod ex2_1;
 pub mod ex2_2;
 pub mod ex3_1;
 pub mod ex3_2;
+pub mod ex3_3;
+pub mod ex3_4;
+pub mod ex3_5;
 pub mod hints;
 pub mod quiz;
 pub mod report;
@@ -140,6 +143,28 @@ pub const EXERCISES: &[Exercise] = &[
         lesson: "algo_vpg.md (Key equations), rl_intro3_policy_optimization.md (Generalized advantage estimation in brief)",
         stub: Some(include_str!("stubs/exercise3_2.rs")),
         solution: include_str!("../../solutions/src/bin/exercise3_2_soln.rs"),
+        id: "3.3",
+        title: ex3_3::TITLE,
+        bin: Some("exercise3_3"),
+        lesson: "algo_ppo.md (Key equations, Pseudocode)",
+        stub: Some(include_str!("stubs/exercise3_3.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_3_soln.rs"),
+    },
+    Exercise {
+        id: "3.4",
+        title: ex3_4::TITLE,
+        bin: Some("exercise3_4"),
+        lesson: "algo_trpo.md (Key equations, Pseudocode)",
+        stub: Some(include_str!("stubs/exercise3_4.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_4_soln.rs"),
+    },
+    Exercise {
+        id: "3.5",
+        title: ex3_5::TITLE,
+        bin: Some("exercise3_5"),
+        lesson: "algo_sac.md (Key equations, Pseudocode)",
+        stub: Some(include_str!("stubs/exercise3_5.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_5_soln.rs"),
     },
 ];
 
