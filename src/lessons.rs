@@ -44,8 +44,11 @@ pub const MUJOCO_ENVS: &[&str] = &[
     "InvertedPendulum-v5",
 ];
 
-/// The exercise ids that `exercise:ID` links and `tryit` blocks may name.
-pub const EXERCISE_IDS: &[&str] = &["1.1", "1.2", "1.3", "2.1", "2.2"];
+/// The exercise ids that `exercise:ID` links and `tryit` blocks may name: every exercise of
+/// the track ([`crate::grade::EXERCISES`]).
+pub fn exercise_ids() -> Vec<&'static str> {
+    crate::grade::EXERCISES.iter().map(|e| e.id).collect()
+}
 
 /// How many entries the key-papers list has.
 pub const PAPER_COUNT: usize = 88;
@@ -849,12 +852,12 @@ pub fn parse_tryit(src: &str) -> Result<TryIt, BlockError> {
         }
         (None, None) => return block_err(0, "a tryit block needs [[run]] entries or `exercise`"),
         (None, Some(ex)) => {
-            if !EXERCISE_IDS.contains(&ex.as_str()) {
+            if !exercise_ids().contains(&ex.as_str()) {
                 return block_err(
                     0,
                     format!(
                         "unknown exercise `{ex}` (one of: {})",
-                        EXERCISE_IDS.join(", ")
+                        exercise_ids().join(", ")
                     ),
                 );
             }
@@ -1177,8 +1180,8 @@ fn check_lesson(
                     }
                 }
             }
-            LinkTarget::Exercise(id) => (!EXERCISE_IDS.contains(&id.as_str())).then(|| {
-                format!("unknown exercise `{id}` (one of: {})", EXERCISE_IDS.join(", "))
+            LinkTarget::Exercise(id) => (!exercise_ids().contains(&id.as_str())).then(|| {
+                format!("unknown exercise `{id}` (one of: {})", exercise_ids().join(", "))
             }),
             LinkTarget::Paper(n) => (course.paper(n).is_none())
                 .then(|| format!("paper:{n} is not in papers.toml")),

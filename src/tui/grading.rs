@@ -184,10 +184,11 @@ mod tests {
     #[test]
     fn every_exercise_has_a_task() {
         let all = exercises();
-        assert_eq!(
-            all.iter().map(|e| e.id).collect::<Vec<_>>(),
-            crate::lessons::EXERCISE_IDS
-        );
+        let mut ids: Vec<&str> = all.iter().map(|e| e.id).collect();
+        let mut known = crate::lessons::exercise_ids();
+        ids.sort_unstable();
+        known.sort_unstable();
+        assert_eq!(ids, known);
         assert!(all.iter().all(|e| !e.task.is_empty()));
         assert!(exercise("2.1").is_some_and(|e| e.grade.file().is_none()));
     }
