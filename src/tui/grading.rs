@@ -71,6 +71,24 @@ const TASKS: &[(&str, &str)] = &[
          targets, bootstrapping with V(s_T) when a path is cut and not after a terminal state, \
          and the buffer-wide normalisation of the advantages.",
     ),
+    (
+        "3.3",
+        "Write PPO-clip's policy loss from the new and old log-probabilities and the \
+         advantages, with the approximate KL and the clip fraction PPO logs. The check compares \
+         values and gradients with a reference on batches of several sizes and clip ratios.",
+    ),
+    (
+        "3.4",
+        "Write TRPO's step: conjugate gradient on the Fisher-vector product, the step size from \
+         the KL limit, and the backtracking line search that accepts a step only if the KL \
+         stays within delta and the surrogate improves. The check runs it on exact problems.",
+    ),
+    (
+        "3.5",
+        "Write SAC's losses: a tanh-squashed Gaussian sample with its log-probability in the \
+         stable form, the entropy-regularised Q target and loss, and the policy loss with \
+         alpha. The check compares values and gradients with a reference.",
+    ),
 ];
 
 /// Every exercise, in order.
