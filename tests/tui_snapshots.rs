@@ -140,8 +140,12 @@ fn no_training(app: &mut App) {
         .set_gym(GymStatus::Unavailable("not in tests".into()));
 }
 
+/// Press a key. The work keys hand to worker threads (PNGs, past runs, checkpoints) is waited
+/// for before and after, as a learner waits for the screen.
 fn key(app: &mut App, code: KeyCode) {
+    app.settle();
     app.handle_event(Event::Key(KeyEvent::new(code, KeyModifiers::NONE)));
+    app.settle();
 }
 
 fn typed(app: &mut App, text: &str) {
@@ -152,6 +156,7 @@ fn typed(app: &mut App, text: &str) {
 
 /// Draw the app at a size and return the screen as lines of text.
 fn screen(app: &mut App, width: u16, height: u16) -> Vec<String> {
+    app.settle();
     let mut terminal = Terminal::new(TestBackend::new(width, height)).expect("a test terminal");
     terminal.draw(|f| app.draw(f)).expect("drawing works");
     let buffer = terminal.backend().buffer().clone();

@@ -388,6 +388,15 @@ pub fn available() -> Result<(), String> {
     }
 }
 
+/// Whether Gymnasium can be used now, asked afresh rather than answered from the status
+/// [`python_status`] keeps: `Ok(whether MuJoCo works too)`, or why not. The TUI asks again when
+/// a screen that needs it opens, since the learner may have installed it meanwhile.
+pub fn recheck() -> Result<bool, String> {
+    let status = probe_python()?;
+    status.gymnasium.map_err(|why| no_gymnasium_message(&why))?;
+    Ok(status.mujoco.is_ok())
+}
+
 /// Like [`available`], for MuJoCo environments (HalfCheetah-v5, ...).
 pub fn mujoco_available() -> Result<(), String> {
     available()?;

@@ -118,6 +118,8 @@ def _version(module_name):
 def probe(with_mujoco):
     """Facts for `spinup-tutor doctor` and for the bridge's error messages."""
     with _IMPORT_LOCK:
+        # Packages installed since the last look are found only with fresh finder caches.
+        importlib.invalidate_caches()
         gym_version, gym_error = _version("gymnasium")
         mj_version, mj_error = _version("mujoco") if with_mujoco else (None, None)
     return (

@@ -176,7 +176,7 @@ pub fn workspace_root() -> Result<PathBuf, String> {
 
 /// The data directory for progress, cached runs and plots.
 pub fn data_dir() -> PathBuf {
-    crate::tui::state::data_dir().unwrap_or_else(|| std::env::temp_dir().join("spinup-tutor"))
+    crate::paths::tutor_home_or_temp()
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -95,9 +95,7 @@ pub fn call<T>(f: impl FnOnce() -> candle_core::Result<T>) -> Result<T, String> 
 }
 
 /// The first line of an error message (candle may append a backtrace).
-pub fn first_line(s: &str) -> String {
-    s.lines().next().unwrap_or("").trim().to_string()
-}
+pub use crate::text::first_line;
 
 fn install_panic_hook() {
     std::panic::set_hook(Box::new(|info| {

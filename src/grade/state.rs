@@ -1,5 +1,5 @@
 //! The learner's exercise progress: `exercises.json` in the data directory (the same directory
-//! as the TUI's `progress.json`, see [`crate::tui::state::data_dir`]).
+//! as the TUI's `progress.json`, see [`crate::paths::tutor_home`]).
 //!
 //! ```json
 //! {"version": 1, "exercises": {"1.1": {"checks": 3, "passed": true, "passed_at": "2025-01-01 10:00", "last_checked": "...", "last_message": "...", "hints_shown": 1}}}
@@ -75,7 +75,7 @@ pub struct StateFile {
 impl StateFile {
     /// `exercises.json` in the data directory, if there is one.
     pub fn default_location() -> Option<StateFile> {
-        crate::tui::state::data_dir().map(|d| StateFile {
+        crate::paths::tutor_home().map(|d| StateFile {
             path: d.join(FILE_NAME),
         })
     }

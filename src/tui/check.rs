@@ -18,24 +18,9 @@ use ratatui::text::Line;
 
 use super::ansi;
 use super::grading::{self, Event};
-use super::jobs::{Msg, Row};
-
-/// A line of the child's output, or the end of one of its streams.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CheckMsg {
-    pub id: String,
-    /// Which check of this exercise the line belongs to (older checks' lines are ignored).
-    pub generation: u64,
-    pub what: CheckLine,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub enum CheckLine {
-    Stdout(String),
-    Stderr(String),
-    /// A stream closed.
-    Eof,
-}
+pub use super::msg::{CheckLine, CheckMsg};
+use super::msg::{Msg, WORKER_PREFIX};
+use super::series::{self, Row};
 
 /// One named test of the check.
 #[derive(Debug, Clone, PartialEq)]
@@ -361,9 +346,8 @@ impl Check {
                     .iter()
                     .enumerate()
                     .filter_map(|(i, r)| {
-                        let x =
-                            super::jobs::value(r, super::jobs::X_AXIS).unwrap_or((i + 1) as f64);
-                        Some((x, super::jobs::performance(r)?))
+                        let x = series::value(r, series::X_AXIS).unwrap_or((i + 1) as f64);
+                        Some((x, series::performance(r)?))
                     })
                     .filter(|(x, y)| x.is_finite() && y.is_finite())
                     .collect();
@@ -421,7 +405,7 @@ fn forward<R: Read + Send + 'static>(
 ) {
     let id = id.to_string();
     let _ = std::thread::Builder::new()
-        .name(format!("{}-check-{id}", super::jobs::WORKER_PREFIX))
+        .name(format!("{WORKER_PREFIX}-check-{id}"))
         .spawn(move || {
             let mut reader = BufReader::new(stream);
             let mut buf = Vec::new();
@@ -459,69 +443,6 @@ fn forward<R: Read + Send + 'static>(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A stand-in for `spinup-tutor`: `check ID --json` asks one question on stdout, reads the
-    /// answer from stdin and reports it, as the real grader does.
-    #[cfg(unix)]
-    #[test]
-    fn questions_are_answered_on_the_checkers_stdin() {
-        use std::os::unix::fs::PermissionsExt;
-        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-        let exe = dir.path().join("fake-tutor");
-        let script = r#"#!/bin/sh
-echo '{"type":"question","id":0,"question":"Which?","choices":["x","y","z"]}'
-read answer
-echo "got $answer for $2"
-echo '{"type":"answer","id":0,"choice":1,"correct":true,"message":"right"}'
-echo '{"type":"verdict","passed":true,"message":"PASSED"}'
-"#;
-        std::fs::write(&exe, script).unwrap_or_else(|e| panic!("{e}"));
-        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755))
-            .unwrap_or_else(|e| panic!("{e}"));
-        let mut lab = super::super::jobs::Lab::default();
-        lab.checks.insert(
-            "2.1".into(),
-            Check::start(&exe, "2.1", None, 0, false, lab.sender()),
-        );
-        let deadline = Instant::now() + std::time::Duration::from_secs(20);
-        let mut answered = false;
-        loop {
-            lab.poll();
-            let c = lab
-                .checks
-                .get_mut("2.1")
-                .unwrap_or_else(|| panic!("no check"));
-            if !answered && c.open_question().is_some() {
-                c.answer(1).unwrap_or_else(|e| panic!("{e}"));
-                answered = true;
-            }
-            if c.verdict.is_some() && !c.is_running() {
-                break;
-            }
-            assert!(Instant::now() < deadline, "the fake check did not finish");
-            std::thread::sleep(std::time::Duration::from_millis(20));
-        }
-        let c = &lab.checks["2.1"];
-        assert!(c.passed());
-        assert_eq!(c.questions[0].answer, Some((Some(1), true, "right".into())));
-        // Lines that are not JSON are shown as text: here, what the checker read.
-        let said = |i: &Item| match i {
-            Item::Text(l) => l
-                .spans
-                .iter()
-                .map(|s| s.content.as_ref())
-                .collect::<String>(),
-            _ => String::new(),
-        };
-        assert!(
-            c.items
-                .iter()
-                .any(|i| said(i) == r#"got {"answer": 1} for 2.1"#),
-            "{:?}",
-            c.items
-        );
-        assert_eq!(c.state, CheckState::Exited(Some(0)));
-    }
 
     #[test]
     fn events_become_items_runs_questions_and_a_verdict() {

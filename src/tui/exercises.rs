@@ -19,6 +19,7 @@ use ratatui::widgets::{Block, Borders, Paragraph, Wrap};
 use ratatui::Frame;
 
 use super::check::{Check, CheckState, Item};
+use super::effects::{Effect, TutorCommand};
 use super::grading::{self, Exercise};
 use super::theme::Theme;
 use super::widgets::{self, pad, truncate};
@@ -197,6 +198,65 @@ fn status(x: &Exercises, ex: &Exercise, ctx: &Ctx<'_>) -> (&'static str, String)
     )
 }
 
+/// Run a grader command on a worker thread; [`Exercises::tutor_done`] takes its output.
+fn tutor(exe: PathBuf, id: &str, command: TutorCommand) -> Action {
+    Action::Run(Effect::Tutor {
+        exe,
+        id: id.to_string(),
+        command,
+    })
+}
+
+impl Exercises {
+    /// The output of a grader command run for exercise `id`: shown in the output pane (hint,
+    /// solution) or the footer (reset, failures).
+    pub fn tutor_done(
+        &mut self,
+        id: &str,
+        command: TutorCommand,
+        result: Result<String, String>,
+    ) -> Action {
+        // The grader wrote its progress file.
+        self.stale = true;
+        match (command, result) {
+            (TutorCommand::Hint, Ok(h)) => {
+                self.hints.insert(id.to_string(), h);
+                self.shown.remove(id);
+                self.scroll = None;
+                self.pane = Pane::Output;
+                Action::Status("The hints so far are at the end of the pane".to_string())
+            }
+            (TutorCommand::Solution, Ok(text)) => {
+                self.shown
+                    .insert(id.to_string(), (format!("Solution of {id}"), text));
+                self.scroll = Some(0);
+                self.pane = Pane::Output;
+                Action::None
+            }
+            (TutorCommand::Reset, Ok(_)) => {
+                self.shown.remove(id);
+                tutor_status(id, command, &Ok(String::new()))
+            }
+            (_, Err(e)) => tutor_status(id, command, &Err(e)),
+        }
+    }
+}
+
+/// What a grader command came to, in one line (also when the screen was left meanwhile).
+pub fn tutor_status(id: &str, command: TutorCommand, result: &Result<String, String>) -> Action {
+    let text = match (command, result) {
+        (TutorCommand::Hint, Ok(_)) => format!("A new hint for {id} is in the Exercises screen"),
+        (TutorCommand::Solution, Ok(_)) => {
+            format!("The solution of {id} is in the Exercises screen")
+        }
+        (TutorCommand::Reset, Ok(msg)) => last_line(msg),
+        (TutorCommand::Hint, Err(e)) => format!("No hint: {}", first_line(e)),
+        (TutorCommand::Reset, Err(e)) => format!("Could not reset: {}", first_line(e)),
+        (TutorCommand::Solution, Err(e)) => first_line(e).to_string(),
+    };
+    Action::Status(text)
+}
+
 /// The program to run `check`, `hint`, `reset` and `solution` with.
 fn tutor_exe(ctx: &Ctx<'_>) -> Result<PathBuf, String> {
     ctx.lab
@@ -232,14 +292,7 @@ pub fn handle_key(x: &mut Exercises, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action
             Ok(e) => e,
             Err(e) => return Action::Status(e),
         };
-        x.stale = true;
-        return match grading::reset(&exe, ex.id) {
-            Ok(msg) => {
-                x.shown.remove(ex.id);
-                Action::Status(last_line(&msg))
-            }
-            Err(e) => Action::Status(format!("Could not reset: {}", first_line(&e))),
-        };
+        return tutor(exe, ex.id, TutorCommand::Reset);
     }
     if x.search.is_some() {
         return search_key(x, &ex, key, ctx);
@@ -304,17 +357,7 @@ pub fn handle_key(x: &mut Exercises, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action
                 Ok(e) => e,
                 Err(e) => return Action::Status(e),
             };
-            x.stale = true;
-            return match grading::hint(&exe, ex.id) {
-                Ok(h) => {
-                    x.hints.insert(ex.id.to_string(), h);
-                    x.shown.remove(ex.id);
-                    x.scroll = None;
-                    x.pane = Pane::Output;
-                    Action::Status("The hints so far are at the end of the pane".to_string())
-                }
-                Err(e) => Action::Status(format!("No hint: {}", first_line(&e))),
-            };
+            return tutor(exe, ex.id, TutorCommand::Hint);
         }
         KeyCode::Char('r') => {
             if ex.grade.file().is_none() {
@@ -333,16 +376,7 @@ pub fn handle_key(x: &mut Exercises, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action
                 Ok(e) => e,
                 Err(e) => return Action::Status(e),
             };
-            return match grading::solution(&exe, ex.id) {
-                Ok(text) => {
-                    x.shown
-                        .insert(ex.id.to_string(), (format!("Solution of {}", ex.id), text));
-                    x.scroll = Some(0);
-                    x.pane = Pane::Output;
-                    Action::None
-                }
-                Err(e) => Action::Status(first_line(&e)),
-            };
+            return tutor(exe, ex.id, TutorCommand::Solution);
         }
         KeyCode::Char(c @ '1'..='9') => {
             let Some(check) = ctx.lab.checks.get_mut(ex.id) else {
@@ -450,9 +484,7 @@ pub fn handle_mouse(x: &mut Exercises, m: MouseEvent, _ctx: &mut Ctx<'_>) -> Act
     Action::None
 }
 
-fn first_line(s: &str) -> String {
-    s.lines().next().unwrap_or(s).to_string()
-}
+use crate::text::first_line;
 
 fn last_line(s: &str) -> String {
     s.lines()

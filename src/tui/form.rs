@@ -466,7 +466,7 @@ fn flag_words(f: &Field) -> Result<Vec<String>, String> {
 
 /// `--data_dir DIR`, unless it is the default `data`.
 fn data_dir_words(data_dir: &Path) -> Vec<String> {
-    if data_dir == Path::new("data") {
+    if crate::paths::is_default_data_dir(data_dir) {
         Vec::new()
     } else {
         vec!["--data_dir".to_string(), data_dir.display().to_string()]
@@ -480,20 +480,7 @@ fn plan_words(words: &[String]) -> Result<(Vec<PlannedRun>, usize), String> {
     Ok((runs, cmd.parallel))
 }
 
-/// Words joined for a shell, quoting those with spaces or brackets.
-pub fn quote_words(words: &[String]) -> String {
-    words
-        .iter()
-        .map(|w| {
-            if w.is_empty() || w.contains([' ', '[', ']', '"', '\'', '*', '?']) {
-                format!("\"{}\"", w.replace('"', "\\\""))
-            } else {
-                w.clone()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join(" ")
-}
+pub use crate::text::quote_words;
 
 #[cfg(test)]
 mod tests {

@@ -19,6 +19,8 @@ pub struct PastRun {
     pub dir: PathBuf,
     pub exp_name: String,
     pub progress: Progress,
+    /// The epochs the run was asked for (`epochs` in its `config.json`), if it says.
+    pub epochs: Option<usize>,
 }
 
 impl PastRun {
@@ -31,6 +33,13 @@ impl PastRun {
             .find(|v| v.is_finite())
     }
 
+    /// `(done, asked for)` when the run ended before its last epoch: stopped, killed or
+    /// crashed (a run still training here looks the same on disk; the list says which).
+    pub fn interrupted(&self) -> Option<(usize, usize)> {
+        let done = self.progress.rows.len();
+        self.epochs.filter(|&n| done < n).map(|n| (done, n))
+    }
+
     /// The run directory relative to the data directory, for display.
     pub fn short_name(&self, data_dir: &Path) -> String {
         self.dir
@@ -39,6 +48,63 @@ impl PastRun {
             .display()
             .to_string()
     }
+}
+
+/// What a look through the data directory found: the runs, grouped by experiment name, and
+/// why some could not be read.
+#[derive(Debug, Clone, Default)]
+pub struct Scan {
+    pub data_dir: PathBuf,
+    pub runs: Vec<PastRun>,
+    pub problems: Vec<String>,
+}
+
+/// Read every run under `data_dir` (this reads files: the app does it on a worker thread).
+pub fn scan_dir(data_dir: &Path) -> Scan {
+    let mut scan = Scan {
+        data_dir: data_dir.to_path_buf(),
+        ..Scan::default()
+    };
+    if !data_dir.is_dir() {
+        return scan;
+    }
+    let dirs = match find_run_dirs(data_dir) {
+        Ok(d) => d,
+        Err(e) => {
+            scan.problems.push(format!("{e:#}"));
+            Vec::new()
+        }
+    };
+    for dir in dirs {
+        match read_progress(dir.join("progress.txt")) {
+            Ok(progress) => {
+                let exp_name = read_exp_name(&dir).unwrap_or_else(|| {
+                    dir.parent()
+                        .and_then(|p| p.file_name())
+                        .map_or_else(|| "exp".to_string(), |n| n.to_string_lossy().into())
+                });
+                let epochs = config_epochs(&dir);
+                scan.runs.push(PastRun {
+                    dir,
+                    exp_name,
+                    progress,
+                    epochs,
+                });
+            }
+            Err(e) => scan.problems.push(format!("{e:#}")),
+        }
+    }
+    // Group by experiment name, keeping directory order inside a group.
+    scan.runs
+        .sort_by(|a, b| (&a.exp_name, &a.dir).cmp(&(&b.exp_name, &b.dir)));
+    scan
+}
+
+/// `epochs` of a run's `config.json`.
+fn config_epochs(dir: &Path) -> Option<usize> {
+    let text = std::fs::read_to_string(dir.join("config.json")).ok()?;
+    let config: serde_json::Value = serde_json::from_str(&text).ok()?;
+    config.get("epochs")?.as_u64().map(|n| n as usize)
 }
 
 /// A row of the past-runs list.
@@ -66,47 +132,21 @@ pub struct History {
 }
 
 impl History {
-    /// Look for runs under `data_dir` again, keeping the selection of runs still there.
+    /// Look for runs under `data_dir` again (reading them here), keeping the selection.
     pub fn scan(&mut self, data_dir: &Path) {
+        self.apply(scan_dir(data_dir));
+    }
+
+    /// Take in a [`scan_dir`] result, keeping the selection of runs still there.
+    pub fn apply(&mut self, scan: Scan) {
         let kept: BTreeSet<PathBuf> = self
             .selected
             .iter()
             .filter_map(|&i| self.runs.get(i).map(|r| r.dir.clone()))
             .collect();
-        self.runs.clear();
-        self.problems.clear();
+        self.runs = scan.runs;
+        self.problems = scan.problems;
         self.scanned = true;
-        if !data_dir.is_dir() {
-            self.selected.clear();
-            return;
-        }
-        let dirs = match find_run_dirs(data_dir) {
-            Ok(d) => d,
-            Err(e) => {
-                self.problems.push(format!("{e:#}"));
-                Vec::new()
-            }
-        };
-        for dir in dirs {
-            match read_progress(dir.join("progress.txt")) {
-                Ok(progress) => {
-                    let exp_name = read_exp_name(&dir).unwrap_or_else(|| {
-                        dir.parent()
-                            .and_then(|p| p.file_name())
-                            .map_or_else(|| "exp".to_string(), |n| n.to_string_lossy().into())
-                    });
-                    self.runs.push(PastRun {
-                        dir,
-                        exp_name,
-                        progress,
-                    });
-                }
-                Err(e) => self.problems.push(format!("{e:#}")),
-            }
-        }
-        // Group by experiment name, keeping directory order inside a group.
-        self.runs
-            .sort_by(|a, b| (&a.exp_name, &a.dir).cmp(&(&b.exp_name, &b.dir)));
         self.selected = self
             .runs
             .iter()
@@ -233,7 +273,7 @@ impl History {
             .collect();
         build_figure(
             &runs,
-            super::jobs::X_AXIS,
+            super::series::X_AXIS,
             crate::plot::PERFORMANCE,
             1,
             false,

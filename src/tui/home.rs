@@ -250,15 +250,7 @@ pub fn handle_mouse(home: &mut Home, m: MouseEvent, ctx: &mut Ctx<'_>) -> Action
 // Drawing
 // ---------------------------------------------------------------------------------------------
 
-/// `s` cut to `width` characters, with `…` when cut.
-fn truncate(s: &str, width: usize) -> String {
-    if s.chars().count() <= width {
-        return s.to_string();
-    }
-    let mut out: String = s.chars().take(width.saturating_sub(1)).collect();
-    out.push('…');
-    out
-}
+use crate::text::truncate;
 
 pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let theme = ctx.theme;

@@ -14,40 +14,20 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serde_json::Value as Json;
 
-use super::check::{Check, CheckMsg};
+use super::check::Check;
+use super::effects::{self, Effect, Outcome};
+pub use super::effects::{gym_ids, GymStatus};
+pub use super::msg::{panic_text, Msg, WORKER_PREFIX};
+pub use super::series::{performance, value, Row, X_AXIS};
 use crate::algos::RunOptions;
 use crate::logx::RowHook;
 use crate::plot::{Curve, Figure};
 use crate::run::PlannedRun;
-
-/// Threads that train are named with this prefix (the panic hook leaves the terminal alone
-/// for them: their panics become the run's error message).
-pub const WORKER_PREFIX: &str = "spinup-run";
-
-/// The x axis of every learning curve.
-pub const X_AXIS: &str = "TotalEnvInteracts";
-
-/// One epoch's row: (column, value) in the order of `progress.txt`.
-pub type Row = Vec<(String, f64)>;
-
-/// Messages from the background threads to the app.
-pub enum Msg {
-    /// A run finished an epoch.
-    Row { exp: usize, run: usize, row: Row },
-    /// A run returned (`Err`: its error message).
-    Done {
-        exp: usize,
-        run: usize,
-        result: Result<(), String>,
-    },
-    /// Output of an exercise check.
-    Check(CheckMsg),
-}
 
 /// Where a run is.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,6 +58,8 @@ pub struct RunState {
     pub started: Option<Instant>,
     /// Continue the interrupted run in `output_dir` from its checkpoint instead of starting it.
     pub resume: bool,
+    /// Remove an old run's files from `output_dir` first (the learner said to replace it).
+    pub replace: bool,
 }
 
 impl RunState {
@@ -98,6 +80,7 @@ impl RunState {
             stop: Arc::new(AtomicBool::new(false)),
             started: None,
             resume: true,
+            replace: false,
         }
     }
 
@@ -116,6 +99,7 @@ impl RunState {
             stop: Arc::new(AtomicBool::new(false)),
             started: None,
             resume: false,
+            replace: false,
         }
     }
 
@@ -167,16 +151,6 @@ impl RunState {
             RunStatus::Failed(_) => "failed".to_string(),
         }
     }
-}
-
-/// A column of a row.
-pub fn value(row: &[(String, f64)], column: &str) -> Option<f64> {
-    row.iter().find(|(k, _)| k == column).map(|(_, v)| *v)
-}
-
-/// Spinning Up's Performance of a row: `AverageTestEpRet` if present, else `AverageEpRet`.
-pub fn performance(row: &[(String, f64)]) -> Option<f64> {
-    value(row, "AverageTestEpRet").or_else(|| value(row, "AverageEpRet"))
 }
 
 /// Runs started together: the seeds (and grid variants) of one form launch or "try it" demo.
@@ -337,17 +311,6 @@ pub fn min_max_band(curves: &[Curve]) -> (Points, Points) {
     (lower, upper)
 }
 
-/// Whether the Gymnasium bridge can be used, found out once in the background (starting
-/// Python takes a moment).
-#[derive(Debug, Clone, PartialEq)]
-pub enum GymStatus {
-    /// Not asked yet, or still finding out.
-    Unknown,
-    /// Gymnasium works; the ids to offer (MuJoCo ones only when MuJoCo is installed).
-    Available(Vec<String>),
-    Unavailable(String),
-}
-
 /// All background work.
 pub struct Lab {
     /// Where new runs are written and past runs are looked for (`data`, as for `run`).
@@ -355,8 +318,15 @@ pub struct Lab {
     pub experiments: Vec<Experiment>,
     /// The latest check of each exercise, by id.
     pub checks: BTreeMap<String, Check>,
-    gym: Arc<Mutex<GymStatus>>,
-    gym_asked: bool,
+    gym: GymStatus,
+    /// A probe of Gymnasium is under way.
+    gym_probing: bool,
+    /// The status was set by hand ([`Lab::set_gym`]): never probe.
+    gym_fixed: bool,
+    /// Effects sent to worker threads and not answered yet.
+    effects_pending: usize,
+    /// Answers of effects for the app to hand on ([`Lab::take_outcomes`]).
+    outcomes: Vec<Outcome>,
     tx: Sender<Msg>,
     rx: Receiver<Msg>,
     /// Set when something changed that the past-runs list should pick up.
@@ -373,7 +343,7 @@ pub struct Lab {
 
 impl Default for Lab {
     fn default() -> Self {
-        Lab::new(PathBuf::from("data"))
+        Lab::new(PathBuf::from(crate::paths::DEFAULT_DATA_DIR))
     }
 }
 
@@ -395,8 +365,11 @@ impl Lab {
             data_dir,
             experiments: Vec::new(),
             checks: BTreeMap::new(),
-            gym: Arc::new(Mutex::new(GymStatus::Unknown)),
-            gym_asked: false,
+            gym: GymStatus::Unknown,
+            gym_probing: false,
+            gym_fixed: false,
+            effects_pending: 0,
+            outcomes: Vec::new(),
             tx,
             rx,
             data_changed: false,
@@ -505,7 +478,51 @@ impl Lab {
                     c.take(m);
                 }
             }
+            Msg::Effect(outcome) => {
+                self.effects_pending = self.effects_pending.saturating_sub(1);
+                match outcome {
+                    Outcome::Gym(status) => {
+                        self.gym_probing = false;
+                        if !self.gym_fixed {
+                            self.gym = status;
+                        }
+                    }
+                    other => self.outcomes.push(other),
+                }
+            }
         }
+    }
+
+    /// Run blocking work on a worker thread; its [`Outcome`] comes back through the channel
+    /// (see [`super::effects`]).
+    pub fn spawn_effect(&mut self, effect: Effect) {
+        let tx = self.tx.clone();
+        let spawned = std::thread::Builder::new()
+            .name(format!("{WORKER_PREFIX}-effect"))
+            .spawn(move || {
+                let outcome =
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| effects::run(effect)))
+                        .unwrap_or_else(|p| {
+                            Outcome::Status(format!("internal error: {}", panic_text(&p)))
+                        });
+                let _ = tx.send(Msg::Effect(outcome));
+            });
+        match spawned {
+            Ok(_) => self.effects_pending += 1,
+            Err(e) => self
+                .outcomes
+                .push(Outcome::Status(format!("could not start a thread: {e}"))),
+        }
+    }
+
+    /// Effects not answered yet.
+    pub fn effects_pending(&self) -> usize {
+        self.effects_pending
+    }
+
+    /// The answers of effects that arrived since the last call, oldest first.
+    pub fn take_outcomes(&mut self) -> Vec<Outcome> {
+        std::mem::take(&mut self.outcomes)
     }
 
     fn run_mut(&mut self, exp: usize, run: usize) -> Option<&mut RunState> {
@@ -533,70 +550,27 @@ impl Lab {
         }
     }
 
-    /// Start finding out whether Gymnasium works (once), without waiting.
-    pub fn ask_gym(&mut self) {
-        if self.gym_asked {
+    /// Find out (again) whether Gymnasium works, on a worker thread: when a screen that needs
+    /// it opens, since the learner may have installed it meanwhile. The last answer stays in
+    /// [`Lab::gym`] until the new one arrives.
+    pub fn refresh_gym(&mut self) {
+        if self.gym_fixed || self.gym_probing {
             return;
         }
-        self.gym_asked = true;
-        #[cfg(feature = "gymnasium")]
-        {
-            let slot = Arc::clone(&self.gym);
-            let spawned = std::thread::Builder::new()
-                .name(format!("{WORKER_PREFIX}-gym-probe"))
-                .spawn(move || {
-                    let probe = std::panic::catch_unwind(|| match crate::env::gym::available() {
-                        Err(e) => GymStatus::Unavailable(e),
-                        Ok(()) => {
-                            let mujoco = crate::env::gym::mujoco_available().is_ok();
-                            GymStatus::Available(gym_ids(mujoco))
-                        }
-                    });
-                    let status = probe.unwrap_or_else(|p| {
-                        GymStatus::Unavailable(format!(
-                            "starting Python failed: {}",
-                            panic_text(&p)
-                        ))
-                    });
-                    if let Ok(mut s) = slot.lock() {
-                        *s = status;
-                    }
-                });
-            if spawned.is_err() {
-                self.set_gym(GymStatus::Unavailable(
-                    "could not start a thread to look for Gymnasium".to_string(),
-                ));
-            }
-        }
-        #[cfg(not(feature = "gymnasium"))]
-        self.set_gym(GymStatus::Unavailable(
-            "this spinup-tutor was built without the Gymnasium bridge".to_string(),
-        ));
+        self.gym_probing = true;
+        self.spawn_effect(Effect::ProbeGym);
     }
 
+    /// The Gymnasium status as last found out.
     pub fn gym(&self) -> GymStatus {
-        self.gym
-            .lock()
-            .map(|g| g.clone())
-            .unwrap_or(GymStatus::Unknown)
+        self.gym.clone()
     }
 
     /// Set the Gymnasium status (tests use this to avoid starting Python).
     pub fn set_gym(&mut self, status: GymStatus) {
-        self.gym_asked = true;
-        if let Ok(mut g) = self.gym.lock() {
-            *g = status;
-        }
+        self.gym_fixed = true;
+        self.gym = status;
     }
-}
-
-/// Gymnasium ids offered in the form when the bridge works.
-pub fn gym_ids(mujoco: bool) -> Vec<String> {
-    let mut ids = vec!["gym:CartPole-v1".to_string(), "gym:Pendulum-v1".to_string()];
-    if mujoco {
-        ids.extend(crate::lessons::MUJOCO_ENVS.iter().map(|s| s.to_string()));
-    }
-    ids
 }
 
 /// Start one run in a thread. Its rows and its end come back as [`Msg`]s.
@@ -619,14 +593,22 @@ fn start_run(tx: Sender<Msg>, exp: usize, run: usize, r: &mut RunState) {
     };
     let (algo, env_name, config) = (r.algo.clone(), r.env_name.clone(), r.config.clone());
     let resume = r.resume.then(|| r.output_dir.clone());
+    let replace = r.replace.then(|| r.output_dir.clone());
     let spawned = std::thread::Builder::new()
         .name(format!("{WORKER_PREFIX}-{exp}-{run}"))
         .spawn(move || {
-            let outcome =
-                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match &resume {
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                // Replacing: the old run's files go first, so no old model is left beside
+                // the new run.
+                if let Some(dir) = &replace {
+                    crate::run::clear_run_dir(dir)
+                        .map_err(|e| e.context("cannot replace the old run"))?;
+                }
+                match &resume {
                     Some(dir) => crate::run::resume(dir, opts),
                     None => crate::run::run_one(&algo, &env_name, &config, opts),
-                }));
+                }
+            }));
             let result = match outcome {
                 Ok(Ok(_)) => Ok(()),
                 Ok(Err(e)) => Err(format!("{e:#}")),
@@ -640,17 +622,6 @@ fn start_run(tx: Sender<Msg>, exp: usize, run: usize, r: &mut RunState) {
             r.started = Some(Instant::now());
         }
         Err(e) => r.status = RunStatus::Failed(format!("could not start a thread: {e}")),
-    }
-}
-
-/// The message of a caught panic.
-pub fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
-    if let Some(s) = panic.downcast_ref::<&str>() {
-        s.to_string()
-    } else if let Some(s) = panic.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "a panic without a message".to_string()
     }
 }
 
@@ -669,6 +640,7 @@ pub fn format_duration(d: Duration) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tui::check::{CheckState, Item};
 
     fn run_with_rows(seed: u64, rets: &[f64]) -> RunState {
         let mut r = RunState::from_planned(PlannedRun {
@@ -744,5 +716,68 @@ mod tests {
         assert_eq!(format_duration(Duration::from_secs(42)), "42s");
         assert_eq!(format_duration(Duration::from_secs(185)), "3m 05s");
         assert_eq!(format_duration(Duration::from_secs(3720)), "1h 02m");
+    }
+
+    /// A stand-in for `spinup-tutor`: `check ID --json` asks one question on stdout, reads the
+    /// answer from stdin and reports it, as the real grader does.
+    #[cfg(unix)]
+    #[test]
+    fn questions_are_answered_on_the_checkers_stdin() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let exe = dir.path().join("fake-tutor");
+        let script = r#"#!/bin/sh
+echo '{"type":"question","id":0,"question":"Which?","choices":["x","y","z"]}'
+read answer
+echo "got $answer for $2"
+echo '{"type":"answer","id":0,"choice":1,"correct":true,"message":"right"}'
+echo '{"type":"verdict","passed":true,"message":"PASSED"}'
+"#;
+        std::fs::write(&exe, script).unwrap_or_else(|e| panic!("{e}"));
+        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut lab = Lab::default();
+        lab.checks.insert(
+            "2.1".into(),
+            Check::start(&exe, "2.1", None, 0, false, lab.sender()),
+        );
+        let deadline = Instant::now() + std::time::Duration::from_secs(20);
+        let mut answered = false;
+        loop {
+            lab.poll();
+            let c = lab
+                .checks
+                .get_mut("2.1")
+                .unwrap_or_else(|| panic!("no check"));
+            if !answered && c.open_question().is_some() {
+                c.answer(1).unwrap_or_else(|e| panic!("{e}"));
+                answered = true;
+            }
+            if c.verdict.is_some() && !c.is_running() {
+                break;
+            }
+            assert!(Instant::now() < deadline, "the fake check did not finish");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let c = &lab.checks["2.1"];
+        assert!(c.passed());
+        assert_eq!(c.questions[0].answer, Some((Some(1), true, "right".into())));
+        // Lines that are not JSON are shown as text: here, what the checker read.
+        let said = |i: &Item| match i {
+            Item::Text(l) => l
+                .spans
+                .iter()
+                .map(|s| s.content.as_ref())
+                .collect::<String>(),
+            _ => String::new(),
+        };
+        assert!(
+            c.items
+                .iter()
+                .any(|i| said(i) == r#"got {"answer": 1} for 2.1"#),
+            "{:?}",
+            c.items
+        );
+        assert_eq!(c.state, CheckState::Exited(Some(0)));
     }
 }

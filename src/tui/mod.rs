@@ -16,6 +16,11 @@
 //! it: between key presses it calls [`App::tick`], which takes in whatever the background
 //! threads have sent, and redraws when something changed.
 //!
+//! Key handlers do no blocking work themselves (no files written or scanned, no programs run,
+//! no Python started): they return [`Action::Run`] with an [`effects::Effect`], which the app
+//! runs on a worker thread; its [`effects::Outcome`] comes back through the same channel and
+//! [`App::tick`] hands it to the screen it is for.
+//!
 //! [`run`] sets the terminal up (raw mode, alternate screen, mouse wheel) and always puts it back:
 //! on quit, on error, on Ctrl-C (a key press in raw mode), on panic, and around an external
 //! editor (see [`External`]).
@@ -23,6 +28,7 @@
 pub mod algorithms;
 pub mod ansi;
 pub mod check;
+pub mod effects;
 pub mod exercises;
 pub mod experiments;
 pub mod form;
@@ -34,7 +40,9 @@ pub mod jobs;
 pub mod lesson;
 pub mod markdown;
 pub mod math;
+pub mod msg;
 pub mod papers;
+pub mod series;
 pub mod state;
 pub mod theme;
 pub mod widgets;
@@ -125,6 +133,8 @@ pub enum Action {
     OpenExperiments(ExpView),
     /// Suspend the TUI and run a program (the event loop does it between frames).
     External(External),
+    /// Do blocking work on a worker thread (see [`effects`]).
+    Run(effects::Effect),
 }
 
 /// A screen on the stack.
@@ -322,9 +332,88 @@ impl App {
         self.external.take()
     }
 
-    /// Take in what the background work has sent. Returns whether anything changed.
+    /// Take in what the background work has sent and hand the answers of effects to their
+    /// screens. Returns whether anything changed.
     pub fn tick(&mut self) -> bool {
-        self.lab.poll()
+        let mut changed = self.lab.poll();
+        for outcome in self.lab.take_outcomes() {
+            self.deliver(outcome);
+            changed = true;
+        }
+        // Runs ended or were written: the Past runs tab in view looks again.
+        if self.lab.data_changed {
+            if let Some(Screen::Experiments(e)) = self.stack.last() {
+                if e.tab == experiments::Tab::Past {
+                    self.lab.data_changed = false;
+                    let data_dir = self.lab.data_dir.clone();
+                    self.lab.spawn_effect(effects::Effect::ScanPast {
+                        data_dir,
+                        say: false,
+                    });
+                }
+            }
+        }
+        changed
+    }
+
+    /// Wait until every effect asked for has answered (at most a minute) and take the answers
+    /// in: for tests and scripts that drive the app without its event loop. Training runs and
+    /// checks are not waited for.
+    pub fn settle(&mut self) {
+        let start = Instant::now();
+        self.tick();
+        while self.lab.effects_pending() > 0 && start.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(2));
+            self.tick();
+        }
+    }
+
+    /// Give the answer of an effect to the screen it is for.
+    fn deliver(&mut self, outcome: effects::Outcome) {
+        use effects::Outcome;
+        match outcome {
+            Outcome::Status(msg) => self.status = Some(msg),
+            Outcome::Scanned { scan, say } => {
+                if say {
+                    self.status = Some(format!(
+                        "{} runs found in {}",
+                        scan.runs.len(),
+                        scan.data_dir.display()
+                    ));
+                }
+                if let Some(e) = self.experiments_mut() {
+                    e.history.apply(scan);
+                }
+            }
+            Outcome::Resume { info, rows } => {
+                let (exp, msg) = experiments::resumed_experiment(info, rows);
+                let index = self.lab.launch(exp);
+                self.open_experiments(ExpView::Show(index));
+                self.status = Some(msg);
+            }
+            Outcome::Tutor {
+                id,
+                command,
+                result,
+            } => {
+                let action = match self.stack.last_mut() {
+                    Some(Screen::Exercises(x)) => x.tutor_done(&id, command, result),
+                    _ => exercises::tutor_status(&id, command, &result),
+                };
+                self.apply(action);
+            }
+            // The lab keeps the Gymnasium status itself.
+            Outcome::Gym(_) => {}
+        }
+    }
+
+    /// The Experiments screen, open or parked.
+    fn experiments_mut(&mut self) -> Option<&mut experiments::Experiments> {
+        let open = self.stack.iter_mut().rev().find_map(|s| match s {
+            Screen::Experiments(e) => Some(e),
+            _ => None,
+        });
+        open.or(self.parked_experiments.as_mut()).map(|e| &mut **e)
     }
 
     /// Handle one terminal event.
@@ -450,12 +539,15 @@ impl App {
                 if let Some(Screen::Exercises(e)) = self.stack.last_mut() {
                     e.select(&id);
                 } else {
+                    self.lab.refresh_gym();
                     let mut ex = exercises::Exercises::new();
                     ex.select(&id);
                     self.stack.push(Screen::Exercises(Box::new(ex)));
                 }
             }
             Action::OpenExercises => {
+                // Exercise 2.1 offers its MuJoCo setting when MuJoCo works.
+                self.lab.refresh_gym();
                 self.stack
                     .push(Screen::Exercises(Box::new(exercises::Exercises::new())));
             }
@@ -479,6 +571,7 @@ impl App {
                 TryAction::Exercise(id) => self.apply(Action::Exercise(id.clone())),
             },
             Action::External(e) => self.external = Some(e),
+            Action::Run(effect) => self.lab.spawn_effect(effect),
         }
     }
 
@@ -488,7 +581,7 @@ impl App {
         if !on_top {
             let screen = match self.parked_experiments.take() {
                 Some(mut e) => {
-                    e.reopen(&self.lab);
+                    e.reopen(&mut self.lab);
                     e
                 }
                 None => Box::new(experiments::Experiments::new(&mut self.lab)),
@@ -496,9 +589,11 @@ impl App {
             self.stack.push(Screen::Experiments(screen));
         }
         let mut ctx = ctx!(self);
-        if let Some(Screen::Experiments(e)) = self.stack.last_mut() {
-            e.show(view, &mut ctx);
-        }
+        let action = match self.stack.last_mut() {
+            Some(Screen::Experiments(e)) => e.show(view, &mut ctx),
+            _ => Action::None,
+        };
+        self.apply(action);
     }
 
     /// Whether a training run or a check is still going (quitting would end it).
@@ -737,7 +832,14 @@ fn event_loop(
             last_draw = Instant::now();
         }
         let busy = app.busy();
-        let wait = if busy { 100 } else { 500 };
+        // Effects answer quickly: look for their answers often while any is out.
+        let wait = if app.lab.effects_pending() > 0 {
+            20
+        } else if busy {
+            100
+        } else {
+            500
+        };
         if event::poll(Duration::from_millis(wait))? {
             // Take every event already waiting before the next frame (fast typing, the wheel).
             loop {

@@ -266,14 +266,7 @@ pub fn handle_mouse(p: &mut Papers, m: MouseEvent, ctx: &mut Ctx<'_>) -> Action 
 // Drawing
 // ---------------------------------------------------------------------------------------------
 
-fn truncate(s: &str, width: usize) -> String {
-    if s.chars().count() <= width {
-        return s.to_string();
-    }
-    let mut out: String = s.chars().take(width.saturating_sub(1)).collect();
-    out.push('…');
-    out
-}
+use crate::text::truncate;
 
 pub fn draw(p: &Papers, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let theme = ctx.theme;

@@ -1,8 +1,8 @@
 //! The learner's progress, saved between sessions.
 //!
-//! One small JSON file, `progress.json`, in the data directory:
+//! One small JSON file, `progress.json`, in the tutor's home ([`crate::paths::tutor_home`]:
 //! `$SPINUP_TUTOR_HOME` if set, else `$XDG_DATA_HOME/spinup-tutor`, else
-//! `~/.local/share/spinup-tutor`. It is written atomically (to a temporary file in the same
+//! `~/.local/share/spinup-tutor`). It is written atomically (to a temporary file in the same
 //! directory, then renamed over the old one), so a crash mid-write never leaves half a file.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -42,16 +42,9 @@ pub struct Position {
 pub const PROGRESS_VERSION: u32 = 1;
 const FILE_NAME: &str = "progress.json";
 
-/// The data directory (see the module documentation), if one can be worked out.
+/// The tutor's home, where `progress.json` is kept (see [`crate::paths::tutor_home`]).
 pub fn data_dir() -> Option<PathBuf> {
-    let non_empty = |name: &str| std::env::var_os(name).filter(|v| !v.is_empty());
-    if let Some(home) = non_empty("SPINUP_TUTOR_HOME") {
-        return Some(PathBuf::from(home));
-    }
-    if let Some(xdg) = non_empty("XDG_DATA_HOME") {
-        return Some(PathBuf::from(xdg).join("spinup-tutor"));
-    }
-    non_empty("HOME").map(|h| PathBuf::from(h).join(".local/share/spinup-tutor"))
+    crate::paths::tutor_home()
 }
 
 /// Where progress is loaded from and saved to.

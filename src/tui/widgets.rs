@@ -10,21 +10,7 @@ use ratatui::Frame;
 use super::theme::Theme;
 use crate::plot::Curve;
 
-/// `s` cut to `width` characters, with `…` when cut.
-pub fn truncate(s: &str, width: usize) -> String {
-    if s.chars().count() <= width {
-        return s.to_string();
-    }
-    let mut out: String = s.chars().take(width.saturating_sub(1)).collect();
-    out.push('…');
-    out
-}
-
-/// `s` padded (or cut) to exactly `width` characters.
-pub fn pad(s: &str, width: usize) -> String {
-    let t = truncate(s, width);
-    format!("{t:<width$}")
-}
+pub use crate::text::{pad, truncate};
 
 /// A one-line tab bar: the current tab highlighted.
 pub fn tab_bar(names: &[String], current: usize, theme: &Theme) -> Line<'static> {
@@ -152,7 +138,7 @@ pub fn chart(
         );
         return;
     }
-    let chart = crate::plot::chart_widget(curves, super::jobs::X_AXIS, "Performance").block(
+    let chart = crate::plot::chart_widget(curves, super::series::X_AXIS, "Performance").block(
         Block::default()
             .borders(Borders::ALL)
             .border_style(theme.rule)

@@ -259,7 +259,7 @@ fn close_matches(id: &str) -> Vec<&'static str> {
         .iter()
         .filter_map(|&known| {
             let known_lower = known.to_lowercase();
-            let distance = edit_distance(&wanted, &known_lower);
+            let distance = strsim::levenshtein(&wanted, &known_lower);
             // Allow about one typo per four characters, or a missing/different "-vN" suffix.
             let same_name = known_lower.split("-v").next() == wanted.split("-v").next();
             let close = distance <= (known.len() / 4).max(2) || same_name;
@@ -268,24 +268,6 @@ fn close_matches(id: &str) -> Vec<&'static str> {
         .collect();
     scored.sort();
     scored.into_iter().map(|(_, known)| known).collect()
-}
-
-/// Levenshtein distance: the fewest single-character insertions, deletions and
-/// substitutions turning `a` into `b`.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let a: Vec<char> = a.chars().collect();
-    let b: Vec<char> = b.chars().collect();
-    // previous[j] = distance between a[..i] and b[..j], one row of the usual table.
-    let mut previous: Vec<usize> = (0..=b.len()).collect();
-    for (i, &ca) in a.iter().enumerate() {
-        let mut current = vec![i + 1; b.len() + 1];
-        for (j, &cb) in b.iter().enumerate() {
-            let substitution = previous[j] + usize::from(ca != cb);
-            current[j + 1] = substitution.min(previous[j + 1] + 1).min(current[j] + 1);
-        }
-        previous = current;
-    }
-    previous[b.len()]
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -584,11 +566,10 @@ mod tests {
     }
 
     #[test]
-    fn edit_distance_counts_single_character_edits() {
-        assert_eq!(edit_distance("", ""), 0);
-        assert_eq!(edit_distance("abc", ""), 3);
-        assert_eq!(edit_distance("kitten", "sitting"), 3);
-        assert_eq!(edit_distance("pendulum-v1", "pendulum-v1"), 0);
-        assert_eq!(edit_distance("pendlum-v1", "pendulum-v1"), 1);
+    fn close_matches_allow_a_typo_or_another_version() {
+        assert_eq!(close_matches("pendlum-v1"), ["Pendulum-v1"]);
+        assert_eq!(close_matches("Pendulum-v1"), ["Pendulum-v1"]);
+        assert_eq!(close_matches("cartpole-v0"), ["CartPole-v1"]);
+        assert!(close_matches("HalfCheetah-v5").is_empty());
     }
 }

@@ -1,0 +1,282 @@
+//! The Experiments screen's state: the tabs, the form and its last check, the selection in
+//! each tab, and how the screen follows the lab (Gymnasium's answer, new past runs).
+
+use std::path::{Path, PathBuf};
+
+use ratatui::layout::Rect;
+
+use super::new_tab::info_lines;
+use super::plan::plan_summary;
+use super::{FOOTER_NEW, FOOTER_PAST, FOOTER_RUNS, INFO_MIN_HEIGHT, WIDE};
+use crate::run::PlannedRun;
+use crate::tui::effects::Effect;
+use crate::tui::form::{Form, Problem};
+use crate::tui::history::{self, History};
+use crate::tui::jobs::{GymStatus, Lab};
+use crate::tui::widgets;
+use crate::tui::{Action, Ctx, ExpView};
+
+// ---------------------------------------------------------------------------------------------
+// State
+// ---------------------------------------------------------------------------------------------
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Tab {
+    New,
+    Runs,
+    Past,
+}
+
+impl Tab {
+    pub(super) const ALL: [Tab; 3] = [Tab::New, Tab::Runs, Tab::Past];
+
+    pub(super) fn index(self) -> usize {
+        Tab::ALL.iter().position(|t| *t == self).unwrap_or(0)
+    }
+}
+
+/// A launch waiting for "yes, overwrite those folders".
+#[derive(Debug, Clone)]
+pub struct Pending {
+    pub runs: Vec<PlannedRun>,
+    pub parallel: usize,
+    pub command: String,
+    pub existing: Vec<PathBuf>,
+}
+
+/// Experiments screen state.
+pub struct Experiments {
+    pub tab: Tab,
+    pub form: Form,
+    /// Validation of the form as it stands: the plan's summary, or everything that is wrong.
+    pub check: Result<String, Vec<Problem>>,
+    /// The experiment shown in the Runs tab (index into the lab).
+    pub selected: usize,
+    /// The run whose diagnostics are shown (`None`: the one that logged last).
+    pub seed_view: Option<usize>,
+    /// Diagnostics over the whole pane instead of below the chart.
+    pub full_table: bool,
+    pub history: History,
+    /// Past runs: chart over the whole pane.
+    pub zoom: bool,
+    /// Past runs: the box with the reasons some runs could not be read is open.
+    pub problems_open: bool,
+    /// The `/` prompt, while typing.
+    pub search: Option<String>,
+    pub confirm: Option<Pending>,
+    pub(super) envs: Vec<String>,
+    /// The Gymnasium status the environment list was made for.
+    pub(super) gym_used: GymStatus,
+    pub(super) form_height: usize,
+    /// Rows of the information box below the form (narrow screens; set by `layout`).
+    pub(super) info_height: u16,
+    pub(super) past_height: usize,
+}
+
+/// The environment ids to offer: the native ones, then Gymnasium's when it works.
+pub fn env_choices(gym: &GymStatus) -> Vec<String> {
+    let mut envs: Vec<String> = crate::env::native::NATIVE_IDS
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    if let GymStatus::Available(ids) = gym {
+        envs.extend(ids.iter().cloned());
+    }
+    envs
+}
+
+impl Experiments {
+    /// A new screen; starts finding out (in the background) whether Gymnasium works.
+    pub fn new(lab: &mut Lab) -> Experiments {
+        lab.refresh_gym();
+        let gym = lab.gym();
+        let envs = env_choices(&gym);
+        let form = Form::new("ppo", &envs);
+        let mut e = Experiments {
+            tab: Tab::New,
+            form,
+            check: Err(Vec::new()),
+            selected: 0,
+            seed_view: None,
+            full_table: false,
+            history: History::default(),
+            zoom: false,
+            problems_open: false,
+            search: None,
+            confirm: None,
+            envs,
+            gym_used: gym,
+            form_height: 10,
+            info_height: INFO_MIN_HEIGHT,
+            past_height: 10,
+        };
+        e.validate(&lab.data_dir);
+        e
+    }
+
+    /// Back on screen after being left: the form as the learner left it, checked again
+    /// (runs may have been written into its folders meanwhile), and Gymnasium asked again.
+    pub fn reopen(&mut self, lab: &mut Lab) {
+        lab.refresh_gym();
+        self.form.editing = None;
+        self.confirm = None;
+        self.validate(&lab.data_dir);
+    }
+
+    pub fn takes_text(&self) -> bool {
+        self.form.editing.is_some() || self.search.is_some()
+    }
+
+    pub fn footer(&self) -> &'static [(&'static str, &'static str)] {
+        match self.tab {
+            Tab::New => FOOTER_NEW,
+            Tab::Runs => FOOTER_RUNS,
+            Tab::Past => FOOTER_PAST,
+        }
+    }
+
+    /// Switch to what `view` asks for; the Past runs tab asks for the runs to be read.
+    pub fn show(&mut self, view: ExpView, ctx: &mut Ctx<'_>) -> Action {
+        match view {
+            ExpView::Auto => {
+                if ctx.lab.experiments.is_empty() {
+                    self.tab = Tab::New;
+                } else {
+                    self.tab = Tab::Runs;
+                    self.selected = ctx.lab.experiments.len() - 1;
+                }
+            }
+            ExpView::New(algo) => {
+                if let Some(a) = algo {
+                    self.form = Form::new(&a, &self.envs);
+                    self.validate(&ctx.lab.data_dir);
+                }
+                self.tab = Tab::New;
+            }
+            ExpView::Show(i) => {
+                self.tab = Tab::Runs;
+                self.selected = i.min(ctx.lab.experiments.len().saturating_sub(1));
+                self.seed_view = None;
+            }
+            ExpView::Past => return self.set_tab(Tab::Past, ctx),
+        }
+        Action::None
+    }
+
+    /// Show a tab; the Past runs tab asks for the runs to be read again.
+    pub(super) fn set_tab(&mut self, tab: Tab, ctx: &mut Ctx<'_>) -> Action {
+        self.tab = tab;
+        self.zoom = false;
+        if tab != Tab::Past {
+            return Action::None;
+        }
+        ctx.lab.data_changed = false;
+        Action::Run(Effect::ScanPast {
+            data_dir: ctx.lab.data_dir.clone(),
+            say: false,
+        })
+    }
+
+    pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
+        // Gymnasium's ids join the environment list (or leave it) when a probe has answered.
+        let gym = ctx.lab.gym();
+        if gym != self.gym_used && gym != GymStatus::Unknown {
+            self.envs = env_choices(&gym);
+            self.form.set_envs(&self.envs);
+            self.gym_used = gym;
+        }
+        let n = ctx.lab.experiments.len();
+        self.selected = self.selected.min(n.saturating_sub(1));
+        // Body rows: tab bar, form, and the information below it (narrow screens): at least
+        // 5 lines, more when there are errors to list, at most half the body.
+        let info_h = if area.width >= WIDE {
+            0
+        } else {
+            let body_h = area.height.saturating_sub(1);
+            let lines = info_lines(self, ctx.lab.gym(), &ctx.lab.data_dir, ctx.theme);
+            let wrapped = widgets::wrap_lines(&lines, area.width as usize).len() as u16;
+            (wrapped + 1).clamp(INFO_MIN_HEIGHT, (body_h / 2).max(INFO_MIN_HEIGHT))
+        };
+        self.info_height = info_h;
+        self.form_height = area.height.saturating_sub(3 + info_h) as usize;
+        let rows = self.form.fields.len() + 1;
+        let focus = self.form.focus;
+        if focus < self.form.scroll {
+            self.form.scroll = focus;
+        }
+        if self.form_height > 0 && focus >= self.form.scroll + self.form_height {
+            self.form.scroll = focus + 1 - self.form_height;
+        }
+        self.form.scroll = self
+            .form
+            .scroll
+            .min(rows.saturating_sub(self.form_height.max(1)));
+        self.past_height = area.height.saturating_sub(4) as usize;
+        let cursor = self.history.cursor;
+        if cursor < self.history.scroll {
+            self.history.scroll = cursor;
+        }
+        if self.past_height > 0 && cursor >= self.history.scroll + self.past_height {
+            self.history.scroll = cursor + 1 - self.past_height;
+        }
+    }
+
+    /// Check the form as `spinup-tutor run` would. Gymnasium environments are only checked on
+    /// launch (making one starts Python).
+    pub(super) fn validate(&mut self, data_dir: &Path) {
+        let env = self.form.get("env").unwrap_or("").trim().to_string();
+        if !crate::env::native::is_native(&env) {
+            self.check = self.form.words(data_dir).map(|_| {
+                format!("{env} is checked when you launch (it is made by Gymnasium in Python)")
+            });
+            return;
+        }
+        self.check = self
+            .form
+            .plan(data_dir)
+            .map(|(runs, _)| plan_summary(&runs));
+    }
+
+    /// Select an exercise-independent search hit.
+    pub(super) fn find(&mut self, query: &str, ctx: &Ctx<'_>) -> Action {
+        let q = query.to_lowercase();
+        if q.is_empty() {
+            return Action::None;
+        }
+        let found = match self.tab {
+            Tab::New => self
+                .form
+                .fields
+                .iter()
+                .position(|f| {
+                    f.key.to_lowercase().contains(&q) || f.label.to_lowercase().contains(&q)
+                })
+                .map(|i| self.form.focus = i),
+            Tab::Runs => ctx
+                .lab
+                .experiments
+                .iter()
+                .position(|e| e.title.to_lowercase().contains(&q))
+                .map(|i| self.selected = i),
+            Tab::Past => {
+                let h = &self.history;
+                h.rows()
+                    .iter()
+                    .position(|r| match r {
+                        history::Row::Group(g) => g.to_lowercase().contains(&q),
+                        history::Row::Run(i) => h.runs[*i]
+                            .dir
+                            .display()
+                            .to_string()
+                            .to_lowercase()
+                            .contains(&q),
+                    })
+                    .map(|i| self.history.cursor = i)
+            }
+        };
+        match found {
+            Some(()) => Action::None,
+            None => Action::Status(format!("Nothing matches “{query}”")),
+        }
+    }
+}
