@@ -21,10 +21,13 @@ fn bad_values_exit_2_and_create_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     std::fs::write(tmp.path().join("afile"), "x").unwrap();
     for (args, needle) in [
-        (&["--epochs", "0"][..], "--epochs must be at least 1"),
+        (
+            &["--epochs", "0"][..],
+            "--epochs 0: not a valid value (a whole number >= 1 expected)",
+        ),
         (
             &["--steps_per_epoch", "0"],
-            "--steps_per_epoch must be at least 1",
+            "--steps_per_epoch 0: not a valid value (a whole number >= 1 expected)",
         ),
         (&["--gamma", "1.5"], "--gamma must be between 0 and 1"),
         (&["--pi_lr", "-1"], "--pi_lr must be a positive number"),
@@ -187,7 +190,7 @@ fn verbose_is_the_tutors_flag_wherever_it_is_written() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
         // The real problem is reported, not the flag.
         assert!(
-            stderr(&out).contains("--epochs must be at least 1"),
+            stderr(&out).contains("--epochs 0: not a valid value (a whole number >= 1 expected)"),
             "{args:?}: {}",
             stderr(&out)
         );

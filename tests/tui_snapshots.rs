@@ -1360,14 +1360,18 @@ fn form_lists_every_error_and_keeps_the_command_80x24() {
     );
     assert!(contains(&s, "Errors:"), "{text}");
     assert!(
-        contains(&s, "✗ Epochs: ppo: --epochs must be at least 1"),
+        contains(
+            &s,
+            "✗ Epochs: ppo: --epochs 0: not a valid value (a whole number >= 1 expected)"
+        ),
         "{text}"
     );
     assert!(contains(&s, "✗ gamma: ppo: --gamma"), "{text}");
     // Each field with a problem is marked on its row.
     let epochs_row = s.iter().find(|l| l.contains("│ Epochs")).cloned();
     assert!(
-        epochs_row.is_some_and(|l| l.contains("0  ✗ --epochs must be at least 1 ")),
+        epochs_row
+            .is_some_and(|l| l.contains("0  ✗ --epochs 0: not a valid value (a whole number >=")),
         "{text}"
     );
     assert!(s.iter().all(|l| l.chars().count() <= 80));

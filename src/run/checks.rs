@@ -11,28 +11,44 @@ use serde_json::Value as Json;
 /// copies, already far beyond anything these algorithms are meant for on a laptop.
 pub const MAX_HIDDEN_WEIGHTS: u64 = 50_000_000;
 
+/// Hyperparameters that are whole numbers of at least 1.
+pub const AT_LEAST_ONE: &[&str] = &[
+    "epochs",
+    "steps_per_epoch",
+    "max_ep_len",
+    "save_freq",
+    "train_pi_iters",
+    "cg_iters",
+    "batch_size",
+    "update_every",
+    "replay_size",
+    "policy_delay",
+    "num_test_episodes",
+];
+
+/// What a whole-number hyperparameter takes, in the one wording every range error uses:
+/// `a whole number >= 1` or `a whole number >= 0`.
+pub fn whole_number_wanted(key: &str) -> &'static str {
+    if AT_LEAST_ONE.contains(&key) {
+        "a whole number >= 1"
+    } else {
+        "a whole number >= 0"
+    }
+}
+
 /// Values the algorithms cannot run with, one sentence each (empty: all fine).
 pub fn value_problems(config: &Json) -> Vec<String> {
     let mut bad = Vec::new();
     let num = |k: &str| config.get(k).and_then(Json::as_f64);
     let int = |k: &str| config.get(k).and_then(Json::as_u64);
 
-    // Whole numbers that must be at least 1.
-    for k in [
-        "epochs",
-        "steps_per_epoch",
-        "max_ep_len",
-        "save_freq",
-        "train_pi_iters",
-        "cg_iters",
-        "batch_size",
-        "update_every",
-        "replay_size",
-        "policy_delay",
-        "num_test_episodes",
-    ] {
+    // Whole numbers that must be at least 1 (worded as for any value of the wrong kind).
+    for k in AT_LEAST_ONE {
         if int(k) == Some(0) {
-            bad.push(format!("--{k} must be at least 1"));
+            bad.push(format!(
+                "--{k} 0: not a valid value ({} expected)",
+                whole_number_wanted(k)
+            ));
         }
     }
     // Discount and averaging factors in [0, 1].

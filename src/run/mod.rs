@@ -524,7 +524,7 @@ fn check_config(algo: &str, config: &Json, given: &grid::Variant) -> Result<()> 
         if let Some(e) = deserialise_error(algo, &one) {
             let want = e.to_string();
             let want = match want.split_once("expected ").map(|(_, w)| w.trim()) {
-                Some("usize" | "u64" | "u32") => "a whole number >= 0".to_string(),
+                Some("usize" | "u64" | "u32") => checks::whole_number_wanted(key).to_string(),
                 Some("f64" | "f32") => "a number".to_string(),
                 Some(w) => w.to_string(),
                 None => want,
@@ -1178,7 +1178,7 @@ mod tests {
             ),
             (
                 "ppo --env CartPole-v1 --epochs 0",
-                "--epochs must be at least 1",
+                "--epochs 0: not a valid value (a whole number >= 1 expected)",
             ),
             (
                 "ppo --env CartPole-v1 --gamma 1.5",

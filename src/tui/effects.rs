@@ -14,7 +14,7 @@ use super::grading;
 use super::history::{self, Scan};
 use super::series::Row;
 use crate::plot::Figure;
-use crate::run::ResumeInfo;
+use crate::run::{PlannedRun, ResumeInfo};
 use crate::text::first_line;
 
 /// Blocking work for a worker thread.
@@ -35,6 +35,9 @@ pub enum Effect {
     },
     /// Find out whether Gymnasium (and MuJoCo) can be used: starts Python the first time.
     ProbeGym,
+    /// Plan the runs of `spinup-tutor run WORDS...` (a Gymnasium environment is made to check
+    /// it, which starts Python).
+    PlanRuns { words: Vec<String> },
 }
 
 /// The grader's commands the Exercises screen runs.
@@ -72,6 +75,11 @@ pub enum Outcome {
     },
     /// The Gymnasium bridge's status, just found out.
     Gym(GymStatus),
+    /// The runs of a launch, planned (`Err`: the command line's message), and its words.
+    Planned {
+        plan: Result<(Vec<PlannedRun>, usize), String>,
+        words: Vec<String>,
+    },
 }
 
 /// Do the work (blocking) and say how it went.
@@ -99,6 +107,15 @@ pub fn run(effect: Effect) -> Outcome {
             }
         }
         Effect::ProbeGym => Outcome::Gym(probe_gym()),
+        Effect::PlanRuns { words } => {
+            let plan = crate::run::parse_run_args(&words)
+                .map_err(|e| e.to_string())
+                .and_then(|cmd| {
+                    let runs = crate::run::plan(&cmd).map_err(|e| e.to_string())?;
+                    Ok((runs, cmd.parallel))
+                });
+            Outcome::Planned { plan, words }
+        }
     }
 }
 

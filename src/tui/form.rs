@@ -387,6 +387,26 @@ impl Form {
         })
     }
 
+    /// The problems of every field but the environment (a Gymnasium id is checked on launch):
+    /// the fields written as words and each changed field planned alone on the algorithm's
+    /// default environment.
+    pub fn plan_without_env(&self, data_dir: &Path) -> Result<(), Vec<Problem>> {
+        self.words(data_dir).map_err(|unwritable| {
+            let all = self.problems_one_by_one(data_dir);
+            if all.is_empty() {
+                unwritable
+            } else {
+                all
+            }
+        })?;
+        let problems = self.problems_one_by_one(data_dir);
+        if problems.is_empty() {
+            Ok(())
+        } else {
+            Err(problems)
+        }
+    }
+
     /// Plan each changed field alone on top of the defaults (its own algorithm and data
     /// directory); the fields that fail so are the problems. A message that several fields
     /// give alike is not about any one of them (the data directory, say): it is listed once,
@@ -572,7 +592,17 @@ mod tests {
         assert!(err.contains("--epochs ten: not a valid value"), "{err}");
         form.set("epochs", "0");
         let err = messages(&form.plan(Path::new("data")).unwrap_err());
-        assert!(err.contains("--epochs must be at least 1"), "{err}");
+        assert!(
+            err.contains("--epochs 0: not a valid value (a whole number >= 1 expected)"),
+            "{err}"
+        );
+        // A negative number is worded the same way: one form for every range error.
+        form.set("epochs", "-1");
+        let err = messages(&form.plan(Path::new("data")).unwrap_err());
+        assert!(
+            err.contains("--epochs -1: not a valid value (a whole number >= 1 expected)"),
+            "{err}"
+        );
         form.set("epochs", "");
         let err = messages(&form.plan(Path::new("data")).unwrap_err());
         assert!(err.contains("empty"), "{err}");

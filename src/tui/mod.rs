@@ -402,6 +402,18 @@ impl App {
                 };
                 self.apply(action);
             }
+            Outcome::Planned { plan, words } => {
+                let lab = &mut self.lab;
+                let open = self.stack.iter_mut().rev().find_map(|s| match s {
+                    Screen::Experiments(e) => Some(e),
+                    _ => None,
+                });
+                let action = match open.or(self.parked_experiments.as_mut()) {
+                    Some(e) => e.planned(plan, words, lab),
+                    None => Action::None,
+                };
+                self.apply(action);
+            }
             // The lab keeps the Gymnasium status itself.
             Outcome::Gym(_) => {}
         }

@@ -17,7 +17,7 @@ pub fn handle_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Acti
     let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
     if let Some(p) = e.confirm.take() {
         return match key.code {
-            KeyCode::Char('y') | KeyCode::Char('Y') => e.start(p, ctx),
+            KeyCode::Char('y') | KeyCode::Char('Y') => e.start(p, ctx.lab),
             _ => Action::Status("Not launched; turn on “Date in folder names” to keep both".into()),
         };
     }

@@ -71,14 +71,16 @@ pub(super) fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: 
             value.push('█');
         }
         let value_w = inner_w.saturating_sub(label_w + 2);
-        // A field with a problem says so on its row (in full under Errors).
+        // A field with a problem says so on its row (in full under Errors), also while it is
+        // typed into: the form is checked at every key.
         let (note, note_style) = match problem_for(problems, &f.key) {
-            Some(p) if !editing => (format!("  ✗ {}", row_note(&p.message)), theme.wrong),
+            Some(p) => (format!("  ✗ {}", row_note(&p.message)), theme.wrong),
             _ if f.is_default() || editing => (String::new(), theme.dim),
             _ => (format!("  (default {})", f.default), theme.dim),
         };
         let value_text = truncate(&value, value_w);
-        let room = value_w.saturating_sub(value_text.chars().count());
+        let room =
+            value_w.saturating_sub(unicode_width::UnicodeWidthStr::width(value_text.as_str()));
         let note = truncate(&note, room);
         let label_style = if focused {
             theme.selected
@@ -102,15 +104,21 @@ pub(super) fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: 
         ]));
     }
     let algo = e.form.algo();
-    frame.render_widget(
-        Paragraph::new(lines).block(
-            Block::default()
-                .borders(Borders::ALL)
-                .border_style(theme.rule)
-                .title(Span::styled(format!(" New experiment: {algo} "), theme.h2)),
-        ),
-        form_area,
-    );
+    let mut block = Block::default()
+        .borders(Borders::ALL)
+        .border_style(theme.rule)
+        .title(Span::styled(format!(" New experiment: {algo} "), theme.h2));
+    // Rows out of view say so on the border: the Start button is the last row.
+    let below = total.saturating_sub(e.form.scroll + e.form_height);
+    let hint = match (e.form.scroll, below) {
+        (_, 0) if e.form.scroll > 0 => Some(format!(" ↑ {} above ", e.form.scroll)),
+        (_, 0) => None,
+        (_, b) => Some(format!(" ↓ {b} more below, then ▶ Start (PgDn, End) ")),
+    };
+    if let Some(hint) = hint {
+        block = block.title_bottom(Line::from(Span::styled(hint, theme.warning)).right_aligned());
+    }
+    frame.render_widget(Paragraph::new(lines).block(block), form_area);
 
     let info = info_lines(e, ctx.lab.gym(), &ctx.lab.data_dir, theme);
     let block = if wide {
@@ -173,6 +181,12 @@ pub(super) fn info_lines(
             theme.text,
         )));
     }
+    if let Some(env) = &e.planning {
+        info.push(Line::from(Span::styled(
+            format!("Making {env} in Gymnasium to check it before the launch…"),
+            theme.tryit,
+        )));
+    }
     let command = match e.form.command_line(data_dir) {
         Ok(c) => Span::styled(c, theme.code),
         Err(_) => Span::styled(
@@ -189,7 +203,7 @@ pub(super) fn info_lines(
         Err(problems) if !problems.is_empty() => {
             info.push(Line::from(Span::styled("Errors:", theme.wrong)));
             for p in problems {
-                info.push(problem_line(p, &e.form, theme));
+                info.extend(problem_lines(p, &e.form, theme));
             }
         }
         Err(_) => {}
@@ -197,8 +211,9 @@ pub(super) fn info_lines(
     info
 }
 
-/// `✗ Epochs: --epochs must be at least 1`.
-fn problem_line(p: &Problem, form: &Form, theme: &Theme) -> Line<'static> {
+/// `✗ Epochs: --epochs 0: not a valid value (a whole number >= 1 expected)`; the lines
+/// after a message's first (the native environments, say) follow indented.
+fn problem_lines(p: &Problem, form: &Form, theme: &Theme) -> Vec<Line<'static>> {
     let label = p
         .key
         .as_deref()
@@ -209,7 +224,14 @@ fn problem_line(p: &Problem, form: &Form, theme: &Theme) -> Line<'static> {
         spans.push(Span::styled(label, theme.strong));
     }
     spans.push(Span::styled(first_line(&p.message).to_string(), theme.text));
-    Line::from(spans)
+    let mut lines = vec![Line::from(spans)];
+    for more in p.message.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        lines.push(Line::from(Span::styled(
+            format!("  {}", more.trim()),
+            theme.text,
+        )));
+    }
+    lines
 }
 
 pub(super) fn new_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
@@ -272,6 +294,7 @@ pub(super) fn edit_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) ->
             if let Some(old) = e.form.editing.take() {
                 f.value = old;
             }
+            e.validate(&ctx.lab.data_dir);
         }
         KeyCode::Enter | KeyCode::Tab | KeyCode::Down | KeyCode::Up => {
             e.form.editing = None;
@@ -291,9 +314,16 @@ pub(super) fn edit_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) ->
         }
         KeyCode::Backspace => {
             f.value.pop();
+            e.validate(&ctx.lab.data_dir);
         }
-        KeyCode::Char('u') if ctrl => f.value.clear(),
-        KeyCode::Char(c) if !ctrl => f.value.push(c),
+        KeyCode::Char('u') if ctrl => {
+            f.value.clear();
+            e.validate(&ctx.lab.data_dir);
+        }
+        KeyCode::Char(c) if !ctrl => {
+            f.value.push(c);
+            e.validate(&ctx.lab.data_dir);
+        }
         _ => {}
     }
     Action::None

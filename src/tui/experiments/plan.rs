@@ -7,24 +7,63 @@ use super::state::{Experiments, Pending, Tab};
 use crate::lessons::TryIt;
 use crate::run::PlannedRun;
 use crate::text::first_line;
+use crate::text::quote_words;
+use crate::tui::effects::Effect;
 use crate::tui::form::Problem;
-use crate::tui::jobs::{Experiment, RunState};
+use crate::tui::jobs::{Experiment, Lab, RunState};
 use crate::tui::{Action, Ctx};
 
 impl Experiments {
-    /// Plan the form's runs and launch them, or ask first if they would replace old runs.
+    /// Plan the form's runs and launch them, or ask first if they would replace old runs. A
+    /// Gymnasium environment is made to check it, which starts Python: that plan is made on a
+    /// worker thread and comes back to [`Experiments::planned`].
     pub(super) fn launch(&mut self, ctx: &mut Ctx<'_>) -> Action {
         let data_dir = ctx.lab.data_dir.clone();
-        let (runs, parallel) = match self.form.plan(&data_dir) {
-            Ok(p) => p,
+        let env = self.form.get("env").unwrap_or("").trim().to_string();
+        if !crate::env::native::is_native(&env) {
+            self.validate(&data_dir);
+            if let Err(problems) = &self.check {
+                return Action::Status(format!("Cannot launch: {}", problems_summary(problems)));
+            }
+            let Ok(words) = self.form.words(&data_dir) else {
+                return Action::Status("Cannot launch: the form has a problem".to_string());
+            };
+            self.planning = Some(env);
+            return Action::Run(Effect::PlanRuns { words });
+        }
+        let planned = self.form.plan(&data_dir);
+        let words = self.form.words(&data_dir).unwrap_or_default();
+        match planned {
+            Ok(plan) => self.planned(Ok(plan), words, ctx.lab),
             Err(problems) => {
                 let msg = format!("Cannot launch: {}", problems_summary(&problems));
                 self.check = Err(problems);
+                Action::Status(msg)
+            }
+        }
+    }
+
+    /// Go on with a launch once its runs are planned (`words`: the command line's words).
+    pub fn planned(
+        &mut self,
+        plan: Result<(Vec<PlannedRun>, usize), String>,
+        words: Vec<String>,
+        lab: &mut Lab,
+    ) -> Action {
+        self.planning = None;
+        let (runs, parallel) = match plan {
+            Ok(p) => p,
+            Err(message) => {
+                let problem = Problem {
+                    key: Some("env".to_string()),
+                    message,
+                };
+                let msg = format!("Cannot launch: {}", first_line(&problem.message));
+                self.check = Err(vec![problem]);
                 return Action::Status(msg);
             }
         };
-        // The plan succeeded, so the command can be written.
-        let command = self.form.command_line(&data_dir).unwrap_or_default();
+        let command = format!("spinup-tutor run {}", quote_words(&words));
         let existing: Vec<PathBuf> = runs
             .iter()
             .map(|r| r.output_dir.clone())
@@ -37,29 +76,31 @@ impl Experiments {
             existing,
         };
         if pending.existing.is_empty() {
-            self.start(pending, ctx)
+            self.start(pending, lab)
         } else {
             self.confirm = Some(pending);
             Action::None
         }
     }
 
-    pub(super) fn start(&mut self, p: Pending, ctx: &mut Ctx<'_>) -> Action {
-        // Replacing: the old runs' files go first, so no old model is left beside the new run.
-        for d in &p.existing {
-            if let Err(e) = crate::run::clear_run_dir(d) {
-                return Action::Status(format!("Cannot replace the old run: {e:#}"));
-            }
-        }
+    pub(super) fn start(&mut self, p: Pending, lab: &mut Lab) -> Action {
         let n = p.runs.len();
         let title = experiment_title(&p.runs, self.form.get("exp_name"));
-        let mut exp = Experiment::new(
-            title,
-            vec![p.command],
-            p.runs.into_iter().map(RunState::from_planned).collect(),
-        );
+        // Replacing: each run's thread removes the old run's files before it trains, so no
+        // old model is left beside the new run.
+        let runs = p
+            .runs
+            .into_iter()
+            .map(|r| {
+                let replace = p.existing.contains(&r.output_dir);
+                let mut run = RunState::from_planned(r);
+                run.replace = replace;
+                run
+            })
+            .collect();
+        let mut exp = Experiment::new(title, vec![p.command], runs);
         exp.parallel = p.parallel;
-        self.selected = ctx.lab.launch(exp);
+        self.selected = lab.launch(exp);
         self.seed_view = None;
         self.tab = Tab::Runs;
         Action::Status(format!(
@@ -92,6 +133,7 @@ pub(super) fn row_note(message: &str) -> &str {
             s = rest;
         }
     }
+
     match s.find(" See `") {
         Some(i) => s[..i].trim_end_matches('.'),
         None => s,
@@ -141,8 +183,12 @@ mod tests {
     #[test]
     fn a_row_note_drops_the_algorithm_and_the_help_pointer() {
         assert_eq!(
-            row_note("ppo: --epochs must be at least 1. See `spinup-tutor run ppo --help`."),
-            "--epochs must be at least 1"
+            row_note("ppo: --epochs 0: not a valid value (a whole number >= 1 expected). See `spinup-tutor run ppo --help`."),
+            "--epochs 0: not a valid value (a whole number >= 1 expected)"
+        );
+        assert_eq!(
+            row_note("--gamma must be between 0 and 1, got 1.5"),
+            "--gamma must be between 0 and 1, got 1.5"
         );
         assert_eq!(row_note("empty; type a value"), "empty; type a value");
         assert_eq!(

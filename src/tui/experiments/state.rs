@@ -64,6 +64,8 @@ pub struct Experiments {
     /// The `/` prompt, while typing.
     pub search: Option<String>,
     pub confirm: Option<Pending>,
+    /// A launch waiting for its plan: the Gymnasium environment being made to check it.
+    pub planning: Option<String>,
     pub(super) envs: Vec<String>,
     /// The Gymnasium status the environment list was made for.
     pub(super) gym_used: GymStatus,
@@ -104,6 +106,7 @@ impl Experiments {
             problems_open: false,
             search: None,
             confirm: None,
+            planning: None,
             envs,
             gym_used: gym,
             form_height: 10,
@@ -221,20 +224,47 @@ impl Experiments {
         }
     }
 
-    /// Check the form as `spinup-tutor run` would. Gymnasium environments are only checked on
-    /// launch (making one starts Python).
+    /// Check the form as `spinup-tutor run` would; called after every change, each key typed
+    /// into a field included. Gymnasium environments are only checked on launch (making one
+    /// starts Python); an id that is not native while Gymnasium cannot be used is refused at
+    /// once, with the command line's message listing the native environments.
     pub(super) fn validate(&mut self, data_dir: &Path) {
         let env = self.form.get("env").unwrap_or("").trim().to_string();
-        if !crate::env::native::is_native(&env) {
-            self.check = self.form.words(data_dir).map(|_| {
-                format!("{env} is checked when you launch (it is made by Gymnasium in Python)")
-            });
+        if crate::env::native::is_native(&env) {
+            self.check = self
+                .form
+                .plan(data_dir)
+                .map(|(runs, _)| plan_summary(&runs));
             return;
         }
-        self.check = self
-            .form
-            .plan(data_dir)
-            .map(|(runs, _)| plan_summary(&runs));
+        let env_problem = self.env_problem(&env);
+        self.check = match (self.form.plan_without_env(data_dir), env_problem) {
+            (Ok(()), None) => Ok(format!(
+                "{env} is checked when you launch (it is made by Gymnasium in Python)"
+            )),
+            (Ok(()), Some(p)) => Err(vec![p]),
+            (Err(mut problems), p) => {
+                problems.splice(0..0, p);
+                Err(problems)
+            }
+        };
+    }
+
+    /// The problem with a non-native environment id while Gymnasium cannot be used.
+    fn env_problem(&self, env: &str) -> Option<Problem> {
+        let why = match &self.gym_used {
+            GymStatus::Unavailable(why) => why,
+            _ => return None,
+        };
+        let mut message = crate::env::native::unknown_id(env).to_string();
+        message.push_str(&format!(
+            "\nGymnasium cannot be used here: {}",
+            crate::text::first_line(why)
+        ));
+        Some(Problem {
+            key: Some("env".to_string()),
+            message,
+        })
     }
 
     /// Select an exercise-independent search hit.
