@@ -138,16 +138,125 @@ pub fn chart(
         );
         return;
     }
-    let chart = crate::plot::chart_widget(curves, super::series::X_AXIS, "Performance").block(
-        Block::default()
-            .borders(Borders::ALL)
-            .border_style(theme.rule)
-            .title(Span::styled(format!(" {title} "), theme.h2)),
-    );
-    frame.render_widget(chart, area);
+    let legend = legend_line(curves, area.width.saturating_sub(4) as usize, theme);
+    let block = Block::default()
+        .borders(Borders::ALL)
+        .border_style(theme.rule)
+        .title(Span::styled(format!(" {title} "), theme.h2))
+        .title_bottom(legend);
+    frame.render_widget(learning_chart(curves).block(block), area);
     if theme.plain {
         strip_colours(frame, area);
     }
+}
+
+/// The rows a chart should get at least (frame, 5 y labels with room between, the x labels
+/// and the axis title); screens lay themselves out to give it that.
+pub const CHART_MIN_HEIGHT: u16 = 10;
+
+/// Bounds of all points (lines and bands): x as is, y with 5% of its span above and below,
+/// never below 0 for values that are all 0 or more (returns that never go negative).
+pub fn chart_bounds(curves: &[Curve]) -> Option<((f64, f64), (f64, f64))> {
+    let mut xs = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut ys = (f64::INFINITY, f64::NEG_INFINITY);
+    let all = curves
+        .iter()
+        .flat_map(|c| c.points.iter().chain(&c.lower).chain(&c.upper));
+    for &(x, y) in all {
+        if x.is_finite() && y.is_finite() {
+            xs = (xs.0.min(x), xs.1.max(x));
+            ys = (ys.0.min(y), ys.1.max(y));
+        }
+    }
+    if xs.0 > xs.1 {
+        return None;
+    }
+    if xs.1 <= xs.0 {
+        xs = (xs.0 - 1.0, xs.1 + 1.0);
+    }
+    let span = ys.1 - ys.0;
+    let pad = if span > 0.0 {
+        span * 0.05
+    } else if ys.0 == 0.0 {
+        1.0
+    } else {
+        ys.0.abs() * 0.1
+    };
+    let mut lo = ys.0 - pad;
+    if ys.0 >= 0.0 && lo < 0.0 {
+        lo = 0.0;
+    }
+    Some((xs, (lo, ys.1 + pad)))
+}
+
+/// The legend for a chart's bottom border: `─ seed 0 ─ seed 10` in the lines' colours, cut
+/// with `…` to `width`. Off the plot, so it never covers the axes or their labels.
+fn legend_line(curves: &[Curve], width: usize, theme: &Theme) -> Line<'static> {
+    let mut spans = vec![Span::styled(" ", theme.dim)];
+    let mut used = 1;
+    for (i, c) in curves.iter().enumerate() {
+        let colour = crate::plot::TERM_PALETTE[i % crate::plot::TERM_PALETTE.len()];
+        let label = format!(" {} ", c.label);
+        let need = 2 + label.chars().count();
+        if used + need > width {
+            spans.push(Span::styled("… ", theme.dim));
+            break;
+        }
+        spans.push(Span::styled("━━", Style::default().fg(colour)));
+        spans.push(Span::styled(label, theme.text));
+        used += need;
+    }
+    Line::from(spans)
+}
+
+/// The ratatui chart of learning curves: braille lines in the plot palette, bands as dark
+/// grey lines, y range from the data ([`chart_bounds`]), no legend inside the plot.
+fn learning_chart<'a>(curves: &'a [Curve]) -> ratatui::widgets::Chart<'a> {
+    use ratatui::symbols::Marker;
+    use ratatui::widgets::{Axis, Chart, Dataset, GraphType};
+    let line = |data: &'a [(f64, f64)], colour: Color| {
+        Dataset::default()
+            .data(data)
+            .marker(Marker::Braille)
+            .graph_type(GraphType::Line)
+            .style(Style::default().fg(colour))
+    };
+    let mut datasets = Vec::new();
+    for c in curves {
+        datasets.push(line(&c.lower, Color::DarkGray));
+        datasets.push(line(&c.upper, Color::DarkGray));
+    }
+    for (i, c) in curves.iter().enumerate() {
+        let colour = crate::plot::TERM_PALETTE[i % crate::plot::TERM_PALETTE.len()];
+        datasets.push(line(&c.points, colour));
+    }
+    let ((x0, x1), (y0, y1)) = chart_bounds(curves).unwrap_or(((0.0, 1.0), (0.0, 1.0)));
+    let ticks = |lo: f64, hi: f64, n: usize| -> Vec<String> {
+        let suffix = lo.abs().max(hi.abs()) > 5e3;
+        (0..n)
+            .map(|i| {
+                let v = lo + (hi - lo) * i as f64 / (n - 1) as f64;
+                crate::plot::format_tick(v, hi - lo, suffix)
+            })
+            .collect()
+    };
+    let axis_style = Style::default().fg(Color::Gray);
+    Chart::new(datasets)
+        .x_axis(
+            Axis::default()
+                .title(super::series::X_AXIS)
+                .style(axis_style)
+                .bounds([x0, x1])
+                .labels(ticks(x0, x1, 3)),
+        )
+        .y_axis(
+            Axis::default()
+                .title("Performance")
+                .style(axis_style)
+                .bounds([y0, y1])
+                .labels(ticks(y0, y1, 5)),
+        )
+        .legend_position(None)
 }
 
 /// Remove foreground and background colours from the cells of `area`.

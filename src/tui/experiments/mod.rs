@@ -57,7 +57,10 @@ pub const KEYS: &[(&str, &str)] = &[
         "stop after the current epoch (finished epochs are kept)",
     ),
     ("p", "save the chart as a PNG next to the runs"),
-    ("d", "all diagnostics over the pane / back to the chart"),
+    (
+        "d",
+        "every logged column over all epochs (↑↓ scroll) / back to the chart",
+    ),
     ("Past runs tab", ""),
     (
         "Space",
@@ -94,7 +97,7 @@ const FOOTER_RUNS: &[(&str, &str)] = &[
     ("←→", "seed"),
     ("s", "stop"),
     ("p", "save PNG"),
-    ("d", "table"),
+    ("d", "diagnostics"),
     ("Tab", "past"),
     ("q", "back"),
 ];

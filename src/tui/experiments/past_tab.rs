@@ -125,16 +125,21 @@ pub(super) fn draw_past(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx:
                     let perf = r
                         .last_performance()
                         .map_or_else(String::new, |p| format!(" {}", crate::logx::format_g(p)));
-                    // A run still training here shows so (its epochs are those read last).
-                    let live = if ctx.lab.is_training_in(&r.dir) {
-                        " ● running"
-                    } else {
-                        ""
+                    // A run still training here shows so (its epochs are those read last); one
+                    // that ended early is marked, with the key that resumes it.
+                    let training = ctx.lab.is_training_in(&r.dir);
+                    let (epochs, live, style) = match r.interrupted() {
+                        _ if training => {
+                            (format!("{}ep", r.progress.len()), " ● running", theme.text)
+                        }
+                        Some((done, of)) => (
+                            format!("⏸ {done}/{of}ep"),
+                            " interrupted: R resumes",
+                            theme.warning,
+                        ),
+                        None => (format!("{}ep", r.progress.len()), "", theme.text),
                     };
-                    (
-                        format!(" {mark} {name} {}ep{perf}{live}", r.progress.len()),
-                        theme.text,
-                    )
+                    (format!(" {mark} {name} {epochs}{perf}{live}"), style)
                 }
             };
             let text = truncate(&text, inner);
@@ -142,6 +147,17 @@ pub(super) fn draw_past(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx:
                 lines.push(Line::from(Span::styled(pad(&text, inner), theme.selected)));
             } else {
                 lines.push(Line::from(Span::styled(text, style)));
+            }
+        }
+        // The run under the cursor, if interrupted, says so in full (its row may be cut).
+        if let Some(history::Row::Run(i)) = rows.get(h.cursor) {
+            let r = &h.runs[*i];
+            if let (Some((done, of)), false) = (r.interrupted(), ctx.lab.is_training_in(&r.dir)) {
+                let note = Line::from(Span::styled(
+                    format!("⏸ {} was interrupted after epoch {done} of {of}: R resumes it from its last checkpoint", h.label(*i, data_dir)),
+                    theme.warning,
+                ));
+                lines.extend(widgets::wrap_line(&note, inner));
             }
         }
         if !h.problems.is_empty() {

@@ -11,6 +11,7 @@ use super::state::{Experiments, Tab};
 use crate::text::first_line;
 use crate::tui::effects::Effect;
 use crate::tui::jobs::{format_duration, Experiment, RunState, RunStatus};
+use crate::tui::series::{value, Row};
 use crate::tui::theme::Theme;
 use crate::tui::widgets::{self, pad, truncate};
 use crate::tui::{Action, Ctx};
@@ -209,21 +210,33 @@ pub(super) fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx:
     let table_title;
     let mut table_body: Vec<Line<'static>> = Vec::new();
     let mut hidden = 0;
+    // The chart gets its least height first; the latest epoch's table has the rest (with a
+    // line saying what does not fit).
+    let chart_min = widgets::CHART_MIN_HEIGHT.min(rest.height.saturating_sub(3));
     let max_table = if e.full_table {
         rest.height.saturating_sub(1) as usize
     } else {
-        (rest.height as usize / 2).saturating_sub(1).max(1)
+        (rest.height.saturating_sub(chart_min) as usize)
+            .saturating_sub(2)
+            .max(1)
     };
     match view.and_then(|k| Some((k, exp.runs.get(k)?))) {
         Some((k, r)) if !r.rows.is_empty() => {
             let epoch = r.rows.len();
             table_title = format!(
-                " {} · epoch {epoch}/{} · {} · ← → other runs",
+                " {} · epoch {epoch}/{} · {} · ← → other runs{}",
                 labels.get(k).cloned().unwrap_or_default(),
                 r.epochs,
-                r.status_word()
+                r.status_word(),
+                if e.full_table {
+                    " · ↑↓ scroll · d chart"
+                } else {
+                    ""
+                }
             );
-            if let Some(row) = r.rows.last() {
+            if e.full_table {
+                table_body = over_epochs(&r.rows, width, max_table, e.diag_scroll, theme);
+            } else if let Some(row) = r.rows.last() {
                 let (lines, h) = widgets::table_lines(row, width, max_table, theme);
                 table_body = lines;
                 hidden = h;
@@ -285,6 +298,27 @@ pub(super) fn runs_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) ->
     }
     let i = e.selected.min(n - 1);
     let runs = ctx.lab.experiments[i].runs.len();
+    if e.full_table {
+        match key.code {
+            KeyCode::Down | KeyCode::Char('j') => {
+                e.diag_scroll += 1;
+                return Action::None;
+            }
+            KeyCode::Up | KeyCode::Char('k') => {
+                e.diag_scroll = e.diag_scroll.saturating_sub(1);
+                return Action::None;
+            }
+            KeyCode::PageDown => {
+                e.diag_scroll += 10;
+                return Action::None;
+            }
+            KeyCode::PageUp => {
+                e.diag_scroll = e.diag_scroll.saturating_sub(10);
+                return Action::None;
+            }
+            _ => {}
+        }
+    }
     match key.code {
         KeyCode::Down | KeyCode::Char('j') => {
             e.selected = (i + 1).min(n - 1);
@@ -306,7 +340,10 @@ pub(super) fn runs_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) ->
                 (cur + runs - 1) % runs
             });
         }
-        KeyCode::Char('d') => e.full_table = !e.full_table,
+        KeyCode::Char('d') => {
+            e.full_table = !e.full_table;
+            e.diag_scroll = 0;
+        }
         KeyCode::Char('s') => {
             if !ctx.lab.experiments[i].is_active() {
                 return Action::Status("This experiment has already finished".to_string());
@@ -320,4 +357,167 @@ pub(super) fn runs_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) ->
         _ => {}
     }
     Action::None
+}
+
+/// Every logged column over the epochs of a run: its name, a sparkline of all its values
+/// (what the chart does not show) and its last value, with the lowest and highest when there
+/// is room. One column a line when they all fit, else two side by side; `scroll` is the first
+/// line in view and the last line says what is out of view.
+fn over_epochs(
+    rows: &[Row],
+    width: usize,
+    height: usize,
+    scroll: usize,
+    theme: &Theme,
+) -> Vec<Line<'static>> {
+    let Some(last) = rows.last() else {
+        return Vec::new();
+    };
+    let columns: Vec<&str> = last.iter().map(|(k, _)| k.as_str()).collect();
+    let name_w = columns
+        .iter()
+        .map(|c| c.chars().count())
+        .max()
+        .unwrap_or(0)
+        .min(20);
+    let num_w = 9;
+    let room = height.saturating_sub(1).max(1);
+    // Side by side when one a line would not fit and the halves still have room.
+    let pairs = columns.len() > room && width >= 2 * (name_w + 2 + 8 + num_w + 2);
+    let per_line = if pairs { 2 } else { 1 };
+    let cell_w = width.saturating_sub(1) / per_line;
+    let extra = if pairs { 0 } else { 2 * (num_w + 1) };
+    let spark_w = cell_w
+        .saturating_sub(name_w + 2 + num_w + 2 + extra)
+        .clamp(4, 60);
+    let show = |v: f64| {
+        if v.is_finite() {
+            crate::logx::format_g(v)
+        } else {
+            "-".to_string()
+        }
+    };
+    let header = if pairs {
+        let one = format!(
+            " {:<name_w$}  {:<spark_w$} {:>num_w$} ",
+            "column",
+            truncate(&format!("epochs 1–{}", rows.len()), spark_w),
+            "last"
+        );
+        format!("{one}{one}")
+    } else {
+        format!(
+            " {:<name_w$}  {:<spark_w$} {:>num_w$} {:>num_w$} {:>num_w$}",
+            "column",
+            truncate(&format!("epochs 1–{}", rows.len()), spark_w),
+            "last",
+            "min",
+            "max"
+        )
+    };
+    let mut lines = vec![Line::from(Span::styled(header, theme.dim))];
+    let cells: Vec<Vec<Span<'static>>> = columns
+        .iter()
+        .map(|column| {
+            let values: Vec<f64> = rows
+                .iter()
+                .map(|r| value(r, column).unwrap_or(f64::NAN))
+                .collect();
+            let finite = values.iter().copied().filter(|v| v.is_finite());
+            let lo = finite.clone().fold(f64::INFINITY, f64::min);
+            let hi = finite.fold(f64::NEG_INFINITY, f64::max);
+            let latest = show(values.last().copied().unwrap_or(f64::NAN));
+            let numbers = if pairs {
+                format!(" {latest:>num_w$} ")
+            } else {
+                format!(
+                    " {latest:>num_w$} {:>num_w$} {:>num_w$}",
+                    show(lo),
+                    show(hi)
+                )
+            };
+            vec![
+                Span::styled(
+                    format!(" {:<name_w$}  ", truncate(column, name_w)),
+                    theme.strong,
+                ),
+                Span::styled(
+                    format!("{:<spark_w$}", sparkline(&values, spark_w)),
+                    theme.tryit,
+                ),
+                Span::styled(numbers, theme.text),
+            ]
+        })
+        .collect();
+    // Column-major when side by side: the left half reads down, then the right half.
+    let n_lines = cells.len().div_ceil(per_line);
+    let body_room = room.saturating_sub(1).max(1);
+    let fits = n_lines <= room;
+    let shown = if fits { room } else { body_room };
+    let scroll = scroll.min(n_lines.saturating_sub(shown));
+    for line in (0..n_lines).skip(scroll).take(shown) {
+        let mut spans = Vec::new();
+        for half in 0..per_line {
+            if let Some(cell) = cells.get(half * n_lines + line) {
+                spans.extend(cell.iter().cloned());
+            }
+        }
+        lines.push(Line::from(spans));
+    }
+    let below = n_lines.saturating_sub(scroll + shown);
+    if !fits {
+        lines.push(Line::from(Span::styled(
+            format!(" ↑ {scroll} above · ↓ {below} more (↑↓ PgUp PgDn)"),
+            theme.dim,
+        )));
+    }
+    lines
+}
+
+/// Values as a row of block characters `▁▂▃▄▅▆▇█`, at most `width` of them (the epochs
+/// evenly sampled when there are more); gaps for values that are not finite.
+fn sparkline(values: &[f64], width: usize) -> String {
+    const BARS: [char; 8] = ['▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
+    let n = values.len();
+    if n == 0 || width == 0 {
+        return String::new();
+    }
+    let cells = n.min(width);
+    let picked: Vec<f64> = (0..cells).map(|i| values[i * n / cells]).collect();
+    let finite = picked.iter().copied().filter(|v| v.is_finite());
+    let lo = finite.clone().fold(f64::INFINITY, f64::min);
+    let hi = finite.fold(f64::NEG_INFINITY, f64::max);
+    picked
+        .iter()
+        .map(|&v| {
+            if !v.is_finite() {
+                ' '
+            } else if hi > lo {
+                BARS[(((v - lo) / (hi - lo)) * 7.0).round().clamp(0.0, 7.0) as usize]
+            } else {
+                BARS[3]
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sparkline;
+
+    #[test]
+    fn a_sparkline_rises_with_its_values_and_fits_its_width() {
+        assert_eq!(
+            sparkline(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0], 8),
+            "▁▂▃▄▅▆▇█"
+        );
+        assert_eq!(sparkline(&[1.0, 1.0], 8), "▄▄");
+        assert_eq!(sparkline(&[0.0, f64::NAN, 2.0], 8), "▁ █");
+        assert_eq!(
+            sparkline(&(0..100).map(f64::from).collect::<Vec<_>>(), 10)
+                .chars()
+                .count(),
+            10
+        );
+    }
 }

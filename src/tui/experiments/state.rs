@@ -56,6 +56,8 @@ pub struct Experiments {
     pub seed_view: Option<usize>,
     /// Diagnostics over the whole pane instead of below the chart.
     pub full_table: bool,
+    /// First column in view of the diagnostics over epochs (`d`).
+    pub diag_scroll: usize,
     pub history: History,
     /// Past runs: chart over the whole pane.
     pub zoom: bool,
@@ -101,6 +103,7 @@ impl Experiments {
             selected: 0,
             seed_view: None,
             full_table: false,
+            diag_scroll: 0,
             history: History::default(),
             zoom: false,
             problems_open: false,
