@@ -3,7 +3,7 @@
 //! Gymnasium.
 //!
 //! A key handler never does such work itself. It returns [`super::Action::Run`] with an
-//! [`Effect`]; the app hands it to the lab ([`super::jobs::Lab::spawn_effect`]), which runs
+//! [`Effect`]; the app hands it to the lab (`Lab::spawn_effect` (in `jobs`)), which runs
 //! [`run`] on a worker thread and sends the [`Outcome`] back through the message channel. The
 //! app takes it in between key presses ([`super::App::tick`]) and gives it to the screen it is
 //! for. So the UI thread never waits on the disk, another program or Python.

@@ -1,7 +1,7 @@
 //! The messages the background threads send the app: rows and ends of training runs, lines of
 //! exercise checks, and the answers of the blocking work the keys asked for
-//! ([`super::effects`]). The checks ([`super::check`]) and the lab ([`super::jobs`]) both use
-//! them; neither needs the other for it.
+//! (`effects`). The checks (`check`) and the lab (`jobs`) both use them; neither needs
+//! the other for it.
 
 use super::effects::Outcome;
 use super::series::Row;
