@@ -140,8 +140,12 @@ fn no_training(app: &mut App) {
         .set_gym(GymStatus::Unavailable("not in tests".into()));
 }
 
+/// Press a key. The work keys hand to worker threads (PNGs, past runs, checkpoints) is waited
+/// for before and after, as a learner waits for the screen.
 fn key(app: &mut App, code: KeyCode) {
+    app.settle();
     app.handle_event(Event::Key(KeyEvent::new(code, KeyModifiers::NONE)));
+    app.settle();
 }
 
 fn typed(app: &mut App, text: &str) {
@@ -152,6 +156,7 @@ fn typed(app: &mut App, text: &str) {
 
 /// Draw the app at a size and return the screen as lines of text.
 fn screen(app: &mut App, width: u16, height: u16) -> Vec<String> {
+    app.settle();
     let mut terminal = Terminal::new(TestBackend::new(width, height)).expect("a test terminal");
     terminal.draw(|f| app.draw(f)).expect("drawing works");
     let buffer = terminal.backend().buffer().clone();
@@ -1366,14 +1371,18 @@ fn form_lists_every_error_and_keeps_the_command_80x24() {
     );
     assert!(contains(&s, "Errors:"), "{text}");
     assert!(
-        contains(&s, "✗ Epochs: ppo: --epochs must be at least 1"),
+        contains(
+            &s,
+            "✗ Epochs: ppo: --epochs 0: not a valid value (a whole number >= 1 expected)"
+        ),
         "{text}"
     );
     assert!(contains(&s, "✗ gamma: ppo: --gamma"), "{text}");
     // Each field with a problem is marked on its row.
     let epochs_row = s.iter().find(|l| l.contains("│ Epochs")).cloned();
     assert!(
-        epochs_row.is_some_and(|l| l.contains("0  ✗ --epochs must be at least 1 ")),
+        epochs_row
+            .is_some_and(|l| l.contains("0  ✗ --epochs 0: not a valid value (a whole number >=")),
         "{text}"
     );
     assert!(s.iter().all(|l| l.chars().count() <= 80));

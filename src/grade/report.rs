@@ -95,9 +95,7 @@ pub fn call<T>(f: impl FnOnce() -> candle_core::Result<T>) -> Result<T, String> 
 }
 
 /// The first line of an error message (candle may append a backtrace).
-pub fn first_line(s: &str) -> String {
-    s.lines().next().unwrap_or("").trim().to_string()
-}
+pub use crate::text::first_line;
 
 /// `s` without a backtrace: candle appends one to its errors when `RUST_BACKTRACE` is set (so a
 /// panic on `unwrap()` of such an error carries it too), and the frames (`   0: candle_core::…`)

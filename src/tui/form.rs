@@ -384,6 +384,26 @@ impl Form {
         })
     }
 
+    /// The problems of every field but the environment (a Gymnasium id is checked on launch):
+    /// the fields written as words and each changed field planned alone on the algorithm's
+    /// default environment.
+    pub fn plan_without_env(&self, data_dir: &Path) -> Result<(), Vec<Problem>> {
+        self.words(data_dir).map_err(|unwritable| {
+            let all = self.problems_one_by_one(data_dir);
+            if all.is_empty() {
+                unwritable
+            } else {
+                all
+            }
+        })?;
+        let problems = self.problems_one_by_one(data_dir);
+        if problems.is_empty() {
+            Ok(())
+        } else {
+            Err(problems)
+        }
+    }
+
     /// Plan each changed field alone on top of the defaults (its own algorithm and data
     /// directory); the fields that fail so are the problems. A message that several fields
     /// give alike is not about any one of them (the data directory, say): it is listed once,
@@ -463,7 +483,7 @@ fn flag_words(f: &Field) -> Result<Vec<String>, String> {
 
 /// `--data_dir DIR`, unless it is the default `data`.
 fn data_dir_words(data_dir: &Path) -> Vec<String> {
-    if data_dir == Path::new("data") {
+    if crate::paths::is_default_data_dir(data_dir) {
         Vec::new()
     } else {
         vec!["--data_dir".to_string(), data_dir.display().to_string()]
@@ -477,20 +497,7 @@ fn plan_words(words: &[String]) -> Result<(Vec<PlannedRun>, usize), String> {
     Ok((runs, cmd.parallel))
 }
 
-/// Words joined for a shell, quoting those with spaces or brackets.
-pub fn quote_words(words: &[String]) -> String {
-    words
-        .iter()
-        .map(|w| {
-            if w.is_empty() || w.contains([' ', '[', ']', '"', '\'', '*', '?']) {
-                format!("\"{}\"", w.replace('"', "\\\""))
-            } else {
-                w.clone()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join(" ")
-}
+pub use crate::text::quote_words;
 
 #[cfg(test)]
 mod tests {
@@ -582,7 +589,17 @@ mod tests {
         assert!(err.contains("--epochs ten: not a valid value"), "{err}");
         form.set("epochs", "0");
         let err = messages(&form.plan(Path::new("data")).unwrap_err());
-        assert!(err.contains("--epochs must be at least 1"), "{err}");
+        assert!(
+            err.contains("--epochs 0: not a valid value (a whole number >= 1 expected)"),
+            "{err}"
+        );
+        // A negative number is worded the same way: one form for every range error.
+        form.set("epochs", "-1");
+        let err = messages(&form.plan(Path::new("data")).unwrap_err());
+        assert!(
+            err.contains("--epochs -1: not a valid value (a whole number >= 1 expected)"),
+            "{err}"
+        );
         form.set("epochs", "");
         let err = messages(&form.plan(Path::new("data")).unwrap_err());
         assert!(err.contains("empty"), "{err}");
