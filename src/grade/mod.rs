@@ -143,6 +143,8 @@ pub const EXERCISES: &[Exercise] = &[
         lesson: "algo_vpg.md (Key equations), rl_intro3_policy_optimization.md (Generalized advantage estimation in brief)",
         stub: Some(include_str!("stubs/exercise3_2.rs")),
         solution: include_str!("../../solutions/src/bin/exercise3_2_soln.rs"),
+    },
+    Exercise {
         id: "3.3",
         title: ex3_3::TITLE,
         bin: Some("exercise3_3"),
