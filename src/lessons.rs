@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use pulldown_cmark::{CodeBlockKind, Event, HeadingLevel, Options, Parser, Tag, TagEnd};
 use serde::Deserialize;
 
-use crate::tui::math;
+use crate::math;
 
 /// The algorithms a `tryit` block may run.
 pub const TRYIT_ALGOS: &[&str] = &[

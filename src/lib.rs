@@ -6,6 +6,7 @@ pub mod env;
 pub mod grade;
 pub mod lessons;
 pub mod logx;
+pub mod math;
 pub mod nn;
 pub mod plot;
 pub mod run;

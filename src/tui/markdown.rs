@@ -27,9 +27,9 @@ use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
 use unicode_width::{UnicodeWidthChar, UnicodeWidthStr};
 
-use super::math;
 use super::theme::Theme;
 use crate::lessons::{self, Quiz, Slugger, TryAction, TryIt};
+use crate::math;
 
 /// The widest a display formula may be in text `width` columns wide: two columns are kept
 /// for the indent that sets it off from the text.

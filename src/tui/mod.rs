@@ -33,7 +33,6 @@ pub mod home;
 pub mod jobs;
 pub mod lesson;
 pub mod markdown;
-pub mod math;
 pub mod papers;
 pub mod state;
 pub mod theme;

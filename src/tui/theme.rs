@@ -7,7 +7,7 @@
 
 use ratatui::style::{Color, Modifier, Style};
 
-use super::math::MathStyle;
+use crate::math::MathStyle;
 
 /// Styles for everything drawn on screen.
 #[derive(Debug, Clone, PartialEq)]

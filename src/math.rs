@@ -2505,8 +2505,8 @@ mod tests {
     /// room the lesson pane gives it, so no character is cut off at the right edge.
     #[test]
     fn lesson_display_maths_fits_the_80_column_pane() {
-        let width = super::super::markdown::display_math_width(super::super::lesson::text_width(
-            super::super::MIN_WIDTH,
+        let width = crate::tui::markdown::display_math_width(crate::tui::lesson::text_width(
+            crate::tui::MIN_WIDTH,
         ));
         let mut checked = 0;
         let mut too_wide = Vec::new();
