@@ -274,6 +274,31 @@ struct IndexFile {
 pub struct Lesson {
     pub entry: IndexEntry,
     pub text: Option<String>,
+    /// The right choice of each quiz of the lesson, in order (`None` for a quiz that does not
+    /// parse): what progress counts right answers against.
+    pub quiz_key: Vec<Option<usize>>,
+}
+
+impl Lesson {
+    /// A lesson from its index entry and text; the quiz answer key is read from the text.
+    pub fn new(entry: IndexEntry, text: Option<String>) -> Lesson {
+        let quiz_key = text.as_deref().map(quiz_key).unwrap_or_default();
+        Lesson {
+            entry,
+            text,
+            quiz_key,
+        }
+    }
+}
+
+/// The right choice of every quiz in a lesson's text, in order (`None` where a quiz is broken).
+pub fn quiz_key(text: &str) -> Vec<Option<usize>> {
+    scan_lesson(text)
+        .blocks
+        .iter()
+        .filter(|b| b.1 == "quiz")
+        .map(|b| parse_quiz(&b.2).ok().map(|q| q.answer))
+        .collect()
 }
 
 /// One entry of the key-papers list.
@@ -340,7 +365,7 @@ impl Course {
                     ),
                 ));
             }
-            lessons.push(Lesson { entry, text });
+            lessons.push(Lesson::new(entry, text));
         }
         let papers = match source.read("papers.toml")? {
             Some(text) => {
@@ -676,11 +701,135 @@ pub fn parse_quiz(src: &str) -> Result<Quiz, BlockError> {
     if raw.why.trim().is_empty() {
         return block_err(line_of_key("why"), "the explanation `why` is empty");
     }
+    // The question, the choices and the explanation may hold `$...$` maths, as lesson text does.
+    let fields = std::iter::once(("q", "the question", &raw.q))
+        .chain(raw.choices.iter().map(|c| ("choices", "a choice", c)))
+        .chain(std::iter::once(("why", "the explanation", &raw.why)));
+    for (key, what, text) in fields {
+        if let Err(e) = check_inline_maths(text) {
+            return block_err(line_of_key(key), format!("{what}: {e}"));
+        }
+    }
     Ok(Quiz {
         q: raw.q,
         choices: raw.choices,
         answer,
         why: raw.why,
+    })
+}
+
+/// Check the `$...$` maths of a one-line Markdown text (a quiz's question, choice or
+/// explanation): every formula parses and no `$` is left unclosed.
+pub fn check_inline_maths(text: &str) -> Result<(), String> {
+    for event in Parser::new_ext(text, markdown_options()) {
+        if let Event::InlineMath(m) | Event::DisplayMath(m) = event {
+            if let Err(e) = math::parse(&m) {
+                return Err(format!("maths `{}`: {e}", abbreviate(&m, 60)));
+            }
+        }
+    }
+    match stray_dollar_line(text) {
+        Some(_) => Err(STRAY_DOLLAR.to_string()),
+        None => Ok(()),
+    }
+}
+
+const STRAY_DOLLAR: &str = "a `$` opens maths that is never closed (write `\\$` for a dollar sign)";
+
+/// The 0-based line of a `$` in `text` that the Markdown parser did not pair up as maths (so it
+/// would show as a plain dollar sign), outside code; an escaped `\$` is fine.
+fn stray_dollar_line(text: &str) -> Option<usize> {
+    let index = LineIndex::new(text);
+    let mut in_code = 0usize;
+    for (event, range) in Parser::new_ext(text, markdown_options()).into_offset_iter() {
+        match event {
+            Event::Start(Tag::CodeBlock(_)) => in_code += 1,
+            Event::End(TagEnd::CodeBlock) => in_code = in_code.saturating_sub(1),
+            Event::Text(t) if in_code == 0 && t.contains('$') => {
+                // An escaped `\$` arrives as text too; its backslash sits just before it.
+                let src = text.get(range.clone()).unwrap_or("");
+                let escaped = |i: usize| text[..range.start + i].ends_with('\\');
+                if src.match_indices('$').any(|(i, _)| !escaped(i)) {
+                    return Some(index.line(range.start).saturating_sub(1));
+                }
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+// ---------------------------------------------------------------------------------------------
+// Worked solutions behind a reveal
+// ---------------------------------------------------------------------------------------------
+
+/// A ```` ```reveal Title ```` block: a worked solution (or any aside) shown collapsed under its
+/// title until the learner opens it. The body is Markdown, maths included.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Reveal {
+    pub title: String,
+    pub body: String,
+}
+
+/// The info string of a fenced block split into its language (first word) and the rest.
+pub fn split_info(info: &str) -> (&str, &str) {
+    let info = info.trim();
+    match info.split_once(char::is_whitespace) {
+        Some((lang, rest)) => (lang, rest.trim()),
+        None => (info, ""),
+    }
+}
+
+/// Parse and check a reveal block from the rest of its info string (`title`) and its text: a
+/// title and a body are needed, and every formula of the body must parse. The error's `line` is
+/// 0-based within the body (the fence line itself is reported as line 0 of the block too).
+pub fn parse_reveal(title: &str, body: &str) -> Result<Reveal, BlockError> {
+    let title = title.trim();
+    if title.is_empty() {
+        return Err(BlockError {
+            line: 0,
+            message: "a reveal block needs a title after `reveal`, e.g.                       ```reveal Worked solution: the gradient"
+                .into(),
+        });
+    }
+    if body.trim().is_empty() {
+        return Err(BlockError {
+            line: 0,
+            message: format!("the reveal block “{title}” has no text"),
+        });
+    }
+    let scan = scan_lesson(body);
+    if let Some((line, lang, _)) = scan
+        .blocks
+        .iter()
+        .find(|b| matches!(b.1.as_str(), "quiz" | "tryit" | "reveal"))
+    {
+        return Err(BlockError {
+            line: line.saturating_sub(1),
+            message: format!(
+                "a reveal block cannot hold a `{lang}` block: put it after the reveal"
+            ),
+        });
+    }
+    for (line, src, display) in &scan.math {
+        if let Err(e) = math::parse(src) {
+            let extra = src.chars().take(e.pos).filter(|&c| c == '\n').count();
+            let kind = if *display { "display" } else { "inline" };
+            return Err(BlockError {
+                line: line.saturating_sub(1) + extra,
+                message: format!("{kind} maths `{}`: {e}", abbreviate(src, 60)),
+            });
+        }
+    }
+    if let Some(l) = stray_dollar_line(body) {
+        return Err(BlockError {
+            line: l,
+            message: STRAY_DOLLAR.to_string(),
+        });
+    }
+    Ok(Reveal {
+        title: title.to_string(),
+        body: body.to_string(),
     })
 }
 
@@ -1046,6 +1195,8 @@ pub struct LessonScan {
     pub math: Vec<(usize, String, bool)>,
     /// (line of the opening fence, language, block text)
     pub blocks: Vec<(usize, String, String)>,
+    /// ```` ```reveal Title ```` blocks: (line of the opening fence, title, body).
+    pub reveals: Vec<(usize, String, String)>,
 }
 
 /// Walk a lesson's Markdown once and collect headings, links, formulas and fenced blocks.
@@ -1054,6 +1205,7 @@ pub fn scan_lesson(text: &str) -> LessonScan {
     let mut slugger = Slugger::default();
     let mut heading: Option<(u8, usize, String)> = None;
     let mut block: Option<(usize, String, String)> = None;
+    let mut block_title = String::new();
     let index = LineIndex::new(text);
     for (event, range) in Parser::new_ext(text, markdown_options()).into_offset_iter() {
         let line = index.line(range.start);
@@ -1079,16 +1231,19 @@ pub fn scan_lesson(text: &str) -> LessonScan {
                 scan.links.push((line, dest_url.to_string()));
             }
             Event::Start(Tag::CodeBlock(kind)) => {
-                let lang = match kind {
-                    CodeBlockKind::Fenced(l) => {
-                        l.split_whitespace().next().unwrap_or("").to_string()
-                    }
-                    CodeBlockKind::Indented => String::new(),
+                let (lang, title) = match &kind {
+                    CodeBlockKind::Fenced(l) => split_info(l),
+                    CodeBlockKind::Indented => ("", ""),
                 };
-                block = Some((line, lang, String::new()));
+                block_title = title.to_string();
+                block = Some((line, lang.to_string(), String::new()));
             }
             Event::End(TagEnd::CodeBlock) => {
                 if let Some(b) = block.take() {
+                    if b.1 == "reveal" {
+                        scan.reveals
+                            .push((b.0, std::mem::take(&mut block_title), b.2.clone()));
+                    }
                     scan.blocks.push(b);
                 }
             }
@@ -1212,6 +1367,8 @@ fn check_lesson(
                 parse_quiz(body).map(|_| ())
             }
             "tryit" => parse_tryit(body).map(|_| ()),
+            // Checked below, with the title from the fence line.
+            "reveal" => Ok(()),
             _ => Ok(()),
         };
         if let Err(e) = result {
@@ -1219,6 +1376,22 @@ fn check_lesson(
                 file,
                 line + 1 + e.line,
                 format!("{lang} block: {}", e.message),
+            ));
+        }
+    }
+
+    for (line, title, body) in &scan.reveals {
+        if let Err(e) = parse_reveal(title, body) {
+            // Line 0 of the error is the fence line itself when the title or body is missing.
+            let at = if title.trim().is_empty() || body.trim().is_empty() {
+                *line
+            } else {
+                line + 1 + e.line
+            };
+            out.push(Problem::new(
+                file,
+                at,
+                format!("reveal block: {}", e.message),
             ));
         }
     }
@@ -1515,5 +1688,91 @@ group = "G"
                 .any(|p| p.line == 5 && p.message.contains("\\bad")),
             "{problems:#?}"
         );
+    }
+
+    #[test]
+    fn quiz_fields_may_hold_maths_and_bad_maths_is_named() {
+        let ok = "q = 'What is $A^{\\pi}(s,a)$?'\nchoices = ['$Q^{\\pi}(s,a) - V^{\\pi}(s)$', 'b']\nanswer = 0\nwhy = 'Since $V^{\\pi}(s) = \\mathbb{E}_{a \\sim \\pi}[Q^{\\pi}(s,a)]$.'\n";
+        let quiz = parse_quiz(ok).unwrap_or_else(|e| panic!("{e}"));
+        assert!(quiz.q.contains("$A^{\\pi}(s,a)$"));
+        let bad_choice = ok.replace("'b'", "'$\\frob$'");
+        let e = parse_quiz(&bad_choice).unwrap_err();
+        assert_eq!(e.line, 1, "{e:?}");
+        assert!(
+            e.message
+                .contains("a choice: maths `\\frob`: unknown command"),
+            "{e:?}"
+        );
+        let unclosed = ok.replace("'Since $V", "'Since V");
+        let e = parse_quiz(&unclosed).unwrap_err();
+        assert_eq!(e.line, 3, "{e:?}");
+        assert!(e.message.contains("never closed"), "{e:?}");
+        // An escaped dollar sign is text, not maths.
+        let dollars = ok.replace("'b'", "'costs \\$5'");
+        assert!(parse_quiz(&dollars).is_ok(), "{:?}", parse_quiz(&dollars));
+    }
+
+    #[test]
+    fn reveal_blocks_parse_and_validate() {
+        assert_eq!(
+            split_info("reveal Worked solution: x"),
+            ("reveal", "Worked solution: x")
+        );
+        assert_eq!(split_info("rust"), ("rust", ""));
+        let r = parse_reveal(" Worked solution ", "Since $x=1$,\n\n$$\ny = 2\n$$\n")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(r.title, "Worked solution");
+        assert!(parse_reveal("", "body")
+            .unwrap_err()
+            .message
+            .contains("needs a title"));
+        assert!(parse_reveal("T", "  \n")
+            .unwrap_err()
+            .message
+            .contains("has no text"));
+        let e = parse_reveal("T", "one\n\ntwo $\\nope$\n").unwrap_err();
+        assert_eq!(e.line, 2, "{e:?}");
+        assert!(e.message.contains("inline maths `\\nope`"), "{e:?}");
+        let e = parse_reveal("T", "one\n\n$$\na \\\\\n\\nope\n$$\n").unwrap_err();
+        assert_eq!(e.line, 4, "{e:?}");
+        let e = parse_reveal("T", "a\n\nit costs $5\n").unwrap_err();
+        assert_eq!(e.line, 2, "{e:?}");
+        assert!(e.message.contains("never closed"), "{e:?}");
+    }
+
+    #[test]
+    fn reveal_problems_name_file_and_line() {
+        let a = "# A\n\n```reveal\nno title\n```\n\n```reveal Empty\n```\n\n```reveal Worked solution\nfine $x$\n\nbad $\\zzz$\n```\n\n```reveal Good one\n$$\n\\nabla_\\theta J\n$$\n```\n";
+        let course = course_from(&[("index.toml", INDEX), ("a.md", a), ("b.md", "# B\n")]);
+        let text: Vec<String> = course.validate().iter().map(|p| p.to_string()).collect();
+        let has = |s: &str| text.iter().any(|t| t.contains(s));
+        assert!(
+            has("a.md:3: reveal block: a reveal block needs a title"),
+            "{text:#?}"
+        );
+        assert!(
+            has("a.md:7: reveal block: the reveal block “Empty” has no text"),
+            "{text:#?}"
+        );
+        assert!(
+            has("a.md:13: reveal block: inline maths `\\zzz`"),
+            "{text:#?}"
+        );
+        assert_eq!(
+            text.iter().filter(|t| t.contains("reveal block")).count(),
+            3,
+            "{text:#?}"
+        );
+        let scan = scan_lesson(a);
+        assert_eq!(scan.reveals.len(), 4);
+        assert_eq!(scan.reveals[3].1, "Good one");
+    }
+
+    #[test]
+    fn lessons_know_their_quiz_answers() {
+        let b = "# B\n\n```quiz\nq = \"?\"\nchoices = [\"x\", \"y\"]\nanswer = 1\nwhy = \"w\"\n```\n\n```quiz\nq = \"\"\n```\n";
+        let course = course_from(&[("index.toml", INDEX), ("a.md", "# A\n"), ("b.md", b)]);
+        assert_eq!(course.lessons[0].quiz_key, Vec::<Option<usize>>::new());
+        assert_eq!(course.lessons[1].quiz_key, vec![Some(1), None]);
     }
 }
