@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 
 use spinup::lessons::{self, Course, LessonSource, PAPER_COUNT};
-use spinup::tui::markdown::{render, RenderOptions};
+use spinup::tui::markdown::{render, RenderOptions, NONE_REVEALED, NO_FIRST_ANSWERS};
 use spinup::tui::theme::Theme;
 
 fn lessons_dir() -> PathBuf {
@@ -74,6 +74,8 @@ fn every_lesson_renders_at_80_and_120_columns() {
                         width,
                         theme: &theme,
                         answers: &answers,
+                        first_answers: &NO_FIRST_ANSWERS,
+                        revealed: &NONE_REVEALED,
                     },
                 );
                 let file = &lesson.entry.file;

@@ -224,7 +224,7 @@ fn home_screen_80x24() {
     assert!(contains(&s, "Policy gradients"));
     assert!(contains(&s, "Proximal Policy Optimization"));
     assert!(contains(&s, "Key papers (3 listed, 0 read)"));
-    assert!(contains(&s, "Lessons read 0/3"));
+    assert!(contains(&s, "Lessons read  0/3"));
     assert!(contains(&s, "Start with: Policy gradients"));
     // The footer lists the main keys.
     assert!(
@@ -354,6 +354,13 @@ fn papers_filter_by_typing() {
     assert!(contains(&s, "3 of 3 papers"), "{}", s.join("\n"));
     assert!(contains(&s, "Playing Atari"));
     assert!(contains(&s, "Curiosity-driven"));
+    // Letters are not typed into the filter until / is pressed.
+    key(&mut app, KeyCode::Char('s'));
+    assert_eq!(
+        app.status(),
+        Some("Press / to filter the papers, then type")
+    );
+    key(&mut app, KeyCode::Char('/'));
     typed(&mut app, "schulman");
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "Filter: schulman"), "{}", s.join("\n"));
@@ -392,7 +399,9 @@ fn papers_filter_by_typing() {
 fn papers_at_120x40_show_details_beside_the_list() {
     let (_dir, mut app) = app();
     key(&mut app, KeyCode::Char('p'));
+    key(&mut app, KeyCode::Char('/'));
     typed(&mut app, "2017");
+    key(&mut app, KeyCode::Enter);
     let s = screen(&mut app, 120, 40);
     assert!(contains(&s, "2 of 3 papers"));
     // At this width the details pane sits beside the list: both titles on the top row.
@@ -426,6 +435,50 @@ fn help_overlay_lists_the_keys_of_the_screen() {
     let s = screen(&mut app, 120, 40);
     assert!(contains(&s, "table of contents"), "{}", s.join("\n"));
     assert!(contains(&s, "next / previous lesson"));
+}
+
+/// At 80x24 the lesson's help wraps its long lines inside the box: every word of every key's
+/// description is on screen (scrolling down for the rest), none cut at the border.
+#[test]
+fn lesson_help_wraps_at_80x24() {
+    let (_dir, mut app) = app();
+    key(&mut app, KeyCode::Enter);
+    key(&mut app, KeyCode::Char('?'));
+    let mut seen = String::new();
+    let first = screen(&mut app, 80, 24);
+    assert_snapshot("help_lesson_80x24", &first);
+    for _ in 0..30 {
+        let s = screen(&mut app, 80, 24);
+        for l in &s[1..23] {
+            // Inside the box only: the text between the borders.
+            let inner: String = l.chars().skip(1).collect();
+            seen.push_str(&inner.replace(['│', '┐', '┘'], " "));
+            seen.push(' ');
+        }
+        key(&mut app, KeyCode::Down);
+    }
+    let words: Vec<&str> = seen.split_whitespace().collect();
+    for (_, what) in spinup::tui::lesson::KEYS
+        .iter()
+        .chain(spinup::tui::help::GLOBAL_KEYS)
+    {
+        for w in what.split_whitespace() {
+            assert!(
+                words.contains(&w),
+                "“{w}” of “{what}” is not shown:\n{seen}"
+            );
+        }
+    }
+    // The line that used to be cut off at the border goes on on the next line.
+    let i = first
+        .iter()
+        .position(|l| l.contains("answer the quiz marked ▶ (chosen with < > or Tab,"))
+        .unwrap_or_else(|| panic!("{}", first.join("\n")));
+    assert!(
+        first[i + 1].contains("wholly on screen"),
+        "{}",
+        first.join("\n")
+    );
 }
 
 #[test]
@@ -751,7 +804,16 @@ fn experiments_form_80x24_validates_like_the_command_line() {
     let s = screen(&mut app, 120, 40);
     assert!(contains(&s, "New experiment: trpo"), "{}", s.join("\n"));
     assert!(contains(&s, "damping_coeff"), "{}", s.join("\n"));
-    assert!(contains(&s, "Native environments only") || contains(&s, "About"));
+    // Gymnasium is unavailable in this app (see lab_app): on the Environment field the form
+    // says so, with the reason.
+    key(&mut app, KeyCode::Down);
+    let s = screen(&mut app, 120, 40);
+    assert!(
+        contains(&s, "Native environments only: Gymnasium is not")
+            && contains(&s, "installed (test)"),
+        "{}",
+        s.join("\n")
+    );
 }
 
 #[test]

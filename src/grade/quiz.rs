@@ -123,6 +123,23 @@ pub fn ask(questions: &[Question], input: &mut dyn BufRead, r: &Reporter) -> usi
     right
 }
 
+/// A lesson's quiz score: how many of its quizzes were answered right *the first time*.
+/// `key` holds each quiz's right choice (`None` for a quiz that cannot be read, which never
+/// counts), `first` the learner's first answer by quiz number. A wrong first answer shows the
+/// explanation, so answering again cannot earn the point.
+pub fn first_time_right(
+    key: &[Option<usize>],
+    first: Option<&std::collections::BTreeMap<usize, usize>>,
+) -> usize {
+    let Some(first) = first else {
+        return 0;
+    };
+    key.iter()
+        .enumerate()
+        .filter(|(i, right)| right.is_some() && first.get(i) == right.as_ref())
+        .count()
+}
+
 /// The questions with their answers and explanations (for `--use-soln` and `solution`).
 pub fn answer_key(questions: &[Question]) -> String {
     let mut s = String::new();
@@ -159,6 +176,19 @@ mod tests {
             nudge: "hmm",
         },
     ];
+
+    #[test]
+    fn only_first_answers_that_were_right_count() {
+        use std::collections::BTreeMap;
+        let key = [Some(1), Some(0), None, Some(2)];
+        assert_eq!(first_time_right(&key, None), 0);
+        let first = BTreeMap::from([(0, 1), (1, 2), (2, 0), (3, 2)]);
+        // Quiz 1 was first answered wrong; quiz 2 cannot be read.
+        assert_eq!(first_time_right(&key, Some(&first)), 2);
+        // An answer to a quiz the lesson no longer has is ignored.
+        let stale = BTreeMap::from([(7, 1)]);
+        assert_eq!(first_time_right(&key, Some(&stale)), 0);
+    }
 
     #[test]
     fn answers_parse_as_letters_numbers_or_json() {

@@ -122,6 +122,12 @@ impl Exercises {
         self.search.is_some()
     }
 
+    /// Whether letter `c` means something here right now: the answer to a question on screen
+    /// (which check to run, whether to reset), or `e` (edit) and `x` (stop the check).
+    pub fn claims_letter(&self, c: char) -> bool {
+        self.confirm_long || self.confirm_reset || matches!(c, 'e' | 'x')
+    }
+
     fn exercise(&self) -> Option<Exercise> {
         grading::exercises()
             .into_iter()

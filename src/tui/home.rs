@@ -260,6 +260,14 @@ fn truncate(s: &str, width: usize) -> String {
     out
 }
 
+/// How many of a lesson's quizzes the learner got right the first time.
+fn quiz_right(lesson: &crate::lessons::Lesson, ctx: &Ctx<'_>) -> usize {
+    crate::grade::quiz::first_time_right(
+        &lesson.quiz_key,
+        ctx.progress.quiz_first.get(&lesson.entry.id),
+    )
+}
+
 pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let theme = ctx.theme;
     let course = ctx.course;
@@ -365,13 +373,25 @@ pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let bar_w = 20usize;
     let filled = (read * bar_w).checked_div(total).unwrap_or(0);
     info.push(Line::from(vec![
-        Span::styled("Lessons read ", theme.strong),
+        Span::styled("Lessons read  ", theme.strong),
         Span::styled(format!("{read}/{total} "), theme.text),
         Span::styled("█".repeat(filled), theme.correct),
         Span::styled("░".repeat(bar_w - filled), theme.dim),
     ]));
+    let (quiz_ok, questions) = course.lessons.iter().fold((0, 0), |(r, q), l| {
+        (r + quiz_right(l, ctx), q + l.quiz_key.len())
+    });
+    if questions > 0 {
+        let filled = (quiz_ok * bar_w).checked_div(questions).unwrap_or(0);
+        info.push(Line::from(vec![
+            Span::styled("Quizzes right ", theme.strong),
+            Span::styled(format!("{quiz_ok}/{questions} "), theme.text),
+            Span::styled("█".repeat(filled), theme.correct),
+            Span::styled("░".repeat(bar_w - filled), theme.dim),
+        ]));
+    }
     info.push(Line::from(vec![
-        Span::styled("Papers read  ", theme.strong),
+        Span::styled("Papers read   ", theme.strong),
         Span::styled(
             format!("{}/{}", ctx.progress.papers_read.len(), course.papers.len()),
             theme.text,
@@ -420,15 +440,16 @@ pub fn draw(home: &Home, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
                 ))),
                 Some(text) => {
                     let scan = scan_lesson(text);
-                    let quizzes = scan.blocks.iter().filter(|b| b.1 == "quiz").count();
-                    let answered = ctx
-                        .progress
-                        .quiz_answers
-                        .get(&l.entry.id)
-                        .map_or(0, |m| m.len());
+                    let quizzes = l.quiz_key.len();
                     if quizzes > 0 {
+                        let answered = ctx
+                            .progress
+                            .quiz_first
+                            .get(&l.entry.id)
+                            .map_or(0, |m| m.keys().filter(|&&k| k < quizzes).count());
                         info.push(Line::from(format!(
-                            "Quizzes answered: {answered}/{quizzes}"
+                            "Quizzes right: {}/{quizzes} (first answers; {answered} answered)",
+                            quiz_right(l, ctx)
                         )));
                     }
                     info.push(Line::from(""));

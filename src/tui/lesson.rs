@@ -4,7 +4,7 @@
 //! links that can be followed and quizzes that can be answered in place. The reading position is
 //! saved per lesson (as a line of the Markdown source, so it survives a change of width).
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers, MouseEvent, MouseEventKind};
 use ratatui::layout::Rect;
@@ -26,23 +26,27 @@ pub const KEYS: &[(&str, &str)] = &[
     ("mouse wheel", "scroll"),
     (
         "Tab  Shift-Tab",
-        "next / previous link, quiz choice or demo",
+        "next / previous link, quiz choice, worked solution or demo after the reading position",
     ),
     (
         "Enter",
-        "follow the link, answer with the choice, or start the demo",
+        "follow the link, answer with the choice, show / hide the worked solution, or start \
+         the demo",
     ),
     (
         "a b c d …",
-        "answer the quiz marked ▶ with that choice (the one with a focused choice, else the \
-         one chosen with < >, else the first in view)",
+        "answer the quiz marked ▶ (chosen with < > or Tab, else the first one wholly on screen); only \
+         the first answer to a quiz counts",
     ),
     ("<  >", "mark the previous / next quiz for the letter keys"),
     ("/", "search (Enter to search, Esc to cancel)"),
     ("n  N", "next / previous match"),
     ("t", "table of contents"),
     ("]  [", "next / previous lesson"),
-    ("m", "mark the lesson read / unread"),
+    (
+        "m",
+        "mark the lesson read / unread (it is marked read once every part was on screen)",
+    ),
     ("q  Esc  h  ←", "back to the previous screen"),
 ];
 
@@ -106,6 +110,17 @@ pub struct Reader {
     width: usize,
     needs_render: bool,
     answers: HashMap<usize, usize>,
+    /// The first answer to each quiz: the one that counts (see [`Reader::answer`]).
+    first_answers: BTreeMap<usize, usize>,
+    /// The reveal blocks shown open.
+    revealed: BTreeSet<usize>,
+    /// Which rendered lines have been on screen during this visit: the lesson is read once
+    /// every one was. `seen_sources` carries it over a re-render (a new width): the source
+    /// lines all of whose rendered lines were seen.
+    seen: Vec<bool>,
+    seen_sources: HashSet<usize>,
+    /// The lesson was marked read (or unmarked) during this visit: do not mark it again.
+    read_settled: bool,
     /// First rendered line in view.
     pub scroll: usize,
     /// Lines of text in view.
@@ -140,6 +155,13 @@ impl Reader {
             .get(&id)
             .map(|m| m.iter().map(|(k, v)| (*k, *v)).collect())
             .unwrap_or_default();
+        let first_answers = ctx
+            .progress
+            .quiz_first
+            .get(&id)
+            .cloned()
+            .unwrap_or_default();
+        let read_settled = ctx.progress.lessons_read.contains(&id);
         let restore = match anchor {
             Some(a) => Some(Restore::Anchor(a)),
             None => ctx
@@ -156,6 +178,11 @@ impl Reader {
             width: 0,
             needs_render: true,
             answers,
+            first_answers,
+            revealed: BTreeSet::new(),
+            seen: Vec::new(),
+            seen_sources: HashSet::new(),
+            read_settled,
             scroll: 0,
             height: 1,
             focus: None,
@@ -178,6 +205,11 @@ impl Reader {
 
     pub fn takes_text(&self) -> bool {
         self.search.editing
+    }
+
+    /// Whether an overlay (the table of contents) is taking the keys.
+    pub fn has_overlay(&self) -> bool {
+        self.toc.is_some()
     }
 
     /// The footer keys: the quiz keys while a quiz is in view.
@@ -265,6 +297,7 @@ impl Reader {
         self.height = area.height.saturating_sub(1).max(1) as usize;
         let width = text_width(area.width);
         if width != self.width || self.needs_render {
+            self.keep_seen_sources();
             let keep = (self.width != 0).then(|| self.position());
             let was_render = self.width != 0;
             self.rendered = markdown::render(
@@ -273,8 +306,16 @@ impl Reader {
                     width,
                     theme: ctx.theme,
                     answers: &self.answers,
+                    first_answers: &self.first_answers,
+                    revealed: &self.revealed,
                 },
             );
+            self.seen = self
+                .rendered
+                .source_lines
+                .iter()
+                .map(|s| self.seen_sources.contains(s))
+                .collect();
             // A width change keeps the reading position; a re-render for an answer keeps the
             // exact scroll.
             if let (Some(p), true) = (keep, width != self.width && was_render) {
@@ -294,11 +335,44 @@ impl Reader {
             }
         }
         self.scroll = self.scroll.min(self.max_scroll());
-        // Reaching the end of a (written) lesson marks it read.
-        let lesson = &ctx.course.lessons[self.index];
-        if lesson.text.is_some() && self.scroll >= self.max_scroll() {
-            ctx.progress.lessons_read.insert(lesson.entry.id.clone());
+        self.note_seen(ctx);
+    }
+
+    /// Remember which parts of the lesson have been on screen; once every part has been (the
+    /// learner scrolled through it, not just jumped to the end), mark the lesson read.
+    fn note_seen(&mut self, ctx: &mut Ctx<'_>) {
+        let end = (self.scroll + self.height).min(self.seen.len());
+        if let Some(view) = self.seen.get_mut(self.scroll..end) {
+            view.fill(true);
         }
+        let lesson = &ctx.course.lessons[self.index];
+        if !self.read_settled
+            && lesson.text.is_some()
+            && !self.seen.is_empty()
+            && self.seen.iter().all(|&s| s)
+        {
+            ctx.progress.lessons_read.insert(lesson.entry.id.clone());
+            self.read_settled = true;
+        }
+    }
+
+    /// How much of the lesson has been on screen during this visit, in percent.
+    pub fn seen_percent(&self) -> usize {
+        let seen = self.seen.iter().filter(|&&s| s).count();
+        (seen * 100).checked_div(self.seen.len()).unwrap_or(100)
+    }
+
+    /// Before a re-render: remember the source lines whose rendered lines were all seen.
+    fn keep_seen_sources(&mut self) {
+        let mut partly: HashSet<usize> = HashSet::new();
+        for (&src, &seen) in self.rendered.source_lines.iter().zip(&self.seen) {
+            if seen {
+                self.seen_sources.insert(src);
+            } else {
+                partly.insert(src);
+            }
+        }
+        self.seen_sources.retain(|s| !partly.contains(s));
     }
 
     fn jump_to_anchor(&mut self, slug: &str) -> bool {
@@ -429,24 +503,42 @@ impl Reader {
         }
         let correct = choice == parsed.answer;
         let right_letter = (b'a' + parsed.answer as u8) as char;
+        let letter = |c: usize| (b'a' + c as u8) as char;
+        // The first answer is the one that counts: a wrong one shows the explanation, so a
+        // later right answer is shown as right but earns nothing.
+        let repeat = self.first_answers.contains_key(&quiz);
+        let first = *self.first_answers.entry(quiz).or_insert(choice);
         self.answers.insert(quiz, choice);
         self.active_quiz = Some(quiz);
         let id = ctx.course.lessons[self.index].entry.id.clone();
         ctx.progress
             .quiz_answers
-            .entry(id)
+            .entry(id.clone())
             .or_default()
             .insert(quiz, choice);
+        ctx.progress
+            .quiz_first
+            .entry(id)
+            .or_default()
+            .entry(quiz)
+            .or_insert(first);
         self.needs_render = true;
         self.focus = Some(Focus::Choice { quiz, choice });
         let n = quiz + 1;
-        Action::Status(if correct {
-            format!("Question {n}: correct! The explanation is below the choices.")
-        } else {
-            format!(
+        Action::Status(match (correct, first == parsed.answer) {
+            (true, true) if repeat => {
+                format!("Question {n}: correct, as your first answer was (it counts once).")
+            }
+            (true, true) => format!("Question {n}: correct! The explanation is below the choices."),
+            (true, false) => format!(
+                "Question {n}: right, but it does not count: your first answer, {}), showed the \
+                 explanation.",
+                letter(first)
+            ),
+            (false, _) => format!(
                 "Question {n}: not quite, the answer is {right_letter}). The explanation is \
                  below the choices."
-            )
+            ),
         })
     }
 
@@ -458,17 +550,59 @@ impl Reader {
             .filter(|q| q.last_line >= self.scroll && q.first_line < self.scroll + self.height)
     }
 
-    /// The quiz the letter keys answer, marked ▶ on screen: the one with a focused choice,
-    /// else the one chosen with `<` `>` while it is in view, else the first one in view.
-    pub fn answering_quiz(&self) -> Option<usize> {
-        if let Some(Focus::Choice { quiz, .. }) = self.focus {
-            return Some(quiz);
+    /// Whether a quiz shows what the letters answer: its question and all its choices are on
+    /// screen (or, for a quiz taller than the screen, part of them is).
+    fn quiz_readable(&self, q: &markdown::QuizPos) -> bool {
+        let first = q.first_line;
+        let last = q
+            .choices
+            .last()
+            .map_or(q.last_line, |c| c.1.saturating_sub(1));
+        let bottom = self.scroll + self.height;
+        if last + 1 - first <= self.height {
+            first >= self.scroll && last < bottom
+        } else {
+            first < bottom && last >= self.scroll
         }
-        let mut in_view = self.quizzes_in_view().map(|q| q.index).peekable();
-        let first = in_view.peek().copied();
-        match self.active_quiz {
-            Some(a) if in_view.any(|q| q == a) => Some(a),
-            _ => first,
+    }
+
+    /// The quiz the letter keys answer, marked ▶ on screen: the one with a focused choice in
+    /// view, else the one chosen with `<` `>` while it can be read, else the first quiz whose
+    /// question and choices are all on screen. Never a quiz scrolled (even partly) away.
+    pub fn answering_quiz(&self) -> Option<usize> {
+        if let Some(f @ Focus::Choice { quiz, .. }) = self.focus {
+            let (start, _) = self.rendered.focus_lines(f);
+            if start >= self.scroll && start < self.scroll + self.height {
+                return Some(quiz);
+            }
+        }
+        let quiz = |i: usize| self.rendered.quizzes.iter().find(|q| q.index == i);
+        if let Some(a) = self.active_quiz {
+            if quiz(a).is_some_and(|q| self.quiz_readable(q)) {
+                return Some(a);
+            }
+        }
+        self.quizzes_in_view()
+            .find(|q| self.quiz_readable(q))
+            .map(|q| q.index)
+    }
+
+    /// Whether letter `c` is a quiz key here: a quiz is at least partly on screen, so the
+    /// letters answer (or say how to choose a quiz) instead of opening other screens.
+    pub fn letter_is_quiz_key(&self, c: char) -> bool {
+        matches!(c, 'a'..='f') && self.quizzes_in_view().next().is_some()
+    }
+
+    /// What to do about letter `c` when no quiz is marked.
+    fn how_to_choose(&self) -> String {
+        if self.quizzes_in_view().next().is_some() {
+            "No quiz is marked ▶ for the letter keys: press > or < to mark one (or Tab to a \
+             choice and press Enter)"
+                .to_string()
+        } else if self.rendered.quizzes.is_empty() {
+            "This lesson has no quiz".to_string()
+        } else {
+            "No quiz on screen: press > to go to the next one, < for the previous one".to_string()
         }
     }
 
@@ -513,10 +647,19 @@ impl Reader {
 
     fn activate(&mut self, ctx: &mut Ctx<'_>) -> Action {
         let Some(focus) = self.focus else {
-            return Action::Status("Tab to a link, quiz choice or demo first".to_string());
+            return Action::Status(
+                "Tab to a link, quiz choice, worked solution or demo first".to_string(),
+            );
         };
         match focus {
             Focus::Choice { quiz, choice } => self.answer(quiz, choice, ctx),
+            Focus::Reveal(i) => {
+                if !self.revealed.remove(&i) {
+                    self.revealed.insert(i);
+                }
+                self.needs_render = true;
+                Action::None
+            }
             Focus::TryIt(i) => match self.rendered.tryits.iter().find(|t| t.index == i) {
                 Some(t) => match &t.tryit {
                     Ok(t) => Action::TryIt(t.clone()),
@@ -651,17 +794,27 @@ pub fn handle_key(r: &mut Reader, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
         KeyCode::Enter => return r.activate(ctx),
         KeyCode::Char('m') => {
             let id = ctx.course.lessons[r.index].entry.id.clone();
+            // Either way the learner has decided: scrolling on does not change it back. After
+            // unmarking, reading it through again marks it again.
             return if ctx.progress.lessons_read.remove(&id) {
-                Action::Status("Marked as not read".to_string())
+                r.seen.fill(false);
+                r.seen_sources.clear();
+                r.read_settled = false;
+                Action::Status(
+                    "Marked as not read; it is marked read again once you scroll through it"
+                        .to_string(),
+                )
             } else {
                 ctx.progress.lessons_read.insert(id);
-                Action::Status("Marked as read".to_string())
+                r.read_settled = true;
+                Action::Status("Marked as read (m again to unmark)".to_string())
             };
         }
         KeyCode::Char(c @ 'a'..='f') if !ctrl => {
-            if let Some(quiz) = r.answering_quiz() {
-                return r.answer(quiz, (c as u8 - b'a') as usize, ctx);
-            }
+            return match r.answering_quiz() {
+                Some(quiz) => r.answer(quiz, (c as u8 - b'a') as usize, ctx),
+                None => Action::Status(r.how_to_choose()),
+            };
         }
         KeyCode::Char(c @ ('<' | '>')) => {
             if let Some(msg) = r.next_quiz(c == '>') {
@@ -778,6 +931,7 @@ pub fn draw(r: &Reader, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
                         }
                         l
                     }
+                    Focus::Reveal(_) => markdown::restyle_columns(&line, 0, r.width, theme.focus),
                     // Inside a box: leave the borders alone.
                     _ => {
                         markdown::restyle_columns(&line, 2, r.width.saturating_sub(2), theme.focus)
@@ -841,10 +995,13 @@ pub fn draw(r: &Reader, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             format!("“{}”: {cur}/{n} (n/N)", r.search.query),
             theme.dim,
         )]
+    } else if read {
+        vec![Span::styled("✓ read", theme.correct)]
     } else {
+        // How far the learner has come: the lesson is marked read at 100%.
         vec![Span::styled(
-            if read { "✓ read" } else { "" },
-            theme.correct,
+            format!("seen {}%", r.seen_percent()),
+            theme.dim,
         )]
     };
     let left_w: usize = left.iter().map(|s| s.content.chars().count()).sum();

@@ -20,7 +20,7 @@
 //! numbers are all a learner needs, while syntect brings a regex engine and megabytes of grammar
 //! dumps that make the build much slower on small machines.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use pulldown_cmark::{Alignment, CodeBlockKind, Event, Parser, Tag, TagEnd};
 use ratatui::style::{Modifier, Style};
@@ -44,7 +44,16 @@ pub struct RenderOptions<'a> {
     pub theme: &'a Theme,
     /// Answers the learner gave, by quiz number (0-based within the lesson): the chosen choice.
     pub answers: &'a HashMap<usize, usize>,
+    /// The first answer given to each quiz, which alone counts: a later right answer is shown
+    /// as right but "not counted".
+    pub first_answers: &'a BTreeMap<usize, usize>,
+    /// The ```` ```reveal ```` blocks shown open, by number (0-based within the lesson).
+    pub revealed: &'a BTreeSet<usize>,
 }
+
+/// No first answers and no open reveals, for [`RenderOptions`] in tests and previews.
+pub static NO_FIRST_ANSWERS: BTreeMap<usize, usize> = BTreeMap::new();
+pub static NONE_REVEALED: BTreeSet<usize> = BTreeSet::new();
 
 /// A heading's place in the rendered text.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -82,6 +91,20 @@ pub struct QuizPos {
     pub choices: Vec<(usize, usize)>,
 }
 
+/// A ```` ```reveal ```` block's place in the rendered text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RevealPos {
+    /// 0-based number of the reveal block within the lesson.
+    pub index: usize,
+    /// The header line(s): `▸ Title — Enter to show`.
+    pub first_line: usize,
+    pub header_end: usize,
+    /// The last line of the block (the header's when it is closed).
+    pub last_line: usize,
+    pub open: bool,
+    pub title: String,
+}
+
 /// A "try it" box's place in the rendered text.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TryItPos {
@@ -110,6 +133,7 @@ pub struct Rendered {
     pub links: Vec<LinkSpan>,
     pub quizzes: Vec<QuizPos>,
     pub tryits: Vec<TryItPos>,
+    pub reveals: Vec<RevealPos>,
     pub issues: Vec<RenderIssue>,
 }
 
@@ -117,8 +141,13 @@ pub struct Rendered {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Focus {
     Link(usize),
-    Choice { quiz: usize, choice: usize },
+    Choice {
+        quiz: usize,
+        choice: usize,
+    },
     TryIt(usize),
+    /// A reveal block's header (Enter opens or closes it).
+    Reveal(usize),
 }
 
 impl Rendered {
@@ -152,6 +181,9 @@ impl Rendered {
         }
         for t in &self.tryits {
             out.push((Focus::TryIt(t.index), t.first_line));
+        }
+        for r in &self.reveals {
+            out.push((Focus::Reveal(r.index), r.first_line));
         }
         out.sort_by_key(|(f, line)| {
             let col = match f {
@@ -193,6 +225,11 @@ impl Rendered {
                 .iter()
                 .find(|t| t.index == i)
                 .map_or((0, 0), |t| (t.first_line, t.last_line + 1)),
+            Focus::Reveal(i) => self
+                .reveals
+                .iter()
+                .find(|r| r.index == i)
+                .map_or((0, 0), |r| (r.first_line, r.header_end)),
         }
     }
 
@@ -475,6 +512,7 @@ struct Renderer<'a> {
     label_probe: Option<String>,
     quiz_count: usize,
     tryit_count: usize,
+    reveal_count: usize,
     image_alt: Option<String>,
 }
 
@@ -500,6 +538,7 @@ pub fn render(markdown: &str, opts: &RenderOptions<'_>) -> Rendered {
         label_probe: None,
         quiz_count: 0,
         tryit_count: 0,
+        reveal_count: 0,
         image_alt: None,
     };
     let index = lessons::LineIndex::new(markdown);
@@ -722,8 +761,8 @@ impl<'a> Renderer<'a> {
                     }
                 }
                 Event::End(TagEnd::CodeBlock) => {
-                    if let Some((lang, body)) = self.code.take() {
-                        self.code_block(&lang, &body);
+                    if let Some((info, body)) = self.code.take() {
+                        self.code_block(&info, &body);
                     }
                 }
                 _ => {}
@@ -832,13 +871,12 @@ impl<'a> Renderer<'a> {
             }
             Tag::CodeBlock(kind) => {
                 self.flush_inline();
-                let lang = match kind {
-                    CodeBlockKind::Fenced(l) => {
-                        l.split_whitespace().next().unwrap_or("").to_string()
-                    }
+                // The whole info string: a reveal block's title follows its language.
+                let info = match kind {
+                    CodeBlockKind::Fenced(l) => l.trim().to_string(),
                     CodeBlockKind::Indented => String::new(),
                 };
-                self.code = Some((lang, String::new()));
+                self.code = Some((info, String::new()));
             }
             Tag::List(start) => {
                 self.flush_inline();
@@ -1184,10 +1222,12 @@ impl<'a> Renderer<'a> {
 
     // ----- code, quizzes and try-it boxes -----
 
-    fn code_block(&mut self, lang: &str, body: &str) {
+    fn code_block(&mut self, info: &str, body: &str) {
+        let (lang, rest) = lessons::split_info(info);
         match lang {
             "quiz" => return self.quiz(body),
             "tryit" => return self.tryit(body),
+            "reveal" => return self.reveal(rest, body),
             _ => {}
         }
         self.start_block();
@@ -1331,10 +1371,18 @@ impl<'a> Renderer<'a> {
                         theme.dim,
                     )]),
                     Some(a) => {
-                        let verdict = if a == quiz.answer {
-                            Span::styled("Correct! ", theme.correct)
-                        } else {
+                        let first = r.opts.first_answers.get(&index).copied().unwrap_or(a);
+                        let verdict = if a != quiz.answer {
                             Span::styled("Not quite. ", theme.wrong)
+                        } else if first != quiz.answer {
+                            // The explanation was shown after the first answer: this one is
+                            // right but does not count.
+                            Span::styled(
+                                "Right, but not counted (first answer wrong). ",
+                                theme.correct,
+                            )
+                        } else {
+                            Span::styled("Correct! ", theme.correct)
                         };
                         r.emit_rich(vec![verdict], &quiz.why, theme.text);
                     }
@@ -1349,6 +1397,101 @@ impl<'a> Renderer<'a> {
             quiz: parsed,
             choices,
         });
+    }
+
+    /// A worked solution behind a reveal: one header line, `▸ Title — Enter to show`, and when
+    /// open the body rendered as Markdown (maths and all) behind a rule in the margin.
+    fn reveal(&mut self, title: &str, body: &str) {
+        let index = self.reveal_count;
+        self.reveal_count += 1;
+        let theme = self.theme();
+        let fence_line = self.source_line;
+        if let Err(e) = lessons::parse_reveal(title, body) {
+            self.out.issues.push(RenderIssue {
+                source_line: fence_line,
+                message: format!("reveal: {e}"),
+            });
+        }
+        let open = self.opts.revealed.contains(&index);
+        let shown = if title.trim().is_empty() {
+            "Worked solution"
+        } else {
+            title.trim()
+        };
+        self.start_block();
+        let first_line = self.out.lines.len();
+        let (mark, hint) = if open {
+            ("▾ ", " — Enter to hide")
+        } else {
+            ("▸ ", " — Enter to show")
+        };
+        let style = theme.strong;
+        let mut frags = vec![Frag::Text {
+            text: mark.to_string(),
+            style,
+            link: None,
+        }];
+        frags.extend(inline_frags(
+            shown,
+            style,
+            theme,
+            &mut self.out.issues,
+            fence_line,
+        ));
+        frags.push(Frag::Text {
+            text: hint.to_string(),
+            style: theme.dim,
+            link: None,
+        });
+        let width = self.avail();
+        for line in wrap(&frags, width) {
+            self.emit(line);
+        }
+        let header_end = self.out.lines.len();
+        if open {
+            self.containers.push(Container {
+                first_left: vec![Span::styled("┃ ", theme.dim)],
+                rest_left: vec![Span::styled("┃ ", theme.dim)],
+                right: Vec::new(),
+                used_first: false,
+                has_content: false,
+                frame: None,
+                quote_pending: false,
+            });
+            let inner = render(
+                body,
+                &RenderOptions {
+                    width: self.avail(),
+                    theme,
+                    answers: self.opts.answers,
+                    first_answers: &NO_FIRST_ANSWERS,
+                    revealed: &NONE_REVEALED,
+                },
+            );
+            // Body line 1 is the line after the fence.
+            for issue in inner.issues {
+                self.out.issues.push(RenderIssue {
+                    source_line: fence_line + issue.source_line,
+                    message: issue.message,
+                });
+            }
+            for (line, src) in inner.lines.into_iter().zip(inner.source_lines) {
+                self.source_line = fence_line + src;
+                self.emit_spans(line.spans);
+            }
+            self.containers.pop();
+            self.source_line = fence_line;
+        }
+        let last_line = self.out.lines.len().saturating_sub(1);
+        self.out.reveals.push(RevealPos {
+            index,
+            first_line,
+            header_end,
+            last_line,
+            open,
+            title: shown.to_string(),
+        });
+        self.blank_pending = true;
     }
 
     fn tryit(&mut self, body: &str) {
@@ -1816,6 +1959,8 @@ mod tests {
                 width,
                 theme: &theme,
                 answers: &answers,
+                first_answers: &NO_FIRST_ANSWERS,
+                revealed: &NONE_REVEALED,
             },
         )
     }
@@ -1994,6 +2139,8 @@ mod tests {
                 width: 40,
                 theme: &theme,
                 answers: &answers,
+                first_answers: &NO_FIRST_ANSWERS,
+                revealed: &NONE_REVEALED,
             },
         );
         let t = text(&r);
@@ -2076,6 +2223,8 @@ mod tests {
                         width,
                         theme: &theme,
                         answers: &answers,
+                        first_answers: &NO_FIRST_ANSWERS,
+                        revealed: &NONE_REVEALED,
                     },
                 );
                 assert_eq!(r.lines.len(), r.source_lines.len());

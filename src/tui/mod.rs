@@ -61,6 +61,26 @@ use jobs::Lab;
 use state::{Progress, Store};
 use theme::Theme;
 
+/// Keys that open a screen from every screen (except while typing in a text field, or where
+/// the screen uses the letter itself; see [`Screen::claims_letter`]).
+pub const GLOBAL_LETTERS: &[(char, &str)] = &[
+    ('p', "key papers"),
+    ('a', "algorithms"),
+    ('e', "experiments"),
+    ('x', "exercises"),
+];
+
+/// The action a global letter asks for.
+fn global_key(c: char) -> Option<Action> {
+    match c {
+        'p' => Some(Action::OpenPapers(None)),
+        'a' => Some(Action::OpenAlgorithms),
+        'e' => Some(Action::OpenExperiments(ExpView::Auto)),
+        'x' => Some(Action::OpenExercises),
+        _ => None,
+    }
+}
+
 /// The smallest terminal the screens are laid out for.
 pub const MIN_WIDTH: u16 = 80;
 pub const MIN_HEIGHT: u16 = 24;
@@ -165,7 +185,7 @@ impl Screen {
         match self {
             Screen::Home(_) => home::FOOTER,
             Screen::Lesson(r) => r.footer(),
-            Screen::Papers(_) => papers::FOOTER,
+            Screen::Papers(p) => p.footer(),
             Screen::Algorithms(_) => algorithms::FOOTER,
             Screen::Experiments(s) => s.footer(),
             Screen::Exercises(_) => exercises::FOOTER,
@@ -177,11 +197,35 @@ impl Screen {
         match self {
             Screen::Home(_) => false,
             Screen::Lesson(r) => r.takes_text(),
-            Screen::Papers(_) => true,
+            Screen::Papers(p) => p.takes_text(),
             Screen::Algorithms(s) => s.search.is_some(),
             Screen::Experiments(s) => s.takes_text(),
             Screen::Exercises(s) => s.takes_text(),
         }
+    }
+
+    /// Whether the screen gives letter `c` a meaning of its own right now (a dialog waiting
+    /// for an answer, a quiz on screen, Exercises' `e` and `x`, Experiments' `p`), so that the
+    /// letter does not open another screen (see [`global_key`]).
+    fn claims_letter(&self, c: char) -> bool {
+        match self {
+            Screen::Home(s) => s.confirm_quit,
+            Screen::Lesson(r) => r.letter_is_quiz_key(c) || r.has_overlay(),
+            Screen::Papers(_) | Screen::Algorithms(_) => false,
+            Screen::Experiments(s) => s.confirm.is_some() || c == 'p',
+            Screen::Exercises(s) => s.claims_letter(c),
+        }
+    }
+
+    /// Whether this screen is the one `global_key` opens for letter `c`.
+    fn is_opened_by(&self, c: char) -> bool {
+        matches!(
+            (c, self),
+            ('p', Screen::Papers(_))
+                | ('a', Screen::Algorithms(_))
+                | ('e', Screen::Experiments(_))
+                | ('x', Screen::Exercises(_))
+        )
     }
 
     fn handle_key(&mut self, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
@@ -374,8 +418,40 @@ impl App {
             self.help = true;
             return;
         }
+        // p a e x open their screens from everywhere, unless the screen is taking text or uses
+        // the letter itself.
+        if let KeyCode::Char(c) = key.code {
+            let plain = !key
+                .modifiers
+                .intersects(KeyModifiers::CONTROL | KeyModifiers::ALT);
+            let claimed = self.stack.last().is_none_or(|s| s.claims_letter(c));
+            if let (true, false, false, Some(action)) = (plain, takes_text, claimed, global_key(c))
+            {
+                self.go_to(c, action);
+                return;
+            }
+        }
         let action = self.with_top(|screen, ctx| screen.handle_key(key, ctx));
         self.apply(action);
+    }
+
+    /// Open the screen of global letter `c`: nothing to do if it is on top; if it is further
+    /// down the stack, close the screens above it (so the stack does not grow with every
+    /// jump); else open it on top.
+    fn go_to(&mut self, c: char, action: Action) {
+        let Some(depth) = self.stack.iter().rposition(|s| s.is_opened_by(c)) else {
+            self.apply(action);
+            return;
+        };
+        while self.stack.len() > depth + 1 {
+            self.with_top(|s, ctx| {
+                s.leave(ctx);
+                Action::None
+            });
+            if let Some(Screen::Experiments(e)) = self.stack.pop() {
+                self.parked_experiments = Some(e);
+            }
+        }
     }
 
     fn is_papers_screen(&self) -> bool {
@@ -621,12 +697,19 @@ fn draw_too_small(frame: &mut Frame<'_>, area: Rect, theme: &Theme) {
             "{}x{} here; spinup-tutor needs at least {MIN_WIDTH}x{MIN_HEIGHT}.",
             area.width, area.height
         )),
-        Line::from("Enlarge the window, or press q to quit."),
+        Line::from("Enlarge the window, or press q to quit (Ctrl-C also quits)."),
     ];
-    let y = area.y + area.height.saturating_sub(3) / 2;
+    // Centred on the rows the wrapped message takes, so its last line (how to quit) is never
+    // cut off in a narrow window.
+    let width = usize::from(area.width.max(1));
+    let rows: usize = msg
+        .iter()
+        .map(|l| wrapped_rows(&l.to_string(), width))
+        .sum();
+    let rows = (rows as u16).min(area.height);
     let rect = Rect {
-        y,
-        height: 3.min(area.height),
+        y: area.y + area.height.saturating_sub(rows) / 2,
+        height: rows,
         ..area
     };
     frame.render_widget(
@@ -635,6 +718,28 @@ fn draw_too_small(frame: &mut Frame<'_>, area: Rect, theme: &Theme) {
             .wrap(Wrap { trim: true }),
         rect,
     );
+}
+
+/// How many rows `text` takes when word-wrapped to `width` columns (as [`Wrap`] does it, near
+/// enough: words longer than the width are cut).
+fn wrapped_rows(text: &str, width: usize) -> usize {
+    use unicode_width::UnicodeWidthStr;
+    let mut rows = 1;
+    let mut col = 0;
+    for word in text.split_whitespace() {
+        let w = word.width().max(1);
+        if col > 0 && col + 1 + w <= width {
+            col += 1 + w;
+            continue;
+        }
+        if col > 0 {
+            rows += 1;
+        }
+        // The word starts a row; one longer than the row goes on over the next ones.
+        rows += (w - 1) / width;
+        col = (w - 1) % width + 1;
+    }
+    rows
 }
 
 // ---------------------------------------------------------------------------------------------

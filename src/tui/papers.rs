@@ -1,4 +1,4 @@
-//! The key-papers screen: the reading list, grouped by topic, filtered by typing.
+//! The key-papers screen: the reading list, grouped by topic, filtered by typing after `/`.
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers, MouseEvent, MouseEventKind};
 use ratatui::layout::Rect;
@@ -11,29 +11,39 @@ use crate::lessons::{Course, Paper};
 
 pub const KEYS: &[(&str, &str)] = &[
     (
-        "type letters",
-        "filter by title, author, year, algorithm or topic",
+        "/",
+        "filter: type words from the title, authors, year, algorithm or topic",
     ),
     (
-        "Space",
-        "in a filter: a space (papers must match every word)",
+        "Enter  Esc",
+        "while typing the filter: keep it / clear it (papers must match every word)",
     ),
-    ("Backspace", "delete the last letter of the filter"),
-    ("Ctrl-U", "clear the filter"),
-    ("↑ ↓", "move the selection"),
-    ("PgUp PgDn  Home End", "move a page / to the ends"),
-    ("Ctrl-R", "mark the selected paper read / unread"),
-    ("Space (no filter)", "mark the selected paper read / unread"),
+    (
+        "Backspace  Ctrl-U",
+        "while typing: delete a letter / clear the filter",
+    ),
+    ("↑ ↓  j k", "move the selection"),
+    ("PgUp PgDn  Home End  g G", "move a page / to the ends"),
+    ("Space  Ctrl-R", "mark the selected paper read / unread"),
     ("Enter", "show the paper's link"),
     ("Esc", "clear the filter, or go back when it is empty"),
+    ("q  h  ←", "back"),
 ];
 
 pub const FOOTER: &[(&str, &str)] = &[
+    ("/", "filter"),
+    ("↑↓", "move"),
+    ("Space", "read"),
+    ("Enter", "link"),
+    ("q", "back"),
+];
+
+/// The footer while the filter is being typed.
+pub const FOOTER_TYPING: &[(&str, &str)] = &[
     ("type", "filter"),
     ("↑↓", "move"),
-    ("Ctrl-R", "read"),
-    ("Enter", "link"),
-    ("Esc", "back"),
+    ("Enter", "keep"),
+    ("Esc", "clear"),
 ];
 
 // ---------------------------------------------------------------------------------------------
@@ -52,6 +62,8 @@ pub enum Row {
 #[derive(Debug, Clone, Default)]
 pub struct Papers {
     pub filter: String,
+    /// Typing the filter (after `/`): letters go into it.
+    pub editing: bool,
     /// The selected paper's number.
     pub selected: Option<u32>,
     scroll: usize,
@@ -104,6 +116,19 @@ pub fn rows(course: &Course, filter: &str) -> Vec<Row> {
 }
 
 impl Papers {
+    /// Whether the filter is being typed (then every letter goes into it).
+    pub fn takes_text(&self) -> bool {
+        self.editing
+    }
+
+    pub fn footer(&self) -> &'static [(&'static str, &'static str)] {
+        if self.editing {
+            FOOTER_TYPING
+        } else {
+            FOOTER
+        }
+    }
+
     pub fn new(course: &Course, selected: Option<u32>) -> Papers {
         let selected = selected
             .filter(|n| course.paper(*n).is_some())
@@ -213,7 +238,20 @@ fn split(area: Rect) -> (Rect, Rect) {
 pub fn handle_key(p: &mut Papers, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
     let page = p.height.max(1) as isize;
     let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
+    // Keys that work whether or not the filter is being typed.
     match key.code {
+        KeyCode::Down => p.move_by(1, ctx.course),
+        KeyCode::Up => p.move_by(-1, ctx.course),
+        KeyCode::PageDown => p.move_by(page, ctx.course),
+        KeyCode::PageUp => p.move_by(-page, ctx.course),
+        KeyCode::Home => p.move_by(-10_000, ctx.course),
+        KeyCode::End => p.move_by(10_000, ctx.course),
+        KeyCode::Char('r') if ctrl => p.toggle_read(ctx),
+        KeyCode::Char('u') if ctrl => {
+            p.filter.clear();
+            p.refilter(ctx.course);
+        }
+        _ if p.editing => return filter_key(p, key, ctx),
         KeyCode::Esc => {
             if p.filter.is_empty() {
                 return Action::Back;
@@ -221,16 +259,13 @@ pub fn handle_key(p: &mut Papers, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
             p.filter.clear();
             p.refilter(ctx.course);
         }
-        KeyCode::Down => p.move_by(1, ctx.course),
-        KeyCode::Up => p.move_by(-1, ctx.course),
-        KeyCode::PageDown => p.move_by(page, ctx.course),
-        KeyCode::PageUp => p.move_by(-page, ctx.course),
-        KeyCode::Home => p.move_by(-10_000, ctx.course),
-        KeyCode::End => p.move_by(10_000, ctx.course),
-        // Ctrl-R always marks read; Space only while no filter is being typed, since in a
-        // filter a space separates words.
-        KeyCode::Char('r') if ctrl => p.toggle_read(ctx),
-        KeyCode::Char(' ') if p.filter.is_empty() => p.toggle_read(ctx),
+        KeyCode::Char('q') | KeyCode::Char('h') | KeyCode::Left => return Action::Back,
+        KeyCode::Char('/') => p.editing = true,
+        KeyCode::Char('j') => p.move_by(1, ctx.course),
+        KeyCode::Char('k') => p.move_by(-1, ctx.course),
+        KeyCode::Char('g') => p.move_by(-10_000, ctx.course),
+        KeyCode::Char('G') => p.move_by(10_000, ctx.course),
+        KeyCode::Char(' ') => p.toggle_read(ctx),
         KeyCode::Enter => {
             if let Some(paper) = p.selected.and_then(|n| ctx.course.paper(n)) {
                 return Action::Status(format!("Open in your browser: {}", paper.url));
@@ -240,8 +275,26 @@ pub fn handle_key(p: &mut Papers, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
             p.filter.pop();
             p.refilter(ctx.course);
         }
-        KeyCode::Char('u') if ctrl => {
+        KeyCode::Char(c) if !ctrl && c.is_alphanumeric() => {
+            return Action::Status("Press / to filter the papers, then type".to_string());
+        }
+        _ => {}
+    }
+    Action::None
+}
+
+/// A key while the filter is being typed.
+fn filter_key(p: &mut Papers, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
+    let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
+    match key.code {
+        KeyCode::Enter => p.editing = false,
+        KeyCode::Esc => {
+            p.editing = false;
             p.filter.clear();
+            p.refilter(ctx.course);
+        }
+        KeyCode::Backspace => {
+            p.filter.pop();
             p.refilter(ctx.course);
         }
         KeyCode::Char(c) if !ctrl && !c.is_control() => {
@@ -283,15 +336,23 @@ pub fn draw(p: &Papers, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let rows = rows(course, &p.filter);
     let shown = rows.iter().filter(|r| matches!(r, Row::Paper(_))).count();
 
-    let mut lines = vec![Line::from(vec![
-        Span::styled("Filter: ", theme.strong),
-        Span::styled(p.filter.clone(), theme.text),
-        Span::styled("█", theme.dim),
-        Span::styled(
-            format!("  {shown} of {} papers", course.papers.len()),
-            theme.dim,
-        ),
-    ])];
+    let filter = if p.editing {
+        vec![
+            Span::styled(p.filter.clone(), theme.text),
+            Span::styled("█", theme.dim),
+        ]
+    } else if p.filter.is_empty() {
+        vec![Span::styled("press / to type one", theme.dim)]
+    } else {
+        vec![Span::styled(p.filter.clone(), theme.text)]
+    };
+    let mut first = vec![Span::styled("Filter: ", theme.strong)];
+    first.extend(filter);
+    first.push(Span::styled(
+        format!("  {shown} of {} papers", course.papers.len()),
+        theme.dim,
+    ));
+    let mut lines = vec![Line::from(first)];
     if rows.is_empty() {
         lines.push(Line::from(Span::styled(
             "No paper matches; Backspace or Esc to change the filter.",

@@ -25,8 +25,26 @@ pub struct Progress {
     pub papers_read: BTreeSet<u32>,
     /// The lesson open most recently, for "continue where you left off".
     pub last_lesson: Option<String>,
-    /// Quiz answers per lesson id: quiz number → chosen choice.
+    /// Quiz answers per lesson id: quiz number → chosen choice (the latest, as shown).
     pub quiz_answers: BTreeMap<String, BTreeMap<usize, usize>>,
+    /// The first answer to each quiz per lesson id: only it counts towards progress, since a
+    /// wrong first answer shows the explanation (added in version 2; see [`Progress::migrate`]).
+    pub quiz_first: BTreeMap<String, BTreeMap<usize, usize>>,
+}
+
+impl Progress {
+    /// Bring progress saved by an older version up to date. Version 1 kept only the latest
+    /// answer of each quiz: it is taken as the first (the best that can be known).
+    pub fn migrate(&mut self) {
+        for (lesson, answers) in &self.quiz_answers {
+            let first = self.quiz_first.entry(lesson.clone()).or_default();
+            for (&quiz, &choice) in answers {
+                first.entry(quiz).or_insert(choice);
+            }
+        }
+        self.quiz_first.retain(|_, m| !m.is_empty());
+        self.version = self.version.max(PROGRESS_VERSION);
+    }
 }
 
 /// Where a lesson was left: the Markdown source line of the block at the top of the view, and
@@ -39,7 +57,7 @@ pub struct Position {
     pub offset: usize,
 }
 
-pub const PROGRESS_VERSION: u32 = 1;
+pub const PROGRESS_VERSION: u32 = 2;
 const FILE_NAME: &str = "progress.json";
 
 /// The data directory (see the module documentation), if one can be worked out.
@@ -94,7 +112,10 @@ impl Store {
             }
         };
         match serde_json::from_str::<Progress>(&text) {
-            Ok(p) => (p, None),
+            Ok(mut p) => {
+                p.migrate();
+                (p, None)
+            }
             Err(e) => {
                 let bad = self.path.with_extension("json.bad");
                 let kept = std::fs::rename(&self.path, &bad).is_ok();
@@ -184,6 +205,25 @@ mod tests {
         assert_eq!(p, fresh());
         assert!(warn.is_some_and(|w| w.contains("damaged")));
         assert!(dir.path().join("progress.json.bad").exists());
+    }
+
+    #[test]
+    fn version_1_quiz_answers_become_first_answers() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let path = dir.path().join("progress.json");
+        let old = r#"{"version":1,"lessons_read":["rl1"],"quiz_answers":{"rl1":{"0":2,"3":1}}}"#;
+        std::fs::write(&path, old).unwrap_or_else(|e| panic!("{e}"));
+        let (p, warn) = Store::at(&path).load();
+        assert!(warn.is_none(), "{warn:?}");
+        assert_eq!(p.version, PROGRESS_VERSION);
+        assert!(p.lessons_read.contains("rl1"));
+        assert_eq!(p.quiz_answers["rl1"][&3], 1);
+        assert_eq!(p.quiz_first["rl1"], BTreeMap::from([(0, 2), (3, 1)]));
+        // A first answer already known is kept.
+        let mut q = p.clone();
+        q.quiz_answers.get_mut("rl1").map(|m| m.insert(0, 1));
+        q.migrate();
+        assert_eq!(q.quiz_first["rl1"][&0], 2);
     }
 
     #[test]
