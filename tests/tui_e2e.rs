@@ -171,6 +171,7 @@ fn learner_session_in_tmux() {
     // The papers list, filtered.
     tmux.keys(&["p"]);
     tmux.wait_text("of 88 papers", 10);
+    tmux.keys(&["/"]);
     tmux.text("proximal");
     let s = tmux.wait_text("Filter: proximal", 10);
     assert!(s.contains("Proximal Policy Optimization"), "{s}");

@@ -624,7 +624,8 @@ impl Reader {
         let next = match (current, forward) {
             (Some(c), true) => (c + 1 < quizzes.len()).then_some(c + 1),
             (Some(c), false) => c.checked_sub(1),
-            (None, true) => quizzes.iter().position(|(_, l, _)| *l >= self.scroll),
+            // None marked: the first quiz at least partly in view, else the next one below.
+            (None, true) => quizzes.iter().position(|(_, _, last)| *last >= self.scroll),
             (None, false) => quizzes.iter().rposition(|(_, l, _)| *l < self.scroll),
         };
         let Some(k) = next else {
