@@ -2272,4 +2272,94 @@ mod tests {
         }
         assert!(too_wide.is_empty(), "{}", too_wide.join("\n"));
     }
+
+    fn render_with(md: &str, width: usize, revealed: &BTreeSet<usize>) -> Rendered {
+        let theme = Theme::plain();
+        let answers = HashMap::new();
+        render(
+            md,
+            &RenderOptions {
+                width,
+                theme: &theme,
+                answers: &answers,
+                first_answers: &NO_FIRST_ANSWERS,
+                revealed,
+            },
+        )
+    }
+
+    const REVEAL: &str = "Before.\n\n```reveal Worked solution: why $\\mathbb{E}[\\nabla \\log \\pi] = 0$\nThe score has mean zero:\n\n$$\n\\sum_x \\nabla P(x) = \\nabla 1 = 0\n$$\n\n- so the baseline term vanishes.\n```\n\nAfter.\n";
+
+    #[test]
+    fn reveal_blocks_render_collapsed_then_expanded() {
+        let closed = render_with(REVEAL, 60, &BTreeSet::new());
+        let t = text(&closed);
+        assert_eq!(
+            t,
+            vec![
+                "Before.",
+                "",
+                "▸ Worked solution: why 𝔼[∇ log π] = 0 — Enter to show",
+                "",
+                "After."
+            ],
+            "{t:#?}"
+        );
+        assert!(closed.issues.is_empty(), "{:?}", closed.issues);
+        assert_eq!(closed.reveals.len(), 1);
+        let r = &closed.reveals[0];
+        assert_eq!((r.first_line, r.header_end, r.open), (2, 3, false));
+        // Tab reaches it.
+        assert!(closed
+            .focusables()
+            .iter()
+            .any(|(f, l)| *f == Focus::Reveal(0) && *l == 2));
+        let open = render_with(REVEAL, 60, &BTreeSet::from([0]));
+        let t = text(&open);
+        assert!(
+            t[2].starts_with("▾ Worked solution") && t[2].ends_with("Enter to hide"),
+            "{t:#?}"
+        );
+        assert_eq!(t[3], "┃ The score has mean zero:", "{t:#?}");
+        assert!(
+            t.iter().any(|l| l.starts_with("┃") && l.contains("∑")),
+            "{t:#?}"
+        );
+        assert!(
+            t.iter().any(|l| l.starts_with("┃ • so the baseline")),
+            "{t:#?}"
+        );
+        assert_eq!(t.last().map(String::as_str), Some("After."));
+        assert!(!t.join("\n").contains('\\'), "{t:#?}");
+        // Body lines map back to the body's source lines (the fence is line 3).
+        let body_line = t.iter().position(|l| l.contains("mean zero")).unwrap_or(0);
+        assert_eq!(open.source_lines[body_line], 4);
+    }
+
+    #[test]
+    fn quiz_text_renders_inline_maths() {
+        let md = "```quiz\nq = 'What is $A^{\\pi}(s,a)$?'\nchoices = ['$Q^{\\pi}(s,a) - V^{\\pi}(s)$', 'two']\nanswer = 0\nwhy = 'Since $V^{\\pi}(s) = \\mathbb{E}_{a \\sim \\pi}[Q^{\\pi}(s,a)]$.'\n```\n";
+        let mut answers = HashMap::new();
+        answers.insert(0, 0);
+        let theme = Theme::plain();
+        let r = render(
+            md,
+            &RenderOptions {
+                width: 70,
+                theme: &theme,
+                answers: &answers,
+                first_answers: &NO_FIRST_ANSWERS,
+                revealed: &NONE_REVEALED,
+            },
+        );
+        let t = text(&r).join("\n");
+        assert!(r.issues.is_empty(), "{:?}", r.issues);
+        assert!(
+            t.contains("What is Aᵖ(s, a)?") || t.contains("What is A^π(s, a)?"),
+            "{t}"
+        );
+        assert!(t.contains("Q^π(s, a) − V^π(s)") || t.contains("Qᵖ"), "{t}");
+        assert!(t.contains("𝔼"), "{t}");
+        assert!(!t.contains('$') && !t.contains('\\'), "{t}");
+    }
 }
