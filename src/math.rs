@@ -1481,6 +1481,8 @@ impl Layout {
         let mut parts: Vec<Part<'n>> = Vec::new();
         let mut prev_kind = prev;
         let mut bare_script_before = false;
+        // Whether the piece before ends in a subscript set below the line.
+        let mut low_script_before = false;
         // Whether a comma came before, with nothing but spaces since; commas inside plain
         // brackets (the arguments of `P(s, a)`) are not places to break.
         let mut after_punct = false;
@@ -1521,6 +1523,11 @@ impl Layout {
                 if n == 0 && left == Kind::Ord && bare_script_before {
                     n = 1;
                 }
+                // `∇ 𝔼` over ` θ τ∼π_θ`: two lowered subscripts side by side would run
+                // together (`θτ∼π_θ`); a column keeps them apart.
+                if n == 0 && low_script_before && lowered_sub(node, &g) {
+                    n = 1;
+                }
                 if n > 0 {
                     parts.push(Part {
                         grid: Grid::blank(n, 1, 0),
@@ -1530,6 +1537,7 @@ impl Layout {
                 }
             }
             bare_script_before = g.ends_in_bare_script();
+            low_script_before = lowered_sub(node, &g);
             match node {
                 Node::Open(_) => depth += 1,
                 Node::Close(_) => depth = depth.saturating_sub(1),
@@ -1970,6 +1978,11 @@ impl Layout {
             other => self.node(other),
         }
     }
+}
+
+/// Whether `node` laid out as `g` has a subscript set on a row below its base.
+fn lowered_sub(node: &Node, g: &Grid) -> bool {
+    matches!(node, Node::Scripts { sub: Some(_), .. }) && g.height() > g.baseline + 1
 }
 
 /// A script on the same line as its base. Unicode sub/superscript characters when every
@@ -2447,6 +2460,14 @@ mod tests {
         let got = show(&display(r"\min_{i=1,2} Q_{\phi_{i,targ}}(s', a'(s'))"));
         assert!(got.contains("ϕ_(i,targ)"), "{got}");
         assert!(!got.contains(['{', '}']), "{got}");
+    }
+
+    /// Issue #15: adjacent lowered subscripts are kept apart.
+    #[test]
+    fn issue_15_equations() {
+        let got = display(r"\nabla_\theta \mathbb{E}_{\tau\sim\pi_\theta}[R(\tau)]");
+        assert!(!show(&got).contains("θτ"), "{}", show(&got));
+        assert!(got.iter().any(|l| l.contains("θ  τ∼π_θ")), "{}", show(&got));
     }
 
     /// Every formula of every lesson: (file name, line, source, whether it is display maths).
