@@ -489,6 +489,7 @@ mod tests {
             lab: &mut lab,
         };
         let mut p = Papers::new(&course, None);
+        press(&mut p, KeyCode::Char('/'), KeyModifiers::NONE, &mut ctx);
         for c in "soft actor".chars() {
             press(&mut p, KeyCode::Char(c), KeyModifiers::NONE, &mut ctx);
         }
@@ -509,9 +510,11 @@ mod tests {
         press(&mut p, KeyCode::Char('r'), KeyModifiers::CONTROL, &mut ctx);
         assert!(ctx.progress.papers_read.contains(&sac));
         assert_eq!(p.filter, "soft actor");
-        // With the filter cleared, Space toggles the mark again.
+        // With the filter cleared and typing done (Enter), Space toggles the mark again.
         press(&mut p, KeyCode::Char('u'), KeyModifiers::CONTROL, &mut ctx);
         assert!(p.filter.is_empty());
+        press(&mut p, KeyCode::Enter, KeyModifiers::NONE, &mut ctx);
+        assert!(!p.editing);
         p.selected = Some(sac);
         press(&mut p, KeyCode::Char(' '), KeyModifiers::NONE, &mut ctx);
         assert!(!ctx.progress.papers_read.contains(&sac));

@@ -184,6 +184,7 @@ mod tests {
         p.papers_read.insert(7);
         p.last_lesson = Some("rl1".into());
         p.quiz_answers.entry("rl1".into()).or_default().insert(2, 1);
+        p.quiz_first.entry("rl1".into()).or_default().insert(2, 0);
         store.save(&p).unwrap_or_else(|e| panic!("{e}"));
         let (back, warn) = store.load();
         assert_eq!(back, p);
