@@ -7,6 +7,7 @@ pub mod env;
 pub mod grade;
 pub mod lessons;
 pub mod logx;
+pub mod math;
 pub mod nn;
 pub mod paths;
 pub mod plot;
