@@ -576,7 +576,7 @@ where
     let obs_dim = nn::obs_dim(env.observation_space())?;
     nn::single_threaded();
     let mut rng = nn::seeded_rng(req.seed);
-    let e = |e: candle_core::Error| report::first_line(&e.to_string());
+    let e = |e: candle_core::Error| report::first_line(&e.to_string()).to_string();
     let pi = MlpCategoricalActor::new(obs_dim, n_acts, &HIDDEN, Activation::Tanh, &mut rng)
         .map_err(e)?;
     let mut opt = Adam::new(pi.params(), LR);

@@ -362,9 +362,9 @@ fn check_sample_gradients<S: SampleFn>(f: &S, case: &SampleCase) -> Result<(), S
                     mu: &Var,
                     ls: &Var|
      -> Result<(Vec<f64>, Vec<f64>), String> {
-        let (a, lp) = out.map_err(|e| report::first_line(&e.to_string()))?;
+        let (a, lp) = out.map_err(|e| report::first_line(&e.to_string()).to_string())?;
         let total = (a.sum_all().and_then(|x| x + lp.sum_all()?))
-            .map_err(|e| report::first_line(&e.to_string()))?;
+            .map_err(|e| report::first_line(&e.to_string()).to_string())?;
         let g = report::call(|| total.backward())
             .map_err(|m| format!("the backward pass through your result {m}"))?;
         let (Some(gm), Some(gs)) = (g.get(mu.as_tensor()), g.get(ls.as_tensor())) else {

@@ -16,6 +16,7 @@
 
 mod draw;
 mod keys;
+mod layout;
 mod new_tab;
 mod past_tab;
 mod plan;

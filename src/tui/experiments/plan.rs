@@ -197,3 +197,32 @@ mod tests {
         );
     }
 }
+
+impl Experiments {
+
+    /// Check the form as `spinup-tutor run` would; called after every change, each key typed
+    /// into a field included. Gymnasium environments are only checked on launch (making one
+    /// starts Python); an id that is not native while Gymnasium cannot be used is refused at
+    /// once, with the command line's message listing the native environments.
+    pub(super) fn validate(&mut self, data_dir: &Path) {
+        let env = self.form.get("env").unwrap_or("").trim().to_string();
+        if crate::env::native::is_native(&env) {
+            self.check = self
+                .form
+                .plan(data_dir)
+                .map(|(runs, _)| plan_summary(&runs));
+            return;
+        }
+        let env_problem = self.env_problem(&env);
+        self.check = match (self.form.plan_without_env(data_dir), env_problem) {
+            (Ok(()), None) => Ok(format!(
+                "{env} is checked when you launch (it is made by Gymnasium in Python)"
+            )),
+            (Ok(()), Some(p)) => Err(vec![p]),
+            (Err(mut problems), p) => {
+                problems.splice(0..0, p);
+                Err(problems)
+            }
+        };
+    }
+}

@@ -1,19 +1,15 @@
 //! The Experiments screen's state: the tabs, the form and its last check, the selection in
 //! each tab, and how the screen follows the lab (Gymnasium's answer, new past runs).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use ratatui::layout::Rect;
 
-use super::new_tab::info_lines;
-use super::plan::plan_summary;
-use super::{FOOTER_NEW, FOOTER_PAST, FOOTER_RUNS, INFO_MIN_HEIGHT, WIDE};
+use super::{FOOTER_NEW, FOOTER_PAST, FOOTER_RUNS, INFO_MIN_HEIGHT};
 use crate::run::PlannedRun;
 use crate::tui::effects::Effect;
 use crate::tui::form::{Form, Problem};
 use crate::tui::history::{self, History};
 use crate::tui::jobs::{GymStatus, Lab};
-use crate::tui::widgets;
 use crate::tui::{Action, Ctx, ExpView};
 
 // ---------------------------------------------------------------------------------------------
@@ -183,78 +179,8 @@ impl Experiments {
         })
     }
 
-    pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
-        // Gymnasium's ids join the environment list (or leave it) when a probe has answered.
-        let gym = ctx.lab.gym();
-        if gym != self.gym_used && gym != GymStatus::Unknown {
-            self.envs = env_choices(&gym);
-            self.form.set_envs(&self.envs);
-            self.gym_used = gym;
-        }
-        let n = ctx.lab.experiments.len();
-        self.selected = self.selected.min(n.saturating_sub(1));
-        // Body rows: tab bar, form, and the information below it (narrow screens): at least
-        // 5 lines, more when there are errors to list, at most half the body.
-        let info_h = if area.width >= WIDE {
-            0
-        } else {
-            let body_h = area.height.saturating_sub(1);
-            let lines = info_lines(self, ctx.lab.gym(), &ctx.lab.data_dir, ctx.theme);
-            let wrapped = widgets::wrap_lines(&lines, area.width as usize).len() as u16;
-            (wrapped + 1).clamp(INFO_MIN_HEIGHT, (body_h / 2).max(INFO_MIN_HEIGHT))
-        };
-        self.info_height = info_h;
-        self.form_height = area.height.saturating_sub(3 + info_h) as usize;
-        let rows = self.form.fields.len() + 1;
-        let focus = self.form.focus;
-        if focus < self.form.scroll {
-            self.form.scroll = focus;
-        }
-        if self.form_height > 0 && focus >= self.form.scroll + self.form_height {
-            self.form.scroll = focus + 1 - self.form_height;
-        }
-        self.form.scroll = self
-            .form
-            .scroll
-            .min(rows.saturating_sub(self.form_height.max(1)));
-        self.past_height = area.height.saturating_sub(4) as usize;
-        let cursor = self.history.cursor;
-        if cursor < self.history.scroll {
-            self.history.scroll = cursor;
-        }
-        if self.past_height > 0 && cursor >= self.history.scroll + self.past_height {
-            self.history.scroll = cursor + 1 - self.past_height;
-        }
-    }
-
-    /// Check the form as `spinup-tutor run` would; called after every change, each key typed
-    /// into a field included. Gymnasium environments are only checked on launch (making one
-    /// starts Python); an id that is not native while Gymnasium cannot be used is refused at
-    /// once, with the command line's message listing the native environments.
-    pub(super) fn validate(&mut self, data_dir: &Path) {
-        let env = self.form.get("env").unwrap_or("").trim().to_string();
-        if crate::env::native::is_native(&env) {
-            self.check = self
-                .form
-                .plan(data_dir)
-                .map(|(runs, _)| plan_summary(&runs));
-            return;
-        }
-        let env_problem = self.env_problem(&env);
-        self.check = match (self.form.plan_without_env(data_dir), env_problem) {
-            (Ok(()), None) => Ok(format!(
-                "{env} is checked when you launch (it is made by Gymnasium in Python)"
-            )),
-            (Ok(()), Some(p)) => Err(vec![p]),
-            (Err(mut problems), p) => {
-                problems.splice(0..0, p);
-                Err(problems)
-            }
-        };
-    }
-
     /// The problem with a non-native environment id while Gymnasium cannot be used.
-    fn env_problem(&self, env: &str) -> Option<Problem> {
+    pub(super) fn env_problem(&self, env: &str) -> Option<Problem> {
         let why = match &self.gym_used {
             GymStatus::Unavailable(why) => why,
             _ => return None,
