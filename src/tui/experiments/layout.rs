@@ -11,7 +11,6 @@ use crate::tui::widgets;
 use crate::tui::Ctx;
 
 impl Experiments {
-
     pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
         // Gymnasium's ids join the environment list (or leave it) when a probe has answered.
         let gym = ctx.lab.gym();

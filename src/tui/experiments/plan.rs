@@ -199,7 +199,6 @@ mod tests {
 }
 
 impl Experiments {
-
     /// Check the form as `spinup-tutor run` would; called after every change, each key typed
     /// into a field included. Gymnasium environments are only checked on launch (making one
     /// starts Python); an id that is not native while Gymnasium cannot be used is refused at

@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-
 use super::{FOOTER_NEW, FOOTER_PAST, FOOTER_RUNS, INFO_MIN_HEIGHT};
 use crate::run::PlannedRun;
 use crate::tui::effects::Effect;
