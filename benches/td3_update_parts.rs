@@ -43,7 +43,7 @@ fn main() {
         let x = (i as f32 * 0.01).sin();
         buf.store(&[x, -x, 0.5 * x], &[x], -x * x, &[x, x, x], false);
     }
-    let mut q_opt = Adam::new(&q_params, 1e-3);
+    let mut q_opt = Adam::new(q_params, 1e-3);
     let mut pi_opt = Adam::new(&ac.pi.params, 1e-3);
     let reps = 300;
     if !loop_only {
@@ -83,7 +83,7 @@ fn main() {
         });
         let g = q_params.flat_grad(&grads).unwrap();
         time("q adam step", reps, || {
-            q_opt.step(&q_params, &g).unwrap();
+            q_opt.step(q_params, &g).unwrap();
         });
         time("compute_loss_pi + backward", reps, || {
             compute_loss_pi(&ac, &data).unwrap().backward().unwrap();
@@ -95,7 +95,7 @@ fn main() {
                 .unwrap();
         });
         time("polyak (all targets)", reps, || {
-            targ.polyak_from(&params, 0.995).unwrap();
+            targ.polyak_from(params, 0.995).unwrap();
         });
         time("act (one observation)", reps, || {
             ac.act(&[0.1, 0.2, 0.3]).unwrap();
@@ -116,7 +116,7 @@ fn main() {
         let (loss_q, info) = compute_loss_q(&ac, &ac_targ, &data, &noise, &cfg).unwrap();
         let grads = loss_q.backward().unwrap();
         q_opt
-            .step(&q_params, &q_params.flat_grad(&grads).unwrap())
+            .step(q_params, &q_params.flat_grad(&grads).unwrap())
             .unwrap();
         let _ = (loss_q.to_scalar::<f32>().unwrap(), info);
         if j % 2 == 0 {
@@ -125,7 +125,7 @@ fn main() {
             pi_opt
                 .step(&ac.pi.params, &ac.pi.params.flat_grad(&grads).unwrap())
                 .unwrap();
-            targ.polyak_from(&params, 0.995).unwrap();
+            targ.polyak_from(params, 0.995).unwrap();
         }
     }
     println!(

@@ -74,6 +74,9 @@ fn failed_checks(events: &Arc<Mutex<Vec<Event>>>) -> Vec<String> {
 // 3.3
 // ---------------------------------------------------------------------------------------------
 
+/// A learner's squashed-sample function.
+type SampleFn = dyn Fn(&Tensor, &Tensor, &Tensor, f64) -> Result<(Tensor, Tensor)>;
+
 #[test]
 fn solution_3_3_passes_and_the_stub_fails_with_a_message() {
     for seed in [0, 1, 2, 7] {
@@ -692,9 +695,7 @@ fn solution_3_5_passes_and_the_stub_fails_with_a_message() {
         });
         assert!(out.passed, "seed {seed}: {out:?} {:?}", failed_checks(&ev));
     }
-    let stub = |s: &dyn Fn(&Tensor, &Tensor, &Tensor, f64) -> Result<(Tensor, Tensor)>,
-                q: bool|
-     -> Outcome {
+    let stub = |s: &SampleFn, q: bool| -> Outcome {
         let lq = |n: &SacNets, b: &SacBatch, e: &Tensor, a: f64, g: f64| {
             if q {
                 soln3_5::compute_loss_q(n, b, e, a, g)

@@ -387,7 +387,7 @@ fn td3_worker(
     let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
     let ac_targ = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
     let (ac_params, targ_params) = (ac.params(), ac_targ.params());
-    targ_params.copy_from(&ac_params)?;
+    targ_params.copy_from(ac_params)?;
     // One list for both Q-networks' parameters.
     let q_params = ac.q_params();
     if logger.verbose {
@@ -404,7 +404,7 @@ fn td3_worker(
 
     // Optimizers.
     let mut pi_optimizer = Adam::new(&ac.pi.params, cfg.pi_lr);
-    let mut q_optimizer = Adam::new(&q_params, cfg.q_lr);
+    let mut q_optimizer = Adam::new(q_params, cfg.q_lr);
 
     // Saving.
     let info = ModelInfo {
@@ -419,8 +419,8 @@ fn td3_worker(
     // Resuming: networks, optimizers, replay buffer and generator as the checkpoint left them.
     let (mut start_epoch, mut elapsed_before) = (0, 0.0);
     if let Some(ck) = w.resume {
-        ck.load_params("ac", &ac_params)?;
-        ck.load_params("ac_targ", &targ_params)?;
+        ck.load_params("ac", ac_params)?;
+        ck.load_params("ac_targ", targ_params)?;
         pi_optimizer = ck.adam("pi_optimizer")?;
         q_optimizer = ck.adam("q_optimizer")?;
         replay_buffer.restore(ck)?;
@@ -444,8 +444,8 @@ fn td3_worker(
             elapsed,
             serde_json::to_value(cfg)?,
         );
-        ck.put_params("ac", &ac_params)?;
-        ck.put_params("ac_targ", &targ_params)?;
+        ck.put_params("ac", ac_params)?;
+        ck.put_params("ac_targ", targ_params)?;
         ck.put_adam("pi_optimizer", pi_opt);
         ck.put_adam("q_optimizer", q_opt);
         buf.save_to(&mut ck);
@@ -551,7 +551,7 @@ fn td3_worker(
             if epoch.is_multiple_of(cfg.save_freq.max(1)) || epoch == cfg.epochs {
                 save_model(
                     &logger,
-                    &ac_params,
+                    ac_params,
                     &ModelInfo {
                         epoch,
                         ..info.clone()

@@ -521,8 +521,8 @@ where
     }
     // Gradients with respect to the Q-functions' parameters.
     let params = ac.q_params();
-    let g_got = flat_grad(&loss, &params).map_err(|e| e.to_string())?;
-    let g_want = flat_grad(&want_t, &params).map_err(|e| e.to_string())?;
+    let g_got = flat_grad(&loss, params).map_err(|e| e.to_string())?;
+    let g_want = flat_grad(&want_t, params).map_err(|e| e.to_string())?;
     compare_grads(&g_got, &g_want).map_err(|m| {
         format!("the value of loss_q matches, but its gradient with respect to Q1 and Q2 does not: {m}. Is something detached that should not be (q1, q2), or the backup not detached?")
     })

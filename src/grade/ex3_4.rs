@@ -87,6 +87,9 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 // The softmax policy problem
 // ---------------------------------------------------------------------------------------------
 
+/// The advantage of an action: `adv_fn(state, action, pi_old(.|state))`.
+pub type AdvantageFn = dyn Fn(&[f64], usize, &[f64]) -> f64;
+
 /// A softmax policy with logits W [1, s]: `k` actions, `d` features plus a bias.
 #[derive(Clone)]
 pub struct SoftmaxProblem {
@@ -125,7 +128,7 @@ impl SoftmaxProblem {
         d: usize,
         scale: f64,
         theta_old: Vec<f64>,
-        adv_fn: &dyn Fn(&[f64], usize, &[f64]) -> f64,
+        adv_fn: &AdvantageFn,
         rng: &mut impl Rng,
     ) -> SoftmaxProblem {
         let d1 = d + 1;

@@ -132,13 +132,13 @@ fn policy_loss_is_minus_mean_q1() {
 fn polyak_update_and_copy() {
     let ac = linear_ac([1.0, 2.0], [3.0, 4.0, 5.0], [6.0, 7.0, 8.0]);
     let targ = linear_ac([0.0; 2], [0.0; 3], [0.0; 3]);
-    targ.params().copy_from(&ac.params()).unwrap();
+    targ.params().copy_from(ac.params()).unwrap();
     assert_eq!(targ.params().flat().unwrap(), ac.params().flat().unwrap());
     // Copies do not share storage: changing the network leaves the target alone.
     ac.params().set_flat(&[10.0; 8]).unwrap();
     assert_eq!(targ.params().flat().unwrap()[0], 1.0);
     // theta_targ <- 0.995 theta_targ + 0.005 theta
-    targ.params().polyak_from(&ac.params(), 0.995).unwrap();
+    targ.params().polyak_from(ac.params(), 0.995).unwrap();
     let want: Vec<f32> = (1..=8).map(|x| 0.995 * x as f32 + 0.005 * 10.0).collect();
     for (g, w) in targ.params().flat().unwrap().iter().zip(&want) {
         assert!((g - w).abs() < 1e-5, "{g} vs {w}");

@@ -176,28 +176,6 @@ pub fn tryit_experiment(t: &TryIt, data_dir: &Path) -> Result<Experiment, String
     Ok(exp)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::row_note;
-
-    #[test]
-    fn a_row_note_drops_the_algorithm_and_the_help_pointer() {
-        assert_eq!(
-            row_note("ppo: --epochs 0: not a valid value (a whole number >= 1 expected). See `spinup-tutor run ppo --help`."),
-            "--epochs 0: not a valid value (a whole number >= 1 expected)"
-        );
-        assert_eq!(
-            row_note("--gamma must be between 0 and 1, got 1.5"),
-            "--gamma must be between 0 and 1, got 1.5"
-        );
-        assert_eq!(row_note("empty; type a value"), "empty; type a value");
-        assert_eq!(
-            row_note("Seeds: 1 x is not a number\nmore"),
-            "Seeds: 1 x is not a number"
-        );
-    }
-}
-
 impl Experiments {
     /// Check the form as `spinup-tutor run` would; called after every change, each key typed
     /// into a field included. Gymnasium environments are only checked on launch (making one
@@ -223,5 +201,27 @@ impl Experiments {
                 Err(problems)
             }
         };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::row_note;
+
+    #[test]
+    fn a_row_note_drops_the_algorithm_and_the_help_pointer() {
+        assert_eq!(
+            row_note("ppo: --epochs 0: not a valid value (a whole number >= 1 expected). See `spinup-tutor run ppo --help`."),
+            "--epochs 0: not a valid value (a whole number >= 1 expected)"
+        );
+        assert_eq!(
+            row_note("--gamma must be between 0 and 1, got 1.5"),
+            "--gamma must be between 0 and 1, got 1.5"
+        );
+        assert_eq!(row_note("empty; type a value"), "empty; type a value");
+        assert_eq!(
+            row_note("Seeds: 1 x is not a number\nmore"),
+            "Seeds: 1 x is not a number"
+        );
     }
 }
