@@ -1549,7 +1549,8 @@ mod tests {
             parse_tryit(exercise).map(|t| t.action),
             Ok(TryAction::Exercise("1.1".into()))
         );
-        assert!(parse_tryit("title = \"x\"\nexercise = \"3.1\"\n").is_err());
+        assert!(parse_tryit("title = \"x\"\nexercise = \"9.1\"\n").is_err());
+        assert!(parse_tryit("title = \"x\"\nexercise = \"3.1\"\n").is_ok());
         assert!(parse_tryit("title = \"x\"\n").is_err());
 
         let ddpg_ok = "title = \"t\"\n[[run]]\nalgo = \"ddpg\"\nenv = \"HalfCheetah-v5\"\n";
