@@ -20,8 +20,6 @@
 //!
 //! (the MuJoCo ones print a note and return early when Gymnasium with MuJoCo is not installed).
 
-use std::sync::{Arc, Mutex};
-
 use candle_core::{Result, Tensor, D};
 use spinup::algos::td3::{Batch, QInfo, Td3ActorCritic, Td3Config};
 use spinup::grade::events::{Event, Outcome, Reporter};
@@ -57,36 +55,9 @@ mod stub1_3;
 #[path = "../src/grade/stubs/exercise2_2.rs"]
 mod stub2_2;
 
-fn quick(seed: u64) -> Request {
-    Request {
-        seed,
-        quick: true,
-        ..Default::default()
-    }
-}
-
-/// Grade with a collecting reporter; returns the outcome and the events.
-fn graded(f: impl FnOnce(&Reporter) -> Outcome) -> (Outcome, Arc<Mutex<Vec<Event>>>) {
-    let (r, events) = Reporter::collecting();
-    let out = f(&r);
-    (out, events)
-}
-
-fn failed_checks(events: &Arc<Mutex<Vec<Event>>>) -> Vec<String> {
-    events
-        .lock()
-        .unwrap()
-        .iter()
-        .filter_map(|e| match e {
-            Event::Check {
-                passed: false,
-                name,
-                message,
-            } => Some(format!("{name}: {message}")),
-            _ => None,
-        })
-        .collect()
-}
+#[path = "common/grading.rs"]
+mod grading;
+use grading::{failed_checks, graded, quick};
 
 // ---------------------------------------------------------------------------------------------
 // 1.1

@@ -11,7 +11,7 @@
 use std::sync::{Arc, Mutex};
 
 use candle_core::{Result, Tensor};
-use spinup::grade::events::{Event, Outcome, Reporter};
+use spinup::grade::events::{Event, Outcome};
 use spinup::grade::ex0_1;
 use spinup::grade::ex3_1::{self, Weighting};
 use spinup::grade::ex3_2::{self, Path, PathEnd};
@@ -37,36 +37,9 @@ mod stub3_1;
 #[path = "../src/grade/stubs/exercise3_2.rs"]
 mod stub3_2;
 
-fn quick(seed: u64) -> Request {
-    Request {
-        seed,
-        quick: true,
-        ..Default::default()
-    }
-}
-
-/// Grade with a collecting reporter; returns the outcome and the events.
-fn graded(f: impl FnOnce(&Reporter) -> Outcome) -> (Outcome, Arc<Mutex<Vec<Event>>>) {
-    let (r, events) = Reporter::collecting();
-    let out = f(&r);
-    (out, events)
-}
-
-fn failed_checks(events: &Arc<Mutex<Vec<Event>>>) -> Vec<String> {
-    events
-        .lock()
-        .unwrap()
-        .iter()
-        .filter_map(|e| match e {
-            Event::Check {
-                passed: false,
-                name,
-                message,
-            } => Some(format!("{name}: {message}")),
-            _ => None,
-        })
-        .collect()
-}
+#[path = "common/grading.rs"]
+mod grading;
+use grading::{failed_checks, graded, quick};
 
 // ---------------------------------------------------------------------------------------------
 // 0.1

@@ -11,14 +11,11 @@
 //! - The binaries, built and run the way `spinup-tutor check` runs them, print no panic or
 //!   backtrace for the stubs, even with RUST_BACKTRACE=1.
 
-use std::sync::{Arc, Mutex};
-
 use candle_core::{DType, Result, Tensor, D};
-use spinup::grade::events::{Event, Outcome, Reporter};
+use spinup::grade::events::{Event, Outcome};
 use spinup::grade::ex3_3::{self, PpoInfo};
 use spinup::grade::ex3_4::{self, StepSettings, TrpoProblem};
 use spinup::grade::ex3_5::{self, SacBatch, SacNets};
-use spinup::grade::report::Request;
 
 #[allow(dead_code, unused_imports)]
 #[path = "../solutions/src/bin/exercise3_3_soln.rs"]
@@ -39,36 +36,9 @@ mod stub3_4;
 #[path = "../src/grade/stubs/exercise3_5.rs"]
 mod stub3_5;
 
-fn quick(seed: u64) -> Request {
-    Request {
-        seed,
-        quick: true,
-        ..Default::default()
-    }
-}
-
-/// Grade with a collecting reporter; returns the outcome and the events.
-fn graded(f: impl FnOnce(&Reporter) -> Outcome) -> (Outcome, Arc<Mutex<Vec<Event>>>) {
-    let (r, events) = Reporter::collecting();
-    let out = f(&r);
-    (out, events)
-}
-
-fn failed_checks(events: &Arc<Mutex<Vec<Event>>>) -> Vec<String> {
-    events
-        .lock()
-        .unwrap()
-        .iter()
-        .filter_map(|e| match e {
-            Event::Check {
-                passed: false,
-                name,
-                message,
-            } => Some(format!("{name}: {message}")),
-            _ => None,
-        })
-        .collect()
-}
+#[path = "common/grading.rs"]
+mod grading;
+use grading::{failed_checks, graded, quick};
 
 // ---------------------------------------------------------------------------------------------
 // 3.3
