@@ -9,6 +9,7 @@ use std::time::Instant;
 mod common;
 
 use spinup::algos::ppo::{ppo, PpoConfig};
+use spinup::algos::Exec;
 use spinup::algos::RunOptions;
 
 const SPINNING_UP_SECONDS: (f64, f64) = (48.0, 65.0);
@@ -23,7 +24,13 @@ fn main() {
     };
     let probe_before = common::probe_text();
     let t = Instant::now();
-    let run = match ppo(&env_fn, &cfg, RunOptions::quiet(None, "bench")) {
+    let run = match ppo(
+        &env_fn,
+        &cfg,
+        RunOptions::quiet(None, "bench"),
+        &Exec::single(),
+        &Default::default(),
+    ) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("ppo failed: {e:#}");

@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use spinup::algos::ppo::{ppo_exec, PpoConfig};
+use spinup::algos::ppo::{ppo, PpoConfig};
 use spinup::algos::{Exec, RunOptions};
 
 fn main() {
@@ -24,7 +24,7 @@ fn main() {
     let mut secs = Vec::new();
     for cpu in [1, 2] {
         let t = Instant::now();
-        let run = match ppo_exec(
+        let run = match ppo(
             &env_fn,
             &cfg,
             RunOptions::quiet(None, "bench"),
@@ -32,6 +32,7 @@ fn main() {
                 cpu,
                 ..Default::default()
             },
+            &Default::default(),
         ) {
             Ok(r) => r,
             Err(e) => {

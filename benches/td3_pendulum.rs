@@ -11,6 +11,7 @@ use std::time::Instant;
 mod common;
 
 use spinup::algos::td3::{td3, Td3Config};
+use spinup::algos::Exec;
 use spinup::algos::RunOptions;
 
 const PYTORCH_SECONDS: f64 = 129.0;
@@ -36,7 +37,13 @@ fn main() -> anyhow::Result<()> {
     };
     let probe_before = common::probe_text();
     let (t, cpu0) = (Instant::now(), cpu_seconds());
-    let run = td3(&pendulum, &cfg, RunOptions::quiet(None, "td3-bench"))?;
+    let run = td3(
+        &pendulum,
+        &cfg,
+        RunOptions::quiet(None, "td3-bench"),
+        &Exec::single(),
+        &Default::default(),
+    )?;
     let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
 
     // One round of update_every gradient steps every update_every env steps from update_after on.

@@ -977,7 +977,8 @@ fn the_3_2_reference_agrees_with_the_projects_buffer() {
             0.0
         } else {
             *v_last
-        });
+        })
+        .unwrap();
         let case = ex3_2::Case {
             rews: rews.clone(),
             vals: vals.clone(),

@@ -105,7 +105,7 @@ fn one_ppo_update_matches_numpy() {
             logp[t],
         );
         if let Some(end) = next_end.filter(|e| num(&e[0]) as usize == t + 1) {
-            buf.finish_path(num(&end[1]) as f32);
+            buf.finish_path(num(&end[1]) as f32).unwrap();
             next_end = ends.next();
         }
     }
@@ -133,6 +133,7 @@ fn one_ppo_update_matches_numpy() {
         &mut vf_optimizer,
         &SingleComm,
         false,
+        None,
     )
     .unwrap();
     assert_eq!(

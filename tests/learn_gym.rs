@@ -9,6 +9,7 @@
 
 use spinup::algos::ppo::{ppo, PpoConfig};
 use spinup::algos::td3::{td3, Td3Config};
+use spinup::algos::Exec;
 use spinup::algos::{AcKwargs, RunOptions};
 use spinup::nn::Activation;
 
@@ -38,6 +39,8 @@ fn ppo_inverted_pendulum_v5_through_the_bridge() {
             &make("InvertedPendulum-v5"),
             &cfg,
             RunOptions::quiet(None, "ppo"),
+            &Exec::single(),
+            &Default::default(),
         )
         .unwrap();
         let last5 = run.last_mean("AverageEpRet", 5);
@@ -66,6 +69,8 @@ fn td3_half_cheetah_v5_through_the_bridge() {
         &make("HalfCheetah-v5"),
         &cfg,
         RunOptions::quiet(None, "td3"),
+        &Exec::single(),
+        &Default::default(),
     )
     .unwrap();
     let last = *run.column("AverageTestEpRet").last().unwrap();

@@ -5,6 +5,7 @@
 use spinup::algos::ddpg::{ddpg, DdpgConfig};
 use spinup::algos::sac::{sac, SacConfig};
 use spinup::algos::td3::{td3, Td3Config};
+use spinup::algos::Exec;
 use spinup::algos::{RunOptions, RunSummary};
 
 fn pendulum() -> anyhow::Result<Box<dyn spinup::env::Env>> {
@@ -28,7 +29,14 @@ fn td3_pendulum_learns() {
         epochs: 5,
         ..Default::default()
     };
-    let run = td3(&pendulum, &cfg, RunOptions::quiet(None, "td3")).unwrap();
+    let run = td3(
+        &pendulum,
+        &cfg,
+        RunOptions::quiet(None, "td3"),
+        &Exec::single(),
+        &Default::default(),
+    )
+    .unwrap();
     let last = report("td3", &run, t);
     assert!(last >= -250.0, "td3: last-epoch AverageTestEpRet {last}");
 }
@@ -40,7 +48,13 @@ fn sac_pendulum_learns() {
         epochs: 5,
         ..Default::default()
     };
-    let run = sac(&pendulum, &cfg, RunOptions::quiet(None, "sac")).unwrap();
+    let run = sac(
+        &pendulum,
+        &cfg,
+        RunOptions::quiet(None, "sac"),
+        &Exec::single(),
+    )
+    .unwrap();
     let last = report("sac", &run, t);
     assert!(last >= -250.0, "sac: last-epoch AverageTestEpRet {last}");
 }
@@ -52,7 +66,14 @@ fn ddpg_pendulum_learns() {
         epochs: 5,
         ..Default::default()
     };
-    let run = ddpg(&pendulum, &cfg, RunOptions::quiet(None, "ddpg")).unwrap();
+    let run = ddpg(
+        &pendulum,
+        &cfg,
+        RunOptions::quiet(None, "ddpg"),
+        &Exec::single(),
+        &Default::default(),
+    )
+    .unwrap();
     let last = report("ddpg", &run, t);
     assert!(last >= -300.0, "ddpg: last-epoch AverageTestEpRet {last}");
 }

@@ -4,6 +4,7 @@
 use spinup::algos::ppo::{ppo, PpoConfig};
 use spinup::algos::trpo::{trpo, TrpoConfig};
 use spinup::algos::vpg::{vpg, VpgConfig};
+use spinup::algos::Exec;
 use spinup::algos::RunOptions;
 
 fn make(id: &'static str) -> impl Fn() -> anyhow::Result<Box<dyn spinup::env::Env>> + Sync {
@@ -24,6 +25,8 @@ fn vpg_cartpole_50_epochs_reaches_40() {
             ..Default::default()
         },
         RunOptions::quiet(None, "vpg"),
+        &Exec::single(),
+        &Default::default(),
     )
     .unwrap();
     let col = run.column("AverageEpRet");
@@ -43,6 +46,8 @@ fn trpo_cartpole_triples_its_first_epoch() {
                 ..Default::default()
             },
             RunOptions::quiet(None, "trpo"),
+            &Exec::single(),
+            &Default::default(),
         )
         .unwrap();
         let col = run.column("AverageEpRet");
@@ -67,6 +72,8 @@ fn ppo_inverted_pendulum_rs_balances() {
                 ..Default::default()
             },
             RunOptions::quiet(None, "ppo"),
+            &Exec::single(),
+            &Default::default(),
         )
         .unwrap();
         let col = run.column("AverageEpRet");

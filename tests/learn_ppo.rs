@@ -1,6 +1,7 @@
 //! Learning checks for PPO (bars from the foundation issue).
 
 use spinup::algos::ppo::{ppo, PpoConfig};
+use spinup::algos::Exec;
 use spinup::algos::RunOptions;
 
 fn cartpole() -> anyhow::Result<Box<dyn spinup::env::Env>> {
@@ -22,7 +23,14 @@ fn ppo_cartpole_learns_over_seeds_0_to_9() {
             ..Default::default()
         };
         let t = std::time::Instant::now();
-        let run = ppo(&cartpole, &cfg, RunOptions::quiet(None, "ppo")).unwrap();
+        let run = ppo(
+            &cartpole,
+            &cfg,
+            RunOptions::quiet(None, "ppo"),
+            &Exec::single(),
+            &Default::default(),
+        )
+        .unwrap();
         let value = run.last_mean("AverageEpRet", 5);
         eprintln!(
             "seed {seed}: last-5 mean AverageEpRet {value:.1} in {:.1}s",

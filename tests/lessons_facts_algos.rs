@@ -170,7 +170,7 @@ fn the_buffer_computes_the_pages_gae_and_targets() {
         for (r, v) in rew.iter().zip(val) {
             buf.store(&[0.0], &[0.0], *r, *v, 0.0);
         }
-        buf.finish_path(last);
+        buf.finish_path(last).unwrap();
         want_adv.extend(gae_by_formula(rew, val, last, g, lam, false));
         want_short.extend(gae_by_formula(rew, val, last, g, lam, true));
         want_ret.extend(rtg_by_formula(rew, last, g));
@@ -307,7 +307,7 @@ fn clipfrac_counts_both_sides_and_clipped_samples_on_the_wrong_side_keep_their_g
     let advs = [2f32, 2.0, 2.0, 2.0, -2.0, -2.0, -2.0, -2.0];
 
     // The page's eight-sample quiz: ClipFrac 0.5.
-    let (_, info) = compute_loss_pi(&pi, &ppo_batch(&pi, &ratios, &advs), 0.2).unwrap();
+    let (_, info) = compute_loss_pi(&pi, &ppo_batch(&pi, &ratios, &advs), 0.2, None).unwrap();
     assert!(
         (info.clipfrac - 0.5).abs() < 1e-6,
         "ClipFrac {}",
@@ -320,7 +320,7 @@ fn clipfrac_counts_both_sides_and_clipped_samples_on_the_wrong_side_keep_their_g
         .zip(&advs)
         .filter(|(r, a)| {
             let data = ppo_batch(&pi, &[**r], &[**a]);
-            let (loss, _) = compute_loss_pi(&pi, &data, 0.2).unwrap();
+            let (loss, _) = compute_loss_pi(&pi, &data, 0.2, None).unwrap();
             let g = pi.params().flat_grad(&loss.backward().unwrap()).unwrap();
             g.iter().all(|x| *x == 0.0)
         })

@@ -1,9 +1,9 @@
 //! Data-parallel on-policy training (`--cpu N` as threads): the workers keep identical
 //! parameters, short worker epochs work, and PPO with two workers reaches the one-worker bar.
 
-use spinup::algos::ppo::{ppo, ppo_exec, PpoConfig};
-use spinup::algos::trpo::{trpo_exec, TrpoConfig};
-use spinup::algos::vpg::{vpg_exec, VpgConfig};
+use spinup::algos::ppo::{ppo, PpoConfig};
+use spinup::algos::trpo::{trpo, TrpoConfig};
+use spinup::algos::vpg::{vpg, VpgConfig};
 use spinup::algos::{AcKwargs, Exec, RunOptions};
 use spinup::nn::Activation;
 
@@ -42,7 +42,7 @@ fn workers_keep_identical_parameters() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    let run = ppo_exec(&env, &cfg, quiet(), &checked(3)).unwrap();
+    let run = ppo(&env, &cfg, quiet(), &checked(3), &Default::default()).unwrap();
     assert_eq!(run.column("Epoch"), vec![0.0, 1.0, 2.0]);
 
     let cfg = VpgConfig {
@@ -52,7 +52,7 @@ fn workers_keep_identical_parameters() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    vpg_exec(&env, &cfg, quiet(), &checked(2)).unwrap();
+    vpg(&env, &cfg, quiet(), &checked(2), &Default::default()).unwrap();
 
     let cfg = TrpoConfig {
         seed: 3,
@@ -61,7 +61,7 @@ fn workers_keep_identical_parameters() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    trpo_exec(&env, &cfg, quiet(), &checked(2)).unwrap();
+    trpo(&env, &cfg, quiet(), &checked(2), &Default::default()).unwrap();
 
     // A Gaussian policy (Box actions), where log_std is shared too.
     let pend = make("Pendulum-v1");
@@ -72,7 +72,7 @@ fn workers_keep_identical_parameters() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    ppo_exec(&pend, &cfg, quiet(), &checked(2)).unwrap();
+    ppo(&pend, &cfg, quiet(), &checked(2), &Default::default()).unwrap();
     let cfg = TrpoConfig {
         seed: 5,
         epochs: 2,
@@ -80,7 +80,7 @@ fn workers_keep_identical_parameters() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    trpo_exec(&pend, &cfg, quiet(), &checked(2)).unwrap();
+    trpo(&pend, &cfg, quiet(), &checked(2), &Default::default()).unwrap();
 }
 
 /// With one worker, the `exec` entry gives exactly the plain function's run.
@@ -94,8 +94,8 @@ fn one_worker_exec_is_the_plain_run() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    let a = ppo(&env, &cfg, quiet()).unwrap();
-    let b = ppo_exec(&env, &cfg, quiet(), &Exec::default()).unwrap();
+    let a = ppo(&env, &cfg, quiet(), &Exec::single(), &Default::default()).unwrap();
+    let b = ppo(&env, &cfg, quiet(), &Exec::default(), &Default::default()).unwrap();
     for key in ["AverageEpRet", "LossPi", "LossV", "KL", "StopIter"] {
         assert_eq!(a.column(key), b.column(key), "{key}");
     }
@@ -114,7 +114,7 @@ fn worker_epochs_shorter_than_an_episode_still_run() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    let run = ppo_exec(&env, &cfg, quiet(), &checked(2)).unwrap();
+    let run = ppo(&env, &cfg, quiet(), &checked(2), &Default::default()).unwrap();
     assert_eq!(run.column("TotalEnvInteracts"), vec![120.0, 240.0, 360.0]);
     assert!(
         run.column("AverageEpRet").iter().all(|x| x.is_nan()),
@@ -136,7 +136,7 @@ fn ppo_cartpole_with_two_workers_learns_for_seeds_0_1_2() {
             ..Default::default()
         };
         let t = std::time::Instant::now();
-        let run = ppo_exec(
+        let run = ppo(
             &env,
             &cfg,
             quiet(),
@@ -144,6 +144,7 @@ fn ppo_cartpole_with_two_workers_learns_for_seeds_0_1_2() {
                 cpu: 2,
                 ..Default::default()
             },
+            &Default::default(),
         )
         .unwrap();
         let last5 = run.last_mean("AverageEpRet", 5);
@@ -173,7 +174,7 @@ fn a_bad_environment_fails_cleanly_with_several_workers() {
         steps_per_epoch: 100,
         ..Default::default()
     };
-    let err = ppo_exec(
+    let err = ppo(
         &env,
         &cfg,
         quiet(),
@@ -181,6 +182,7 @@ fn a_bad_environment_fails_cleanly_with_several_workers() {
             cpu: 2,
             ..Default::default()
         },
+        &Default::default(),
     )
     .unwrap_err();
     assert!(err.to_string().contains("NoSuchEnv"), "{err}");

@@ -11,10 +11,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use spinup::algos::ppo::{ppo_exec, PpoConfig};
-use spinup::algos::td3::{td3_exec, Td3Config};
-use spinup::algos::trpo::{trpo_exec, TrpoConfig};
-use spinup::algos::vpg::{vpg_exec, VpgConfig};
+use spinup::algos::ppo::{ppo, PpoConfig};
+use spinup::algos::td3::{td3, Td3Config};
+use spinup::algos::trpo::{trpo, TrpoConfig};
+use spinup::algos::vpg::{vpg, VpgConfig};
 use spinup::algos::{AcKwargs, Exec, RunOptions, RunSummary};
 use spinup::nn::Activation;
 
@@ -147,8 +147,20 @@ fn on_policy_runs_resume_bit_for_bit() {
         save_freq: 100,
         ..Default::default()
     };
-    stop_and_resume_matches("ppo", 2, 4, |o, e| ppo_exec(&env, &cfg, o, e), 1);
-    stop_and_resume_matches("ppo --cpu 2", 1, 4, |o, e| ppo_exec(&env, &cfg, o, e), 2);
+    stop_and_resume_matches(
+        "ppo",
+        2,
+        4,
+        |o, e| ppo(&env, &cfg, o, e, &Default::default()),
+        1,
+    );
+    stop_and_resume_matches(
+        "ppo --cpu 2",
+        1,
+        4,
+        |o, e| ppo(&env, &cfg, o, e, &Default::default()),
+        2,
+    );
     let cfg = VpgConfig {
         seed: 4,
         epochs: 3,
@@ -156,7 +168,13 @@ fn on_policy_runs_resume_bit_for_bit() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    stop_and_resume_matches("vpg", 1, 3, |o, e| vpg_exec(&env, &cfg, o, e), 1);
+    stop_and_resume_matches(
+        "vpg",
+        1,
+        3,
+        |o, e| vpg(&env, &cfg, o, e, &Default::default()),
+        1,
+    );
     let pend = make("Pendulum-v1");
     let cfg = TrpoConfig {
         seed: 5,
@@ -165,7 +183,13 @@ fn on_policy_runs_resume_bit_for_bit() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    stop_and_resume_matches("trpo", 2, 3, |o, e| trpo_exec(&pend, &cfg, o, e), 1);
+    stop_and_resume_matches(
+        "trpo",
+        2,
+        3,
+        |o, e| trpo(&pend, &cfg, o, e, &Default::default()),
+        1,
+    );
 }
 
 #[test]
@@ -187,7 +211,14 @@ fn off_policy_runs_resume_with_their_replay_buffer() {
     };
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("td3");
-    td3_exec(&env, &cfg, opts(&dir, Some(1)), &Exec::default()).unwrap();
+    td3(
+        &env,
+        &cfg,
+        opts(&dir, Some(1)),
+        &Exec::default(),
+        &Default::default(),
+    )
+    .unwrap();
     let ck = spinup::algos::checkpoint::Checkpoint::load(&dir)
         .unwrap()
         .unwrap();
@@ -197,7 +228,7 @@ fn off_policy_runs_resume_with_their_replay_buffer() {
         300,
         "the replay buffer is in the checkpoint"
     );
-    let run = td3_exec(
+    let run = td3(
         &env,
         &cfg,
         opts(&dir, None),
@@ -205,6 +236,7 @@ fn off_policy_runs_resume_with_their_replay_buffer() {
             resume: true,
             ..Default::default()
         },
+        &Default::default(),
     )
     .unwrap();
     assert_eq!(run.column("TotalEnvInteracts"), vec![300.0, 600.0, 900.0]);
@@ -230,13 +262,20 @@ fn resuming_is_refused_with_the_difference_named() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    ppo_exec(&env, &cfg, opts(&dir, Some(1)), &Exec::default()).unwrap();
+    ppo(
+        &env,
+        &cfg,
+        opts(&dir, Some(1)),
+        &Exec::default(),
+        &Default::default(),
+    )
+    .unwrap();
 
     let changed = PpoConfig {
         pi_lr: 1e-3,
         ..cfg.clone()
     };
-    let err = ppo_exec(
+    let err = ppo(
         &env,
         &changed,
         opts(&dir, None),
@@ -244,6 +283,7 @@ fn resuming_is_refused_with_the_difference_named() {
             resume: true,
             ..Default::default()
         },
+        &Default::default(),
     )
     .unwrap_err()
     .to_string();
@@ -251,7 +291,7 @@ fn resuming_is_refused_with_the_difference_named() {
         err.contains("--pi_lr: the run has 0.0003, now 0.001"),
         "{err}"
     );
-    let err = ppo_exec(
+    let err = ppo(
         &env,
         &cfg,
         opts(&dir, None),
@@ -260,6 +300,7 @@ fn resuming_is_refused_with_the_difference_named() {
             cpu: 2,
             ..Default::default()
         },
+        &Default::default(),
     )
     .unwrap_err()
     .to_string();
@@ -271,7 +312,7 @@ fn resuming_is_refused_with_the_difference_named() {
         ac_kwargs: small(),
         ..Default::default()
     };
-    let err = vpg_exec(
+    let err = vpg(
         &env,
         &vcfg,
         opts(&dir, None),
@@ -279,12 +320,13 @@ fn resuming_is_refused_with_the_difference_named() {
             resume: true,
             ..Default::default()
         },
+        &Default::default(),
     )
     .unwrap_err()
     .to_string();
     assert!(err.contains("the run is ppo, not vpg"), "{err}");
     let other = make("Acrobot-v1");
-    let err = ppo_exec(
+    let err = ppo(
         &other,
         &cfg,
         opts(&dir, None),
@@ -292,6 +334,7 @@ fn resuming_is_refused_with_the_difference_named() {
             resume: true,
             ..Default::default()
         },
+        &Default::default(),
     )
     .unwrap_err()
     .to_string();
@@ -301,7 +344,7 @@ fn resuming_is_refused_with_the_difference_named() {
     );
     // None of the refusals touched the run: it still resumes, and then it is finished.
     assert_eq!(progress_epochs(&dir), vec!["0"]);
-    ppo_exec(
+    ppo(
         &env,
         &cfg,
         opts(&dir, None),
@@ -309,9 +352,10 @@ fn resuming_is_refused_with_the_difference_named() {
             resume: true,
             ..Default::default()
         },
+        &Default::default(),
     )
     .unwrap();
-    let err = ppo_exec(
+    let err = ppo(
         &env,
         &cfg,
         opts(&dir, None),
@@ -319,6 +363,7 @@ fn resuming_is_refused_with_the_difference_named() {
             resume: true,
             ..Default::default()
         },
+        &Default::default(),
     )
     .unwrap_err()
     .to_string();

@@ -12,6 +12,7 @@ use ratatui::backend::TestBackend;
 use ratatui::style::Color;
 use ratatui::Terminal;
 
+use spinup::algos::Exec;
 use spinup::lessons::{Course, LessonSource, TryAction, TryIt, TryRun};
 use spinup::tui::check::Check;
 use spinup::tui::jobs::{GymStatus, RunStatus};
@@ -1355,7 +1356,8 @@ fn past_runs_resume_an_interrupted_run() {
     };
     let env =
         || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("CartPole-v1")?) };
-    let first = ppo(&env, &cfg, opts).expect("the first part of the run");
+    let first = ppo(&env, &cfg, opts, &Exec::single(), &Default::default())
+        .expect("the first part of the run");
     assert_eq!(first.rows.len(), 2);
 
     app.apply(Action::OpenExperiments(ExpView::Past));

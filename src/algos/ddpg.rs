@@ -149,12 +149,17 @@ pub trait DdpgModel {
 
 /// Builds an actor-critic from the observation space, the action space and `ac_kwargs`.
 /// Called twice per run: once for the networks, once for the targets (then overwritten by a copy).
-pub type DdpgAcFn = dyn Fn(
-    &Space,
-    &Space,
-    &AcKwargs,
-    &mut nn::SeededRng,
-) -> candle_core::Result<Box<dyn DdpgModel>>;
+pub type DdpgAcFn = dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn DdpgModel>>
+    + Send
+    + Sync;
+
+/// DDPG's exercise hooks, used only by the graders (none by default).
+#[derive(Clone, Copy, Default)]
+pub struct DdpgHooks<'a> {
+    /// Builds the actor-critic (and its target) instead of [`DdpgActorCritic::build`]
+    /// (exercise 2.2).
+    pub actor_critic: Option<&'a DdpgAcFn>,
+}
 
 /// Spinning Up's DDPG actor-critic: pi(o) = act_limit * tanh(MLP(o)), q(o, a) = MLP(concat(o, a)).
 pub struct DdpgActorCritic {
@@ -279,36 +284,20 @@ fn act(ac: &dyn DdpgModel, obs: &[f32]) -> Result<Vec<f32>> {
     Ok(ac.pi(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()?)
 }
 
-/// DDPG with Spinning Up's MLP actor-critic.
-pub fn ddpg(env_fn: &EnvFn, cfg: &DdpgConfig, opts: RunOptions) -> Result<RunSummary> {
-    ddpg_with_ac(env_fn, cfg, opts, &DdpgActorCritic::build)
-}
-
-/// DDPG whose actor-critic (and target) is built by `ac_fn` (exercise 2.2 plugs in its own).
-pub fn ddpg_with_ac(
-    env_fn: &EnvFn,
-    cfg: &DdpgConfig,
-    opts: RunOptions,
-    ac_fn: &DdpgAcFn,
-) -> Result<RunSummary> {
-    ddpg_worker(env_fn, cfg, opts, ac_fn, Worker::single())
-}
-
-/// DDPG that may resume from a checkpoint (`exec.resume`); it runs on one worker.
-pub fn ddpg_exec(
+/// DDPG, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker. `hooks`
+/// are the exercise hooks (none outside the graders).
+pub fn ddpg(
     env_fn: &EnvFn,
     cfg: &DdpgConfig,
     opts: RunOptions,
     exec: &Exec,
+    hooks: &DdpgHooks,
 ) -> Result<RunSummary> {
-    launch(
-        "ddpg",
-        &serde_json::to_value(cfg)?,
-        env_fn,
-        opts,
-        exec,
-        |w, opts| ddpg_worker(env_fn, cfg, opts, &DdpgActorCritic::build, w),
-    )
+    let config = serde_json::to_value(cfg)?;
+    let ac_fn = hooks.actor_critic.unwrap_or(&DdpgActorCritic::build);
+    launch("ddpg", &config, env_fn, opts, exec, |w, opts| {
+        ddpg_worker(env_fn, cfg, opts, ac_fn, w)
+    })
 }
 
 fn ddpg_worker(

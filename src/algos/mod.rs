@@ -121,6 +121,19 @@ pub struct Exec<'a> {
     pub env_name: Option<&'a str>,
 }
 
+impl Exec<'static> {
+    /// One worker, from the start (what the tests and graders use).
+    pub const fn single() -> Exec<'static> {
+        Exec {
+            cpu: 1,
+            comm: None,
+            resume: false,
+            check_sync: false,
+            env_name: None,
+        }
+    }
+}
+
 /// What one worker's run of an algorithm gets besides its config.
 pub struct Worker<'a> {
     pub comm: &'a dyn Comm,

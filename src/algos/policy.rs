@@ -522,7 +522,14 @@ mod tests {
             train_v_iters: 2,
             ..Default::default()
         };
-        ppo::ppo(&cartpole, &cfg, RunOptions::quiet(Some(dir.path()), "ppo")).unwrap();
+        ppo::ppo(
+            &cartpole,
+            &cfg,
+            RunOptions::quiet(Some(dir.path()), "ppo"),
+            &crate::algos::Exec::single(),
+            &Default::default(),
+        )
+        .unwrap();
         let policy = load_policy(dir.path(), -1).unwrap();
         assert_eq!(policy.env_id(), "CartPole-v1");
         assert_eq!(policy.info().algo, "ppo");
@@ -578,7 +585,14 @@ mod tests {
                         num_test_episodes: tests,
                         ..Default::default()
                     };
-                    ddpg::ddpg(&pendulum, &cfg, opts).unwrap();
+                    ddpg::ddpg(
+                        &pendulum,
+                        &cfg,
+                        opts,
+                        &crate::algos::Exec::single(),
+                        &Default::default(),
+                    )
+                    .unwrap();
                 }
                 "td3" => {
                     let cfg = td3::Td3Config {
@@ -592,7 +606,14 @@ mod tests {
                         num_test_episodes: tests,
                         ..Default::default()
                     };
-                    td3::td3(&pendulum, &cfg, opts).unwrap();
+                    td3::td3(
+                        &pendulum,
+                        &cfg,
+                        opts,
+                        &crate::algos::Exec::single(),
+                        &Default::default(),
+                    )
+                    .unwrap();
                 }
                 _ => {
                     let cfg = sac::SacConfig {
@@ -606,7 +627,7 @@ mod tests {
                         num_test_episodes: tests,
                         ..Default::default()
                     };
-                    sac::sac(&pendulum, &cfg, opts).unwrap();
+                    sac::sac(&pendulum, &cfg, opts, &crate::algos::Exec::single()).unwrap();
                 }
             }
             let policy = load_policy(dir.path(), -1).unwrap_or_else(|e| panic!("{algo}: {e:#}"));
@@ -680,7 +701,14 @@ mod tests {
             train_v_iters: 1,
             ..Default::default()
         };
-        ppo::ppo(&cartpole, &cfg, RunOptions::quiet(Some(&run), "exp")).unwrap();
+        ppo::ppo(
+            &cartpole,
+            &cfg,
+            RunOptions::quiet(Some(&run), "exp"),
+            &crate::algos::Exec::single(),
+            &Default::default(),
+        )
+        .unwrap();
         // The experiment's folder instead of the run's: the run is suggested.
         let err = load_policy(&dir.path().join("exp"), -1).err().unwrap();
         assert!(err.to_string().contains("exp_s0"), "{err}");

@@ -21,12 +21,11 @@ use rand::Rng;
 
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, sync_params, Comm};
-use super::rollout::{GaeBatch, GaeBuffer};
+use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks};
 use super::{
     check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
     ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
-use crate::env::Space;
 use crate::nn::{self, Activation, Actor, Adam, MlpActorCritic, MlpCritic};
 
 /// Hyperparameters, with Spinning Up's defaults.
@@ -73,9 +72,18 @@ impl Default for PpoConfig {
     }
 }
 
-/// Builds the policy network; lets exercise 1.2 plug in the learner's actor.
-pub type ActorFn =
-    dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn Actor>>;
+/// The clipped policy loss: (logp, logp_old, adv, clip_ratio) -> (L^CLIP, approximate KL, clip
+/// fraction).
+pub type ClipLossFn =
+    dyn Fn(&Tensor, &Tensor, &Tensor, f32) -> candle_core::Result<(Tensor, f32, f32)> + Send + Sync;
+
+/// PPO's exercise hooks, used only by the graders: the on-policy ones, and the clipped loss
+/// instead of [`clip_loss`] (the entropy stays ours).
+#[derive(Clone, Copy, Default)]
+pub struct PpoHooks<'a> {
+    pub on_policy: OnPolicyHooks<'a>,
+    pub clip_loss: Option<&'a ClipLossFn>,
+}
 
 /// Diagnostics of one policy loss evaluation.
 pub struct PiInfo {
@@ -84,37 +92,39 @@ pub struct PiInfo {
     pub clipfrac: f32,
 }
 
-/// L^CLIP: -mean(min(r A, clip(r, 1-eps, 1+eps) A)), with approximate KL, entropy and clip fraction.
+/// L^CLIP = -mean(min(r A, clip(r, 1-eps, 1+eps) A)) with r = exp(logp - logp_old), the
+/// approximate KL mean(logp_old - logp) and the fraction of ratios outside [1-eps, 1+eps].
+pub fn clip_loss(
+    logp: &Tensor,
+    logp_old: &Tensor,
+    adv: &Tensor,
+    clip_ratio: f32,
+) -> candle_core::Result<(Tensor, f32, f32)> {
+    let ratio = (logp - logp_old)?.exp()?;
+    let clip_adv = (ratio.clamp(1.0 - clip_ratio, 1.0 + clip_ratio)? * adv)?;
+    let loss_pi = (ratio.mul(adv)?.minimum(&clip_adv)?).mean_all()?.neg()?;
+    let approx_kl = (logp_old - logp)?.mean_all()?.to_scalar::<f32>()?;
+    let f32_of = |t: Tensor| t.to_dtype(candle_core::DType::F32);
+    let clipped = (f32_of(ratio.gt(1.0 + clip_ratio)?)? + f32_of(ratio.lt(1.0 - clip_ratio)?)?)?;
+    let clipfrac = clipped.mean_all()?.to_scalar::<f32>()?;
+    Ok((loss_pi, approx_kl, clipfrac))
+}
+
+/// The policy loss of [`clip_loss`] (or the hook's), with the policy's entropy.
 pub fn compute_loss_pi(
     pi: &dyn Actor,
     data: &GaeBatch,
     clip_ratio: f32,
+    hook: Option<&ClipLossFn>,
 ) -> Result<(Tensor, PiInfo)> {
     let dist = pi.distribution(&data.obs)?;
     let logp = dist.log_prob(&data.act)?;
-    let ratio = (&logp - &data.logp_old)?.exp()?;
-    let clip_adv = (ratio.clamp(1.0 - clip_ratio, 1.0 + clip_ratio)? * &data.adv)?;
-    let loss_pi = (ratio.mul(&data.adv)?.minimum(&clip_adv)?)
-        .mean_all()?
-        .neg()?;
-
-    let approx_kl = (&data.logp_old - &logp)?.mean_all()?.to_scalar::<f32>()?;
+    let (loss_pi, kl, clipfrac) = match hook {
+        None => clip_loss(&logp, &data.logp_old, &data.adv, clip_ratio)?,
+        Some(f) => f(&logp, &data.logp_old, &data.adv, clip_ratio)?,
+    };
     let ent = dist.entropy()?.mean_all()?.to_scalar::<f32>()?;
-    let clipped = (ratio
-        .gt(1.0 + clip_ratio)?
-        .to_dtype(candle_core::DType::F32)?
-        + ratio
-            .lt(1.0 - clip_ratio)?
-            .to_dtype(candle_core::DType::F32)?)?;
-    let clipfrac = clipped.mean_all()?.to_scalar::<f32>()?;
-    Ok((
-        loss_pi,
-        PiInfo {
-            kl: approx_kl,
-            ent,
-            clipfrac,
-        },
-    ))
+    Ok((loss_pi, PiInfo { kl, ent, clipfrac }))
 }
 
 /// Mean squared error of V against the rewards-to-go.
@@ -142,6 +152,7 @@ pub struct UpdateStats {
 /// PPO's update (Spinning Up's `update()`): up to `train_pi_iters` Adam steps on L^CLIP, stopping
 /// early once the mean approximate KL passes 1.5 x `target_kl`, then `train_v_iters` steps on
 /// V's loss; gradients are averaged over the workers before each step.
+#[allow(clippy::too_many_arguments)]
 pub fn update(
     ac: &MlpActorCritic,
     data: &GaeBatch,
@@ -150,8 +161,9 @@ pub fn update(
     vf_optimizer: &mut Adam,
     comm: &dyn Comm,
     verbose: bool,
+    clip_loss: Option<&ClipLossFn>,
 ) -> Result<UpdateStats> {
-    let (pi_l_old, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), data, cfg.clip_ratio)?;
+    let (pi_l_old, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), data, cfg.clip_ratio, clip_loss)?;
     let pi_l_old = pi_l_old.to_scalar::<f32>()?;
     let v_l_old = compute_loss_v(&ac.v, data)?.to_scalar::<f32>()?;
 
@@ -166,7 +178,7 @@ pub fn update(
         },
     );
     for i in 0..cfg.train_pi_iters {
-        let (loss_pi, pi_info) = compute_loss_pi(ac.pi.as_ref(), data, cfg.clip_ratio)?;
+        let (loss_pi, pi_info) = compute_loss_pi(ac.pi.as_ref(), data, cfg.clip_ratio, clip_loss)?;
         let kl = comm.mean_f64(pi_info.kl as f64)? as f32; // mpi_avg(pi_info['kl'])
         last = (loss_pi.to_scalar::<f32>()?, pi_info);
         if kl > 1.5 * cfg.target_kl {
@@ -205,36 +217,19 @@ pub fn update(
     })
 }
 
-/// PPO with Spinning Up's MLP actor-critic, one worker.
-pub fn ppo(env_fn: &EnvFn, cfg: &PpoConfig, opts: RunOptions) -> Result<RunSummary> {
-    ppo_with_actor(env_fn, cfg, opts, None)
-}
-
-/// PPO whose policy network is built by `actor_fn` (the critic is always an MLP), one worker.
-pub fn ppo_with_actor(
-    env_fn: &EnvFn,
-    cfg: &PpoConfig,
-    opts: RunOptions,
-    actor_fn: Option<&ActorFn>,
-) -> Result<RunSummary> {
-    ppo_worker(env_fn, cfg, opts, actor_fn, Worker::single())
-}
-
-/// PPO on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming.
-pub fn ppo_exec(
+/// PPO on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming;
+/// `hooks` are the exercise hooks (none outside the graders).
+pub fn ppo(
     env_fn: &EnvFn,
     cfg: &PpoConfig,
     opts: RunOptions,
     exec: &Exec,
+    hooks: &PpoHooks,
 ) -> Result<RunSummary> {
-    launch(
-        "ppo",
-        &serde_json::to_value(cfg)?,
-        env_fn,
-        opts,
-        exec,
-        |w, opts| ppo_worker(env_fn, cfg, opts, None, w),
-    )
+    let config = serde_json::to_value(cfg)?;
+    launch("ppo", &config, env_fn, opts, exec, |w, opts| {
+        ppo_worker(env_fn, cfg, opts, hooks, w)
+    })
 }
 
 /// One worker's PPO. With several workers, each collects `steps_per_epoch / N` steps and the
@@ -243,7 +238,7 @@ fn ppo_worker(
     env_fn: &EnvFn,
     cfg: &PpoConfig,
     mut opts: RunOptions,
-    actor_fn: Option<&ActorFn>,
+    hooks: &PpoHooks,
     w: Worker,
 ) -> Result<RunSummary> {
     let comm = w.comm;
@@ -265,24 +260,9 @@ fn ppo_worker(
     let act_dim = act_space.flat_dim();
 
     // Actor-critic.
-    let ac = match actor_fn {
-        None => MlpActorCritic::new(
-            &obs_space,
-            &act_space,
-            &cfg.ac_kwargs.hidden_sizes,
-            cfg.ac_kwargs.activation,
-            &mut rng,
-        )?,
-        Some(f) => MlpActorCritic {
-            pi: f(&obs_space, &act_space, &cfg.ac_kwargs, &mut rng)?,
-            v: MlpCritic::new(
-                obs_dim,
-                &cfg.ac_kwargs.hidden_sizes,
-                cfg.ac_kwargs.activation,
-                &mut rng,
-            )?,
-        },
-    };
+    let ac = hooks
+        .on_policy
+        .actor_critic(&obs_space, &act_space, &cfg.ac_kwargs, &mut rng)?;
 
     // Sync params across workers.
     sync_params(comm, &ac.params())?;
@@ -302,7 +282,8 @@ fn ppo_worker(
             comm.size()
         );
     }
-    let mut buf = GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
+    let mut buf = GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam)
+        .with_hooks(&hooks.on_policy);
 
     // Optimizers.
     let mut pi_optimizer = Adam::new(ac.pi.params(), cfg.pi_lr);
@@ -379,7 +360,7 @@ fn ppo_worker(
                 } else {
                     ac.v.value_one(&o)?
                 };
-                buf.finish_path(last_val);
+                buf.finish_path(last_val)?;
                 if terminal {
                     logger.store("EpRet", &[ep_ret]);
                     logger.store("EpLen", &[ep_len as f64]);
@@ -414,6 +395,7 @@ fn ppo_worker(
             &mut vf_optimizer,
             comm,
             logger.verbose,
+            hooks.clip_loss,
         )?;
         if w.check_sync {
             comm::check_in_sync(

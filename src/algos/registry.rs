@@ -79,7 +79,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "CartPole-v1",
         default_config: defaults::<vpg::VpgConfig>,
         typed_config: typed::<vpg::VpgConfig>,
-        run: |env_fn, c, opts, exec| vpg::vpg_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| vpg::vpg(env_fn, &cfg(c)?, opts, exec, &Default::default()),
     },
     Algorithm {
         name: "trpo",
@@ -91,7 +91,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "CartPole-v1",
         default_config: defaults::<trpo::TrpoConfig>,
         typed_config: typed::<trpo::TrpoConfig>,
-        run: |env_fn, c, opts, exec| trpo::trpo_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| trpo::trpo(env_fn, &cfg(c)?, opts, exec, &Default::default()),
     },
     Algorithm {
         name: "ppo",
@@ -103,7 +103,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "CartPole-v1",
         default_config: defaults::<ppo::PpoConfig>,
         typed_config: typed::<ppo::PpoConfig>,
-        run: |env_fn, c, opts, exec| ppo::ppo_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| ppo::ppo(env_fn, &cfg(c)?, opts, exec, &Default::default()),
     },
     Algorithm {
         name: "ddpg",
@@ -115,7 +115,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "Pendulum-v1",
         default_config: defaults::<ddpg::DdpgConfig>,
         typed_config: typed::<ddpg::DdpgConfig>,
-        run: |env_fn, c, opts, exec| ddpg::ddpg_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| ddpg::ddpg(env_fn, &cfg(c)?, opts, exec, &Default::default()),
     },
     Algorithm {
         name: "td3",
@@ -127,7 +127,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "Pendulum-v1",
         default_config: defaults::<td3::Td3Config>,
         typed_config: typed::<td3::Td3Config>,
-        run: |env_fn, c, opts, exec| td3::td3_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| td3::td3(env_fn, &cfg(c)?, opts, exec, &Default::default()),
     },
     Algorithm {
         name: "sac",
@@ -139,7 +139,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "Pendulum-v1",
         default_config: defaults::<sac::SacConfig>,
         typed_config: typed::<sac::SacConfig>,
-        run: |env_fn, c, opts, exec| sac::sac_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| sac::sac(env_fn, &cfg(c)?, opts, exec),
     },
     Algorithm {
         name: "simple_pg",

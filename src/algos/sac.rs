@@ -357,26 +357,12 @@ pub fn compute_loss_alpha(
         .neg()?)
 }
 
-/// SAC with Spinning Up's MLP actor-critic.
-pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, opts: RunOptions) -> Result<RunSummary> {
-    sac_worker(env_fn, cfg, opts, Worker::single())
-}
-
-/// SAC that may resume from a checkpoint (`exec.resume`); it runs on one worker.
-pub fn sac_exec(
-    env_fn: &EnvFn,
-    cfg: &SacConfig,
-    opts: RunOptions,
-    exec: &Exec,
-) -> Result<RunSummary> {
-    launch(
-        "sac",
-        &serde_json::to_value(cfg)?,
-        env_fn,
-        opts,
-        exec,
-        |w, opts| sac_worker(env_fn, cfg, opts, w),
-    )
+/// SAC, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker.
+pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
+    let config = serde_json::to_value(cfg)?;
+    launch("sac", &config, env_fn, opts, exec, |w, opts| {
+        sac_worker(env_fn, cfg, opts, w)
+    })
 }
 
 fn sac_worker(

@@ -298,26 +298,31 @@ pub fn update(
     Ok(())
 }
 
-/// TD3 with Spinning Up's MLP actor-critic.
-pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, opts: RunOptions) -> Result<RunSummary> {
-    td3_worker(env_fn, cfg, opts, Worker::single(), Td3Losses::default())
-}
-
-/// TD3 that may resume from a checkpoint (`exec.resume`); it runs on one worker.
-pub fn td3_exec(
+/// TD3, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker. `hooks`
+/// are the exercise hooks (none outside the graders).
+pub fn td3(
     env_fn: &EnvFn,
     cfg: &Td3Config,
     opts: RunOptions,
     exec: &Exec,
+    hooks: &Td3Hooks,
 ) -> Result<RunSummary> {
-    launch(
-        "td3",
-        &serde_json::to_value(cfg)?,
-        env_fn,
-        opts,
-        exec,
-        |w, opts| td3_worker(env_fn, cfg, opts, w, Td3Losses::default()),
-    )
+    let config = serde_json::to_value(cfg)?;
+    let losses = Td3Losses {
+        loss_q: hooks.loss_q.unwrap_or(compute_loss_q),
+        loss_pi: hooks.loss_pi.unwrap_or(compute_loss_pi),
+    };
+    launch("td3", &config, env_fn, opts, exec, |w, opts| {
+        td3_worker(env_fn, cfg, opts, w, losses)
+    })
+}
+
+/// TD3's exercise hooks, used only by the graders (exercise 1.3): the loss functions to use
+/// instead of [`compute_loss_q`] and [`compute_loss_pi`] (none by default).
+#[derive(Clone, Copy, Default)]
+pub struct Td3Hooks {
+    pub loss_q: Option<LossQFn>,
+    pub loss_pi: Option<LossPiFn>,
 }
 
 /// The two loss functions TD3 minimises, with the signatures of [`compute_loss_q`] and
@@ -342,16 +347,6 @@ impl Default for Td3Losses {
             loss_pi: compute_loss_pi,
         }
     }
-}
-
-/// TD3 with Spinning Up's MLP actor-critic and the loss functions in `losses`.
-pub fn td3_with_losses(
-    env_fn: &EnvFn,
-    cfg: &Td3Config,
-    opts: RunOptions,
-    losses: Td3Losses,
-) -> Result<RunSummary> {
-    td3_worker(env_fn, cfg, opts, Worker::single(), losses)
 }
 
 fn td3_worker(

@@ -29,12 +29,12 @@ use rand::Rng;
 
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, sync_params};
-use super::rollout::{GaeBatch, GaeBuffer};
+use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks};
 use super::{
     check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
     ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
-use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpActorCritic, MlpCritic};
+use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpCritic};
 
 /// `trpo` (with the line search) or `npg` (without).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -210,27 +210,23 @@ pub fn compute_loss_v(v: &MlpCritic, data: &GaeBatch) -> Result<Tensor> {
     Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
 }
 
-/// TRPO (or NPG) with Spinning Up's MLP actor-critic, one worker.
-pub fn trpo(env_fn: &EnvFn, cfg: &TrpoConfig, opts: RunOptions) -> Result<RunSummary> {
-    trpo_worker(env_fn, cfg, opts, Worker::single())
-}
-
-/// TRPO on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming.
-pub fn trpo_exec(
+/// TRPO on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly
+/// resuming; `hooks` are the exercise hooks (none outside the graders).
+pub fn trpo(
     env_fn: &EnvFn,
     cfg: &TrpoConfig,
     opts: RunOptions,
     exec: &Exec,
+    hooks: &TrpoHooks,
 ) -> Result<RunSummary> {
-    launch(
-        "trpo",
-        &serde_json::to_value(cfg)?,
-        env_fn,
-        opts,
-        exec,
-        |w, opts| trpo_worker(env_fn, cfg, opts, w),
-    )
+    let config = serde_json::to_value(cfg)?;
+    launch("trpo", &config, env_fn, opts, exec, |w, opts| {
+        trpo_worker(env_fn, cfg, opts, hooks, w)
+    })
 }
+
+/// TRPO's exercise hooks: the on-policy ones.
+pub type TrpoHooks<'a> = OnPolicyHooks<'a>;
 
 /// One worker's TRPO. With several workers, each collects `steps_per_epoch / N` steps; the
 /// policy gradient g, every Hessian-vector product, and the KL and surrogate values of the line
@@ -240,6 +236,7 @@ fn trpo_worker(
     env_fn: &EnvFn,
     cfg: &TrpoConfig,
     mut opts: RunOptions,
+    hooks: &TrpoHooks,
     w: Worker,
 ) -> Result<RunSummary> {
     let comm = w.comm;
@@ -261,13 +258,7 @@ fn trpo_worker(
     let act_dim = act_space.flat_dim();
 
     // Actor-critic.
-    let ac = MlpActorCritic::new(
-        &obs_space,
-        &act_space,
-        &cfg.ac_kwargs.hidden_sizes,
-        cfg.ac_kwargs.activation,
-        &mut rng,
-    )?;
+    let ac = hooks.actor_critic(&obs_space, &act_space, &cfg.ac_kwargs, &mut rng)?;
 
     // Sync params across workers.
     sync_params(comm, &ac.params())?;
@@ -288,7 +279,8 @@ fn trpo_worker(
             comm.size()
         );
     }
-    let mut buf = GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
+    let mut buf =
+        GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam).with_hooks(hooks);
 
     // Optimizer (the value function only: the policy step is computed by hand).
     let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
@@ -455,7 +447,7 @@ fn trpo_worker(
                 } else {
                     ac.v.value_one(&o)?
                 };
-                buf.finish_path(last_val);
+                buf.finish_path(last_val)?;
                 if terminal {
                     logger.store("EpRet", &[ep_ret]);
                     logger.store("EpLen", &[ep_len as f64]);

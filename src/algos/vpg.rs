@@ -19,12 +19,12 @@ use rand::Rng;
 
 use super::checkpoint::Checkpoint;
 use super::comm::{self, share_stored, sync_params};
-use super::rollout::{GaeBatch, GaeBuffer};
+use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks};
 use super::{
     check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
     ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
-use crate::nn::{self, Activation, Actor, Adam, MlpActorCritic, MlpCritic};
+use crate::nn::{self, Activation, Actor, Adam, MlpCritic};
 
 /// Hyperparameters, with Spinning Up's defaults.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -85,27 +85,23 @@ pub fn compute_loss_v(v: &MlpCritic, data: &GaeBatch) -> Result<Tensor> {
     Ok((v.forward(&data.obs)? - &data.ret)?.sqr()?.mean_all()?)
 }
 
-/// VPG with Spinning Up's MLP actor-critic, one worker.
-pub fn vpg(env_fn: &EnvFn, cfg: &VpgConfig, opts: RunOptions) -> Result<RunSummary> {
-    vpg_worker(env_fn, cfg, opts, Worker::single())
-}
-
-/// VPG on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly resuming.
-pub fn vpg_exec(
+/// VPG on the workers `exec` asks for (`--cpu N` threads, or MPI processes), possibly
+/// resuming; `hooks` are the exercise hooks (none outside the graders).
+pub fn vpg(
     env_fn: &EnvFn,
     cfg: &VpgConfig,
     opts: RunOptions,
     exec: &Exec,
+    hooks: &VpgHooks,
 ) -> Result<RunSummary> {
-    launch(
-        "vpg",
-        &serde_json::to_value(cfg)?,
-        env_fn,
-        opts,
-        exec,
-        |w, opts| vpg_worker(env_fn, cfg, opts, w),
-    )
+    let config = serde_json::to_value(cfg)?;
+    launch("vpg", &config, env_fn, opts, exec, |w, opts| {
+        vpg_worker(env_fn, cfg, opts, hooks, w)
+    })
 }
+
+/// VPG's exercise hooks: the on-policy ones.
+pub type VpgHooks<'a> = OnPolicyHooks<'a>;
 
 /// One worker's VPG. With several workers, each collects `steps_per_epoch / N` steps and the
 /// gradients are averaged before every step, so all keep the same parameters.
@@ -113,6 +109,7 @@ fn vpg_worker(
     env_fn: &EnvFn,
     cfg: &VpgConfig,
     mut opts: RunOptions,
+    hooks: &VpgHooks,
     w: Worker,
 ) -> Result<RunSummary> {
     let comm = w.comm;
@@ -134,13 +131,7 @@ fn vpg_worker(
     let act_dim = act_space.flat_dim();
 
     // Actor-critic.
-    let ac = MlpActorCritic::new(
-        &obs_space,
-        &act_space,
-        &cfg.ac_kwargs.hidden_sizes,
-        cfg.ac_kwargs.activation,
-        &mut rng,
-    )?;
+    let ac = hooks.actor_critic(&obs_space, &act_space, &cfg.ac_kwargs, &mut rng)?;
 
     // Sync params across workers.
     sync_params(comm, &ac.params())?;
@@ -161,7 +152,8 @@ fn vpg_worker(
             comm.size()
         );
     }
-    let mut buf = GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam);
+    let mut buf =
+        GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam).with_hooks(hooks);
 
     // Optimizers.
     let mut pi_optimizer = Adam::new(ac.pi.params(), cfg.pi_lr);
@@ -277,7 +269,7 @@ fn vpg_worker(
                 } else {
                     ac.v.value_one(&o)?
                 };
-                buf.finish_path(last_val);
+                buf.finish_path(last_val)?;
                 if terminal {
                     logger.store("EpRet", &[ep_ret]);
                     logger.store("EpLen", &[ep_len as f64]);

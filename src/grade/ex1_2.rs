@@ -11,8 +11,9 @@ use candle_core::{Device, Module, Tensor};
 
 use super::events::{Event, Outcome, Reporter};
 use super::report::{self, format_num, shape_str, Request};
-use crate::algos::ppo::{ppo_with_actor, ActorFn, PpoConfig};
-use crate::algos::{AcKwargs, RunOptions};
+use crate::algos::ppo::{ppo, PpoConfig, PpoHooks};
+use crate::algos::rollout::{ActorFn, OnPolicyHooks};
+use crate::algos::{AcKwargs, Exec, RunOptions};
 use crate::env::Space;
 use crate::nn::{Activation, Actor, DistParams, Distribution, ParamSet, SeededRng};
 
@@ -53,7 +54,10 @@ where
         &mut SeededRng,
     ) -> candle_core::Result<M>,
     FD: Fn(Tensor, Tensor) -> D,
-    FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A> + 'static,
+    FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A>
+        + Send
+        + Sync
+        + 'static,
 {
     report::serve("1.2", |req, r| grade(&mlp, &gaussian, actor, req, r))
 }
@@ -390,7 +394,10 @@ where
         &mut SeededRng,
     ) -> candle_core::Result<M>,
     FD: Fn(Tensor, Tensor) -> D,
-    FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A> + 'static,
+    FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A>
+        + Send
+        + Sync
+        + 'static,
 {
     r.section("Quick checks of the pieces");
     let mlp_cases: [(&[usize], Activation, Activation, &str); 3] = [
@@ -453,7 +460,10 @@ where
 fn learn<A, FA>(actor: FA, req: &Request, r: &Reporter) -> Outcome
 where
     A: Actor + 'static,
-    FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A> + 'static,
+    FA: Fn(usize, usize, &[usize], Activation, &mut SeededRng) -> candle_core::Result<A>
+        + Send
+        + Sync
+        + 'static,
 {
     let env_name = default_env(req);
     r.section(format!(
@@ -494,6 +504,13 @@ where
             Ok(Box::new(a) as Box<dyn Actor>)
         },
     );
+    let hooks = PpoHooks {
+        on_policy: OnPolicyHooks {
+            actor: Some(build.as_ref()),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let run = "ppo with your actor".to_string();
     r.emit(Event::RunStart {
         run: run.clone(),
@@ -509,17 +526,16 @@ where
             row: report::row_of(row),
         })
     }));
-    let summary =
-        match report::guard(|| ppo_with_actor(&make_env, &cfg, opts, Some(build.as_ref()))) {
-            Ok(Ok(s)) => s,
-            Ok(Err(e)) => {
-                return Outcome::fail(format!(
-                    "PPO stopped with an error from your actor: {}",
-                    report::first_line(&format!("{e:#}"))
-                ))
-            }
-            Err(msg) => return Outcome::fail(format!("PPO stopped: your code {msg}")),
-        };
+    let summary = match report::guard(|| ppo(&make_env, &cfg, opts, &Exec::single(), &hooks)) {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => {
+            return Outcome::fail(format!(
+                "PPO stopped with an error from your actor: {}",
+                report::first_line(&format!("{e:#}"))
+            ))
+        }
+        Err(msg) => return Outcome::fail(format!("PPO stopped: your code {msg}")),
+    };
     judge(&summary.column("AverageEpRet"), r)
 }
 

@@ -24,8 +24,8 @@ use rand_distr::{Distribution as _, StandardNormal};
 
 use super::events::{Event, Outcome, Reporter};
 use super::report::{self, format_num, shape_str, Request};
-use crate::algos::td3::{self, Batch, QInfo, Td3ActorCritic, Td3Config, Td3Losses};
-use crate::algos::{AcKwargs, EnvFn, RunOptions, RunSummary};
+use crate::algos::td3::{self, Batch, QInfo, Td3ActorCritic, Td3Config};
+use crate::algos::{AcKwargs, EnvFn, Exec, RunOptions, RunSummary};
 use crate::nn::{self, Activation, ParamSet};
 
 pub const TITLE: &str = "The TD3 losses";
@@ -789,7 +789,7 @@ fn trampoline_pi(ac: &Td3ActorCritic, data: &Batch) -> anyhow::Result<Tensor> {
     })
 }
 
-/// The reference TD3 ([`crate::algos::td3::td3_with_losses`]: everything given) with the
+/// The reference TD3 ([`crate::algos::td3::td3`] with its exercise hooks) with the
 /// learner's two loss functions plugged in.
 pub fn td3_with_losses<FQ, FP>(
     env_fn: &EnvFn,
@@ -812,15 +812,11 @@ where
 {
     LOSS_Q.with(|f| *f.borrow_mut() = Some(Box::new(compute_loss_q.clone())));
     LOSS_PI.with(|f| *f.borrow_mut() = Some(Box::new(compute_loss_pi.clone())));
-    let result = td3::td3_with_losses(
-        env_fn,
-        cfg,
-        opts,
-        Td3Losses {
-            loss_q: trampoline_q,
-            loss_pi: trampoline_pi,
-        },
-    );
+    let hooks = td3::Td3Hooks {
+        loss_q: Some(trampoline_q),
+        loss_pi: Some(trampoline_pi),
+    };
+    let result = td3::td3(env_fn, cfg, opts, &Exec::single(), &hooks);
     LOSS_Q.with(|f| *f.borrow_mut() = None);
     LOSS_PI.with(|f| *f.borrow_mut() = None);
     result

@@ -13,7 +13,7 @@
 use super::quiz::Question;
 use super::runs::{Experiment, RunSpec};
 use crate::algos::trpo::{trpo, TrpoConfig};
-use crate::algos::{RunOptions, RunSummary};
+use crate::algos::{Exec, RunOptions, RunSummary};
 
 pub const TITLE: &str = "Value function fitting in TRPO";
 
@@ -88,7 +88,7 @@ pub fn train(s: &Setting, run: &RunSpec, opts: RunOptions) -> anyhow::Result<Run
     let name = s.env.clone();
     let env_fn =
         move || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make(&name)?) };
-    trpo(&env_fn, &cfg, opts)
+    trpo(&env_fn, &cfg, opts, &Exec::single(), &Default::default())
 }
 
 pub const QUESTIONS: &[Question] = &[

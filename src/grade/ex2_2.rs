@@ -23,7 +23,7 @@ use super::quiz::Question;
 use super::report::{self, format_num, shape_str, Request};
 use super::runs::{Experiment, RunSpec};
 use crate::algos::ddpg::{self, Batch, DdpgActorCritic, DdpgConfig, DdpgModel};
-use crate::algos::{AcKwargs, RunOptions, RunSummary};
+use crate::algos::{AcKwargs, Exec, RunOptions, RunSummary};
 use crate::env::Space;
 use crate::nn::{self, Activation, Mlp, MlpDetActor, ParamSet, SeededRng};
 
@@ -195,11 +195,14 @@ pub fn train(s: &Setting, run: &RunSpec, opts: RunOptions) -> anyhow::Result<Run
     let name = s.env.clone();
     let env_fn =
         move || -> anyhow::Result<Box<dyn crate::env::Env>> { Ok(crate::env::make(&name)?) };
-    if run.group == "bugged" {
-        ddpg::ddpg_with_ac(&env_fn, &cfg, opts, &BuggedActorCritic::build)
-    } else {
-        ddpg::ddpg_with_ac(&env_fn, &cfg, opts, &DdpgActorCritic::build)
-    }
+    let hooks = ddpg::DdpgHooks {
+        actor_critic: Some(if run.group == "bugged" {
+            &BuggedActorCritic::build
+        } else {
+            &DdpgActorCritic::build
+        }),
+    };
+    ddpg::ddpg(&env_fn, &cfg, opts, &Exec::single(), &hooks)
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -167,11 +167,15 @@ fn a_learner_model_runs_and_saves_pi_and_q() {
         max_ep_len: 20,
         ..Default::default()
     };
-    let run = ddpg_with_ac(
+    let hooks = DdpgHooks {
+        actor_critic: Some(&bugged),
+    };
+    let run = ddpg(
         &pendulum,
         &cfg,
         RunOptions::quiet(Some(dir.path()), "t"),
-        &bugged,
+        &crate::algos::Exec::single(),
+        &hooks,
     )
     .unwrap();
     assert!(run.column("LossQ")[0].is_finite());

@@ -182,7 +182,13 @@ fn auto_alpha_runs_and_logs_alpha_before_time() {
         max_ep_len: 30,
         ..Default::default()
     };
-    let run = sac(&pendulum, &cfg, RunOptions::quiet(Some(dir.path()), "s")).unwrap();
+    let run = sac(
+        &pendulum,
+        &cfg,
+        RunOptions::quiet(Some(dir.path()), "s"),
+        &crate::algos::Exec::single(),
+    )
+    .unwrap();
     let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split('\t').collect();
     let want: Vec<&str> = COLUMNS.to_vec();
@@ -207,6 +213,7 @@ fn auto_alpha_runs_and_logs_alpha_before_time() {
             ..cfg
         },
         RunOptions::quiet(Some(dir.path()), "s"),
+        &crate::algos::Exec::single(),
     )
     .unwrap();
     let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
@@ -223,6 +230,7 @@ fn discrete_actions_are_refused() {
         &cartpole,
         &SacConfig::default(),
         RunOptions::quiet(None, "s"),
+        &crate::algos::Exec::single(),
     )
     .err()
     .unwrap()

@@ -216,7 +216,7 @@ fn defaults_are_spinning_ups_and_configs_are_strict() {
 }
 
 #[test]
-fn td3_with_losses_uses_the_given_loss_functions() {
+fn td3_uses_the_loss_functions_of_its_hooks() {
     use std::sync::atomic::{AtomicUsize, Ordering};
     static Q_CALLS: AtomicUsize = AtomicUsize::new(0);
     static PI_CALLS: AtomicUsize = AtomicUsize::new(0);
@@ -251,11 +251,16 @@ fn td3_with_losses_uses_the_given_loss_functions() {
         max_ep_len: 20,
         ..Default::default()
     };
-    td3_with_losses(
+    let hooks = Td3Hooks {
+        loss_q: Some(loss_q),
+        loss_pi: Some(loss_pi),
+    };
+    td3(
         &pendulum,
         &cfg,
         RunOptions::quiet(None, "t"),
-        Td3Losses { loss_q, loss_pi },
+        &crate::algos::Exec::single(),
+        &hooks,
     )
     .unwrap();
     // Updates at t = 50 only: 50 Q steps, 25 policy steps (policy_delay 2).
@@ -276,6 +281,8 @@ fn discrete_actions_are_refused() {
         &cartpole,
         &Td3Config::default(),
         RunOptions::quiet(None, "t"),
+        &crate::algos::Exec::single(),
+        &Default::default(),
     )
     .err()
     .unwrap()
@@ -306,7 +313,14 @@ fn progress_columns_are_in_spinning_ups_order() {
         max_ep_len: 30,
         ..Default::default()
     };
-    let run = td3(&pendulum, &cfg, RunOptions::quiet(Some(dir.path()), "t")).unwrap();
+    let run = td3(
+        &pendulum,
+        &cfg,
+        RunOptions::quiet(Some(dir.path()), "t"),
+        &crate::algos::Exec::single(),
+        &Default::default(),
+    )
+    .unwrap();
     let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split('\t').collect();
     assert_eq!(header, COLUMNS);

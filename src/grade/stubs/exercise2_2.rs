@@ -2,7 +2,7 @@
 // ==================================
 //
 // WHAT TO DO
-//   The actor-critic below is used by DDPG (`spinup::algos::ddpg::ddpg_with_ac`). It contains a
+//   The actor-critic below is used by DDPG (the hook of `spinup::algos::ddpg::ddpg`). It contains a
 //   bug: nothing crashes, DDPG runs, and yet it learns far worse than it should.
 //     1. Run `spinup-tutor check 2.2`. It first trains DDPG with this bugged actor-critic and
 //        with the correct one (3 seeds each, a few minutes; the runs are kept, so they happen
