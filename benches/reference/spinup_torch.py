@@ -24,6 +24,9 @@ Time limits: by default an episode cut by the environment's time limit (Gymnasiu
 `truncated`) or by max_ep_len is bootstrapped with V(s_T), as this project does. With
 `--no-bootstrap-trunc` a truncation counts as the episode's end (value 0), as it did in the gym
 of Spinning Up's time, where a time limit returned done=True.
+V(s_T) is computed without drawing an action (Spinning Up's `ac.step` draws one too, which only
+shifts the random stream), so `ppo --env CartPole-v1` repeats the numbers of
+`benches/reference/ppo_pytorch_seeds.py boot` for the same seed.
 
 Off-policy test episodes: with `--test_start_seed B`, test episode j of every epoch starts from
 `test_env.reset(seed=B + j)`, so both sides of the benchmark are tested on the same fixed start
@@ -404,7 +407,11 @@ def run_on_policy(algo, env_id, seed, epochs, spe, hp, out, bootstrap_trunc):
                 terminal = done or timeout
                 boot = timeout or epoch_ended
             if terminal or epoch_ended:
-                last = ac.step(torch.as_tensor(o, dtype=torch.float32))[1] if boot else 0.0
+                if boot:
+                    with torch.no_grad():
+                        last = ac.value(torch.as_tensor(o, dtype=torch.float32)).item()
+                else:
+                    last = 0.0
                 buf.finish_path(last)
                 if terminal:
                     log.store("EpRet", [ep_ret])
