@@ -184,7 +184,7 @@ def ours_supports_test_seed(binary, algo, cache={}):
         try:
             h = subprocess.run([binary, "run", algo, "--help"], capture_output=True, text=True,
                                timeout=60)
-            cache[algo] = "--test_start_seed" in h.stdout + h.stderr
+            cache[algo] = "test_start_seed" in h.stdout + h.stderr
         except (OSError, subprocess.TimeoutExpired):
             cache[algo] = False
     return cache[algo]
@@ -401,7 +401,7 @@ def main(argv):
     for n in notes:
         say("note: " + n)
 
-    jobs = []
+    jobs, checks = [], []
     for case, algo, env, epochs, spe in cases:
         for side in sides:
             for seed in args.seeds:
@@ -416,12 +416,20 @@ def main(argv):
                     cmd = ref_command(args, case, algo, env, epochs, spe, seed)
                 logs = os.path.join(args.data_dir, "logs")
                 jobs.append((side, case, seed, cmd, logs, side == "ours" and os.path.exists(rdir)))
+                checks.append((rdir, algo, epochs, spe, seed, tss))
     failed = 0
     if jobs and not args.no_run:
         say(f"{len(jobs)} run(s) to do, {args.jobs} at a time; logs in "
             f"{os.path.join(args.data_dir, 'logs')}")
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-            failed = sum(rc != 0 for rc in pool.map(execute, jobs))
+            rcs = list(pool.map(execute, jobs))
+        failed = sum(rc != 0 for rc in rcs)
+        for rc, job, check in zip(rcs, jobs, checks):
+            if rc == 0 and complete_curve(*check) is None:
+                failed += 1
+                say(f"error: {job[0]} {job[1]} seed {job[2]} finished but its run in {check[0]} "
+                    "does not count: config.json or progress.txt lacks the epochs, steps, seed "
+                    f"or test_start_seed ({check[5]}) asked for, or a return is not finite")
     elif jobs:
         say(f"{len(jobs)} run(s) missing or incomplete (not run: --no-run)")
 
