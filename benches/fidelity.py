@@ -285,10 +285,33 @@ def yes_no(v):
     return "-" if v is None else ("yes" if v else "no")
 
 
+def versions(args, cases):
+    """Our binary's --version and the reference's torch and gymnasium versions (from a run)."""
+    parts = []
+    try:
+        v = subprocess.run([args.bin, "--version"], capture_output=True, text=True, timeout=30)
+        if v.returncode == 0 and v.stdout.strip():
+            parts.append(v.stdout.strip())
+    except (OSError, subprocess.TimeoutExpired):
+        pass
+    for case, *_ in cases:
+        for seed in args.seeds:
+            try:
+                rdir = run_dir(args.data_dir, "ref", case, seed)
+                with open(os.path.join(rdir, "config.json")) as f:
+                    cfg = json.load(f)
+                return ", ".join(parts + [f"reference torch {cfg['torch']}, "
+                                          f"gymnasium {cfg['gymnasium']}"])
+            except (OSError, ValueError, KeyError):
+                continue
+    return ", ".join(parts) or "unknown"
+
+
 def report(args, cases, results, notes):
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     L = ["# Fidelity report", "",
-         f"Date: {now}. Machine: {machine()}. Seeds: {' '.join(map(str, args.seeds))}.",
+         f"Date: {now}. Machine: {machine()}. Seeds: {' '.join(map(str, args.seeds))}. "
+         f"Versions: {versions(args, cases)}.",
          "",
          "AUC: mean over the epochs of AverageEpRet (on-policy) or AverageTestEpRet "
          "(off-policy). Final: mean of the last max(1, E // 4) epochs. Each cell: mean over "

@@ -243,7 +243,8 @@ class SquashedGaussianActor(nn.Module):
         logp = None
         if with_logprob:
             # log tanh'(u) = log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)), stable for big |u|.
-            logp = d.log_prob(u).sum(-1) - (2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))).sum(-1)
+            log_dtanh = 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))
+            logp = d.log_prob(u).sum(-1) - log_dtanh.sum(-1)
         return self.act_limit * torch.tanh(u), logp
 
 
@@ -630,8 +631,9 @@ def parse_args(argv):
               file=sys.stderr)
         sys.exit(2)
     algo = argv[0]
-    p = argparse.ArgumentParser(prog=f"spinup_torch.py {algo}",
-                                description=f"PyTorch reference {algo.upper()} (Spinning Up's shape)")
+    p = argparse.ArgumentParser(
+        prog=f"spinup_torch.py {algo}",
+        description=f"PyTorch reference {algo.upper()} (Spinning Up's shape)")
     p.add_argument("--env", required=True, help="Gymnasium environment id")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, required=True)
