@@ -31,7 +31,9 @@ shifts the random stream), so `ppo --env CartPole-v1` repeats the numbers of
 Off-policy test episodes: with `--test_start_seed B`, test episode j of every epoch starts from
 `test_env.reset(seed=B + j)`, so both sides of the benchmark are tested on the same fixed start
 states; without it the test env is seeded once with seed + 10000 (as this project does) and
-then reset without a seed.
+then reset without a seed. So run without it, `td3 --env Pendulum-v1 --seed 0` repeats the
+numbers of `benches/reference/td3_pytorch.py` (checked: AverageTestEpRet -425.5, -112.5 in
+epochs 1 and 2 on both).
 """
 
 import argparse
