@@ -537,7 +537,6 @@ fn ddpg_worker(
             logger.log_tabular("LossQ", false, true);
             let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
             logger.log_value("Time", elapsed);
-            logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -562,29 +561,6 @@ fn ddpg_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// Spinning Up's column order for DDPG's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "AverageTestEpRet",
-    "StdTestEpRet",
-    "MaxTestEpRet",
-    "MinTestEpRet",
-    "EpLen",
-    "TestEpLen",
-    "TotalEnvInteracts",
-    "AverageQVals",
-    "StdQVals",
-    "MaxQVals",
-    "MinQVals",
-    "LossPi",
-    "LossQ",
-    "Time",
-];
 
 #[cfg(test)]
 #[path = "tests/ddpg.rs"]

@@ -439,27 +439,3 @@ fn ppo_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// Spinning Up's column order for PPO's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "EpLen",
-    "AverageVVals",
-    "StdVVals",
-    "MaxVVals",
-    "MinVVals",
-    "TotalEnvInteracts",
-    "LossPi",
-    "LossV",
-    "DeltaLossPi",
-    "DeltaLossV",
-    "Entropy",
-    "KL",
-    "ClipFrac",
-    "StopIter",
-    "Time",
-];

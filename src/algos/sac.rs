@@ -654,7 +654,6 @@ fn sac_worker(
             }
             let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
             logger.log_value("Time", elapsed);
-            logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -678,39 +677,6 @@ fn sac_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// Spinning Up's column order for SAC's progress.txt (`Alpha`, the epoch's mean alpha, only
-/// with `alpha = "auto"`).
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "AverageTestEpRet",
-    "StdTestEpRet",
-    "MaxTestEpRet",
-    "MinTestEpRet",
-    "EpLen",
-    "TestEpLen",
-    "TotalEnvInteracts",
-    "AverageQ1Vals",
-    "StdQ1Vals",
-    "MaxQ1Vals",
-    "MinQ1Vals",
-    "AverageQ2Vals",
-    "StdQ2Vals",
-    "MaxQ2Vals",
-    "MinQ2Vals",
-    "AverageLogPi",
-    "StdLogPi",
-    "MaxLogPi",
-    "MinLogPi",
-    "LossPi",
-    "LossQ",
-    "Alpha",
-    "Time",
-];
 
 #[cfg(test)]
 #[path = "tests/sac.rs"]

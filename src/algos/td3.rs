@@ -571,7 +571,6 @@ fn td3_worker(
             logger.log_tabular("LossQ", false, true);
             let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
             logger.log_value("Time", elapsed);
-            logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -596,33 +595,6 @@ fn td3_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// Spinning Up's column order for TD3's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "AverageTestEpRet",
-    "StdTestEpRet",
-    "MaxTestEpRet",
-    "MinTestEpRet",
-    "EpLen",
-    "TestEpLen",
-    "TotalEnvInteracts",
-    "AverageQ1Vals",
-    "StdQ1Vals",
-    "MaxQ1Vals",
-    "MinQ1Vals",
-    "AverageQ2Vals",
-    "StdQ2Vals",
-    "MaxQ2Vals",
-    "MinQ2Vals",
-    "LossPi",
-    "LossQ",
-    "Time",
-];
 
 #[cfg(test)]
 #[path = "tests/td3.rs"]

@@ -319,98 +319,98 @@ fn trpo_worker(
     };
 
     // The update: natural gradient step with line search, then value-function regression.
-    let update = |buf: &mut GaeBuffer,
-                  vf_opt: &mut Adam,
-                  logger: &mut crate::logx::EpochLogger|
-     -> Result<()> {
-        let data = buf.get(comm)?;
-        let pi = ac.pi.as_ref();
-        let old = old_distribution(pi, &data.obs)?;
-        let avg = |x: f32| -> Result<f32> { Ok(comm.mean_f64(x as f64)? as f32) };
+    // It returns its progress.txt columns, in their order.
+    let update =
+        |buf: &mut GaeBuffer, vf_opt: &mut Adam, verbose: bool| -> Result<[(&str, f64); 6]> {
+            let data = buf.get(comm)?;
+            let pi = ac.pi.as_ref();
+            let old = old_distribution(pi, &data.obs)?;
+            let avg = |x: f32| -> Result<f32> { Ok(comm.mean_f64(x as f64)? as f32) };
 
-        // g = gradient of the surrogate loss at theta_k.
-        let loss_pi = compute_loss_pi(pi, &data)?;
-        let pi_l_old = avg(loss_pi.to_scalar::<f32>()?)?;
-        let mut g = pi.params().flat_grad(&loss_pi.backward()?)?;
-        comm.allreduce_mean(&mut g)?; // mpi_avg(g)
-        let v_l_old = avg(compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?)?;
+            // g = gradient of the surrogate loss at theta_k.
+            let loss_pi = compute_loss_pi(pi, &data)?;
+            let pi_l_old = avg(loss_pi.to_scalar::<f32>()?)?;
+            let mut g = pi.params().flat_grad(&loss_pi.backward()?)?;
+            comm.allreduce_mean(&mut g)?; // mpi_avg(g)
+            let v_l_old = avg(compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?)?;
 
-        // Hx = (H + damping I) x, averaged over the workers' data: mpi_avg(hvp(x)).
-        let hx = |v: &[f32]| -> Result<Vec<f32>> {
-            let mut hv = hessian_vector_product(pi, &data.obs, &old, v, cfg.damping_coeff)?;
-            comm.allreduce_mean(&mut hv)?;
-            Ok(hv)
-        };
+            // Hx = (H + damping I) x, averaged over the workers' data: mpi_avg(hvp(x)).
+            let hx = |v: &[f32]| -> Result<Vec<f32>> {
+                let mut hv = hessian_vector_product(pi, &data.obs, &old, v, cfg.damping_coeff)?;
+                comm.allreduce_mean(&mut hv)?;
+                Ok(hv)
+            };
 
-        // x = H^{-1} g by conjugate gradient; the full step has KL about delta.
-        let x = conjugate_gradient(&hx, &g, cfg.cg_iters)?;
-        let x_hx = dot(&x, &hx(&x)?);
-        let alpha = (2.0 * cfg.delta / (x_hx + 1e-8)).sqrt();
-        let theta_old = pi.params().flat()?;
+            // x = H^{-1} g by conjugate gradient; the full step has KL about delta.
+            let x = conjugate_gradient(&hx, &g, cfg.cg_iters)?;
+            let x_hx = dot(&x, &hx(&x)?);
+            let alpha = (2.0 * cfg.delta / (x_hx + 1e-8)).sqrt();
+            let theta_old = pi.params().flat()?;
 
-        // theta = theta_old - alpha * coeff^j * x (the loss is the negative surrogate); KL and
-        // surrogate averaged over the workers.
-        let set_and_eval = |step: f32| -> Result<(f32, f32)> {
-            let theta: Vec<f32> = theta_old
-                .iter()
-                .zip(&x)
-                .map(|(t, xi)| t - alpha * xi * step)
-                .collect();
-            pi.params().set_flat(&theta)?;
-            let kl = compute_kl(pi, &data.obs, &old)?.to_scalar::<f32>()?;
-            let l = compute_loss_pi(pi, &data)?.to_scalar::<f32>()?;
-            Ok((avg(kl)?, avg(l)?))
-        };
-        let (kl, pi_l_new, backtrack_iters) = match cfg.algo {
-            TrpoAlgo::Npg => {
-                let (kl, l) = set_and_eval(1.0)?;
-                (kl, l, 0)
-            }
-            TrpoAlgo::Trpo => {
-                let mut result = None;
-                for j in 0..cfg.backtrack_iters {
-                    let (kl, l) = set_and_eval(cfg.backtrack_coeff.powi(j as i32))?;
-                    if kl <= cfg.delta && l <= pi_l_old {
-                        if logger.verbose {
-                            println!("Accepting new params at step {j} of line search.");
+            // theta = theta_old - alpha * coeff^j * x (the loss is the negative surrogate); KL and
+            // surrogate averaged over the workers.
+            let set_and_eval = |step: f32| -> Result<(f32, f32)> {
+                let theta: Vec<f32> = theta_old
+                    .iter()
+                    .zip(&x)
+                    .map(|(t, xi)| t - alpha * xi * step)
+                    .collect();
+                pi.params().set_flat(&theta)?;
+                let kl = compute_kl(pi, &data.obs, &old)?.to_scalar::<f32>()?;
+                let l = compute_loss_pi(pi, &data)?.to_scalar::<f32>()?;
+                Ok((avg(kl)?, avg(l)?))
+            };
+            let (kl, pi_l_new, backtrack_iters) = match cfg.algo {
+                TrpoAlgo::Npg => {
+                    let (kl, l) = set_and_eval(1.0)?;
+                    (kl, l, 0)
+                }
+                TrpoAlgo::Trpo => {
+                    let mut result = None;
+                    for j in 0..cfg.backtrack_iters {
+                        let (kl, l) = set_and_eval(cfg.backtrack_coeff.powi(j as i32))?;
+                        if kl <= cfg.delta && l <= pi_l_old {
+                            if verbose {
+                                println!("Accepting new params at step {j} of line search.");
+                            }
+                            result = Some((kl, l, j));
+                            break;
                         }
-                        result = Some((kl, l, j));
-                        break;
+                    }
+                    match result {
+                        Some(r) => r,
+                        None => {
+                            if verbose {
+                                println!("Line search failed! Keeping old params.");
+                            }
+                            let (kl, l) = set_and_eval(0.0)?;
+                            (kl, l, cfg.backtrack_iters.saturating_sub(1))
+                        }
                     }
                 }
-                match result {
-                    Some(r) => r,
-                    None => {
-                        if logger.verbose {
-                            println!("Line search failed! Keeping old params.");
-                        }
-                        let (kl, l) = set_and_eval(0.0)?;
-                        (kl, l, cfg.backtrack_iters.saturating_sub(1))
-                    }
-                }
+            };
+
+            let mut loss_v_last = v_l_old;
+            for _ in 0..cfg.train_v_iters {
+                let loss_v = compute_loss_v(&ac.v, &data)?;
+                loss_v_last = loss_v.to_scalar::<f32>()?;
+                let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
+                comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
+                vf_opt.step(&ac.v.params, &g)?;
             }
+
+            Ok([
+                ("LossPi", pi_l_old as f64),
+                ("LossV", v_l_old as f64),
+                ("DeltaLossPi", (pi_l_new - pi_l_old) as f64),
+                (
+                    "DeltaLossV",
+                    comm.mean_f64(loss_v_last as f64)? - v_l_old as f64,
+                ),
+                ("KL", kl as f64),
+                ("BacktrackIters", backtrack_iters as f64),
+            ])
         };
-
-        let mut loss_v_last = v_l_old;
-        for _ in 0..cfg.train_v_iters {
-            let loss_v = compute_loss_v(&ac.v, &data)?;
-            loss_v_last = loss_v.to_scalar::<f32>()?;
-            let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
-            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
-            vf_opt.step(&ac.v.params, &g)?;
-        }
-
-        logger.log_value("LossPi", pi_l_old as f64);
-        logger.log_value("LossV", v_l_old as f64);
-        logger.log_value("KL", kl as f64);
-        logger.log_value("DeltaLossPi", (pi_l_new - pi_l_old) as f64);
-        logger.log_value(
-            "DeltaLossV",
-            comm.mean_f64(loss_v_last as f64)? - v_l_old as f64,
-        );
-        logger.log_value("BacktrackIters", backtrack_iters as f64);
-        Ok(())
-    };
 
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
@@ -473,7 +473,7 @@ fn trpo_worker(
         }
 
         // TRPO update.
-        update(&mut buf, &mut vf_optimizer, &mut logger)?;
+        let stats = update(&mut buf, &mut vf_optimizer, logger.verbose)?;
         if w.check_sync {
             comm::check_in_sync(
                 comm,
@@ -493,8 +493,10 @@ fn trpo_worker(
             "TotalEnvInteracts",
             ((epoch + 1) * cfg.steps_per_epoch) as f64,
         );
+        for (key, value) in stats {
+            logger.log_value(key, value);
+        }
         logger.log_value("Time", elapsed);
-        order_columns(&mut logger);
         logger.dump_tabular()?;
 
         // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -508,32 +510,6 @@ fn trpo_worker(
     Ok(RunSummary {
         rows: logger.rows.clone(),
     })
-}
-
-/// Spinning Up's column order for TRPO's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "EpLen",
-    "AverageVVals",
-    "StdVVals",
-    "MaxVVals",
-    "MinVVals",
-    "TotalEnvInteracts",
-    "LossPi",
-    "LossV",
-    "DeltaLossPi",
-    "DeltaLossV",
-    "KL",
-    "BacktrackIters",
-    "Time",
-];
-
-fn order_columns(logger: &mut crate::logx::EpochLogger) {
-    logger.set_column_order(COLUMNS);
 }
 
 #[cfg(test)]

@@ -197,42 +197,41 @@ fn vpg_worker(
 
     // The update: one policy gradient step, then value-function regression; gradients and
     // logged values are averaged over the workers.
-    let update = |buf: &mut GaeBuffer,
-                  pi_opt: &mut Adam,
-                  vf_opt: &mut Adam,
-                  logger: &mut crate::logx::EpochLogger|
-     -> Result<()> {
-        let data = buf.get(comm)?;
-        let (loss_pi, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data)?;
-        let pi_l_old = loss_pi.to_scalar::<f32>()?;
-        let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+    // It returns its progress.txt columns, in their order.
+    let update =
+        |buf: &mut GaeBuffer, pi_opt: &mut Adam, vf_opt: &mut Adam| -> Result<[(&str, f64); 6]> {
+            let data = buf.get(comm)?;
+            let (loss_pi, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data)?;
+            let pi_l_old = loss_pi.to_scalar::<f32>()?;
+            let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
 
-        let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
-        comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
-        pi_opt.step(ac.pi.params(), &g)?;
+            let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
+            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
+            pi_opt.step(ac.pi.params(), &g)?;
 
-        for _ in 0..cfg.train_v_iters {
-            let loss_v = compute_loss_v(&ac.v, &data)?;
-            let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
-            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
-            vf_opt.step(&ac.v.params, &g)?;
-        }
+            for _ in 0..cfg.train_v_iters {
+                let loss_v = compute_loss_v(&ac.v, &data)?;
+                let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
+                comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
+                vf_opt.step(&ac.v.params, &g)?;
+            }
 
-        // Losses after the update, for DeltaLossPi / DeltaLossV; KL of the new policy from the old.
-        let (loss_pi_new, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data)?;
-        let loss_v_new = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
-        let avg = |x: f32| comm.mean_f64(x as f64);
-        logger.log_value("LossPi", avg(pi_l_old)?);
-        logger.log_value("LossV", avg(v_l_old)?);
-        logger.log_value("KL", avg(pi_info.kl)?);
-        logger.log_value("Entropy", avg(pi_info_old.ent)?);
-        logger.log_value(
-            "DeltaLossPi",
-            avg(loss_pi_new.to_scalar::<f32>()? - pi_l_old)?,
-        );
-        logger.log_value("DeltaLossV", avg(loss_v_new - v_l_old)?);
-        Ok(())
-    };
+            // Losses after the update, for DeltaLossPi / DeltaLossV; KL of the new policy from the old.
+            let (loss_pi_new, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data)?;
+            let loss_v_new = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+            let avg = |x: f32| comm.mean_f64(x as f64);
+            Ok([
+                ("LossPi", avg(pi_l_old)?),
+                ("LossV", avg(v_l_old)?),
+                (
+                    "DeltaLossPi",
+                    avg(loss_pi_new.to_scalar::<f32>()? - pi_l_old)?,
+                ),
+                ("DeltaLossV", avg(loss_v_new - v_l_old)?),
+                ("Entropy", avg(pi_info_old.ent)?),
+                ("KL", avg(pi_info.kl)?),
+            ])
+        };
 
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
@@ -295,7 +294,7 @@ fn vpg_worker(
         }
 
         // VPG update.
-        update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
+        let stats = update(&mut buf, &mut pi_optimizer, &mut vf_optimizer)?;
         if w.check_sync {
             comm::check_in_sync(
                 comm,
@@ -315,8 +314,10 @@ fn vpg_worker(
             "TotalEnvInteracts",
             ((epoch + 1) * cfg.steps_per_epoch) as f64,
         );
+        for (key, value) in stats {
+            logger.log_value(key, value);
+        }
         logger.log_value("Time", elapsed);
-        order_columns(&mut logger);
         logger.dump_tabular()?;
 
         // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -330,30 +331,4 @@ fn vpg_worker(
     Ok(RunSummary {
         rows: logger.rows.clone(),
     })
-}
-
-/// Spinning Up's column order for VPG's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "EpLen",
-    "AverageVVals",
-    "StdVVals",
-    "MaxVVals",
-    "MinVVals",
-    "TotalEnvInteracts",
-    "LossPi",
-    "LossV",
-    "DeltaLossPi",
-    "DeltaLossV",
-    "Entropy",
-    "KL",
-    "Time",
-];
-
-fn order_columns(logger: &mut crate::logx::EpochLogger) {
-    logger.set_column_order(COLUMNS);
 }

@@ -36,16 +36,3 @@ impl Default for PgConfig {
         }
     }
 }
-
-/// progress.txt columns of both programs.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "EpLen",
-    "TotalEnvInteracts",
-    "LossPi",
-    "Time",
-];

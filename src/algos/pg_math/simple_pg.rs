@@ -12,7 +12,7 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use candle_core::{Device, Tensor};
 
-use super::{PgConfig, COLUMNS};
+use super::PgConfig;
 use crate::algos::{to_action, EnvFn, RunOptions, RunSummary};
 use crate::env::Space;
 use crate::nn::{self, Actor, Adam, MlpCategoricalActor};
@@ -114,7 +114,6 @@ pub(super) fn train(
         logger.log_value("TotalEnvInteracts", total_steps as f64);
         logger.log_value("LossPi", loss.to_scalar::<f32>()? as f64);
         logger.log_value("Time", start.elapsed().as_secs_f64());
-        logger.set_column_order(COLUMNS);
         logger.dump_tabular()?;
         if opts.stop_requested() {
             break;

@@ -3,6 +3,29 @@
 use super::*;
 use candle_core::Device;
 
+/// Spinning Up's columns of DDPG's progress.txt, the order the code logs them.
+const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQVals",
+    "StdQVals",
+    "MaxQVals",
+    "MinQVals",
+    "LossPi",
+    "LossQ",
+    "Time",
+];
+
 /// pi(o) = 2 tanh(w o + b), q(o, a) = wo o + wa a + b on 1-d observations and actions.
 fn linear_ac(pi: [f32; 2], q: [f32; 3]) -> DdpgActorCritic {
     let kw = AcKwargs {

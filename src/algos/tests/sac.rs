@@ -4,6 +4,39 @@ use super::*;
 use candle_core::Device;
 use std::f64::consts::PI;
 
+/// Spinning Up's columns of SAC's progress.txt, the order the code logs them (`Alpha`, the epoch's mean alpha, only
+/// with `alpha = "auto"`).
+const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQ1Vals",
+    "StdQ1Vals",
+    "MaxQ1Vals",
+    "MinQ1Vals",
+    "AverageQ2Vals",
+    "StdQ2Vals",
+    "MaxQ2Vals",
+    "MinQ2Vals",
+    "AverageLogPi",
+    "StdLogPi",
+    "MaxLogPi",
+    "MinLogPi",
+    "LossPi",
+    "LossQ",
+    "Alpha",
+    "Time",
+];
+
 fn linear_q(w: [f32; 3]) -> MlpQFunction {
     let q = MlpQFunction::new(1, 1, &[], Activation::Relu, &mut nn::seeded_rng(0)).unwrap();
     q.params.set_flat(&w).unwrap();

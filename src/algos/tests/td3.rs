@@ -3,6 +3,33 @@
 use super::*;
 use candle_core::Device;
 
+/// Spinning Up's columns of TD3's progress.txt, the order the code logs them.
+const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQ1Vals",
+    "StdQ1Vals",
+    "MaxQ1Vals",
+    "MinQ1Vals",
+    "AverageQ2Vals",
+    "StdQ2Vals",
+    "MaxQ2Vals",
+    "MinQ2Vals",
+    "LossPi",
+    "LossQ",
+    "Time",
+];
+
 fn linear_kwargs() -> AcKwargs {
     AcKwargs {
         hidden_sizes: vec![],
