@@ -257,6 +257,108 @@ impl Checkpoint {
     }
 }
 
+/// A piece of a run's state that a checkpoint keeps under a name.
+pub trait Saved {
+    fn save(&self, name: &str, ck: &mut Checkpoint) -> Result<()>;
+    fn restore(&mut self, name: &str, ck: &Checkpoint) -> Result<()>;
+}
+
+impl Saved for ParamSet {
+    fn save(&self, name: &str, ck: &mut Checkpoint) -> Result<()> {
+        ck.put_params(name, self)
+    }
+    fn restore(&mut self, name: &str, ck: &Checkpoint) -> Result<()> {
+        ck.load_params(name, self)
+    }
+}
+
+impl Saved for Adam {
+    fn save(&self, name: &str, ck: &mut Checkpoint) -> Result<()> {
+        ck.put_adam(name, self);
+        Ok(())
+    }
+    fn restore(&mut self, name: &str, ck: &Checkpoint) -> Result<()> {
+        *self = ck.adam(name)?;
+        Ok(())
+    }
+}
+
+impl Saved for SeededRng {
+    fn save(&self, name: &str, ck: &mut Checkpoint) -> Result<()> {
+        ck.put_rng(name, self);
+        Ok(())
+    }
+    fn restore(&mut self, name: &str, ck: &Checkpoint) -> Result<()> {
+        *self = ck.rng(name)?;
+        Ok(())
+    }
+}
+
+/// A run's resumable state: `parts` names each field once, and both saving and restoring go
+/// through that one list.
+pub trait RunState {
+    fn parts(&mut self) -> Vec<(&'static str, &mut dyn Saved)>;
+
+    /// Continue from `resume` when given: the state as it left it, and the epochs done and
+    /// seconds spent (`(0, 0.0)` for a new run).
+    fn resume(&mut self, resume: Option<&Checkpoint>) -> Result<(usize, f64)> {
+        let Some(ck) = resume else {
+            return Ok((0, 0.0));
+        };
+        for (name, part) in self.parts() {
+            part.restore(name, ck)?;
+        }
+        Ok((ck.info.epochs_done, ck.info.elapsed))
+    }
+}
+
+/// Writes one run's checkpoints; what they say about the run is set once.
+pub struct Saver {
+    algo: &'static str,
+    env: String,
+    cpu: usize,
+    epochs: usize,
+    config: Json,
+}
+
+impl Saver {
+    pub fn new(algo: &'static str, env: &str, cpu: usize, epochs: usize, config: Json) -> Saver {
+        let env = env.to_string();
+        Saver {
+            algo,
+            env,
+            cpu,
+            epochs,
+            config,
+        }
+    }
+
+    /// Save `state` in `dir` after `epochs_done` epochs (nothing without a directory).
+    pub fn save(
+        &self,
+        dir: Option<&Path>,
+        epochs_done: usize,
+        elapsed: f64,
+        state: &mut dyn RunState,
+    ) -> Result<()> {
+        let Some(dir) = dir else { return Ok(()) };
+        let (algo, env, config) = (self.algo, &self.env, self.config.clone());
+        let mut ck = Checkpoint::new(
+            algo,
+            env,
+            self.cpu,
+            epochs_done,
+            self.epochs,
+            elapsed,
+            config,
+        );
+        for (name, part) in state.parts() {
+            part.save(name, &mut ck)?;
+        }
+        ck.save(dir)
+    }
+}
+
 /// The hyperparameters whose values differ, as `--key: the run has A, now B`.
 pub fn config_differences(run: &Json, now: &Json) -> Vec<String> {
     let strip = |j: &Json| -> Vec<(String, Json)> {

@@ -19,9 +19,9 @@ use serde::{Deserialize, Serialize};
 
 use rand::Rng;
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{RunState, Saver};
 use super::comm::{self, share_stored, sync_params, Comm};
-use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks};
+use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks, PgState};
 use super::{
     check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
     ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
@@ -286,17 +286,10 @@ fn ppo_worker(
         .with_hooks(&hooks.on_policy);
 
     // Optimizers.
-    let mut pi_optimizer = Adam::new(ac.pi.params(), cfg.pi_lr);
-    let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
+    let mut st = PgState::new(&ac, cfg.pi_lr, cfg.vf_lr);
 
     // Resuming: the parameters and optimizers as the checkpoint left them.
-    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
-    if let Some(ck) = w.resume {
-        ck.load_params("ac", &ac.params())?;
-        pi_optimizer = ck.adam("pi_optimizer")?;
-        vf_optimizer = ck.adam("vf_optimizer")?;
-        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
-    }
+    let (start_epoch, elapsed_before) = st.resume(w.resume)?;
 
     // Saving.
     let info = ModelInfo {
@@ -307,28 +300,19 @@ fn ppo_worker(
         ac_kwargs: cfg.ac_kwargs.clone(),
         epoch: 0,
     };
-    let env_name = w.env_name(env.as_ref()).to_string();
-    let checkpoint =
-        |epochs_done: usize, elapsed: f64, pi_opt: &Adam, vf_opt: &Adam| -> Result<Checkpoint> {
-            let mut ck = Checkpoint::new(
-                "ppo",
-                &env_name,
-                comm.size(),
-                epochs_done,
-                cfg.epochs,
-                elapsed,
-                serde_json::to_value(cfg)?,
-            );
-            ck.put_params("ac", &ac.params())?;
-            ck.put_adam("pi_optimizer", pi_opt);
-            ck.put_adam("vf_optimizer", vf_opt);
-            Ok(ck)
-        };
+    let config = serde_json::to_value(cfg)?;
+    let saver = Saver::new(
+        "ppo",
+        w.env_name(env.as_ref()),
+        comm.size(),
+        cfg.epochs,
+        config,
+    );
 
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
-    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
-        checkpoint(0, 0.0, &pi_optimizer, &vf_optimizer)?.save(dir)?;
+    if start_epoch == 0 {
+        saver.save(logger.output_dir(), 0, 0.0, &mut st)?;
     }
     for epoch in start_epoch..cfg.epochs {
         // This epoch's random numbers come from (seed, rank, epoch), so a resumed run repeats
@@ -391,8 +375,8 @@ fn ppo_worker(
             &ac,
             &data,
             cfg,
-            &mut pi_optimizer,
-            &mut vf_optimizer,
+            &mut st.pi_optimizer,
+            &mut st.vf_optimizer,
             comm,
             logger.verbose,
             hooks.clip_loss,
@@ -428,9 +412,7 @@ fn ppo_worker(
         logger.dump_tabular()?;
 
         // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
-        if let Some(dir) = logger.output_dir() {
-            checkpoint(epoch + 1, elapsed, &pi_optimizer, &vf_optimizer)?.save(dir)?;
-        }
+        saver.save(logger.output_dir(), epoch + 1, elapsed, &mut st)?;
         if comm::any(comm, opts.stop_requested())? {
             break;
         }

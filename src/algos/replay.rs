@@ -5,7 +5,8 @@ use anyhow::{bail, Result};
 use candle_core::{Device, Tensor};
 use rand::Rng;
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{Checkpoint, RunState, Saved};
+use crate::nn::{Adam, ParamSet, SeededRng};
 
 /// A uniform-random batch of transitions (s, a, r, s', d) as tensors:
 /// `obs`, `obs2` of shape [batch, obs_dim], `act` [batch, act_dim], `rew` and `done` [batch]
@@ -186,6 +187,41 @@ impl ReplayBuffer {
             rew: all.narrow(0, 2 * n * od + n * ad, n)?,
             done: all.narrow(0, 2 * n * od + n * ad + n, n)?,
         })
+    }
+}
+
+/// The buffer in a checkpoint (its arrays are always `replay.*`, whatever the name).
+impl Saved for ReplayBuffer {
+    fn save(&self, _name: &str, ck: &mut Checkpoint) -> Result<()> {
+        self.save_to(ck);
+        Ok(())
+    }
+    fn restore(&mut self, _name: &str, ck: &Checkpoint) -> Result<()> {
+        ReplayBuffer::restore(self, ck)
+    }
+}
+
+/// What a checkpoint of DDPG or TD3 keeps: the networks and their targets, both optimizers,
+/// the replay buffer and the random generator.
+pub struct OffPolicyState {
+    pub ac: ParamSet,
+    pub ac_targ: ParamSet,
+    pub pi_optimizer: Adam,
+    pub q_optimizer: Adam,
+    pub replay_buffer: ReplayBuffer,
+    pub rng: SeededRng,
+}
+
+impl RunState for OffPolicyState {
+    fn parts(&mut self) -> Vec<(&'static str, &mut dyn Saved)> {
+        vec![
+            ("ac", &mut self.ac),
+            ("ac_targ", &mut self.ac_targ),
+            ("pi_optimizer", &mut self.pi_optimizer),
+            ("q_optimizer", &mut self.q_optimizer),
+            ("replay", &mut self.replay_buffer),
+            ("rng", &mut self.rng),
+        ]
     }
 }
 

@@ -4,10 +4,11 @@
 use anyhow::{bail, Result};
 use candle_core::{Device, Tensor};
 
+use super::checkpoint::{RunState, Saved};
 use super::comm::{statistics_scalar, Comm};
 use super::{discount_cumsum, AcKwargs};
 use crate::env::Space;
-use crate::nn::{self, Actor, MlpActorCritic, MlpCritic};
+use crate::nn::{self, Actor, Adam, MlpActorCritic, MlpCritic, ParamSet};
 
 /// Builds the policy network from the observation space, the action space and `ac_kwargs`
 /// (exercise 1.2 plugs in the learner's actor); the critic is always an MLP.
@@ -56,6 +57,38 @@ impl OnPolicyHooks<'_> {
                 )?,
             },
         })
+    }
+}
+
+/// What a checkpoint of VPG or PPO keeps: the actor-critic's parameters and both optimizers.
+pub struct PgState {
+    pub ac: ParamSet,
+    pub pi_optimizer: Adam,
+    pub vf_optimizer: Adam,
+}
+
+impl PgState {
+    /// Fresh Adam optimizers for `ac`'s policy and value function.
+    pub fn new(ac: &MlpActorCritic, pi_lr: f64, vf_lr: f64) -> PgState {
+        let (pi_optimizer, vf_optimizer) = (
+            Adam::new(ac.pi.params(), pi_lr),
+            Adam::new(&ac.v.params, vf_lr),
+        );
+        PgState {
+            ac: ac.params(),
+            pi_optimizer,
+            vf_optimizer,
+        }
+    }
+}
+
+impl RunState for PgState {
+    fn parts(&mut self) -> Vec<(&'static str, &mut dyn Saved)> {
+        vec![
+            ("ac", &mut self.ac),
+            ("pi_optimizer", &mut self.pi_optimizer),
+            ("vf_optimizer", &mut self.vf_optimizer),
+        ]
     }
 }
 

@@ -28,7 +28,7 @@ use anyhow::{bail, Result};
 use candle_core::{Tensor, Var};
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{RunState, Saved, Saver};
 pub use super::replay::Batch;
 use super::replay::ReplayBuffer;
 use super::{action_bounds, random_action};
@@ -357,6 +357,34 @@ pub fn compute_loss_alpha(
         .neg()?)
 }
 
+/// What a checkpoint of SAC keeps: the networks and their targets, log alpha, the three
+/// optimizers, the replay buffer and the random generator.
+struct SacState {
+    ac: ParamSet,
+    ac_targ: ParamSet,
+    log_alpha: ParamSet,
+    pi_optimizer: Adam,
+    q_optimizer: Adam,
+    alpha_optimizer: Adam,
+    replay_buffer: ReplayBuffer,
+    rng: nn::SeededRng,
+}
+
+impl RunState for SacState {
+    fn parts(&mut self) -> Vec<(&'static str, &mut dyn Saved)> {
+        vec![
+            ("ac", &mut self.ac),
+            ("ac_targ", &mut self.ac_targ),
+            ("log_alpha", &mut self.log_alpha),
+            ("pi_optimizer", &mut self.pi_optimizer),
+            ("q_optimizer", &mut self.q_optimizer),
+            ("alpha_optimizer", &mut self.alpha_optimizer),
+            ("replay", &mut self.replay_buffer),
+            ("rng", &mut self.rng),
+        ]
+    }
+}
+
 /// SAC, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker.
 pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
     let config = serde_json::to_value(cfg)?;
@@ -416,12 +444,12 @@ fn sac_worker(
     let target_entropy = -(act_dim as f64);
 
     // Experience buffer.
-    let mut replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
+    let replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
 
     // Optimizers.
-    let mut pi_optimizer = Adam::new(&ac.pi.params, cfg.lr);
-    let mut q_optimizer = Adam::new(&q_params, cfg.lr);
-    let mut alpha_optimizer = Adam::new(&alpha_params, cfg.lr);
+    let pi_optimizer = Adam::new(&ac.pi.params, cfg.lr);
+    let q_optimizer = Adam::new(&q_params, cfg.lr);
+    let alpha_optimizer = Adam::new(&alpha_params, cfg.lr);
 
     // Saving.
     let info = ModelInfo {
@@ -435,44 +463,19 @@ fn sac_worker(
 
     // Resuming: networks, optimizers, alpha, replay buffer and generator as the checkpoint left them.
     let (ac_params, targ_params) = (ac.params(), ac_targ.params());
-    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
-    if let Some(ck) = w.resume {
-        ck.load_params("ac", &ac_params)?;
-        ck.load_params("ac_targ", &targ_params)?;
-        ck.load_params("log_alpha", &alpha_params)?;
-        pi_optimizer = ck.adam("pi_optimizer")?;
-        q_optimizer = ck.adam("q_optimizer")?;
-        alpha_optimizer = ck.adam("alpha_optimizer")?;
-        replay_buffer.restore(ck)?;
-        rng = ck.rng("rng")?;
-        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
-    }
-    let env_name = w.env_name(env.as_ref()).to_string();
-    let checkpoint = |epochs_done: usize,
-                      elapsed: f64,
-                      optimizers: [&Adam; 3],
-                      buf: &ReplayBuffer,
-                      rng: &nn::SeededRng|
-     -> Result<Checkpoint> {
-        let mut ck = Checkpoint::new(
-            "sac",
-            &env_name,
-            1,
-            epochs_done,
-            cfg.epochs,
-            elapsed,
-            serde_json::to_value(cfg)?,
-        );
-        ck.put_params("ac", &ac_params)?;
-        ck.put_params("ac_targ", &targ_params)?;
-        ck.put_params("log_alpha", &alpha_params)?;
-        ck.put_adam("pi_optimizer", optimizers[0]);
-        ck.put_adam("q_optimizer", optimizers[1]);
-        ck.put_adam("alpha_optimizer", optimizers[2]);
-        buf.save_to(&mut ck);
-        ck.put_rng("rng", rng);
-        Ok(ck)
+    let mut st = SacState {
+        ac: ac_params,
+        ac_targ: targ_params,
+        log_alpha: alpha_params.clone(),
+        pi_optimizer,
+        q_optimizer,
+        alpha_optimizer,
+        replay_buffer,
+        rng,
     };
+    let (start_epoch, elapsed_before) = st.resume(w.resume)?;
+    let config = serde_json::to_value(cfg)?;
+    let saver = Saver::new("sac", w.env_name(env.as_ref()), 1, cfg.epochs, config);
 
     // One gradient step for Q1 and Q2, one for pi (and alpha), then the target update.
     let update = |data: &Batch,
@@ -556,15 +559,8 @@ fn sac_worker(
     let start_time = Instant::now();
     // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
     let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
-    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
-        checkpoint(
-            0,
-            0.0,
-            [&pi_optimizer, &q_optimizer, &alpha_optimizer],
-            &replay_buffer,
-            &rng,
-        )?
-        .save(dir)?;
+    if start_epoch == 0 {
+        saver.save(logger.output_dir(), 0, 0.0, &mut st)?;
     }
     let (mut ep_ret, mut ep_len) = (0f64, 0usize);
     let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
@@ -572,9 +568,9 @@ fn sac_worker(
         // Uniform-random actions for the first start_steps steps, for better exploration;
         // afterwards samples from the learned policy.
         let a = if t >= cfg.start_steps {
-            ac.act(&o, false, &mut rng)?
+            ac.act(&o, false, &mut st.rng)?
         } else {
-            random_action(&act_space, &mut rng)
+            random_action(&act_space, &mut st.rng)
         };
 
         // Step the env.
@@ -584,7 +580,8 @@ fn sac_worker(
 
         // Store d = terminated only: a time limit (Gymnasium's `truncated`, or max_ep_len) is an
         // artificial end, and the state after it still has value.
-        replay_buffer.store(&o, &a, s.reward as f32, &s.obs, s.terminated);
+        st.replay_buffer
+            .store(&o, &a, s.reward as f32, &s.obs, s.terminated);
 
         // Super critical, easy to overlook step: make sure to update the most recent observation!
         o = s.obs;
@@ -601,14 +598,14 @@ fn sac_worker(
         // Update handling: as many gradient steps as env steps since the last round.
         if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for _ in 0..cfg.update_every {
-                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
+                let batch = st.replay_buffer.sample_batch(cfg.batch_size, &mut st.rng)?;
                 update(
                     &batch,
-                    &mut pi_optimizer,
-                    &mut q_optimizer,
-                    &mut alpha_optimizer,
+                    &mut st.pi_optimizer,
+                    &mut st.q_optimizer,
+                    &mut st.alpha_optimizer,
                     &mut logger,
-                    &mut rng,
+                    &mut st.rng,
                 )?;
             }
         }
@@ -635,7 +632,7 @@ fn sac_worker(
             }
 
             // Test the performance of the deterministic version of the agent.
-            test_agent(test_env.as_mut(), &mut logger, &mut rng)?;
+            test_agent(test_env.as_mut(), &mut logger, &mut st.rng)?;
 
             // Log info about the epoch.
             logger.log_value("Epoch", epoch as f64);
@@ -657,16 +654,7 @@ fn sac_worker(
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
-            if let Some(dir) = logger.output_dir() {
-                checkpoint(
-                    epoch,
-                    elapsed,
-                    [&pi_optimizer, &q_optimizer, &alpha_optimizer],
-                    &replay_buffer,
-                    &rng,
-                )?
-                .save(dir)?;
-            }
+            saver.save(logger.output_dir(), epoch, elapsed, &mut st)?;
             if opts.stop_requested() {
                 break;
             }

@@ -23,9 +23,9 @@ use candle_core::Tensor;
 use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{RunState, Saver};
 pub use super::replay::Batch;
-use super::replay::ReplayBuffer;
+use super::replay::{OffPolicyState, ReplayBuffer};
 use super::{action_bounds, random_action};
 use super::{
     check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
@@ -395,11 +395,11 @@ fn td3_worker(
     }
 
     // Experience buffer.
-    let mut replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
+    let replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
 
     // Optimizers.
-    let mut pi_optimizer = Adam::new(&ac.pi.params, cfg.pi_lr);
-    let mut q_optimizer = Adam::new(q_params, cfg.q_lr);
+    let pi_optimizer = Adam::new(&ac.pi.params, cfg.pi_lr);
+    let q_optimizer = Adam::new(q_params, cfg.q_lr);
 
     // Saving.
     let info = ModelInfo {
@@ -412,41 +412,17 @@ fn td3_worker(
     };
 
     // Resuming: networks, optimizers, replay buffer and generator as the checkpoint left them.
-    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
-    if let Some(ck) = w.resume {
-        ck.load_params("ac", ac_params)?;
-        ck.load_params("ac_targ", targ_params)?;
-        pi_optimizer = ck.adam("pi_optimizer")?;
-        q_optimizer = ck.adam("q_optimizer")?;
-        replay_buffer.restore(ck)?;
-        rng = ck.rng("rng")?;
-        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
-    }
-    let env_name = w.env_name(env.as_ref()).to_string();
-    let checkpoint = |epochs_done: usize,
-                      elapsed: f64,
-                      pi_opt: &Adam,
-                      q_opt: &Adam,
-                      buf: &ReplayBuffer,
-                      rng: &nn::SeededRng|
-     -> Result<Checkpoint> {
-        let mut ck = Checkpoint::new(
-            "td3",
-            &env_name,
-            1,
-            epochs_done,
-            cfg.epochs,
-            elapsed,
-            serde_json::to_value(cfg)?,
-        );
-        ck.put_params("ac", ac_params)?;
-        ck.put_params("ac_targ", targ_params)?;
-        ck.put_adam("pi_optimizer", pi_opt);
-        ck.put_adam("q_optimizer", q_opt);
-        buf.save_to(&mut ck);
-        ck.put_rng("rng", rng);
-        Ok(ck)
+    let mut st = OffPolicyState {
+        ac: ac_params.clone(),
+        ac_targ: targ_params.clone(),
+        pi_optimizer,
+        q_optimizer,
+        replay_buffer,
+        rng,
     };
+    let (start_epoch, elapsed_before) = st.resume(w.resume)?;
+    let config = serde_json::to_value(cfg)?;
+    let saver = Saver::new("td3", w.env_name(env.as_ref()), 1, cfg.epochs, config);
 
     // Run the deterministic policy (no noise) on the test environment.
     let test_env_seed = cfg.seed.wrapping_add(10_000);
@@ -475,8 +451,8 @@ fn td3_worker(
     let start_time = Instant::now();
     // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
     let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
-    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
-        checkpoint(0, 0.0, &pi_optimizer, &q_optimizer, &replay_buffer, &rng)?.save(dir)?;
+    if start_epoch == 0 {
+        saver.save(logger.output_dir(), 0, 0.0, &mut st)?;
     }
     let (mut ep_ret, mut ep_len) = (0f64, 0usize);
     let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
@@ -486,12 +462,12 @@ fn td3_worker(
         let a = if t >= cfg.start_steps {
             let mut a = ac.act(&o)?;
             for ai in a.iter_mut() {
-                let eps: f64 = StandardNormal.sample(&mut rng);
+                let eps: f64 = StandardNormal.sample(&mut st.rng);
                 *ai = (*ai as f64 + cfg.act_noise * eps).clamp(-act_limit, act_limit) as f32;
             }
             a
         } else {
-            random_action(&act_space, &mut rng)
+            random_action(&act_space, &mut st.rng)
         };
 
         // Step the env.
@@ -501,7 +477,8 @@ fn td3_worker(
 
         // Store d = terminated only: a time limit (Gymnasium's `truncated`, or max_ep_len) is an
         // artificial end, and the state after it still has value.
-        replay_buffer.store(&o, &a, s.reward as f32, &s.obs, s.terminated);
+        st.replay_buffer
+            .store(&o, &a, s.reward as f32, &s.obs, s.terminated);
 
         // Super critical, easy to overlook step: make sure to update the most recent observation!
         o = s.obs;
@@ -518,8 +495,8 @@ fn td3_worker(
         // Update handling: as many gradient steps as env steps since the last round.
         if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for j in 0..cfg.update_every {
-                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                let noise = standard_normal(batch.act.dims(), &mut rng)?;
+                let batch = st.replay_buffer.sample_batch(cfg.batch_size, &mut st.rng)?;
+                let noise = standard_normal(batch.act.dims(), &mut st.rng)?;
                 update(
                     &ac,
                     &ac_targ,
@@ -528,7 +505,7 @@ fn td3_worker(
                     j,
                     cfg,
                     losses,
-                    (&mut pi_optimizer, &mut q_optimizer),
+                    (&mut st.pi_optimizer, &mut st.q_optimizer),
                     &mut logger,
                 )?;
             }
@@ -574,17 +551,7 @@ fn td3_worker(
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
-            if let Some(dir) = logger.output_dir() {
-                checkpoint(
-                    epoch,
-                    elapsed,
-                    &pi_optimizer,
-                    &q_optimizer,
-                    &replay_buffer,
-                    &rng,
-                )?
-                .save(dir)?;
-            }
+            saver.save(logger.output_dir(), epoch, elapsed, &mut st)?;
             if opts.stop_requested() {
                 break;
             }

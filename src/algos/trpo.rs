@@ -27,14 +27,14 @@ use serde::{Deserialize, Serialize};
 
 use rand::Rng;
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{RunState, Saved, Saver};
 use super::comm::{self, share_stored, sync_params};
 use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks};
 use super::{
     check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
     ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
-use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpCritic};
+use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpCritic, ParamSet};
 
 /// `trpo` (with the line search) or `npg` (without).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -225,6 +225,21 @@ pub fn trpo(
     })
 }
 
+/// What a checkpoint of TRPO keeps (the policy step needs no optimizer).
+struct TrpoState {
+    ac: ParamSet,
+    vf_optimizer: Adam,
+}
+
+impl RunState for TrpoState {
+    fn parts(&mut self) -> Vec<(&'static str, &mut dyn Saved)> {
+        vec![
+            ("ac", &mut self.ac),
+            ("vf_optimizer", &mut self.vf_optimizer),
+        ]
+    }
+}
+
 /// TRPO's exercise hooks: the on-policy ones.
 pub type TrpoHooks<'a> = OnPolicyHooks<'a>;
 
@@ -283,15 +298,13 @@ fn trpo_worker(
         GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam).with_hooks(hooks);
 
     // Optimizer (the value function only: the policy step is computed by hand).
-    let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
+    let mut st = TrpoState {
+        ac: ac.params(),
+        vf_optimizer: Adam::new(&ac.v.params, cfg.vf_lr),
+    };
 
     // Resuming: the parameters and optimizer as the checkpoint left them.
-    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
-    if let Some(ck) = w.resume {
-        ck.load_params("ac", &ac.params())?;
-        vf_optimizer = ck.adam("vf_optimizer")?;
-        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
-    }
+    let (start_epoch, elapsed_before) = st.resume(w.resume)?;
 
     // Saving.
     let info = ModelInfo {
@@ -302,21 +315,14 @@ fn trpo_worker(
         ac_kwargs: cfg.ac_kwargs.clone(),
         epoch: 0,
     };
-    let env_name = w.env_name(env.as_ref()).to_string();
-    let checkpoint = |epochs_done: usize, elapsed: f64, vf_opt: &Adam| -> Result<Checkpoint> {
-        let mut ck = Checkpoint::new(
-            "trpo",
-            &env_name,
-            comm.size(),
-            epochs_done,
-            cfg.epochs,
-            elapsed,
-            serde_json::to_value(cfg)?,
-        );
-        ck.put_params("ac", &ac.params())?;
-        ck.put_adam("vf_optimizer", vf_opt);
-        Ok(ck)
-    };
+    let config = serde_json::to_value(cfg)?;
+    let saver = Saver::new(
+        "trpo",
+        w.env_name(env.as_ref()),
+        comm.size(),
+        cfg.epochs,
+        config,
+    );
 
     // The update: natural gradient step with line search, then value-function regression.
     // It returns its progress.txt columns, in their order.
@@ -414,8 +420,8 @@ fn trpo_worker(
 
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
-    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
-        checkpoint(0, 0.0, &vf_optimizer)?.save(dir)?;
+    if start_epoch == 0 {
+        saver.save(logger.output_dir(), 0, 0.0, &mut st)?;
     }
     for epoch in start_epoch..cfg.epochs {
         // This epoch's random numbers come from (seed, rank, epoch), so a resumed run repeats
@@ -473,7 +479,7 @@ fn trpo_worker(
         }
 
         // TRPO update.
-        let stats = update(&mut buf, &mut vf_optimizer, logger.verbose)?;
+        let stats = update(&mut buf, &mut st.vf_optimizer, logger.verbose)?;
         if w.check_sync {
             comm::check_in_sync(
                 comm,
@@ -500,9 +506,7 @@ fn trpo_worker(
         logger.dump_tabular()?;
 
         // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
-        if let Some(dir) = logger.output_dir() {
-            checkpoint(epoch + 1, elapsed, &vf_optimizer)?.save(dir)?;
-        }
+        saver.save(logger.output_dir(), epoch + 1, elapsed, &mut st)?;
         if comm::any(comm, opts.stop_requested())? {
             break;
         }
