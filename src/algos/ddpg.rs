@@ -29,10 +29,11 @@ use serde::{Deserialize, Serialize};
 use super::checkpoint::{RunState, Saver};
 pub use super::replay::Batch;
 use super::replay::{OffPolicyState, ReplayBuffer};
+use super::saved_box_sizes;
 use super::{action_bounds, random_action};
 use super::{
     check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, Worker,
+    RunOptions, RunSummary, SavedPolicy, Worker,
 };
 use crate::env::{Action, Space};
 use crate::logx::EpochLogger;
@@ -282,6 +283,16 @@ pub fn compute_loss_pi(ac: &dyn DdpgModel, data: &Batch) -> Result<Tensor> {
 /// The deterministic action of `ac` for one observation.
 fn act(ac: &dyn DdpgModel, obs: &[f32]) -> Result<Vec<f32>> {
     Ok(ac.pi(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()?)
+}
+
+/// The saved policy of DDPG: the actor of [`DdpgActorCritic`] (the registry's `saved_policy`).
+pub fn saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
+    let ac = DdpgActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
+    Ok((ac.params(), Box::new(ac.pi)))
 }
 
 /// DDPG, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker. `hooks`

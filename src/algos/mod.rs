@@ -295,6 +295,40 @@ pub struct ModelInfo {
     pub epoch: usize,
 }
 
+/// A policy rebuilt from a run's saved model (`test-policy`): its action for one observation;
+/// `deterministic` takes the distribution's mode.
+pub trait SavedPolicy {
+    fn act(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut dyn rand::RngCore,
+    ) -> anyhow::Result<Vec<f32>>;
+}
+
+/// Rebuilds an algorithm's policy from its `model.json`: the parameters to fill from
+/// `model.safetensors` (every saved name) and the policy (the registry's `saved_policy`).
+pub type SavedPolicyFn =
+    fn(&ModelInfo, &mut SeededRng) -> anyhow::Result<(ParamSet, Box<dyn SavedPolicy>)>;
+
+/// DDPG's and TD3's policy: a = act_limit tanh(MLP(o)), deterministic anyway.
+impl SavedPolicy for crate::nn::MlpDetActor {
+    fn act(&self, obs: &[f32], _: bool, _: &mut dyn rand::RngCore) -> anyhow::Result<Vec<f32>> {
+        Ok(self
+            .forward(&obs_row(obs)?)?
+            .flatten_all()?
+            .to_vec1::<f32>()?)
+    }
+}
+
+/// A saved off-policy model's observation size, action size and action limit.
+pub fn saved_box_sizes(info: &ModelInfo) -> anyhow::Result<(usize, usize, f64)> {
+    let obs_dim = crate::nn::obs_dim(&info.observation_space).map_err(anyhow::Error::msg)?;
+    let (act_dim, act_limit) =
+        crate::nn::box_action(&info.action_space, &info.algo).map_err(anyhow::Error::msg)?;
+    Ok((obs_dim, act_dim, act_limit))
+}
+
 /// Save `params` as `rs_save/model.safetensors` plus `rs_save/model.json`, both atomically.
 /// With `itr`, the files are `model{itr}.*` and are kept beside the latest.
 pub fn save_model(

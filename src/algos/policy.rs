@@ -2,7 +2,8 @@
 //!
 //! Every algorithm saves `rs_save/model.json` (a [`ModelInfo`]: algorithm, environment, spaces,
 //! network sizes) beside `rs_save/model.safetensors` (the parameters). [`load_policy`] rebuilds
-//! the algorithm's network from the first and fills it from the second:
+//! the algorithm's network from the first, by the registry's `saved_policy` of the algorithm,
+//! and fills it from the second:
 //!
 //! | algo           | network             | saved parameter names (prefixes)  |
 //! |----------------|---------------------|-----------------------------------|
@@ -24,12 +25,10 @@ use std::time::{Duration, Instant};
 use candle_core::{Device, Tensor};
 use rand::RngCore;
 
-use super::ddpg::DdpgActorCritic;
-use super::sac::SacActorCritic;
-use super::td3::Td3ActorCritic;
-use super::{obs_row, to_action, ModelInfo};
+use super::registry::ALGORITHMS;
+use super::{to_action, ModelInfo, SavedPolicy};
 use crate::env::{Env, Space};
-use crate::nn::{self, MlpActorCritic, MlpDetActor, ParamSet, SquashedGaussianActor};
+use crate::nn::{self, ParamSet};
 
 /// Why a saved policy could not be loaded or run (the CLI exits with status 2 for these).
 #[derive(Debug, thiserror::Error)]
@@ -47,17 +46,8 @@ pub enum PolicyError {
 /// A policy rebuilt from a run's saved model.
 pub struct LoadedPolicy {
     info: ModelInfo,
-    net: PolicyNet,
+    net: Box<dyn SavedPolicy>,
     obs_dim: usize,
-}
-
-enum PolicyNet {
-    /// vpg, trpo, ppo: a categorical or Gaussian actor.
-    OnPolicy(MlpActorCritic),
-    /// ddpg, td3: a = act_limit tanh(MLP(o)).
-    Deterministic(MlpDetActor),
-    /// sac: a squashed Gaussian.
-    Sac(SquashedGaussianActor),
 }
 
 impl LoadedPolicy {
@@ -88,22 +78,7 @@ impl LoadedPolicy {
             ))
             .into());
         }
-        let a = match &self.net {
-            PolicyNet::OnPolicy(ac) => ac.act(obs, deterministic, rng)?,
-            PolicyNet::Deterministic(pi) => pi
-                .forward(&obs_row(obs)?)?
-                .flatten_all()?
-                .to_vec1::<f32>()?,
-            PolicyNet::Sac(pi) => {
-                let dist = pi.distribution(&obs_row(obs)?)?;
-                let a = if deterministic {
-                    dist.mean_action()?
-                } else {
-                    dist.rsample(rng)?.0
-                };
-                a.flatten_all()?.to_vec1::<f32>()?
-            }
-        };
+        let a = self.net.act(obs, deterministic, rng)?;
         Ok(a)
     }
 
@@ -161,9 +136,12 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
                 names.join(", ")
             ));
         } else {
-            msg.push_str(
-                " Runs of vpg, trpo, ppo, ddpg, td3 and sac save their model every save_freq epochs and at the end; the Part 3 examples simple_pg and rtg_pg save none.",
-            );
+            let (saving, not) = saving_algorithms();
+            msg.push_str(&format!(
+                " Runs of {} save their model every save_freq epochs and at the end; runs of {} save none.",
+                saving.join(", "),
+                not.join(", ")
+            ));
         }
         return Err(PolicyError::MissingModel(msg).into());
     }
@@ -215,41 +193,30 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
         ))
     };
     let obs_dim = nn::obs_dim(&info.observation_space).map_err(does_not_fit)?;
-    let hid = &info.ac_kwargs.hidden_sizes;
-    let act = info.ac_kwargs.activation;
     // The initial values are overwritten by the saved ones.
     let mut rng = nn::seeded_rng(0);
-    let off_policy_action = || nn::box_action(&info.action_space, &info.algo).map_err(does_not_fit);
-    let (params, net) = match info.algo.as_str() {
-        "vpg" | "trpo" | "npg" | "ppo" => {
-            let ac = MlpActorCritic::new(&info.observation_space, &info.action_space, hid, act, &mut rng)?;
-            (ac.params(), PolicyNet::OnPolicy(ac))
-        }
-        "ddpg" => {
-            let (act_dim, act_limit) = off_policy_action()?;
-            let ac = DdpgActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, &mut rng)?;
-            (ac.params(), PolicyNet::Deterministic(ac.pi))
-        }
-        "td3" => {
-            let (act_dim, act_limit) = off_policy_action()?;
-            let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, &mut rng)?;
-            (ac.params().clone(), PolicyNet::Deterministic(ac.pi))
-        }
-        "sac" => {
-            let (act_dim, act_limit) = off_policy_action()?;
-            let ac = SacActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, &mut rng)?;
-            (ac.params(), PolicyNet::Sac(ac.pi))
-        }
-        other => {
-            return Err(PolicyError::CorruptModel(format!(
-                "{} names the algorithm '{other}', which this version cannot rebuild (known: vpg, trpo, ppo, ddpg, td3, sac)",
-                json_path.display()
+    let build = ALGORITHMS
+        .iter()
+        .find(|a| a.name == info.algo)
+        .and_then(|a| a.saved_policy)
+        .ok_or_else(|| {
+            PolicyError::CorruptModel(format!(
+                "{} names the algorithm '{}', which this version cannot rebuild (known: {})",
+                json_path.display(),
+                info.algo,
+                saving_algorithms().0.join(", ")
             ))
-            .into())
-        }
-    };
+        })?;
+    let (params, net) = build(&info, &mut rng).map_err(|e| does_not_fit(format!("{e:#}")))?;
     load_params(&params, &st_path, &info)?;
     Ok(LoadedPolicy { info, net, obs_dim })
+}
+
+/// The algorithms whose runs save a model, and those whose runs save none.
+fn saving_algorithms() -> (Vec<&'static str>, Vec<&'static str>) {
+    let (saving, not): (Vec<_>, Vec<_>) = ALGORITHMS.iter().partition(|a| a.saved_policy.is_some());
+    let names = |v: Vec<&super::registry::Algorithm>| v.iter().map(|a| a.name).collect();
+    (names(saving), names(not))
 }
 
 /// Read `model.json`. JSON has no infinity, so unbounded space limits were written as `null`:

@@ -6,7 +6,8 @@ use anyhow::Result;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value as Json;
 
-use super::{ddpg, pg_math, ppo, sac, td3, trpo, vpg, EnvFn, Exec, RunOptions, RunSummary};
+use super::{ddpg, pg_math, ppo, rollout, sac, td3, trpo, vpg};
+use super::{EnvFn, Exec, RunOptions, RunSummary, SavedPolicyFn};
 use crate::env::Space;
 
 /// Whether the data an algorithm learns from comes from its current policy.
@@ -47,6 +48,8 @@ pub struct Algorithm {
     pub typed_config: fn(&Json) -> std::result::Result<Json, serde_json::Error>,
     /// The entry point: a complete config as JSON, the run's options and workers.
     pub run: fn(&EnvFn, &Json, RunOptions, &Exec) -> Result<RunSummary>,
+    /// Rebuilds the policy a run saved (`test-policy`); `None` when its runs save no model.
+    pub saved_policy: Option<SavedPolicyFn>,
 }
 
 fn defaults<T: Default + Serialize>() -> Json {
@@ -80,6 +83,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<vpg::VpgConfig>,
         typed_config: typed::<vpg::VpgConfig>,
         run: |env_fn, c, opts, exec| vpg::vpg(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(rollout::saved_policy),
     },
     Algorithm {
         name: "trpo",
@@ -92,6 +96,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<trpo::TrpoConfig>,
         typed_config: typed::<trpo::TrpoConfig>,
         run: |env_fn, c, opts, exec| trpo::trpo(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(rollout::saved_policy),
     },
     Algorithm {
         name: "ppo",
@@ -104,6 +109,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<ppo::PpoConfig>,
         typed_config: typed::<ppo::PpoConfig>,
         run: |env_fn, c, opts, exec| ppo::ppo(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(rollout::saved_policy),
     },
     Algorithm {
         name: "ddpg",
@@ -116,6 +122,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<ddpg::DdpgConfig>,
         typed_config: typed::<ddpg::DdpgConfig>,
         run: |env_fn, c, opts, exec| ddpg::ddpg(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(ddpg::saved_policy),
     },
     Algorithm {
         name: "td3",
@@ -128,6 +135,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<td3::Td3Config>,
         typed_config: typed::<td3::Td3Config>,
         run: |env_fn, c, opts, exec| td3::td3(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(td3::saved_policy),
     },
     Algorithm {
         name: "sac",
@@ -140,6 +148,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<sac::SacConfig>,
         typed_config: typed::<sac::SacConfig>,
         run: |env_fn, c, opts, exec| sac::sac(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(sac::saved_policy),
     },
     Algorithm {
         name: "simple_pg",
@@ -152,6 +161,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<pg_math::PgConfig>,
         typed_config: typed::<pg_math::PgConfig>,
         run: |env_fn, c, opts, _| pg_math::simple_pg::simple_pg(env_fn, &cfg(c)?, opts),
+        saved_policy: None,
     },
     Algorithm {
         name: "rtg_pg",
@@ -164,6 +174,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<pg_math::PgConfig>,
         typed_config: typed::<pg_math::PgConfig>,
         run: |env_fn, c, opts, _| pg_math::rtg_pg::rtg_pg(env_fn, &cfg(c)?, opts),
+        saved_policy: None,
     },
 ];
 

@@ -6,7 +6,7 @@ use candle_core::{Device, Tensor};
 
 use super::checkpoint::{RunState, Saved};
 use super::comm::{statistics_scalar, Comm};
-use super::{discount_cumsum, AcKwargs};
+use super::{discount_cumsum, AcKwargs, ModelInfo, SavedPolicy};
 use crate::env::Space;
 use crate::nn::{self, Actor, Adam, MlpActorCritic, MlpCritic, ParamSet};
 
@@ -57,6 +57,28 @@ impl OnPolicyHooks<'_> {
                 )?,
             },
         })
+    }
+}
+
+/// The saved policy of VPG, TRPO and PPO: the actor-critic (the registry's `saved_policy`).
+pub fn saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (hid, act) = (&info.ac_kwargs.hidden_sizes, info.ac_kwargs.activation);
+    let ac = MlpActorCritic::new(&info.observation_space, &info.action_space, hid, act, rng)?;
+    Ok((ac.params(), Box::new(ac)))
+}
+
+/// A categorical or Gaussian actor's action.
+impl SavedPolicy for MlpActorCritic {
+    fn act(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<Vec<f32>> {
+        Ok(MlpActorCritic::act(self, obs, deterministic, rng)?)
     }
 }
 

@@ -31,10 +31,11 @@ use serde::{Deserialize, Serialize};
 use super::checkpoint::{RunState, Saved, Saver};
 pub use super::replay::Batch;
 use super::replay::ReplayBuffer;
+use super::saved_box_sizes;
 use super::{action_bounds, random_action};
 use super::{
     check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, Worker,
+    RunOptions, RunSummary, SavedPolicy, Worker,
 };
 use crate::env::Action;
 use crate::logx::EpochLogger;
@@ -355,6 +356,34 @@ pub fn compute_loss_alpha(
         .broadcast_mul(log_alpha.as_tensor())?
         .mean_all()?
         .neg()?)
+}
+
+/// The saved policy of SAC: the squashed Gaussian actor (the registry's `saved_policy`).
+pub fn saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
+    let ac = SacActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
+    Ok((ac.params(), Box::new(ac.pi)))
+}
+
+/// The mean action act_limit tanh(mu) when deterministic, else a sample.
+impl SavedPolicy for SquashedGaussianActor {
+    fn act(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<Vec<f32>> {
+        let dist = self.distribution(&obs_row(obs)?)?;
+        let a = if deterministic {
+            dist.mean_action()?
+        } else {
+            dist.rsample(rng)?.0
+        };
+        Ok(a.flatten_all()?.to_vec1::<f32>()?)
+    }
 }
 
 /// What a checkpoint of SAC keeps: the networks and their targets, log alpha, the three

@@ -26,10 +26,11 @@ use serde::{Deserialize, Serialize};
 use super::checkpoint::{RunState, Saver};
 pub use super::replay::Batch;
 use super::replay::{OffPolicyState, ReplayBuffer};
+use super::saved_box_sizes;
 use super::{action_bounds, random_action};
 use super::{
     check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, Worker,
+    RunOptions, RunSummary, SavedPolicy, Worker,
 };
 use crate::env::Action;
 use crate::logx::EpochLogger;
@@ -296,6 +297,16 @@ pub fn update(
         ac_targ.params().polyak_from(ac.params(), cfg.polyak)?;
     }
     Ok(())
+}
+
+/// The saved policy of TD3: the actor of [`Td3ActorCritic`] (the registry's `saved_policy`).
+pub fn saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
+    let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
+    Ok((ac.params().clone(), Box::new(ac.pi)))
 }
 
 /// TD3, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker. `hooks`
