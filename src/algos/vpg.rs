@@ -17,9 +17,9 @@ use serde::{Deserialize, Serialize};
 
 use rand::Rng;
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{RunState, Saver};
 use super::comm::{self, share_stored, sync_params};
-use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks};
+use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks, PgState};
 use super::{
     check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
     ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
@@ -156,17 +156,10 @@ fn vpg_worker(
         GaeBuffer::new(obs_dim, act_dim, local_steps, cfg.gamma, cfg.lam).with_hooks(hooks);
 
     // Optimizers.
-    let mut pi_optimizer = Adam::new(ac.pi.params(), cfg.pi_lr);
-    let mut vf_optimizer = Adam::new(&ac.v.params, cfg.vf_lr);
+    let mut st = PgState::new(&ac, cfg.pi_lr, cfg.vf_lr);
 
     // Resuming: the parameters and optimizers as the checkpoint left them.
-    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
-    if let Some(ck) = w.resume {
-        ck.load_params("ac", &ac.params())?;
-        pi_optimizer = ck.adam("pi_optimizer")?;
-        vf_optimizer = ck.adam("vf_optimizer")?;
-        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
-    }
+    let (start_epoch, elapsed_before) = st.resume(w.resume)?;
 
     // Saving.
     let info = ModelInfo {
@@ -177,67 +170,57 @@ fn vpg_worker(
         ac_kwargs: cfg.ac_kwargs.clone(),
         epoch: 0,
     };
-    let env_name = w.env_name(env.as_ref()).to_string();
-    let checkpoint =
-        |epochs_done: usize, elapsed: f64, pi_opt: &Adam, vf_opt: &Adam| -> Result<Checkpoint> {
-            let mut ck = Checkpoint::new(
-                "vpg",
-                &env_name,
-                comm.size(),
-                epochs_done,
-                cfg.epochs,
-                elapsed,
-                serde_json::to_value(cfg)?,
-            );
-            ck.put_params("ac", &ac.params())?;
-            ck.put_adam("pi_optimizer", pi_opt);
-            ck.put_adam("vf_optimizer", vf_opt);
-            Ok(ck)
-        };
+    let config = serde_json::to_value(cfg)?;
+    let saver = Saver::new(
+        "vpg",
+        w.env_name(env.as_ref()),
+        comm.size(),
+        cfg.epochs,
+        config,
+    );
 
     // The update: one policy gradient step, then value-function regression; gradients and
     // logged values are averaged over the workers.
-    let update = |buf: &mut GaeBuffer,
-                  pi_opt: &mut Adam,
-                  vf_opt: &mut Adam,
-                  logger: &mut crate::logx::EpochLogger|
-     -> Result<()> {
-        let data = buf.get(comm)?;
-        let (loss_pi, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data)?;
-        let pi_l_old = loss_pi.to_scalar::<f32>()?;
-        let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+    // It returns its progress.txt columns, in their order.
+    let update =
+        |buf: &mut GaeBuffer, pi_opt: &mut Adam, vf_opt: &mut Adam| -> Result<[(&str, f64); 6]> {
+            let data = buf.get(comm)?;
+            let (loss_pi, pi_info_old) = compute_loss_pi(ac.pi.as_ref(), &data)?;
+            let pi_l_old = loss_pi.to_scalar::<f32>()?;
+            let v_l_old = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
 
-        let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
-        comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
-        pi_opt.step(ac.pi.params(), &g)?;
+            let mut g = ac.pi.params().flat_grad(&loss_pi.backward()?)?;
+            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.pi)
+            pi_opt.step(ac.pi.params(), &g)?;
 
-        for _ in 0..cfg.train_v_iters {
-            let loss_v = compute_loss_v(&ac.v, &data)?;
-            let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
-            comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
-            vf_opt.step(&ac.v.params, &g)?;
-        }
+            for _ in 0..cfg.train_v_iters {
+                let loss_v = compute_loss_v(&ac.v, &data)?;
+                let mut g = ac.v.params.flat_grad(&loss_v.backward()?)?;
+                comm.allreduce_mean(&mut g)?; // mpi_avg_grads(ac.v)
+                vf_opt.step(&ac.v.params, &g)?;
+            }
 
-        // Losses after the update, for DeltaLossPi / DeltaLossV; KL of the new policy from the old.
-        let (loss_pi_new, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data)?;
-        let loss_v_new = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
-        let avg = |x: f32| comm.mean_f64(x as f64);
-        logger.log_value("LossPi", avg(pi_l_old)?);
-        logger.log_value("LossV", avg(v_l_old)?);
-        logger.log_value("KL", avg(pi_info.kl)?);
-        logger.log_value("Entropy", avg(pi_info_old.ent)?);
-        logger.log_value(
-            "DeltaLossPi",
-            avg(loss_pi_new.to_scalar::<f32>()? - pi_l_old)?,
-        );
-        logger.log_value("DeltaLossV", avg(loss_v_new - v_l_old)?);
-        Ok(())
-    };
+            // Losses after the update, for DeltaLossPi / DeltaLossV; KL of the new policy from the old.
+            let (loss_pi_new, pi_info) = compute_loss_pi(ac.pi.as_ref(), &data)?;
+            let loss_v_new = compute_loss_v(&ac.v, &data)?.to_scalar::<f32>()?;
+            let avg = |x: f32| comm.mean_f64(x as f64);
+            Ok([
+                ("LossPi", avg(pi_l_old)?),
+                ("LossV", avg(v_l_old)?),
+                (
+                    "DeltaLossPi",
+                    avg(loss_pi_new.to_scalar::<f32>()? - pi_l_old)?,
+                ),
+                ("DeltaLossV", avg(loss_v_new - v_l_old)?),
+                ("Entropy", avg(pi_info_old.ent)?),
+                ("KL", avg(pi_info.kl)?),
+            ])
+        };
 
     // Main loop: collect experience in env and update/log each epoch.
     let start_time = Instant::now();
-    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
-        checkpoint(0, 0.0, &pi_optimizer, &vf_optimizer)?.save(dir)?;
+    if start_epoch == 0 {
+        saver.save(logger.output_dir(), 0, 0.0, &mut st)?;
     }
     for epoch in start_epoch..cfg.epochs {
         // This epoch's random numbers come from (seed, rank, epoch), so a resumed run repeats
@@ -295,7 +278,7 @@ fn vpg_worker(
         }
 
         // VPG update.
-        update(&mut buf, &mut pi_optimizer, &mut vf_optimizer, &mut logger)?;
+        let stats = update(&mut buf, &mut st.pi_optimizer, &mut st.vf_optimizer)?;
         if w.check_sync {
             comm::check_in_sync(
                 comm,
@@ -315,14 +298,14 @@ fn vpg_worker(
             "TotalEnvInteracts",
             ((epoch + 1) * cfg.steps_per_epoch) as f64,
         );
+        for (key, value) in stats {
+            logger.log_value(key, value);
+        }
         logger.log_value("Time", elapsed);
-        order_columns(&mut logger);
         logger.dump_tabular()?;
 
         // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
-        if let Some(dir) = logger.output_dir() {
-            checkpoint(epoch + 1, elapsed, &pi_optimizer, &vf_optimizer)?.save(dir)?;
-        }
+        saver.save(logger.output_dir(), epoch + 1, elapsed, &mut st)?;
         if comm::any(comm, opts.stop_requested())? {
             break;
         }
@@ -330,30 +313,4 @@ fn vpg_worker(
     Ok(RunSummary {
         rows: logger.rows.clone(),
     })
-}
-
-/// Spinning Up's column order for VPG's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "EpLen",
-    "AverageVVals",
-    "StdVVals",
-    "MaxVVals",
-    "MinVVals",
-    "TotalEnvInteracts",
-    "LossPi",
-    "LossV",
-    "DeltaLossPi",
-    "DeltaLossV",
-    "Entropy",
-    "KL",
-    "Time",
-];
-
-fn order_columns(logger: &mut crate::logx::EpochLogger) {
-    logger.set_column_order(COLUMNS);
 }
