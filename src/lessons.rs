@@ -32,7 +32,14 @@ use crate::math;
 pub const TRYIT_ALGOS: &[&str] = &crate::algos::registry::NAMES;
 
 /// The native environments whose action space is discrete.
-pub const DISCRETE_ENVS: &[&str] = &["CartPole-v1", "Acrobot-v1", "MountainCar-v0"];
+pub const DISCRETE_ENVS: &[&str] = &[
+    "CartPole-v1",
+    "Acrobot-v1",
+    "MountainCar-v0",
+    "FrozenLake-v1",
+    "FrozenLake8x8-v1",
+    "CliffWalking-v1",
+];
 
 /// Gymnasium MuJoCo environments a `tryit` block may use (they need Python's `gymnasium`).
 pub const MUJOCO_ENVS: &[&str] = &[
@@ -50,12 +57,22 @@ pub fn exercise_ids() -> Vec<&'static str> {
     crate::grade::EXERCISES.iter().map(|e| e.id).collect()
 }
 
-/// How many entries the key-papers list has.
-pub const PAPER_COUNT: usize = 88;
+/// How many entries the key-papers list has: the seed's 88, then 89-93 added for the
+/// Foundations lesson.
+pub const PAPER_COUNT: usize = 93;
 
 /// Lessons that must end with a `## Check yourself` section holding at least three quizzes.
 pub const LESSONS_WITH_QUIZZES: &[&str] = &[
-    "rl1", "rl2", "rl3", "vpg", "trpo", "ppo", "ddpg", "td3", "sac",
+    "rl1",
+    "foundations",
+    "rl2",
+    "rl3",
+    "vpg",
+    "trpo",
+    "ppo",
+    "ddpg",
+    "td3",
+    "sac",
 ];
 
 /// Command-line flags a `tryit` block's `args` may use (those of `spinup-tutor run`).
@@ -97,6 +114,20 @@ pub const TRYIT_FLAGS: &[&str] = &[
     "backtrack_coeff",
     "algo",
     "cpu",
+    // The Foundations lesson's algorithms (value_iteration, policy_iteration, q_learning,
+    // sarsa, dqn).
+    "tol",
+    "max_sweeps",
+    "max_iters",
+    "eval_episodes",
+    "test_episodes",
+    "epsilon_start",
+    "epsilon_end",
+    "epsilon_decay_steps",
+    "epsilon_decay_frac",
+    "target_update_every",
+    "loss",
+    "double",
 ];
 
 /// Every `lessons/*.md` of the checkout, sorted: for tests that go over all lessons.
@@ -1605,7 +1636,9 @@ url = "https://example.org"
             .message
             .contains("paper 2: missing field `authors`"));
         let numbering = check_paper_numbers(&papers);
-        assert!(numbering[0].message.contains("expected 88"));
+        assert!(numbering[0]
+            .message
+            .contains(&format!("expected {PAPER_COUNT}")));
     }
 
     fn course_from(files: &[(&str, &str)]) -> Course {

@@ -1,6 +1,7 @@
 //! Checks every lesson of the course: each file in `lessons/index.toml` exists, all its maths
 //! parses, its links resolve, its quizzes and "try it" blocks are valid, and it renders at 80 and
-//! 120 columns. Also checks `lessons/papers.toml`: 88 complete entries numbered 1..88.
+//! 120 columns. Also checks `lessons/papers.toml`: PAPER_COUNT (93) complete entries numbered
+//! 1..=PAPER_COUNT.
 //!
 //! Failures name the file and line, e.g. `algo_ppo.md:57: display maths `...`: unknown command
 //! \foo`.
@@ -145,7 +146,9 @@ fn papers_toml_has_88_complete_entries_numbered_1_to_88() {
     let mut numbers: Vec<u32> = papers.iter().map(|p| p.number).collect();
     numbers.sort_unstable();
     if numbers != (1..=PAPER_COUNT as u32).collect::<Vec<_>>() {
-        messages.push("papers.toml: the numbers are not exactly 1..88".to_string());
+        messages.push(format!(
+            "papers.toml: the numbers are not exactly 1..={PAPER_COUNT}"
+        ));
     }
     fail_with("problems in papers.toml", &messages);
 }

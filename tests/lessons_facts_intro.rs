@@ -1,4 +1,5 @@
-//! Facts stated in the introduction and Parts 1-3 of the course, checked against computation.
+//! Facts stated in the introduction, Parts 1-3 and the Foundations page of the course, checked
+//! against computation.
 //!
 //! - Every quiz that asks for a number has its answer recomputed here from the numbers in the
 //!   question (with the tutor's own `discount_cumsum` where the lesson says so), and the choice at
@@ -22,6 +23,7 @@ use spinup::nn::{seeded_rng, Activation, Actor, MlpCategoricalActor};
 const PAGES: &[&str] = &[
     "intro.md",
     "rl_intro1_key_concepts.md",
+    "foundations.md",
     "rl_intro2_kinds_of_algorithms.md",
     "rl_intro3_policy_optimization.md",
 ];
@@ -207,6 +209,260 @@ fn part1_quiz_answers_are_the_computed_values() {
             },
         ],
     );
+}
+
+/// The slippery corridor of the Foundations page: cells A (0) and B (1), goal G to the right of
+/// B. Actions 0 = left, 1 = right; the intended move happens with probability 0.8, the opposite
+/// one with 0.2; left from A stays in A; entering G pays 1 and ends the episode.
+/// Each outcome is (probability, next state or None for G, reward).
+fn corridor() -> [[[(f64, Option<usize>, f64); 2]; 2]; 2] {
+    [
+        [
+            [(0.8, Some(0), 0.0), (0.2, Some(1), 0.0)],
+            [(0.8, Some(1), 0.0), (0.2, Some(0), 0.0)],
+        ],
+        [
+            [(0.8, Some(0), 0.0), (0.2, None, 1.0)],
+            [(0.8, None, 1.0), (0.2, Some(0), 0.0)],
+        ],
+    ]
+}
+
+/// Q(s, a) of the corridor from a value table: one Bellman backup per action.
+fn corridor_q(v: [f64; 2], gamma: f64) -> [[f64; 2]; 2] {
+    let m = corridor();
+    let mut q = [[0.0; 2]; 2];
+    for s in 0..2 {
+        for a in 0..2 {
+            q[s][a] = m[s][a]
+                .iter()
+                .map(|&(p, next, r)| p * (r + next.map_or(0.0, |n| gamma * v[n])))
+                .sum();
+        }
+    }
+    q
+}
+
+/// Value iteration on the corridor: V_k after `sweeps` sweeps from V_0 = 0.
+fn corridor_vi(sweeps: usize, gamma: f64) -> [f64; 2] {
+    let mut v = [0.0; 2];
+    for _ in 0..sweeps {
+        let q = corridor_q(v, gamma);
+        v = [q[0][0].max(q[0][1]), q[1][0].max(q[1][1])];
+    }
+    v
+}
+
+/// Exact evaluation of a deterministic policy on the corridor (a 2x2 linear system).
+fn corridor_eval(pi: [usize; 2], gamma: f64) -> [f64; 2] {
+    let m = corridor();
+    let mut a = [[1.0, 0.0], [0.0, 1.0]];
+    let mut b = [0.0; 2];
+    for s in 0..2 {
+        for &(p, next, r) in &m[s][pi[s]] {
+            b[s] += p * r;
+            if let Some(n) = next {
+                a[s][n] -= gamma * p;
+            }
+        }
+    }
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    [
+        (b[0] * a[1][1] - a[0][1] * b[1]) / det,
+        (a[0][0] * b[1] - a[1][0] * b[0]) / det,
+    ]
+}
+
+#[test]
+fn foundations_quiz_answers_are_the_computed_values() {
+    let gamma = 0.9;
+    // One optimality backup from V_1 = (0, 0.8).
+    let v1 = corridor_vi(1, gamma);
+    assert_eq!(num(v1[1], 4), "0.8");
+    let q2 = corridor_q(v1, gamma);
+    // Policy evaluation of "always left", then the improvement step's Q-values in B.
+    let v_left = corridor_eval([0, 0], gamma);
+    let q_left = corridor_q(v_left, gamma);
+    // Contraction: sweeps for an error bound of 0.1 from an initial bound of 1/(1-gamma).
+    let sweeps = ((0.1 * (1.0 - gamma)).ln() / gamma.ln()).ceil();
+    // Stopping rule: residual 1e-8 at gamma 0.99.
+    let stop_bound: f64 = 0.99 * 1e-8 / (1.0 - 0.99);
+    // TD(0) and Q-learning updates.
+    let td = 2.0 + 0.1 * (1.0 + 0.9 * 3.0 - 2.0);
+    let qs = [0.2f64, 0.6, 0.1, 0.4];
+    let max_next = qs.iter().cloned().fold(f64::MIN, f64::max);
+    let ql = 0.5 + 0.1 * (0.99 * max_next - 0.5);
+    // Epsilon-greedy over four actions; falls on the cliff's edge path (11 exposed moves).
+    let greedy = 0.9 + 0.1 / 4.0;
+    let fall = 1.0 - (1.0 - 0.1 / 4.0f64).powi(11);
+    // The two-state divergence: w multiplied by 1 + alpha (2 gamma - 1) per update.
+    let mut w = 1.0f64;
+    for _ in 0..10 {
+        w += 0.1 * (0.9 * 2.0 * w - w);
+    }
+    // Double DQN: the online net chooses, the target net scores.
+    let (targ, online) = ([2.0f64, 3.0], [2.5f64, 1.5]);
+    let choose = if online[0] >= online[1] { 0 } else { 1 };
+    let double = 1.0 + 0.99 * targ[choose];
+    // E[max] of two independent uniforms on [-1, 1], by numerical integration of x * (1 + x) / 2.
+    let n = 200_000;
+    let dx = 2.0 / n as f64;
+    let e_max: f64 = (0..n)
+        .map(|i| {
+            let x = -1.0 + (i as f64 + 0.5) * dx;
+            x * (1.0 + x) / 2.0 * dx
+        })
+        .sum();
+    assert!((e_max - 1.0 / 3.0).abs() < 1e-6);
+    check_page(
+        "foundations.md",
+        &[
+            Check {
+                question: "what is $Q_2(A, \\text{right})$",
+                answer_contains: format!("${}$", num(q2[0][1], 4)),
+            },
+            Check {
+                question: "does the improvement step compare",
+                answer_contains: format!(
+                    "$({},\\ {})$",
+                    num(q_left[1][1], 4),
+                    num(q_left[1][0], 4)
+                ),
+            },
+            Check {
+                question: "How many sweeps does the contraction bound need",
+                answer_contains: format!("${}$", num(sweeps, 0)),
+            },
+            Check {
+                question: "guaranteed distance of the final table",
+                // The page writes the bound as 9.9 x 10^-7; the assert below checks the value.
+                answer_contains: "$9.9 \\times 10^{-7}$".to_string(),
+            },
+            Check {
+                question: "what does the TD(0) update set",
+                answer_contains: format!("${}$", num(td, 4)),
+            },
+            Check {
+                question: "What is the new $Q(s,a)$",
+                answer_contains: format!("${}$", num(ql, 4)),
+            },
+            Check {
+                question: "How often does it take its greedy action",
+                answer_contains: format!("${}$", num(greedy, 4)),
+            },
+            Check {
+                question: "fraction of $\\epsilon$-greedy traversals fall",
+                answer_contains: format!("About ${}$", num(fall, 2)),
+            },
+            Check {
+                question: "what is $w$ after 10 TD updates",
+                answer_contains: format!("About ${}$", num(w, 2)),
+            },
+            Check {
+                question: "What is the double-DQN target",
+                answer_contains: format!("${}$", num(double, 4)),
+            },
+        ],
+    );
+    assert!((stop_bound - 9.9e-7).abs() < 1e-12, "{stop_bound}");
+}
+
+/// The corridor's tables on the Foundations page (value-iteration sweeps, policy evaluation,
+/// policy iteration) and its other worked numbers, recomputed.
+#[test]
+fn foundations_worked_examples_match_computation() {
+    let page = read("foundations.md");
+    let squash = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
+    let text = squash(&page);
+    let mut missing = Vec::new();
+    let mut expect = |s: String| {
+        if !text.contains(&squash(&s)) {
+            missing.push(format!("foundations.md: expected the computed value `{s}`"));
+        }
+    };
+    let gamma = 0.9;
+    for k in 1..=3 {
+        let q = corridor_q(corridor_vi(k - 1, gamma), gamma);
+        let v = corridor_vi(k, gamma);
+        expect(format!(
+            "| {k} | ${}$ | ${}$ | ${}$ | ${}$ | ${}$ | ${}$ |",
+            num(q[0][0], 4),
+            num(q[0][1], 4),
+            num(q[1][0], 4),
+            num(q[1][1], 4),
+            num(v[0], 4),
+            num(v[1], 4)
+        ));
+    }
+    let v_star = corridor_vi(10_000, gamma);
+    let q_star = corridor_q(v_star, gamma);
+    expect(format!(
+        "| $\\infty$ | ${}$ | ${}$ | ${}$ | ${}$ | ${}$ | ${}$ |",
+        num(q_star[0][0], 4),
+        num(q_star[0][1], 4),
+        num(q_star[1][0], 4),
+        num(q_star[1][1], 4),
+        num(v_star[0], 4),
+        num(v_star[1], 4)
+    ));
+    // Policy evaluation of "always left" and the two rows of policy iteration.
+    let v_left = corridor_eval([0, 0], gamma);
+    expect(format!(
+        "$V(A) \\approx {}$ and $V(B) \\approx {}$",
+        num(v_left[0], 4),
+        num(v_left[1], 4)
+    ));
+    let q_left = corridor_q(v_left, gamma);
+    assert!(q_left[0][1] > q_left[0][0] && q_left[1][1] > q_left[1][0]);
+    expect(format!(
+        "| 1 | (left, left) | ${}$ | ${}$ | (right, right) |",
+        num(v_left[0], 4),
+        num(v_left[1], 4)
+    ));
+    let v_right = corridor_eval([1, 1], gamma);
+    let q_right = corridor_q(v_right, gamma);
+    assert!(q_right[0][1] > q_right[0][0] && q_right[1][1] > q_right[1][0]);
+    assert!((v_right[0] - v_star[0]).abs() < 1e-9 && (v_right[1] - v_star[1]).abs() < 1e-9);
+    expect(format!(
+        "| 2 | (right, right) | ${}$ | ${}$ |",
+        num(v_right[0], 4),
+        num(v_right[1], 4)
+    ));
+    // Contraction speed: sweeps for a tenfold cut.
+    let tenfold = |g: f64| (0.1f64.ln() / g.ln()).ceil();
+    expect(format!(
+        "shrinks tenfold every {} sweeps",
+        num(tenfold(0.9), 0)
+    ));
+    expect(format!("a tenfold cut takes {}", num(tenfold(0.99), 0)));
+    // Monte Carlo and TD updates, the Q-learning and SARSA updates.
+    expect(format!("$2 + 0.1\\,(5 - 2) = {}$", num(2.0 + 0.1 * 3.0, 4)));
+    expect(format!(
+        "$2 + 0.1\\,(1 + 0.9 \\times 3 - 2) = {}$",
+        num(2.0 + 0.1 * (1.0 + 2.7 - 2.0), 4)
+    ));
+    expect(format!(
+        "$0.5 + 0.1\\,(0.594 - 0.5) = {}$",
+        num(0.5 + 0.1 * (0.99 * 0.6 - 0.5), 4)
+    ));
+    expect(format!(
+        "its new value ${}$",
+        num(0.5 + 0.1 * (0.99 * 0.4 - 0.5), 4)
+    ));
+    // The deadly-triad factor and the DQN targets.
+    expect(format!(
+        "multiplies $w$ by ${}$",
+        num(1.0 + 0.1 * (2.0 * 0.9 - 1.0), 4)
+    ));
+    expect(format!(
+        "$y = 1 + 0.99 \\times 3.0 = {}$",
+        num(1.0 + 0.99 * 3.0, 4)
+    ));
+    expect(format!(
+        "$y = 1 + 0.99 \\times 2.0 = {}$",
+        num(1.0 + 0.99 * 2.0, 4)
+    ));
+    assert!(missing.is_empty(), "\n  {}\n", missing.join("\n  "));
 }
 
 #[test]

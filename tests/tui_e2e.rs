@@ -170,12 +170,13 @@ fn learner_session_in_tmux() {
 
     // The papers list, filtered.
     tmux.keys(&["p"]);
-    tmux.wait_text("of 88 papers", 10);
+    let count = spinup::lessons::PAPER_COUNT;
+    tmux.wait_text(&format!("of {count} papers"), 10);
     tmux.keys(&["/"]);
     tmux.text("proximal");
     let s = tmux.wait_text("Filter: proximal", 10);
     assert!(s.contains("Proximal Policy Optimization"), "{s}");
-    assert!(!s.contains("88 of 88"), "{s}");
+    assert!(!s.contains(&format!("{count} of {count}")), "{s}");
     tmux.keys(&["Escape", "Escape"]);
     tmux.wait_text("course map", 10);
 

@@ -116,10 +116,12 @@ fn fixture() -> (tempfile::TempDir, Course) {
     }
     let course =
         Course::load(LessonSource::Dir(dir.path().to_path_buf())).expect("load the fixture");
-    // The fixture is valid apart from having 3 papers instead of the real list's 88.
+    // The fixture is valid apart from having 3 papers instead of the real list's PAPER_COUNT.
     let problems = course.validate();
     assert!(
-        problems.iter().all(|p| p.message.contains("expected 88")),
+        problems.iter().all(|p| p
+            .message
+            .contains(&format!("expected {}", spinup::lessons::PAPER_COUNT))),
         "{problems:?}"
     );
     (dir, course)
