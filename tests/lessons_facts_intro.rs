@@ -211,11 +211,13 @@ fn part1_quiz_answers_are_the_computed_values() {
     );
 }
 
+/// One outcome of an action: (probability, next state or `None` for the goal, reward).
+type Outcome = (f64, Option<usize>, f64);
+
 /// The slippery corridor of the Foundations page: cells A (0) and B (1), goal G to the right of
 /// B. Actions 0 = left, 1 = right; the intended move happens with probability 0.8, the opposite
 /// one with 0.2; left from A stays in A; entering G pays 1 and ends the episode.
-/// Each outcome is (probability, next state or None for G, reward).
-fn corridor() -> [[[(f64, Option<usize>, f64); 2]; 2]; 2] {
+fn corridor() -> [[[Outcome; 2]; 2]; 2] {
     [
         [
             [(0.8, Some(0), 0.0), (0.2, Some(1), 0.0)],
