@@ -22,6 +22,7 @@ use comm::Comm;
 pub mod checkpoint;
 pub mod comm;
 pub mod ddpg;
+pub mod dqn;
 pub mod pg_math;
 pub mod policy;
 pub mod ppo;

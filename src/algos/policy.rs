@@ -10,6 +10,7 @@
 //! | ddpg           | [`DdpgActorCritic`] | `pi.*`, `q.*`                     |
 //! | td3            | [`Td3ActorCritic`]  | `pi.*`, `q1.*`, `q2.*`            |
 //! | sac            | [`SacActorCritic`]  | `pi.*`, `q1.*`, `q2.*`            |
+//! | dqn            | [`DqnQNetwork`]     | `q_net`                           |
 //!
 //! Each network's `params()` gives the exact names; every one must be in the file, with its shape.
 //!
@@ -25,6 +26,7 @@ use candle_core::{Device, Tensor};
 use rand::RngCore;
 
 use super::ddpg::DdpgActorCritic;
+use super::dqn::DqnQNetwork;
 use super::sac::SacActorCritic;
 use super::td3::Td3ActorCritic;
 use super::{obs_row, to_action, ModelInfo};
@@ -58,6 +60,8 @@ enum PolicyNet {
     Deterministic(MlpDetActor),
     /// sac: a squashed Gaussian.
     Sac(SquashedGaussianActor),
+    /// dqn: the greedy action argmax_a Q(s, a).
+    Greedy(DqnQNetwork),
 }
 
 impl LoadedPolicy {
@@ -103,6 +107,7 @@ impl LoadedPolicy {
                 };
                 a.flatten_all()?.to_vec1::<f32>()?
             }
+            PolicyNet::Greedy(q) => vec![q.act(obs)? as f32],
         };
         Ok(a)
     }
@@ -162,7 +167,7 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
             ));
         } else {
             msg.push_str(
-                " Runs of vpg, trpo, ppo, ddpg, td3 and sac save their model every save_freq epochs and at the end; the Part 3 examples simple_pg and rtg_pg save none.",
+                " Runs of vpg, trpo, ppo, ddpg, td3, sac and dqn save their model every save_freq epochs and at the end; the Part 3 examples simple_pg and rtg_pg save none.",
             );
         }
         return Err(PolicyError::MissingModel(msg).into());
@@ -240,9 +245,20 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
             let ac = SacActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, &mut rng)?;
             (ac.params(), PolicyNet::Sac(ac.pi))
         }
+        "dqn" => {
+            let Space::Discrete(n_acts) = info.action_space else {
+                return Err(does_not_fit(format!(
+                    "dqn needs Discrete actions, but model.json gives {}",
+                    info.action_space
+                ))
+                .into());
+            };
+            let q = DqnQNetwork::new(obs_dim, n_acts, &info.ac_kwargs, &mut rng)?;
+            (q.params().clone(), PolicyNet::Greedy(q))
+        }
         other => {
             return Err(PolicyError::CorruptModel(format!(
-                "{} names the algorithm '{other}', which this version cannot rebuild (known: vpg, trpo, ppo, ddpg, td3, sac)",
+                "{} names the algorithm '{other}', which this version cannot rebuild (known: vpg, trpo, ppo, ddpg, td3, sac, dqn)",
                 json_path.display()
             ))
             .into())

@@ -6,7 +6,7 @@ use anyhow::Result;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value as Json;
 
-use super::{ddpg, pg_math, ppo, sac, td3, trpo, vpg, EnvFn, Exec, RunOptions, RunSummary};
+use super::{ddpg, dqn, pg_math, ppo, sac, td3, trpo, vpg, EnvFn, Exec, RunOptions, RunSummary};
 use crate::env::Space;
 
 /// Whether the data an algorithm learns from comes from its current policy.
@@ -165,6 +165,18 @@ pub const ALGORITHMS: &[Algorithm] = &[
         typed_config: typed::<pg_math::PgConfig>,
         run: |env_fn, c, opts, _| pg_math::rtg_pg::rtg_pg(env_fn, &cfg(c)?, opts),
     },
+    Algorithm {
+        name: "dqn",
+        summary: "Deep Q-Network with a target network and epsilon-greedy exploration (off-policy; Discrete actions only). --double gives double DQN.",
+        policy: Policy::Off,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        resumable: true,
+        default_env: "CartPole-v1",
+        default_config: defaults::<dqn::DqnConfig>,
+        typed_config: typed::<dqn::DqnConfig>,
+        run: |env_fn, c, opts, exec| dqn::dqn_exec(env_fn, &cfg(c)?, opts, exec),
+    },
 ];
 
 /// The algorithm called `name`.
@@ -191,6 +203,10 @@ impl Algorithm {
             (Actions::Continuous, Space::Discrete(n)) => Err(format!(
                 "{algo} needs a continuous (Box) action space, but this environment has Discrete({n}) actions: \
                  try vpg, trpo or ppo, or a continuous environment such as Pendulum-v1"
+            )),
+            (Actions::Discrete, Space::Box { .. }) if self.policy == Policy::Off => Err(format!(
+                "{algo} needs a discrete action space (e.g. CartPole-v1), but this environment's actions are continuous (Box): \
+                 for continuous actions use ddpg, td3 or sac (Q-learning's continuous-action relatives)"
             )),
             (Actions::Discrete, Space::Box { .. }) => Err(format!(
                 "{algo} needs a discrete action space (e.g. CartPole-v1); for continuous actions try vpg or ppo"
@@ -225,6 +241,6 @@ mod tests {
             assert!(d.get("seed").is_some(), "{}", a.name);
         }
         assert!(get("ppo").is_some_and(|a| a.data_parallel && a.policy == Policy::On));
-        assert!(get("dqn").is_none());
+        assert!(get("dqn").is_some_and(|a| a.policy == Policy::Off && a.resumable));
     }
 }

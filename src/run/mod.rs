@@ -619,6 +619,14 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
             }
             _ => {}
         }
+        // A boolean hyperparameter given alone is switched on: `--double` = `--double True`.
+        if values.is_empty()
+            && flatten(&defaults)
+                .iter()
+                .any(|(k, v)| k == name && v.is_boolean())
+        {
+            values.push("True".to_string());
+        }
         if values.is_empty() {
             return Err(usage(format!("--{name} needs a value")));
         }

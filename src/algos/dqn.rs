@@ -1,0 +1,612 @@
+//! Deep Q-Networks (DQN), Mnih et al. 2013/2015, with the double-DQN target of van Hasselt et
+//! al. 2016 as an option.
+//!
+//! DQN learns an action-value function Q_phi(s, .) (one output per discrete action) from a
+//! replay buffer D of transitions (s, a, r, s', d), by regressing Q_phi(s, a) on a Bellman target
+//! computed with a second, slowly changing copy of the network, the target network phi_targ:
+//!
+//! $$ y(r, s', d) = r + \gamma (1 - d) \max_{a'} Q_{\phi_{\text{targ}}}(s', a') $$
+//! $$ L(\phi) = \mathbb{E}_{(s,a,r,s',d) \sim \mathcal{D}} \left[ \ell\left(Q_\phi(s, a) - y(r, s', d)\right) \right] $$
+//!
+//! with l(x) = x^2 (`loss = "mse"`) or Huber's l(x) = x^2 / 2 for |x| <= 1, |x| - 1/2 beyond
+//! (`loss = "huber"`, the clipped error of Mnih et al. 2015). The target y is a constant: the
+//! gradient flows through the online network's Q_phi(s, a) only.
+//!
+//! Double DQN (`double = true`) lets the online network choose the next action and the target
+//! network value it, which removes most of the max operator's overestimation:
+//!
+//! $$ y(r, s', d) = r + \gamma (1 - d)\, Q_{\phi_{\text{targ}}}\left(s', \arg\max_{a'} Q_\phi(s', a')\right) $$
+//!
+//! The target network is a hard copy phi_targ <- phi every `target_update_every` steps, or, with
+//! `polyak` > 0, follows after every gradient step as phi_targ <- rho phi_targ + (1 - rho) phi.
+//!
+//! Actions are epsilon-greedy: uniform with probability epsilon, else argmax_a Q_phi(s, a), with
+//! epsilon falling linearly from `epsilon_start` to `epsilon_end` over the first
+//! `epsilon_decay_frac` of all steps (and uniform random actions for the first `start_steps`).
+//!
+//! Saved parameters (`rs_save/model.safetensors`): the Q-network's flat MLP under `q_net`, as
+//! [`DqnQNetwork::params`] names it; `test-policy` acts greedily with it.
+
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use candle_core::{Device, Tensor, D};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::checkpoint::Checkpoint;
+pub use super::replay::Batch;
+use super::replay::ReplayBuffer;
+use super::{
+    check_obs_space, launch, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions,
+    RunSummary, Worker,
+};
+use crate::env::{Action, Space};
+use crate::logx::EpochLogger;
+use crate::nn::{self, Activation, Adam, Mlp, ParamSet};
+
+/// The per-sample loss l applied to the TD error Q(s, a) - y.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum DqnLoss {
+    /// Huber (smooth L1) with threshold 1: x^2 / 2 for |x| <= 1, else |x| - 1/2.
+    Huber,
+    /// Squared error x^2.
+    Mse,
+}
+
+/// Hyperparameters. The defaults are CleanRL's DQN settings for CartPole-v1, scaled to a
+/// 100k-step run.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct DqnConfig {
+    /// Steps of interaction (state-action pairs) per epoch.
+    pub steps_per_epoch: usize,
+    /// Number of epochs; the run takes steps_per_epoch * epochs environment steps.
+    pub epochs: usize,
+    /// Maximum number of transitions kept in the replay buffer.
+    pub replay_size: usize,
+    /// Discount factor gamma.
+    pub gamma: f64,
+    /// Learning rate of the Q-network (Adam).
+    pub q_lr: f64,
+    /// Minibatch size of each gradient step.
+    pub batch_size: usize,
+    /// Steps of uniform-random actions before learning starts (no gradient step before it).
+    pub start_steps: usize,
+    /// Steps between gradient steps: one minibatch update every `update_every` env steps.
+    pub update_every: usize,
+    /// Steps between hard copies phi_targ <- phi of the target network (ignored when polyak > 0).
+    pub target_update_every: usize,
+    /// rho of phi_targ <- rho phi_targ + (1 - rho) phi after every gradient step; 0 means hard
+    /// copies every target_update_every steps instead.
+    pub polyak: f64,
+    /// Exploration rate epsilon at the start of the schedule.
+    pub epsilon_start: f64,
+    /// Exploration rate epsilon at the end of the schedule, kept afterwards.
+    pub epsilon_end: f64,
+    /// Fraction of all steps over which epsilon falls linearly from epsilon_start to epsilon_end.
+    pub epsilon_decay_frac: f64,
+    /// Loss on the TD error: "huber" or "mse".
+    pub loss: DqnLoss,
+    /// Double DQN: the online network picks argmax_a' Q(s', a'), the target network values it.
+    pub double: bool,
+    /// Episodes of the greedy policy run at the end of each epoch.
+    pub num_test_episodes: usize,
+    /// Maximum length of an episode (the environment's own limit may end it sooner).
+    pub max_ep_len: usize,
+    /// Save the model every `save_freq` epochs (and after the last).
+    pub save_freq: usize,
+    /// Hidden layer sizes and activation of the Q-network.
+    pub ac_kwargs: AcKwargs,
+    /// Seed of every random generator of the run.
+    pub seed: u64,
+}
+
+impl Default for DqnConfig {
+    fn default() -> Self {
+        DqnConfig {
+            steps_per_epoch: 10000,
+            epochs: 10,
+            replay_size: 10000,
+            gamma: 0.99,
+            q_lr: 2.5e-4,
+            batch_size: 128,
+            start_steps: 10000,
+            update_every: 10,
+            target_update_every: 500,
+            polyak: 0.0,
+            epsilon_start: 1.0,
+            epsilon_end: 0.05,
+            epsilon_decay_frac: 0.5,
+            loss: DqnLoss::Huber,
+            double: false,
+            num_test_episodes: 10,
+            max_ep_len: 1000,
+            save_freq: 1,
+            ac_kwargs: AcKwargs {
+                hidden_sizes: vec![120, 84],
+                activation: Activation::Relu,
+            },
+            seed: 0,
+        }
+    }
+}
+
+impl DqnConfig {
+    /// Values the algorithm cannot run with, as one message.
+    pub fn validate(&self) -> Result<()> {
+        let mut bad = Vec::new();
+        for (name, v) in [
+            ("steps_per_epoch", self.steps_per_epoch),
+            ("replay_size", self.replay_size),
+            ("batch_size", self.batch_size),
+            ("update_every", self.update_every),
+            ("target_update_every", self.target_update_every),
+            ("max_ep_len", self.max_ep_len),
+        ] {
+            if v == 0 {
+                bad.push(format!("{name} must be at least 1"));
+            }
+        }
+        if !(0.0..1.0).contains(&self.polyak) {
+            bad.push(format!(
+                "polyak must be at least 0 and below 1 (0: hard target copies), got {}",
+                self.polyak
+            ));
+        }
+        for (name, v) in [
+            ("epsilon_start", self.epsilon_start),
+            ("epsilon_end", self.epsilon_end),
+            ("epsilon_decay_frac", self.epsilon_decay_frac),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                bad.push(format!("{name} must be between 0 and 1, got {v}"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            bad.push(format!("gamma must be between 0 and 1, got {}", self.gamma));
+        }
+        if !bad.is_empty() {
+            bail!("dqn: {}", bad.join("; "));
+        }
+        Ok(())
+    }
+
+    /// epsilon at step t: linear from epsilon_start to epsilon_end over the first
+    /// epsilon_decay_frac * total_steps steps, then epsilon_end.
+    pub fn epsilon(&self, t: usize) -> f64 {
+        let total = (self.steps_per_epoch * self.epochs) as f64;
+        let span = self.epsilon_decay_frac * total;
+        if span <= 0.0 {
+            return self.epsilon_end;
+        }
+        let frac = (t as f64 / span).min(1.0);
+        self.epsilon_start + frac * (self.epsilon_end - self.epsilon_start)
+    }
+}
+
+/// The Q-network: an MLP from an observation to one Q-value per action, Q_phi(s, .).
+pub struct DqnQNetwork {
+    pub q_net: Mlp,
+    params: ParamSet,
+}
+
+impl DqnQNetwork {
+    /// Q(s, .) = MLP(s), sizes [obs_dim, hidden..., n_acts], no output activation.
+    pub fn new(
+        obs_dim: usize,
+        n_acts: usize,
+        ac_kwargs: &AcKwargs,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Self> {
+        let mut params = ParamSet::new();
+        let sizes = [&[obs_dim][..], &ac_kwargs.hidden_sizes, &[n_acts]].concat();
+        let q_net = Mlp::new(
+            &mut params,
+            "q_net",
+            &sizes,
+            ac_kwargs.activation,
+            Activation::Identity,
+            rng,
+        )?;
+        Ok(DqnQNetwork { q_net, params })
+    }
+
+    /// The parameters (`q_net`, the saved layout).
+    pub fn params(&self) -> &ParamSet {
+        &self.params
+    }
+
+    /// Q(s, .) for a batch of observations [batch, obs_dim]: shape [batch, n_acts].
+    pub fn forward(&self, obs: &Tensor) -> candle_core::Result<Tensor> {
+        self.q_net.forward(obs)
+    }
+
+    /// Q(s, .) with the parameters held constant (no gradients for them).
+    pub fn forward_frozen(&self, obs: &Tensor) -> candle_core::Result<Tensor> {
+        self.q_net.forward_frozen(obs)
+    }
+
+    /// The greedy action argmax_a Q(s, a) for one observation (ties go to the lowest index).
+    pub fn act(&self, obs: &[f32]) -> candle_core::Result<usize> {
+        Ok(argmax(&self.q_net.forward_one(obs)?))
+    }
+}
+
+/// The index of the largest value (the first of equal ones; NaN is never chosen over a number).
+pub fn argmax(xs: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &x) in xs.iter().enumerate() {
+        if x > xs[best] || xs[best].is_nan() {
+            best = i;
+        }
+    }
+    best
+}
+
+/// One-hot rows [batch, n_acts] of the action indices in `act` ([batch, 1], stored as floats).
+fn one_hot(act: &Tensor, n_acts: usize) -> Result<Tensor> {
+    let idx = act.flatten_all()?.to_vec1::<f32>()?;
+    let mut m = vec![0f32; idx.len() * n_acts];
+    for (row, &a) in idx.iter().enumerate() {
+        let a = a as usize;
+        if a >= n_acts {
+            bail!("dqn: action {a} in the batch, but the network has {n_acts} outputs");
+        }
+        m[row * n_acts + a] = 1.0;
+    }
+    Ok(Tensor::from_vec(m, (idx.len(), n_acts), &Device::Cpu)?)
+}
+
+/// The Bellman target y(r, s', d) of every transition in `data`, shape [batch], a constant
+/// (detached). Plain DQN: r + gamma (1 - d) max_a' Q_targ(s', a'); double DQN: the online
+/// network's argmax a' valued by the target network, r + gamma (1 - d) Q_targ(s', a').
+pub fn bellman_target(
+    q: &DqnQNetwork,
+    q_targ: &DqnQNetwork,
+    data: &Batch,
+    gamma: f64,
+    double: bool,
+) -> Result<Tensor> {
+    let q_targ_next = q_targ.forward_frozen(&data.obs2)?;
+    let q_next = if double {
+        // a* = argmax_a' Q_phi(s', a') from the online network, valued by the target network.
+        let a_star = q.forward_frozen(&data.obs2)?.argmax_keepdim(D::Minus1)?;
+        q_targ_next.gather(&a_star, D::Minus1)?.squeeze(D::Minus1)?
+    } else {
+        q_targ_next.max(D::Minus1)?
+    };
+    // y = r + gamma (1 - d) q_next
+    let not_done = data.done.affine(-1.0, 1.0)?;
+    Ok((&data.rew + (not_done * gamma)?.mul(&q_next)?)?.detach())
+}
+
+/// DQN's loss, mean l(Q(s, a) - y) over the batch, and the Q(s, a) values it saw (for the
+/// QVals statistics). The gradient flows through the online network's Q(s, a) only.
+pub fn compute_loss_q(
+    q: &DqnQNetwork,
+    q_targ: &DqnQNetwork,
+    data: &Batch,
+    cfg: &DqnConfig,
+) -> Result<(Tensor, Vec<f32>)> {
+    let q_all = q.forward(&data.obs)?;
+    let n_acts = q_all.dim(D::Minus1)?;
+    // Q(s, a): the taken action's column of each row.
+    let q_sa = (q_all * one_hot(&data.act, n_acts)?)?.sum(D::Minus1)?;
+    let backup = bellman_target(q, q_targ, data, cfg.gamma, cfg.double)?;
+    let td = (&q_sa - &backup)?;
+    let loss = match cfg.loss {
+        DqnLoss::Mse => td.sqr()?.mean_all()?,
+        DqnLoss::Huber => {
+            // l(x) = c^2 / 2 + (|x| - c) with c = min(|x|, 1).
+            let abs = td.abs()?;
+            let c = abs.clamp(0f32, 1f32)?;
+            ((c.sqr()? * 0.5)? + (abs - &c)?)?.mean_all()?
+        }
+    };
+    Ok((loss, q_sa.to_vec1::<f32>()?))
+}
+
+/// One gradient step of DQN on `data`, then the polyak update of the target when polyak > 0.
+/// Stores LossQ and QVals in `logger`.
+pub fn update(
+    q: &DqnQNetwork,
+    q_targ: &DqnQNetwork,
+    data: &Batch,
+    cfg: &DqnConfig,
+    q_optimizer: &mut Adam,
+    logger: &mut EpochLogger,
+) -> Result<()> {
+    let (loss_q, q_vals) = compute_loss_q(q, q_targ, data, cfg)?;
+    let grads = loss_q.backward()?;
+    q_optimizer.step(q.params(), &q.params().flat_grad(&grads)?)?;
+    logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
+    logger.store(
+        "QVals",
+        &q_vals.iter().map(|&v| v as f64).collect::<Vec<_>>(),
+    );
+    if cfg.polyak > 0.0 {
+        q_targ.params().polyak_from(q.params(), cfg.polyak)?;
+    }
+    Ok(())
+}
+
+/// The number of discrete actions, or why DQN cannot act in `space`.
+fn discrete_actions(space: &Space) -> Result<usize> {
+    match space {
+        Space::Discrete(n) if *n > 0 => Ok(*n),
+        Space::Discrete(_) => bail!("dqn: the action space Discrete(0) has no actions"),
+        Space::Box { .. } => bail!(
+            "dqn needs a discrete action space (one Q-value per action, e.g. CartPole-v1), but this environment's actions are {space}: \
+             for continuous actions use Q-learning's continuous-action relatives ddpg, td3 or sac"
+        ),
+    }
+}
+
+/// DQN with an MLP Q-network, one worker, from the start.
+pub fn dqn(env_fn: &EnvFn, cfg: &DqnConfig, opts: RunOptions) -> Result<RunSummary> {
+    dqn_worker(env_fn, cfg, opts, Worker::single())
+}
+
+/// DQN that may resume from a checkpoint (`exec.resume`); it runs on one worker.
+pub fn dqn_exec(
+    env_fn: &EnvFn,
+    cfg: &DqnConfig,
+    opts: RunOptions,
+    exec: &Exec,
+) -> Result<RunSummary> {
+    launch(
+        "dqn",
+        &serde_json::to_value(cfg)?,
+        env_fn,
+        opts,
+        exec,
+        |w, opts| dqn_worker(env_fn, cfg, opts, w),
+    )
+}
+
+fn dqn_worker(
+    env_fn: &EnvFn,
+    cfg: &DqnConfig,
+    mut opts: RunOptions,
+    w: Worker,
+) -> Result<RunSummary> {
+    cfg.validate()?;
+    if w.comm.size() > 1 {
+        bail!("dqn is off-policy and runs in one process");
+    }
+
+    // Logger (a resumed run continues its progress.txt).
+    let mut logger = opts.logger_for(w.resume)?;
+    logger.save_config(&serde_json::to_value(cfg)?)?;
+
+    // Random seeds (and speed: one thread, subnormal floats flushed to zero).
+    nn::single_threaded();
+    let _flush = nn::flush_denormals();
+    let mut rng = nn::seeded_rng(cfg.seed);
+
+    // Environment: one for training, one for testing.
+    let mut env = env_fn()?;
+    let mut test_env = env_fn()?;
+    let obs_space = env.observation_space().clone();
+    let act_space = env.action_space().clone();
+    let n_acts = discrete_actions(&act_space)?;
+    let obs_dim = check_obs_space(&obs_space, "dqn")?;
+
+    // Q-network, and the target network starting as an exact copy (never given gradients).
+    let q = DqnQNetwork::new(obs_dim, n_acts, &cfg.ac_kwargs, &mut rng)?;
+    let q_targ = DqnQNetwork::new(obs_dim, n_acts, &cfg.ac_kwargs, &mut rng)?;
+    q_targ.params().copy_from(q.params())?;
+    if logger.verbose {
+        println!("\nNumber of parameters: \t q: {}\n", q.params().numel());
+    }
+
+    // Experience buffer (the action stored as its index, one float).
+    let mut replay_buffer = ReplayBuffer::new(obs_dim, 1, cfg.replay_size);
+
+    // Optimizer.
+    let mut q_optimizer = Adam::new(q.params(), cfg.q_lr);
+
+    // Saving.
+    let info = ModelInfo {
+        algo: "dqn".into(),
+        env: env.id().to_string(),
+        observation_space: obs_space.clone(),
+        action_space: act_space.clone(),
+        ac_kwargs: cfg.ac_kwargs.clone(),
+        epoch: 0,
+    };
+
+    // Resuming: networks, optimizer, replay buffer and generator as the checkpoint left them.
+    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
+    if let Some(ck) = w.resume {
+        ck.load_params("q", q.params())?;
+        ck.load_params("q_targ", q_targ.params())?;
+        q_optimizer = ck.adam("q_optimizer")?;
+        replay_buffer.restore(ck)?;
+        rng = ck.rng("rng")?;
+        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
+    }
+    let env_name = w.env_name(env.as_ref()).to_string();
+    let checkpoint = |epochs_done: usize,
+                      elapsed: f64,
+                      q_opt: &Adam,
+                      buf: &ReplayBuffer,
+                      rng: &nn::SeededRng|
+     -> Result<Checkpoint> {
+        let mut ck = Checkpoint::new(
+            "dqn",
+            &env_name,
+            1,
+            epochs_done,
+            cfg.epochs,
+            elapsed,
+            serde_json::to_value(cfg)?,
+        );
+        ck.put_params("q", q.params())?;
+        ck.put_params("q_targ", q_targ.params())?;
+        ck.put_adam("q_optimizer", q_opt);
+        buf.save_to(&mut ck);
+        ck.put_rng("rng", rng);
+        Ok(ck)
+    };
+
+    // Run the greedy policy (no exploration) on the test environment.
+    let test_env_seed = cfg.seed.wrapping_add(10_000);
+    test_env.reset(Some(test_env_seed))?;
+    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> Result<()> {
+        for _ in 0..cfg.num_test_episodes {
+            let mut o = test_env.reset(None)?;
+            let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+            loop {
+                let s = test_env.step(&Action::Discrete(q.act(&o)?))?;
+                ep_ret += s.reward;
+                ep_len += 1;
+                o = s.obs;
+                if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+                    break;
+                }
+            }
+            logger.store("TestEpRet", &[ep_ret]);
+            logger.store("TestEpLen", &[ep_len as f64]);
+        }
+        Ok(())
+    };
+
+    // Main loop: collect experience in env and update/log each epoch.
+    let total_steps = cfg.steps_per_epoch * cfg.epochs;
+    let start_time = Instant::now();
+    // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
+    let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
+    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
+        checkpoint(0, 0.0, &q_optimizer, &replay_buffer, &rng)?.save(dir)?;
+    }
+    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+    let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
+    for t in start_epoch * cfg.steps_per_epoch..total_steps {
+        // Uniform-random actions for the first start_steps steps; afterwards epsilon-greedy:
+        // with probability epsilon(t) a uniform action, else argmax_a Q(s, a).
+        let epsilon = cfg.epsilon(t);
+        let a = if t < cfg.start_steps || rng.random::<f64>() < epsilon {
+            rng.random_range(0..n_acts)
+        } else {
+            q.act(&o)?
+        };
+
+        // Step the env.
+        let s = env.step(&Action::Discrete(a))?;
+        ep_ret += s.reward;
+        ep_len += 1;
+
+        // Store d = terminated only: a time limit (Gymnasium's `truncated`, or max_ep_len) is an
+        // artificial end, and the state after it still has value.
+        replay_buffer.store(&o, &[a as f32], s.reward as f32, &s.obs, s.terminated);
+
+        // Super critical, easy to overlook step: make sure to update the most recent observation!
+        o = s.obs;
+
+        // End of trajectory handling.
+        if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
+            logger.store("EpRet", &[ep_ret]);
+            logger.store("EpLen", &[ep_len as f64]);
+            o = env.reset(None)?;
+            ep_ret = 0.0;
+            ep_len = 0;
+        }
+
+        // Update handling: one gradient step every update_every env steps once learning has
+        // started (Mnih et al.'s and CleanRL's replay ratio, not Spinning Up's
+        // update_every steps per round: each transition is replayed batch_size / update_every
+        // times on average, which is enough for DQN and ten times cheaper).
+        if t >= cfg.start_steps {
+            if t.is_multiple_of(cfg.update_every) {
+                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
+                update(&q, &q_targ, &batch, cfg, &mut q_optimizer, &mut logger)?;
+            }
+            // Hard target update phi_targ <- phi (polyak > 0 updates after each step instead).
+            if cfg.polyak == 0.0 && t.is_multiple_of(cfg.target_update_every) {
+                q_targ.params().copy_from(q.params())?;
+            }
+        }
+        bar.set(
+            t % cfg.steps_per_epoch + 1,
+            &format!("epoch {}", t / cfg.steps_per_epoch + 1),
+        );
+
+        // End of epoch handling.
+        if (t + 1).is_multiple_of(cfg.steps_per_epoch) {
+            let epoch = (t + 1) / cfg.steps_per_epoch;
+
+            // Save the model.
+            if epoch.is_multiple_of(cfg.save_freq.max(1)) || epoch == cfg.epochs {
+                save_model(
+                    &logger,
+                    q.params(),
+                    &ModelInfo {
+                        epoch,
+                        ..info.clone()
+                    },
+                    None,
+                )?;
+            }
+
+            // Test the performance of the greedy agent.
+            test_agent(test_env.as_mut(), &mut logger)?;
+
+            // Log info about the epoch.
+            logger.log_value("Epoch", epoch as f64);
+            logger.log_tabular("EpRet", true, false);
+            logger.log_tabular("TestEpRet", true, false);
+            logger.log_tabular("EpLen", false, true);
+            logger.log_tabular("TestEpLen", false, true);
+            logger.log_value("TotalEnvInteracts", (t + 1) as f64);
+            logger.log_tabular("QVals", true, false);
+            logger.log_tabular("LossQ", false, true);
+            logger.log_value("Epsilon", epsilon);
+            let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
+            logger.log_value("Time", elapsed);
+            logger.set_column_order(COLUMNS);
+            logger.dump_tabular()?;
+
+            // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
+            if let Some(dir) = logger.output_dir() {
+                checkpoint(epoch, elapsed, &q_optimizer, &replay_buffer, &rng)?.save(dir)?;
+            }
+            if opts.stop_requested() {
+                break;
+            }
+            bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
+        }
+    }
+    Ok(RunSummary {
+        rows: logger.rows.clone(),
+    })
+}
+
+/// The column order of DQN's progress.txt.
+pub const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQVals",
+    "StdQVals",
+    "MaxQVals",
+    "MinQVals",
+    "LossQ",
+    "Epsilon",
+    "Time",
+];
+
+#[cfg(test)]
+#[path = "tests/dqn.rs"]
+mod tests;
