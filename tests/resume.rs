@@ -11,6 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use spinup::algos::dqn::{dqn, DqnConfig};
 use spinup::algos::ppo::{ppo_exec, PpoConfig};
 use spinup::algos::td3::{td3_exec, Td3Config};
 use spinup::algos::trpo::{trpo_exec, TrpoConfig};
@@ -74,6 +75,19 @@ fn stop_and_resume_matches(
     f: impl Fn(RunOptions, &Exec) -> anyhow::Result<RunSummary>,
     cpu: usize,
 ) {
+    stop_and_resume_matches_from(name, 0, stop_after, epochs, f, cpu)
+}
+
+/// As [`stop_and_resume_matches`], for runs whose first epoch is numbered `first_epoch` (the
+/// off-policy algorithms count from 1).
+fn stop_and_resume_matches_from(
+    name: &str,
+    first_epoch: usize,
+    stop_after: usize,
+    epochs: usize,
+    f: impl Fn(RunOptions, &Exec) -> anyhow::Result<RunSummary>,
+    cpu: usize,
+) {
     let tmp = tempfile::tempdir().unwrap();
     let (a, b) = (tmp.path().join("straight"), tmp.path().join("resumed"));
     f(
@@ -111,7 +125,9 @@ fn stop_and_resume_matches(
         epochs,
         "{name}: the summary holds the earlier epochs too"
     );
-    let want: Vec<String> = (0..epochs).map(|e| e.to_string()).collect();
+    let want: Vec<String> = (first_epoch..first_epoch + epochs)
+        .map(|e| e.to_string())
+        .collect();
     assert_eq!(progress_epochs(&b), want, "{name}: progress.txt");
     assert!(
         model(&a) == model(&b),
@@ -216,6 +232,36 @@ fn off_policy_runs_resume_with_their_replay_buffer() {
         (ck.info.epochs_done, ck.get("replay.rew").unwrap().len()),
         (3, 900)
     );
+}
+
+#[test]
+fn dqn_resumes_bit_for_bit_with_its_replay_buffer() {
+    let env = make("CartPole-v1");
+    // 4 epochs of 300 steps: learning from step 200, the buffer (500) wrapping in epoch 2, hard
+    // target copies every 50 steps; then the same with polyak averaging and double DQN.
+    let cfg = DqnConfig {
+        seed: 2,
+        epochs: 4,
+        steps_per_epoch: 300,
+        replay_size: 500,
+        start_steps: 200,
+        update_every: 2,
+        batch_size: 32,
+        target_update_every: 50,
+        num_test_episodes: 2,
+        ac_kwargs: AcKwargs {
+            hidden_sizes: vec![16],
+            activation: Activation::Relu,
+        },
+        ..Default::default()
+    };
+    stop_and_resume_matches_from("dqn", 1, 2, 4, |o, e| dqn(&env, &cfg, o, e), 1);
+    let cfg = DqnConfig {
+        polyak: 0.9,
+        double: true,
+        ..cfg
+    };
+    stop_and_resume_matches_from("dqn --double", 1, 1, 4, |o, e| dqn(&env, &cfg, o, e), 1);
 }
 
 #[test]

@@ -55,8 +55,11 @@ pub enum DqnLoss {
     Mse,
 }
 
-/// Hyperparameters. The defaults are CleanRL's DQN settings for CartPole-v1, scaled to a
-/// 100k-step run.
+/// Hyperparameters. The defaults are tuned for CartPole-v1 in 100k steps, starting from
+/// CleanRL's DQN settings (q_lr 2.5e-4, replay 10000, batch 128, start 10000, update every 10,
+/// hard target copies every 500, epsilon decay over half the run), which learn too slowly in
+/// 100k steps: here q_lr 1e-3, replay 50000, batch 64, learning from step 1000, an update every
+/// 2 steps, polyak 0.995 targets and epsilon decay over the first 10% (README, Benchmarks).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct DqnConfig {
@@ -108,17 +111,17 @@ impl Default for DqnConfig {
         DqnConfig {
             steps_per_epoch: 10000,
             epochs: 10,
-            replay_size: 10000,
+            replay_size: 50000,
             gamma: 0.99,
-            q_lr: 2.5e-4,
-            batch_size: 128,
-            start_steps: 10000,
-            update_every: 10,
+            q_lr: 1e-3,
+            batch_size: 64,
+            start_steps: 1000,
+            update_every: 2,
             target_update_every: 500,
-            polyak: 0.0,
+            polyak: 0.995,
             epsilon_start: 1.0,
             epsilon_end: 0.05,
-            epsilon_decay_frac: 0.5,
+            epsilon_decay_frac: 0.1,
             loss: DqnLoss::Huber,
             double: false,
             num_test_episodes: 10,
@@ -344,18 +347,9 @@ fn discrete_actions(space: &Space) -> Result<usize> {
     }
 }
 
-/// DQN with an MLP Q-network, one worker, from the start.
-pub fn dqn(env_fn: &EnvFn, cfg: &DqnConfig, opts: RunOptions) -> Result<RunSummary> {
-    dqn_worker(env_fn, cfg, opts, Worker::single())
-}
-
-/// DQN that may resume from a checkpoint (`exec.resume`); it runs on one worker.
-pub fn dqn_exec(
-    env_fn: &EnvFn,
-    cfg: &DqnConfig,
-    opts: RunOptions,
-    exec: &Exec,
-) -> Result<RunSummary> {
+/// DQN with an MLP Q-network; it runs on one worker and may resume from a checkpoint
+/// (`exec.resume`).
+pub fn dqn(env_fn: &EnvFn, cfg: &DqnConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
     launch(
         "dqn",
         &serde_json::to_value(cfg)?,
@@ -452,12 +446,15 @@ fn dqn_worker(
         Ok(ck)
     };
 
-    // Run the greedy policy (no exploration) on the test environment.
-    let test_env_seed = cfg.seed.wrapping_add(10_000);
-    test_env.reset(Some(test_env_seed))?;
-    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> Result<()> {
-        for _ in 0..cfg.num_test_episodes {
-            let mut o = test_env.reset(None)?;
+    // Run the greedy policy (no exploration) on the test environment, seeded anew each epoch
+    // (so that a resumed run tests exactly as the uninterrupted one).
+    let test_agent = |test_env: &mut dyn crate::env::Env,
+                      epoch: usize,
+                      logger: &mut EpochLogger|
+     -> Result<()> {
+        let test_env_seed = cfg.seed.wrapping_add(10_000 + epoch as u64);
+        for ep in 0..cfg.num_test_episodes {
+            let mut o = test_env.reset((ep == 0).then_some(test_env_seed))?;
             let (mut ep_ret, mut ep_len) = (0f64, 0usize);
             loop {
                 let s = test_env.step(&Action::Discrete(q.act(&o)?))?;
@@ -477,14 +474,22 @@ fn dqn_worker(
     // Main loop: collect experience in env and update/log each epoch.
     let total_steps = cfg.steps_per_epoch * cfg.epochs;
     let start_time = Instant::now();
-    // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
-    let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
     if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
         checkpoint(0, 0.0, &q_optimizer, &replay_buffer, &rng)?.save(dir)?;
     }
-    let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+    let (mut o, mut ep_ret, mut ep_len) = (Vec::new(), 0f64, 0usize);
     let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
     for t in start_epoch * cfg.steps_per_epoch..total_steps {
+        // Every epoch starts a new episode from a seeded reset, so that a run resumed from a
+        // checkpoint (which cannot hold the environment's state) continues exactly as an
+        // uninterrupted one. The episode cut off at the epoch's end is a time limit, not a
+        // terminal state (d = 0 in its transitions), and its partial return is not logged.
+        if t.is_multiple_of(cfg.steps_per_epoch) {
+            let epoch = t / cfg.steps_per_epoch;
+            o = env.reset(Some(cfg.seed.wrapping_add(epoch as u64)))?;
+            (ep_ret, ep_len) = (0.0, 0);
+        }
+
         // Uniform-random actions for the first start_steps steps; afterwards epsilon-greedy:
         // with probability epsilon(t) a uniform action, else argmax_a Q(s, a).
         let epsilon = cfg.epsilon(t);
@@ -552,7 +557,7 @@ fn dqn_worker(
             }
 
             // Test the performance of the greedy agent.
-            test_agent(test_env.as_mut(), &mut logger)?;
+            test_agent(test_env.as_mut(), epoch, &mut logger)?;
 
             // Log info about the epoch.
             logger.log_value("Epoch", epoch as f64);
