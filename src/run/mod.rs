@@ -927,6 +927,21 @@ pub fn meaning_for(algo: &str, key: &str) -> &'static str {
         ("simple_pg" | "rtg_pg", "batch_size") => {
             "environment steps per epoch (one policy gradient step on them)"
         }
+        // DQN's own keys (its config's doc comments say the same).
+        ("dqn", "update_every") => "environment steps between gradient steps (one step each time)",
+        ("dqn", "start_steps") => "uniform-random actions, and no learning, for this many steps",
+        ("dqn", "target_update_every") => {
+            "steps between hard target copies (only when polyak is 0)"
+        }
+        ("dqn", "polyak") => {
+            "target: phi_targ <- polyak phi_targ + (1 - polyak) phi per step; 0: hard copies"
+        }
+        ("dqn", "epsilon_start") => "exploration rate epsilon at the start",
+        ("dqn", "epsilon_end") => "exploration rate epsilon at the end of the schedule, kept after",
+        ("dqn", "epsilon_decay_frac") => "fraction of all steps over which epsilon falls linearly",
+        ("dqn", "loss") => "loss on the TD error: huber or mse",
+        ("dqn", "double") => "double DQN: the online net picks argmax a', the target net values it",
+        ("dqn", "num_test_episodes") => "greedy test episodes at the end of each epoch",
         _ => meaning(key),
     }
 }
