@@ -89,14 +89,22 @@ fn the_loss_is_by_hand_and_only_the_online_network_gets_gradients() {
 
 #[test]
 fn epsilon_falls_linearly_then_stays() {
-    let cfg = DqnConfig::default(); // 100k steps, over the first 50k from 1 to 0.05
+    // 100k steps, epsilon from 1 to 0.05 over the first 50k.
+    let cfg = DqnConfig {
+        steps_per_epoch: 10000,
+        epochs: 10,
+        epsilon_start: 1.0,
+        epsilon_end: 0.05,
+        epsilon_decay_frac: 0.5,
+        ..Default::default()
+    };
     assert_eq!(cfg.epsilon(0), 1.0);
     assert!((cfg.epsilon(25_000) - 0.525).abs() < 1e-12);
     assert!((cfg.epsilon(50_000) - 0.05).abs() < 1e-12);
     assert!((cfg.epsilon(90_000) - 0.05).abs() < 1e-12);
     let none = DqnConfig {
         epsilon_decay_frac: 0.0,
-        ..Default::default()
+        ..cfg
     };
     assert_eq!(none.epsilon(0), 0.05);
 }
