@@ -133,7 +133,7 @@ fn run_help_without_an_algorithm_is_help() {
     let out = tutor(&["run", "--help"], tmp.path());
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(spinup::run::ALGOS.len(), 8);
+    assert_eq!(spinup::run::ALGOS.len(), 9);
     for algo in spinup::run::ALGOS {
         assert!(
             text.lines().any(|l| l.trim_start().starts_with(algo)),

@@ -670,7 +670,7 @@ fn home_lists_the_practice_screens() {
     let (_dir, mut app) = lab_app(Theme::plain());
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "Practice"), "{}", s.join("\n"));
-    assert!(contains(&s, "Algorithms (8)"));
+    assert!(contains(&s, "Algorithms (9)"));
     assert!(contains(&s, "Experiments"));
     assert!(contains(
         &s,
