@@ -6,7 +6,7 @@ use anyhow::Result;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value as Json;
 
-use super::{ddpg, pg_math, ppo, rollout, sac, td3, trpo, vpg};
+use super::{ddpg, dqn, pg_math, ppo, rollout, sac, td3, trpo, vpg};
 use super::{EnvFn, Exec, RunOptions, RunSummary, SavedPolicyFn};
 use crate::env::Space;
 
@@ -176,6 +176,19 @@ pub const ALGORITHMS: &[Algorithm] = &[
         run: |env_fn, c, opts, _| pg_math::rtg_pg::rtg_pg(env_fn, &cfg(c)?, opts),
         saved_policy: None,
     },
+    Algorithm {
+        name: "dqn",
+        summary: "Deep Q-Network with a target network and epsilon-greedy exploration (off-policy; Discrete actions only). --double gives double DQN.",
+        policy: Policy::Off,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        resumable: true,
+        default_env: "CartPole-v1",
+        default_config: defaults::<dqn::DqnConfig>,
+        typed_config: typed::<dqn::DqnConfig>,
+        run: |env_fn, c, opts, exec| dqn::dqn(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(dqn::saved_policy),
+    },
 ];
 
 /// The algorithm called `name`.
@@ -202,6 +215,10 @@ impl Algorithm {
             (Actions::Continuous, Space::Discrete(n)) => Err(format!(
                 "{algo} needs a continuous (Box) action space, but this environment has Discrete({n}) actions: \
                  try vpg, trpo or ppo, or a continuous environment such as Pendulum-v1"
+            )),
+            (Actions::Discrete, Space::Box { .. }) if self.policy == Policy::Off => Err(format!(
+                "{algo} needs a discrete action space (e.g. CartPole-v1), but this environment's actions are continuous (Box): \
+                 for continuous actions use ddpg, td3 or sac (Q-learning's continuous-action relatives)"
             )),
             (Actions::Discrete, Space::Box { .. }) => Err(format!(
                 "{algo} needs a discrete action space (e.g. CartPole-v1); for continuous actions try vpg or ppo"
@@ -236,6 +253,6 @@ mod tests {
             assert!(d.get("seed").is_some(), "{}", a.name);
         }
         assert!(get("ppo").is_some_and(|a| a.data_parallel && a.policy == Policy::On));
-        assert!(get("dqn").is_none());
+        assert!(get("dqn").is_some_and(|a| a.policy == Policy::Off && a.resumable));
     }
 }
