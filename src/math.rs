@@ -1487,8 +1487,17 @@ impl Layout {
         // brackets (the arguments of `P(s, a)`) are not places to break.
         let mut after_punct = false;
         let mut depth = 0usize;
+        // The index just past a set written in set-builder form (see [`Layout::set_builder`]).
+        let mut skip_to = 0usize;
         for (i, node) in items.iter().enumerate() {
+            if i < skip_to {
+                continue;
+            }
+            let set = self.set_builder(items, i);
             let (mut left, mut right) = kinds(node, self.mode);
+            if set.is_some() {
+                (left, right) = (Kind::Open, Kind::Close);
+            }
             // A `+` or `-` with nothing to its left is a sign, not an operator.
             if left == Kind::Bin
                 && matches!(
@@ -1499,7 +1508,13 @@ impl Layout {
                 left = Kind::Ord;
                 right = Kind::Ord;
             }
-            let mut g = self.node(node);
+            let mut g = match set {
+                Some((grid, end)) => {
+                    skip_to = end;
+                    grid
+                }
+                None => self.node(node),
+            };
             // On one line, `\frac{1}{P}\nabla P` would read `1/P∇P`; brackets keep the fraction
             // apart from a neighbour it multiplies: `(1/P)∇P`.
             if self.mode == Mode::Inline && matches!(node, Node::Frac(..)) {
@@ -1515,8 +1530,15 @@ impl Layout {
                     ]);
                 }
             }
+            // A factor after a grown bracket group (`clip(...) A^(π_θₖ)(s, a)`) may also start a
+            // line: the product reads on, and a long group leaves little room after it.
+            let after_group = depth == 0
+                && matches!(left, Kind::Ord | Kind::Func | Kind::Op)
+                && matches!(items[..i].last(), Some(Node::Delimited { .. }));
             let breakable = prev_kind.is_some()
-                && (matches!(left, Kind::Rel | Kind::Bin) || (after_punct && left != Kind::Space));
+                && (matches!(left, Kind::Rel | Kind::Bin)
+                    || (after_punct && left != Kind::Space)
+                    || after_group);
             if let Some(p) = prev_kind {
                 let mut n = gap(p, left, self.tight);
                 // `∇_θ J`, not `∇_θJ`: a space ends a bare script before a letter.
@@ -1539,7 +1561,7 @@ impl Layout {
             bare_script_before = g.ends_in_bare_script();
             low_script_before = lowered_sub(node, &g);
             match node {
-                Node::Open(_) => depth += 1,
+                Node::Open(_) if skip_to <= i => depth += 1,
                 Node::Close(_) => depth = depth.saturating_sub(1),
                 _ => {}
             }
@@ -1553,6 +1575,64 @@ impl Layout {
             prev_kind = Some(right);
         }
         parts
+    }
+
+    /// A set with a subscript on its closing brace, `\{\tau_i\}_{i=1,\dots,N}`, starting at
+    /// `items[start]`, on one line: a subscript without Unicode forms after the brace would read
+    /// as plain text (`{τᵢ}_(i=1,…,N)`), so inline maths writes the set in set-builder form,
+    /// `{τᵢ : i = 1, …, N}`. The grid and the index just past the set; `None` when `items[start]`
+    /// does not open such a set, in display maths (where the subscript is set below the line),
+    /// or when the subscript has Unicode forms (`{xᵢ}ᵢ`).
+    fn set_builder(&self, items: &[Node], start: usize) -> Option<(Grid, usize)> {
+        if self.mode != Mode::Inline || !matches!(&items[start], Node::Open(s) if s == "{") {
+            return None;
+        }
+        let mut depth = 0usize;
+        for (j, node) in items.iter().enumerate().skip(start + 1) {
+            match node {
+                Node::Open(s) if s == "{" => depth += 1,
+                Node::Close(s) if s == "}" => {
+                    if depth == 0 {
+                        return None;
+                    }
+                    depth -= 1;
+                }
+                Node::Scripts {
+                    base,
+                    sub: Some(sub),
+                    sup: None,
+                } if matches!(base.as_ref(), Node::Close(s) if s == "}") => {
+                    if depth > 0 {
+                        depth -= 1;
+                        continue;
+                    }
+                    if self
+                        .tight()
+                        .node(sub)
+                        .to_script_chars(subscript_char)
+                        .is_some()
+                    {
+                        return None;
+                    }
+                    let spaced = Layout {
+                        mode: Mode::Inline,
+                        tight: false,
+                    };
+                    let body = spaced.row(&items[start + 1..j], Some(Kind::Open));
+                    let cond = spaced.node(sub);
+                    let grid = Grid::hcat(&[
+                        Grid::text("{", Class::Frame),
+                        body,
+                        Grid::text(" : ", Class::Op),
+                        cond,
+                        Grid::text("}", Class::Frame),
+                    ]);
+                    return Some((grid, j + 1));
+                }
+                _ => {}
+            }
+        }
+        None
     }
 
     /// Lay a row out onto `out`, starting new lines (indented by `indent`) where a break is
@@ -1775,7 +1855,14 @@ impl Layout {
         let sup_u = sup_g.as_ref().map(|g| g.to_script_chars(superscript_char));
         let all_unicode = sub_u.as_ref().is_none_or(|s| s.is_some())
             && sup_u.as_ref().is_none_or(|s| s.is_some());
-        if self.mode == Mode::Inline || (all_unicode && b.height() == 1) {
+        // A superscript wider than one column stays on its letter's line too
+        // (`A^(π_θₖ)(s, a)`): raised a row above, it floats off the letter and leaves a gap as
+        // wide as itself between the letter and what follows (`A    (s, a)`). A one-column
+        // one sits at the letter's corner (`V^π` as ` π` over `V (s)`).
+        let one_row_sup = sup_g
+            .as_ref()
+            .is_some_and(|g| g.height() == 1 && g.width > 1);
+        if self.mode == Mode::Inline || (b.height() == 1 && (all_unicode || one_row_sup)) {
             let mut parts = vec![b];
             for (g, map, mark) in [
                 (sub_g, subscript_char as fn(char) -> Option<char>, "_"),
@@ -2443,7 +2530,7 @@ mod tests {
         assert_eq!(inline(r"\theta_{k+1}"), "θₖ₊₁");
         assert_eq!(
             inline(r"\mathcal{D} = \{\tau_i\}_{i=1,\ldots,N}"),
-            "𝒟 = {τᵢ}_(i=1,…,N)"
+            "𝒟 = {τᵢ : i = 1, …, N}"
         );
     }
 
@@ -2451,7 +2538,7 @@ mod tests {
     fn nested_scripts_in_display_maths() {
         // PPO: the advantage's superscript and the expectation's subscript.
         let got = show(&display(r"A^{\pi_{\theta_k}}(s,a)"));
-        assert_eq!(got, " π_θₖ\nA    (s, a)");
+        assert_eq!(got, "A^(π_θₖ)(s, a)");
         let got = show(&display(r"\underE{s,a \sim \pi_{\theta_k}}{L}"));
         assert!(got.contains("s,a∼π_θₖ"), "{got}");
         // TD3: the target policy and the min over two targets.
@@ -2468,6 +2555,81 @@ mod tests {
         let got = display(r"\nabla_\theta \mathbb{E}_{\tau\sim\pi_\theta}[R(\tau)]");
         assert!(!show(&got).contains("θτ"), "{}", show(&got));
         assert!(got.iter().any(|l| l.contains("θ  τ∼π_θ")), "{}", show(&got));
+    }
+
+    /// Issue #15: a superscript on a subscripted symbol sits on its letter, inline and in
+    /// display maths, instead of a row above with a gap after the letter (`A    (s, a)`).
+    #[test]
+    fn issue_15_superscript_on_a_subscripted_symbol_sits_on_its_letter() {
+        let src = r"A^{\pi_{\theta_k}}(s,a)";
+        assert_eq!(inline(src), "A^(π_θₖ)(s, a)");
+        assert_eq!(display(src), vec!["A^(π_θₖ)(s, a)".to_string()]);
+        // In a longer display formula too, on the line of the fraction bar.
+        let got =
+            display(r"L = \frac{\pi_{\theta}(a|s)}{\pi_{\theta_k}(a|s)} A^{\pi_{\theta_k}}(s,a)");
+        let bar = got
+            .iter()
+            .find(|l| l.contains('─'))
+            .cloned()
+            .unwrap_or_default();
+        assert!(bar.ends_with("A^(π_θₖ)(s, a)"), "{}", show(&got));
+        assert!(!show(&got).contains("A    ("), "{}", show(&got));
+    }
+
+    /// Issue #15: a subscript on a set's closing brace is not plain text after the brace.
+    #[test]
+    fn issue_15_set_subscripts() {
+        let src = r"\mathcal{D} = \{\tau_i\}_{i=1,\ldots,N}";
+        assert_eq!(inline(src), "𝒟 = {τᵢ : i = 1, …, N}");
+        assert!(!inline(src).contains("}_"));
+        // In display maths the subscript is set below the line, after the brace.
+        assert_eq!(
+            display(src),
+            vec!["𝒟 = {τᵢ}".to_string(), "        i=1,…,N".to_string()]
+        );
+        // Nested braces and a Unicode-able subscript keep their forms.
+        assert_eq!(inline(r"\{x_i\}_i"), "{xᵢ}ᵢ");
+        assert_eq!(inline(r"\{\{a\}, b\}_{k \in K}"), "{{a}, b : k ∈ K}");
+    }
+
+    /// Issue #15: adjacent subscripts do not run together (`∇_θ 𝔼_{τ∼π_θ}` was `θτ∼π_θ`).
+    #[test]
+    fn issue_15_adjacent_subscripts_stay_apart() {
+        let got = display(r"\nabla_{\theta} \mathbb{E}_{\tau \sim \pi_{\theta}}[R(\tau)]");
+        assert_eq!(show(&got), "∇  𝔼     [R(τ)]\n θ  τ∼π_θ");
+        assert_eq!(
+            inline(r"\nabla_{\theta} \mathbb{E}_{\tau \sim \pi_{\theta}}[R(\tau)]"),
+            "∇_θ 𝔼_(τ∼π_θ)[R(τ)]"
+        );
+    }
+
+    /// Issue #15: quiz text gets the same inline maths as lessons (it showed `A-pi(s, a)`).
+    #[test]
+    fn issue_15_quiz_text_has_inline_maths() {
+        let md = "```quiz\nq = 'Which is $A^{\\pi}(s,a)$?'\nchoices = ['$Q^{\\pi}(s,a) - V^{\\pi}(s)$', '$V^{\\pi_{\\theta_k}}(s)$']\nanswer = 0\nwhy = 'Because.'\n```\n";
+        use crate::tui::markdown::{render, RenderOptions, NONE_REVEALED, NO_FIRST_ANSWERS};
+        let theme = crate::tui::theme::Theme::plain();
+        let answers = std::collections::HashMap::new();
+        let r = render(
+            md,
+            &RenderOptions {
+                width: 70,
+                theme: &theme,
+                answers: &answers,
+                first_answers: &NO_FIRST_ANSWERS,
+                revealed: &NONE_REVEALED,
+            },
+        );
+        assert!(r.issues.is_empty(), "{:?}", r.issues);
+        let lines: Vec<String> = (0..r.lines.len()).map(|i| r.line_text(i)).collect();
+        let t = lines.join("\n");
+        assert!(t.contains("Which is A^π(s, a)?"), "{t}");
+        assert!(t.contains("Q^π(s, a) − V^π(s)"), "{t}");
+        assert!(t.contains("V^(π_θₖ)(s)"), "{t}");
+        assert!(
+            !t.contains('$') && !t.contains('\\') && !t.contains("-pi"),
+            "{t}"
+        );
     }
 
     /// Every formula of every lesson: (file name, line, source, whether it is display maths).
