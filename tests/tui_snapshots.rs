@@ -1036,6 +1036,23 @@ fn exercise_links_and_tryit_open_the_exercise() {
     assert!(matches!(app.screen(), Some(Screen::Home(_))));
 }
 
+/// Issue #15: with room to spare the list shows every title whole, on one row.
+#[test]
+fn exercises_list_shows_whole_titles_when_there_is_room() {
+    for (w, h) in [(100, 30), (120, 40)] {
+        let (_dir, mut app) = lab_app(Theme::plain());
+        key(&mut app, KeyCode::Char('x'));
+        let s = screen(&mut app, w, h);
+        let text = s.join("\n");
+        for ex in spinup::grade::track() {
+            let entry = format!("{} {}", ex.id, ex.title);
+            assert!(s.iter().any(|l| l.contains(&entry)), "{entry}:\n{text}");
+        }
+        assert!(!text.contains('…'), "{text}");
+        assert_snapshot(&format!("exercises_{w}x{h}"), &s);
+    }
+}
+
 #[test]
 fn exercises_list_80x24() {
     let (_dir, mut app) = lab_app(Theme::plain());
@@ -1049,8 +1066,28 @@ fn exercises_list_80x24() {
         assert!(row(id).is_some(), "{id}:\n{text}");
     }
     assert!(row("0.1") < row("1.1") && row("1.1") < row("1.3"), "{text}");
-    assert!(contains(&s, "Part 1: Key concepts in RL"), "{text}");
+    // The details are two columns narrower than before the list used its room: the lesson's
+    // name may wrap.
+    assert!(contains(&s, "Part 1: Key concepts"), "{text}");
     assert!(contains(&s, "Not checked yet"), "{text}");
+    // Issue #15: the list uses its room; at 80 columns long titles wrap onto the rows left
+    // free (the selected one first) and only what still does not fit is cut.
+    let list: Vec<String> = s.iter().map(|l| l.chars().take(30).collect()).collect();
+    let list_text = list.join("\n");
+    assert!(list_text.contains("0.1 Discounted returns"), "{text}");
+    assert!(list_text.contains("and reward-to-go"), "{text}");
+    assert!(list_text.contains("and value targets"), "{text}");
+    assert!(list_text.contains("1.1 Gaussian"), "{text}");
+    assert!(list_text.contains("log-likelihood"), "{text}");
+    assert!(list_text.contains("3.3 PPO-clip policy loss"), "{text}");
+    let free = list
+        .iter()
+        .filter(|l| l.trim_matches(['│', ' ']).is_empty())
+        .count();
+    assert!(
+        !list_text.contains('…') || free <= 1,
+        "titles cut while rows were free:\n{text}"
+    );
     assert_snapshot("exercises_80x24", &s);
     // Without a grader program the keys explain instead of failing.
     key(&mut app, KeyCode::Char('c'));

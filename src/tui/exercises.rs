@@ -17,6 +17,7 @@ use ratatui::style::Modifier;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph, Wrap};
 use ratatui::Frame;
+use unicode_width::UnicodeWidthStr;
 
 use super::check::{Check, CheckState, Item};
 use super::effects::{Effect, TutorCommand};
@@ -508,9 +509,81 @@ fn line_text(l: &Line<'_>) -> String {
 // Drawing
 // ---------------------------------------------------------------------------------------------
 
+/// Columns the details keep beside the list, however long the titles.
+const MIN_DETAILS: u16 = 50;
+
+/// The list's narrowest width.
+const MIN_LIST: u16 = 28;
+
+/// One entry of the list, as text: ` ✓ 1.1 Gaussian log-likelihood`.
+fn entry_text(mark: &str, ex: &Exercise) -> String {
+    format!(" {mark} {} {}", ex.id, ex.title)
+}
+
+/// The list's width: room for its longest entry (and a space after it) when the details keep
+/// [`MIN_DETAILS`] columns, else what is left beside them (at least [`MIN_LIST`]).
+fn list_width(area_width: u16) -> u16 {
+    let longest = grading::exercises()
+        .iter()
+        .map(|e| entry_text("✓", e).width() + 1)
+        .max()
+        .unwrap_or(0);
+    let needed = u16::try_from(longest + 2).unwrap_or(u16::MAX);
+    needed
+        .min(area_width.saturating_sub(MIN_DETAILS))
+        .max(MIN_LIST)
+        .min(area_width)
+}
+
+/// The list's entries as rows of `width` columns: each on one row when it fits; else wrapped
+/// at spaces onto rows indented under the title (`indent` is where the titles start) while
+/// the list still fits in `height` rows, the selected entry first, then those needing the
+/// fewest extra rows; the rest cut with `…`. Each row comes with the index of its entry.
+fn list_rows(
+    entries: &[String],
+    selected: usize,
+    indent: usize,
+    width: usize,
+    height: usize,
+) -> Vec<(usize, String)> {
+    let wrap = |entry: &str| -> Option<Vec<String>> {
+        let mut rows = Vec::new();
+        let mut row = String::new();
+        for word in entry.split_inclusive(' ') {
+            if !row.trim().is_empty() && row.width() + word.trim_end().width() > width {
+                rows.push(row.trim_end().to_string());
+                row = " ".repeat(indent.min(width / 2));
+            }
+            row.push_str(word);
+        }
+        rows.push(row.trim_end().to_string());
+        rows.iter().all(|r| r.width() <= width).then_some(rows)
+    };
+    let wrapped: Vec<Option<Vec<String>>> = entries.iter().map(|e| wrap(e)).collect();
+    let extra = |i: usize| wrapped[i].as_ref().map_or(usize::MAX, |r| r.len() - 1);
+    let mut order: Vec<usize> = (0..entries.len()).collect();
+    order.sort_by_key(|&i| (i != selected, extra(i)));
+    let mut room = height.saturating_sub(entries.len());
+    let mut whole = vec![false; entries.len()];
+    for i in order {
+        if extra(i) <= room {
+            room -= extra(i);
+            whole[i] = true;
+        }
+    }
+    let mut out = Vec::new();
+    for (i, entry) in entries.iter().enumerate() {
+        match &wrapped[i] {
+            Some(rows) if whole[i] => out.extend(rows.iter().map(|r| (i, r.clone()))),
+            _ => out.push((i, truncate(entry, width))),
+        }
+    }
+    out
+}
+
 /// The list and the details.
 fn split(area: Rect) -> (Rect, Rect) {
-    let lw = if area.width >= 110 { 38 } else { 28 };
+    let lw = list_width(area.width);
     (
         Rect { width: lw, ..area },
         Rect {
@@ -533,7 +606,6 @@ const MIN_OUTPUT_ROWS: u16 = 8;
 
 /// Rows of `text` wrapped at word boundaries to `width` columns.
 fn wrapped_rows(text: &str, width: usize) -> usize {
-    use unicode_width::UnicodeWidthStr;
     let width = width.max(1);
     let (mut rows, mut col) = (1, 0);
     for word in text.split_whitespace() {
@@ -766,9 +838,21 @@ pub fn draw(x: &Exercises, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let all = grading::exercises();
     let mut lines: Vec<Line<'static>> = Vec::new();
     // The whole track in course order (the lesson of each is shown beside it, with its task).
-    for (i, ex) in all.iter().enumerate() {
-        let (mark, _) = status(x, ex, ctx);
-        let text = format!(" {mark} {} {}", ex.id, ex.title);
+    let marks: Vec<&str> = all.iter().map(|ex| status(x, ex, ctx).0).collect();
+    let entries: Vec<String> = all
+        .iter()
+        .zip(&marks)
+        .map(|(ex, mark)| entry_text(mark, ex))
+        .collect();
+    // Two rows stay for the count of passed exercises below the list.
+    let height = left.height.saturating_sub(4) as usize;
+    let indent = all
+        .iter()
+        .map(|ex| entry_text("✓", ex).width() - ex.title.width())
+        .max()
+        .unwrap_or(0);
+    for (i, text) in list_rows(&entries, x.selected, indent, inner, height) {
+        let mark = marks[i];
         let style = if i == x.selected {
             if x.pane == Pane::List {
                 theme.selected
@@ -947,4 +1031,49 @@ fn draw_details(x: &Exercises, ex: &Exercise, frame: &mut Frame<'_>, right: Rect
         ),
         out_area,
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn list_rows_wrap_the_selected_entry_first_then_the_cheapest() {
+        let entries: Vec<String> = [
+            "   0.1 Discounted returns and reward-to-go",
+            "   1.1 Short",
+            "   3.2 GAE-lambda advantages and value targets",
+            "   2.1 Value function fitting in TRPO",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let rows = list_rows(&entries, 0, 7, 28, 20);
+        let text: Vec<&str> = rows.iter().map(|(_, r)| r.as_str()).collect();
+        assert_eq!(
+            text,
+            [
+                "   0.1 Discounted returns",
+                "       and reward-to-go",
+                "   1.1 Short",
+                "   3.2 GAE-lambda advantages",
+                "       and value targets",
+                "   2.1 Value function",
+                "       fitting in TRPO",
+            ]
+        );
+        // One spare row: the selected entry (3.2) takes it, the others are cut.
+        let rows = list_rows(&entries, 2, 7, 28, 5);
+        let text: Vec<&str> = rows.iter().map(|(_, r)| r.as_str()).collect();
+        assert_eq!(
+            text,
+            [
+                "   0.1 Discounted returns a…",
+                "   1.1 Short",
+                "   3.2 GAE-lambda advantages",
+                "       and value targets",
+                "   2.1 Value function fitti…",
+            ]
+        );
+    }
 }
