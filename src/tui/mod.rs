@@ -44,6 +44,7 @@ pub mod papers;
 pub mod series;
 pub mod state;
 pub mod theme;
+pub mod valuemap;
 pub mod widgets;
 
 use std::io::{stdout, Stdout};

@@ -62,6 +62,10 @@ pub const KEYS: &[(&str, &str)] = &[
         "d",
         "every logged column over all epochs (↑↓ scroll) / back to the chart",
     ),
+    (
+        "v",
+        "value map of a tabular run (two runs side by side), live / back to the chart",
+    ),
     ("Past runs tab", ""),
     (
         "Space",

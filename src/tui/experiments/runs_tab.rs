@@ -202,6 +202,13 @@ pub(super) fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx:
         ..main
     };
 
+    // The value maps instead of the chart (`v`), two side by side at most, read anew on every
+    // draw so that a running run's map changes as it learns.
+    if e.value_map {
+        draw_value_maps(exp, frame, rest, theme);
+        return;
+    }
+
     // The diagnostics of one run's latest epoch.
     let view = e
         .seed_view
@@ -343,6 +350,16 @@ pub(super) fn runs_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) ->
         KeyCode::Char('d') => {
             e.full_table = !e.full_table;
             e.diag_scroll = 0;
+        }
+        KeyCode::Char('v') => {
+            if !e.value_map && value_map_dirs(&ctx.lab.experiments[i]).is_empty() {
+                return Action::Status(
+                    "No value map: only tabular runs (value_iteration, policy_iteration, \
+                     q_learning, sarsa) on a grid env write value_map.jsonl"
+                        .to_string(),
+                );
+            }
+            e.value_map = !e.value_map;
         }
         KeyCode::Char('s') => {
             if !ctx.lab.experiments[i].is_active() {
@@ -520,4 +537,42 @@ mod tests {
             10
         );
     }
+}
+
+/// The run directories of an experiment that hold a value map.
+fn value_map_dirs(exp: &Experiment) -> Vec<std::path::PathBuf> {
+    exp.runs
+        .iter()
+        .map(|r| r.output_dir.join(crate::tui::valuemap::FILE))
+        .filter(|p| p.is_file())
+        .collect()
+}
+
+/// The newest value map of (at most) the first two runs that have one, side by side.
+fn draw_value_maps(exp: &Experiment, frame: &mut Frame<'_>, area: Rect, theme: &Theme) {
+    use crate::tui::valuemap::{self, ValueMap};
+    let mut maps = Vec::new();
+    let mut notes = Vec::new();
+    for path in value_map_dirs(exp).into_iter().take(2) {
+        match ValueMap::read_last(&path) {
+            Ok(Some(m)) => maps.push(m),
+            Ok(None) => notes.push(format!("{}: no complete map yet", path.display())),
+            Err(e) => notes.push(e),
+        }
+    }
+    let refs: Vec<&ValueMap> = maps.iter().collect();
+    if refs.is_empty() {
+        let mut lines = vec![Line::from(Span::styled(
+            "No value map to show yet (v goes back to the chart).",
+            theme.strong,
+        ))];
+        lines.extend(
+            notes
+                .into_iter()
+                .map(|n| Line::from(Span::styled(n, theme.dim))),
+        );
+        frame.render_widget(Paragraph::new(lines).wrap(Wrap { trim: false }), area);
+        return;
+    }
+    valuemap::draw(frame, area, &refs, theme);
 }

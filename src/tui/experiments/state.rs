@@ -51,6 +51,8 @@ pub struct Experiments {
     pub seed_view: Option<usize>,
     /// Diagnostics over the whole pane instead of below the chart.
     pub full_table: bool,
+    /// The Runs tab shows the value maps of the selected experiment's runs (`v`).
+    pub value_map: bool,
     /// First column in view of the diagnostics over epochs (`d`).
     pub diag_scroll: usize,
     pub history: History,
@@ -98,6 +100,7 @@ impl Experiments {
             selected: 0,
             seed_view: None,
             full_table: false,
+            value_map: false,
             diag_scroll: 0,
             history: History::default(),
             zoom: false,

@@ -1,0 +1,431 @@
+//! The value map of a grid environment: each state's value V(s) as a coloured cell, with the
+//! greedy action as an arrow, read from a run's `value_map.jsonl`.
+//!
+//! Tabular algorithms (value and policy iteration, Q-learning, SARSA) append one JSON object per
+//! sweep or epoch to `<run_dir>/value_map.jsonl`; the last complete line is the newest map. A
+//! line still being written (no closing brace yet) is skipped, so the map can be followed live.
+
+use std::path::Path;
+
+use ratatui::layout::Rect;
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Borders, Paragraph};
+use ratatui::Frame;
+use serde::Deserialize;
+use unicode_width::UnicodeWidthStr;
+
+use super::theme::Theme;
+
+/// The name of the file in a run directory.
+pub const FILE: &str = "value_map.jsonl";
+
+/// One line of `value_map.jsonl`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct ValueMap {
+    pub epoch: i64,
+    pub rows: usize,
+    pub cols: usize,
+    /// `rows * cols` map characters: S start, F free, H hole, G goal, C cliff.
+    pub cells: String,
+    pub v: Vec<f64>,
+    pub greedy: Vec<usize>,
+    /// The arrow of each action index, in the env's own numbering.
+    pub arrows: Vec<String>,
+    pub terminal: Vec<bool>,
+    #[serde(default)]
+    pub algo: String,
+    #[serde(default)]
+    pub env: String,
+}
+
+impl ValueMap {
+    /// Parse one line, checking that every per-cell list has `rows * cols` entries.
+    pub fn parse(line: &str) -> Result<ValueMap, String> {
+        let m: ValueMap = serde_json::from_str(line).map_err(|e| e.to_string())?;
+        let n = m.rows * m.cols;
+        if n == 0 {
+            return Err("the map has no cells (rows or cols is 0)".to_string());
+        }
+        for (what, len) in [
+            ("cells", m.cells.chars().count()),
+            ("v", m.v.len()),
+            ("greedy", m.greedy.len()),
+            ("terminal", m.terminal.len()),
+        ] {
+            if len != n {
+                return Err(format!(
+                    "`{what}` has {len} entries, but rows x cols is {} x {} = {n}",
+                    m.rows, m.cols
+                ));
+            }
+        }
+        if let Some(a) = m.greedy.iter().find(|&&a| a >= m.arrows.len()) {
+            return Err(format!(
+                "greedy action {a} has no arrow (`arrows` has {})",
+                m.arrows.len()
+            ));
+        }
+        Ok(m)
+    }
+
+    /// The newest map of `path`: its last line that parses. `Ok(None)` when the file has no
+    /// complete line yet; an error names the file, the line and the problem when no line parses.
+    pub fn read_last(path: &Path) -> Result<Option<ValueMap>, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let mut last_err = None;
+        let lines: Vec<&str> = text.lines().collect();
+        for (i, line) in lines.iter().enumerate().rev() {
+            let line = line.trim();
+            if line.is_empty() {
+                continue;
+            }
+            match ValueMap::parse(line) {
+                Ok(m) => return Ok(Some(m)),
+                // The last line may still be being written.
+                Err(e) if last_err.is_none() && !line.ends_with('}') => {
+                    last_err = Some(format!("{}:{}: {e}", path.display(), i + 1));
+                }
+                Err(e) => {
+                    return Err(format!(
+                        "{}:{}: {e} (each line must be one value-map object)",
+                        path.display(),
+                        i + 1
+                    ))
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    fn cell(&self, i: usize) -> char {
+        self.cells.chars().nth(i).unwrap_or('F')
+    }
+
+    /// The smallest and largest value over the non-terminal cells (all cells if all are
+    /// terminal).
+    pub fn range(&self) -> (f64, f64) {
+        let vals: Vec<f64> = (0..self.v.len())
+            .filter(|&i| !self.terminal[i])
+            .map(|i| self.v[i])
+            .filter(|v| v.is_finite())
+            .collect();
+        let vals = if vals.is_empty() {
+            self.v.clone()
+        } else {
+            vals
+        };
+        let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if lo.is_finite() && hi.is_finite() {
+            (lo, hi)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+}
+
+/// A value as few characters: `.54`, `-13`, `1.0`.
+fn short(v: f64, width: usize) -> String {
+    let s = if v.abs() < 1.0 {
+        let s = format!("{v:.2}");
+        s.replacen("0.", ".", 1)
+    } else if v.abs() < 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.0}")
+    };
+    if s.width() > width {
+        String::new()
+    } else {
+        s
+    }
+}
+
+/// A colour from dark blue (low) through green to yellow (high), for `t` in 0..=1.
+fn heat(t: f64) -> Color {
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let stops = [
+        (40.0, 30.0, 110.0),
+        (30.0, 140.0, 120.0),
+        (250.0, 220.0, 40.0),
+    ];
+    let (a, b, u) = if t < 0.5 {
+        (stops[0], stops[1], t * 2.0)
+    } else {
+        (stops[1], stops[2], (t - 0.5) * 2.0)
+    };
+    let mix = |x: f64, y: f64| (x + (y - x) * u).round() as u8;
+    Color::Rgb(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// The columns and rows one cell takes in `width` x `height` (inside the borders).
+fn cell_size(m: &ValueMap, width: usize, height: usize) -> (usize, usize) {
+    let w = (width / m.cols.max(1)).clamp(2, 8);
+    let h = (height.saturating_sub(2) / m.rows.max(1)).clamp(1, 3);
+    (w, h)
+}
+
+/// The map as lines of text (and colour): a grid of cells `cw` columns by `ch` rows, each with
+/// the greedy arrow and, where it fits, the value; holes, the goal and the cliff as their
+/// letters. The plain theme marks cells with no colour (as in the snapshots).
+pub fn grid_lines(m: &ValueMap, cw: usize, ch: usize, theme: &Theme) -> Vec<Line<'static>> {
+    let (lo, hi) = m.range();
+    let mut out = Vec::new();
+    for r in 0..m.rows {
+        for sub in 0..ch {
+            let mut spans = Vec::new();
+            for c in 0..m.cols {
+                let i = r * m.cols + c;
+                let kind = m.cell(i);
+                let terminal = m.terminal[i];
+                let label = if terminal {
+                    match kind {
+                        'H' => "H".to_string(),
+                        'G' => "G".to_string(),
+                        'C' => "C".to_string(),
+                        other => other.to_string(),
+                    }
+                } else {
+                    let arrow = m.arrows[m.greedy[i]].clone();
+                    let val = short(m.v[i], cw.saturating_sub(2));
+                    if ch == 1 && !val.is_empty() && cw >= 6 {
+                        format!("{arrow}{val}")
+                    } else {
+                        arrow
+                    }
+                };
+                // Row of the cell that shows the label; the value goes on the next when the
+                // cell is two or more rows high.
+                let mid = ch.saturating_sub(1) / 2;
+                let text = if sub == mid {
+                    let start = if kind == 'S' && !terminal && cw >= 4 {
+                        format!("S{label}")
+                    } else {
+                        label
+                    };
+                    start
+                } else if sub == mid + 1 && !terminal {
+                    short(m.v[i], cw.saturating_sub(1))
+                } else {
+                    String::new()
+                };
+                let pad = cw.saturating_sub(text.width());
+                let left = pad / 2;
+                let cell = format!("{}{}{}", " ".repeat(left), text, " ".repeat(pad - left));
+                let style = if theme.plain {
+                    theme.text
+                } else if terminal {
+                    match kind {
+                        'G' => Style::default()
+                            .fg(Color::Black)
+                            .bg(Color::Rgb(250, 220, 40))
+                            .add_modifier(Modifier::BOLD),
+                        _ => Style::default().fg(Color::Gray).bg(Color::Rgb(20, 20, 20)),
+                    }
+                } else {
+                    let t = if hi > lo {
+                        (m.v[i] - lo) / (hi - lo)
+                    } else {
+                        0.5
+                    };
+                    let fg = if t > 0.6 { Color::Black } else { Color::White };
+                    Style::default()
+                        .fg(fg)
+                        .bg(heat(t))
+                        .add_modifier(Modifier::BOLD)
+                };
+                spans.push(Span::styled(cell, style));
+            }
+            out.push(Line::from(spans));
+        }
+    }
+    out
+}
+
+/// The title of a map's box: `value_iteration on FrozenLake-v1 · sweep 570`.
+pub fn title(m: &ValueMap) -> String {
+    let step = if m.algo.contains("iteration") {
+        "sweep"
+    } else {
+        "epoch"
+    };
+    let algo = if m.algo.is_empty() { "run" } else { &m.algo };
+    format!(" {algo} on {} · {step} {} ", m.env, m.epoch)
+}
+
+/// Draw one map or several side by side (SARSA next to Q-learning), each in its own box with
+/// its range and a legend below.
+pub fn draw(frame: &mut Frame<'_>, area: Rect, maps: &[&ValueMap], theme: &Theme) {
+    if maps.is_empty() {
+        return;
+    }
+    let n = maps.len() as u16;
+    let each = area.width / n;
+    for (k, m) in maps.iter().enumerate() {
+        let rect = Rect {
+            x: area.x + each * k as u16,
+            width: if k as u16 == n - 1 {
+                area.width - each * (n - 1)
+            } else {
+                each
+            },
+            ..area
+        };
+        let inner_w = rect.width.saturating_sub(2) as usize;
+        let inner_h = rect.height.saturating_sub(2) as usize;
+        // Two rows stay for the range and the legend.
+        let (cw, ch) = cell_size(m, inner_w, inner_h.saturating_sub(1));
+        let mut lines = grid_lines(m, cw, ch, theme);
+        let (lo, hi) = m.range();
+        lines.push(Line::from(""));
+        lines.push(Line::from(Span::styled(
+            format!("V from {lo:.3} to {hi:.3}; arrows: greedy action"),
+            theme.dim,
+        )));
+        let legend = "H hole · G goal · C cliff · S start";
+        lines.push(Line::from(Span::styled(legend.to_string(), theme.dim)));
+        frame.render_widget(
+            Paragraph::new(lines).block(
+                Block::default()
+                    .borders(Borders::ALL)
+                    .border_style(theme.rule)
+                    .title(Span::styled(title(m), theme.h2)),
+            ),
+            rect,
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fixture() -> ValueMap {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/value_map/frozenlake4x4_value_map.jsonl");
+        match ValueMap::read_last(&path) {
+            Ok(Some(m)) => m,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_last_complete_line_is_the_map() {
+        let m = fixture();
+        assert_eq!(m.epoch, 570);
+        assert_eq!((m.rows, m.cols), (4, 4));
+        // The optimal policy of FrozenLake 4x4 (slippery, γ = 0.99): Left at the start.
+        assert_eq!(m.greedy[0], 0);
+        assert!((m.v[0] - 0.542).abs() < 1e-3);
+        // A line still being written is skipped.
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let path = dir.path().join(FILE);
+        let good = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/fixtures/value_map/frozenlake4x4_value_map.jsonl"),
+        )
+        .unwrap_or_default();
+        std::fs::write(&path, format!("{good}{{\"epoch\": 571, \"rows\"")).unwrap_or(());
+        assert_eq!(
+            ValueMap::read_last(&path).ok().flatten().map(|m| m.epoch),
+            Some(570)
+        );
+    }
+
+    #[test]
+    fn bad_lines_are_named() {
+        let e = ValueMap::parse(
+            r#"{"epoch":0,"rows":2,"cols":2,"cells":"SFHG","v":[0,0,0],"greedy":[0,0,0,0],"arrows":["←"],"terminal":[false,false,true,true]}"#,
+        )
+        .err()
+        .unwrap_or_default();
+        assert!(
+            e.contains("`v` has 3 entries") && e.contains("2 x 2 = 4"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn arrows_and_marks_per_cell() {
+        let m = fixture();
+        let lines: Vec<String> = grid_lines(&m, 6, 1, &Theme::plain())
+            .iter()
+            .map(|l| l.spans.iter().map(|s| s.content.as_ref()).collect())
+            .collect();
+        assert_eq!(
+            lines,
+            [
+                "S←.54  ↑.50  ↑.47  ↑.46 ",
+                " ←.56   H    ←.36   H   ",
+                " ↑.59  ↓.64  ←.62   H   ",
+                "  H    →.74  ↓.86   G   ",
+            ]
+        );
+    }
+
+    fn screen(maps: &[&ValueMap], w: u16, h: u16) -> String {
+        use ratatui::backend::TestBackend;
+        use ratatui::Terminal;
+        let mut t = Terminal::new(TestBackend::new(w, h)).unwrap_or_else(|e| panic!("{e}"));
+        let theme = Theme::plain();
+        t.draw(|f| draw(f, f.area(), maps, &theme))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let b = t.backend().buffer().clone();
+        (0..h)
+            .map(|y| {
+                let row: String = (0..w).map(|x| b[(x, y)].symbol().to_string()).collect();
+                format!("{}\n", row.trim_end())
+            })
+            .collect()
+    }
+
+    /// Compare with `tests/snapshots/NAME.txt` (`UPDATE_SNAPSHOTS=1` writes it).
+    fn snapshot(name: &str, text: &str) {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/snapshots")
+            .join(format!("{name}.txt"));
+        if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
+            std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+            return;
+        }
+        let old = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{}: {e} (UPDATE_SNAPSHOTS=1 writes it)", path.display()));
+        assert_eq!(
+            old, text,
+            "snapshot {name} differs (UPDATE_SNAPSHOTS=1 to accept)"
+        );
+    }
+
+    #[test]
+    fn value_map_snapshots_80x24_and_120x40() {
+        let m = fixture();
+        for (w, h) in [(80, 24), (120, 40)] {
+            let s = screen(&[&m], w, h);
+            assert!(
+                s.contains("value_iteration on FrozenLake-v1 · sweep 570"),
+                "{s}"
+            );
+            // Every hole and the goal are marked; the start shows its arrow.
+            assert_eq!(s.matches(" H ").count(), 4, "{s}");
+            assert!(s.contains(" G "), "{s}");
+            assert!(s.contains("S←"), "{s}");
+            snapshot(&format!("value_map_{w}x{h}"), &s);
+        }
+        // Two runs side by side.
+        let mut other = m.clone();
+        other.algo = "q_learning".to_string();
+        other.epoch = 20;
+        let s = screen(&[&m, &other], 120, 40);
+        assert!(
+            s.contains("sweep 570") && s.contains("q_learning on FrozenLake-v1 · epoch 20"),
+            "{s}"
+        );
+        snapshot("value_map_two_120x40", &s);
+    }
+}
