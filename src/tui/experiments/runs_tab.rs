@@ -518,27 +518,6 @@ fn sparkline(values: &[f64], width: usize) -> String {
         .collect()
 }
 
-#[cfg(test)]
-mod tests {
-    use super::sparkline;
-
-    #[test]
-    fn a_sparkline_rises_with_its_values_and_fits_its_width() {
-        assert_eq!(
-            sparkline(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0], 8),
-            "▁▂▃▄▅▆▇█"
-        );
-        assert_eq!(sparkline(&[1.0, 1.0], 8), "▄▄");
-        assert_eq!(sparkline(&[0.0, f64::NAN, 2.0], 8), "▁ █");
-        assert_eq!(
-            sparkline(&(0..100).map(f64::from).collect::<Vec<_>>(), 10)
-                .chars()
-                .count(),
-            10
-        );
-    }
-}
-
 /// The run directories of an experiment that hold a value map.
 fn value_map_dirs(exp: &Experiment) -> Vec<std::path::PathBuf> {
     exp.runs
@@ -575,4 +554,25 @@ fn draw_value_maps(exp: &Experiment, frame: &mut Frame<'_>, area: Rect, theme: &
         return;
     }
     valuemap::draw(frame, area, &refs, theme);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sparkline;
+
+    #[test]
+    fn a_sparkline_rises_with_its_values_and_fits_its_width() {
+        assert_eq!(
+            sparkline(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0], 8),
+            "▁▂▃▄▅▆▇█"
+        );
+        assert_eq!(sparkline(&[1.0, 1.0], 8), "▄▄");
+        assert_eq!(sparkline(&[0.0, f64::NAN, 2.0], 8), "▁ █");
+        assert_eq!(
+            sparkline(&(0..100).map(f64::from).collect::<Vec<_>>(), 10)
+                .chars()
+                .count(),
+            10
+        );
+    }
 }
