@@ -1,5 +1,6 @@
 //! Wall time of PPO on CartPole-v1 with Spinning Up's defaults, 20 epochs x 4000 steps, seed 0,
-//! one thread (run: `cargo bench --bench ppo_cartpole`).
+//! one thread (run: `cargo bench --bench ppo_cartpole`; `-- --deterministic` for the
+//! deterministic mode, `-- --compare` for both back to back).
 //!
 //! Spinning Up's PyTorch PPO takes about 48-65 s for the same run on this project's reference
 //! machine (2-core Intel Xeon, one thread); the target is at most a fifth of that.
@@ -15,12 +16,34 @@ use spinup::algos::RunOptions;
 const SPINNING_UP_SECONDS: (f64, f64) = (48.0, 65.0);
 
 fn main() {
+    // `-- --deterministic`: the run in deterministic mode (`run --deterministic`); `-- --compare`:
+    // the default run, then the deterministic one, back to back.
+    let args: Vec<String> = std::env::args().collect();
+    let modes: &[bool] = if args.iter().any(|a| a == "--compare") {
+        &[false, true]
+    } else if args.iter().any(|a| a == "--deterministic") {
+        &[true]
+    } else {
+        &[false]
+    };
+    for &deterministic in modes {
+        spinup::nn::set_deterministic(deterministic);
+        bench_once(deterministic);
+    }
+}
+
+fn bench_once(deterministic: bool) {
     let env_fn =
         || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("CartPole-v1")?) };
     let cfg = PpoConfig {
         seed: 0,
         epochs: 20,
         ..Default::default()
+    };
+    let mode = if deterministic {
+        " --deterministic"
+    } else {
+        ""
     };
     let probe_before = common::probe_text();
     let t = Instant::now();
@@ -39,7 +62,7 @@ fn main() {
     };
     let secs = t.elapsed().as_secs_f64();
     println!(
-        "PPO CartPole-v1 20x4000 seed 0: {secs:.1} s (last-5 AverageEpRet {:.1}); \
+        "PPO CartPole-v1 20x4000 seed 0{mode}: {secs:.1} s (last-5 AverageEpRet {:.1}); \
          Spinning Up PyTorch {:.0}-{:.0} s: ratio {:.2}-{:.2} of its time",
         run.last_mean("AverageEpRet", 5),
         SPINNING_UP_SECONDS.0,

@@ -84,6 +84,10 @@ pub struct TestPolicyArgs {
     /// Use the deterministic action (SAC: the mean).
     #[arg(short = 'd', long = "deterministic")]
     pub deterministic: bool,
+    /// The same numbers on every x86-64 machine, as `run --deterministic` (-d is taken by
+    /// Spinning Up's deterministic action).
+    #[arg(long = "deterministic-math")]
+    pub deterministic_math: bool,
 }
 
 /// Spinning Up's `-nr` is a two-letter short flag, which clap cannot express.
@@ -196,6 +200,10 @@ fn test_policy(args: &TestPolicyArgs) -> anyhow::Result<i32> {
         return Err(usage(anyhow::anyhow!(
             "-n/--episodes 0 runs nothing: give 1 or more episodes"
         )));
+    }
+    crate::nn::det::simd_override().map_err(|m| anyhow::Error::new(UsageError(m)))?;
+    if args.deterministic_math {
+        crate::nn::set_deterministic(true);
     }
     let policy = load_policy(&args.fpath, args.itr).map_err(usage)?;
     let mut env = crate::env::make(policy.env_id()).map_err(|e| usage(e.into()))?;

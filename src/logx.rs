@@ -131,6 +131,10 @@ impl EpochLogger {
                 "exp_name".into(),
                 serde_json::Value::String(self.exp_name.clone()),
             );
+            if crate::nn::deterministic() {
+                // A run option, not a hyperparameter: recorded only when it is on.
+                obj.insert("deterministic".into(), serde_json::Value::Bool(true));
+            }
         }
         if self.verbose {
             println!(

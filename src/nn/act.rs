@@ -192,24 +192,60 @@ pub fn bias_tanh_in_place(z: &mut [f32], b: &[f32]) {
         }
         return;
     }
+    let path = super::det::simd_path();
+    if super::det::deterministic() {
+        return tanh_rows_deterministic(path, z, b);
+    }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU supports the features the function is compiled for.
+    if path == super::det::SimdPath::Avx512 {
+        // SAFETY: the CPU supports the features the function is compiled for (`simd_path` is
+        // never above the detected path).
         unsafe { tanh_rows_avx512(z, b) };
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports the features the function is compiled for.
+    if path == super::det::SimdPath::Avx2 {
+        // SAFETY: as above; the AVX2 path implies FMA.
         unsafe { tanh_rows_avx2(z, b) };
         return;
     }
+    tanh_rows_portable(z, b)
+}
+
+#[inline(always)]
+fn tanh_rows_portable(z: &mut [f32], b: &[f32]) {
     let n = if b.is_empty() { z.len() } else { b.len() };
     for row in z.chunks_exact_mut(n) {
         for (i, v) in row.iter_mut().enumerate() {
             *v = tanh_portable(if b.is_empty() { *v } else { *v + b[i] });
         }
     }
+}
+
+/// Deterministic mode: [`tanh_portable`]'s plain multiplies and adds in every lane, compiled
+/// for the wider vector units where `path` allows (the compiler vectorises the same
+/// operations without fusing any, so every path gives the same bits).
+fn tanh_rows_deterministic(path: super::det::SimdPath, z: &mut [f32], b: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn avx2(z: &mut [f32], b: &[f32]) {
+        tanh_rows_portable(z, b)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn avx512(z: &mut [f32], b: &[f32]) {
+        tanh_rows_portable(z, b)
+    }
+    #[cfg(target_arch = "x86_64")]
+    match path {
+        // SAFETY: `simd_path` is never above what the CPU supports.
+        super::det::SimdPath::Avx512 => return unsafe { avx512(z, b) },
+        // SAFETY: as above.
+        super::det::SimdPath::Avx2 => return unsafe { avx2(z, b) },
+        super::det::SimdPath::Scalar => {}
+    }
+    let _ = path;
+    tanh_rows_portable(z, b)
 }
 
 /// Each row in whole vectors of 8, then its tail padded to a vector, so that every element

@@ -95,10 +95,12 @@ struct Coefficients {
 }
 
 /// The update of one stretch of parameters (iterators, so that the loop vectorises; with
-/// AVX-512 when the CPU has it, for the square roots and divisions).
+/// AVX-512 when the CPU has it, for the square roots and divisions). Element-wise, with no
+/// multiply fused into an add and IEEE-exact square roots and divisions, so both paths give
+/// the same bits (deterministic mode needs nothing more here).
 fn step_slice(k: Coefficients, theta: &mut [f32], m: &mut [f32], v: &mut [f32], grad: &[f32]) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
+    if super::det::simd_path() == super::det::SimdPath::Avx512 {
         // SAFETY: the CPU supports the feature the function is compiled for.
         unsafe { step_slice_avx512(k, theta, m, v, grad) };
         return;

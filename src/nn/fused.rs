@@ -107,7 +107,7 @@ fn column_sums(db: &mut [f32], d: &[f32]) {
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if super::det::simd_path() >= super::det::SimdPath::Avx2 {
         // SAFETY: the CPU supports the feature the function is compiled for.
         return unsafe { sums_avx2(db, d) };
     }
@@ -123,7 +123,7 @@ fn mul_act_grad(act: Activation, a: &[f32], d: &mut [f32]) {
         mul_act_grad_portable(act, a, d)
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if super::det::simd_path() >= super::det::SimdPath::Avx2 {
         // SAFETY: the CPU supports the feature the function is compiled for.
         return unsafe { avx2(act, a, d) };
     }
@@ -146,7 +146,7 @@ fn mul_act_grad_portable(act: Activation, a: &[f32], d: &mut [f32]) {
 
 /// dst[m, n] = (acc ? dst : 0) + lhs[m, k] * rhs[k, n], all row-major unless transposed.
 #[allow(clippy::too_many_arguments)]
-fn matmul(
+pub(crate) fn matmul(
     dst: &mut [f32],
     acc: bool,
     lhs: &[f32],
@@ -167,6 +167,9 @@ fn matmul(
         return;
     }
     assert!(dst.len() >= m * n, "fused mlp: matrix sizes");
+    if super::det::deterministic() {
+        return super::det::matmul(dst, acc, lhs, lhs_t, rhs, rhs_t, m, n, k);
+    }
     // SAFETY: dst holds m*n elements (checked above; gemm_into checks lhs and rhs).
     unsafe { gemm_into(dst.as_mut_ptr(), acc, lhs, lhs_t, rhs, rhs_t, m, n, k) }
 }
@@ -185,6 +188,11 @@ fn matmul_new(
 ) -> Vec<f32> {
     if m == 0 || n == 0 || k == 0 {
         return vec![0f32; m * n];
+    }
+    if super::det::deterministic() {
+        let mut dst = vec![0f32; m * n];
+        super::det::matmul(&mut dst, false, lhs, lhs_t, rhs, rhs_t, m, n, k);
+        return dst;
     }
     let mut dst: Vec<f32> = Vec::with_capacity(m * n);
     // SAFETY: dst has room for m*n elements and, with read_dst = false, gemm writes each of

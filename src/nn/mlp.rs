@@ -34,7 +34,17 @@ impl Linear {
     }
 
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        add_bias(&x.matmul(self.weight.as_tensor())?, self.bias.as_tensor())
+        let w = self.weight.as_tensor();
+        if super::det::deterministic()
+            && x.rank() == 2
+            && x.dtype() == candle_core::DType::F32
+            && x.device().is_cpu()
+        {
+            // candle's matmul picks its kernel by CPU; this one gives the same bits everywhere.
+            let y = x.contiguous()?.apply_op2(&w.contiguous()?, DetMatmul)?;
+            return add_bias(&y, self.bias.as_tensor());
+        }
+        add_bias(&x.matmul(w)?, self.bias.as_tensor())
     }
 
     pub fn in_dim(&self) -> usize {
@@ -203,7 +213,7 @@ fn layer_one(z: &mut [f32], h: &[f32], w: &[f32]) {
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if super::det::simd_path() >= super::det::SimdPath::Avx2 {
         // SAFETY: the CPU supports the feature the function is compiled for.
         return unsafe { rows_avx2(z, h, w) };
     }
@@ -270,6 +280,89 @@ impl candle_core::CustomOp2 for BiasAdd {
             Some(grad.clone()),
             Some(grad.contiguous()?.apply_op1_no_bwd(&SumRows)?),
         ))
+    }
+}
+
+/// x W for x [m, k] and W [k, n] through [`super::det::matmul`], with its backward pass
+/// dL/dx = g W^T, dL/dW = x^T g through the same kernel (deterministic mode's `Linear`).
+struct DetMatmul;
+
+fn f32_contiguous<'a>(
+    s: &'a candle_core::CpuStorage,
+    l: &candle_core::Layout,
+) -> Result<&'a [f32]> {
+    let candle_core::CpuStorage::F32(v) = s else {
+        candle_core::bail!("deterministic matmul expects f32")
+    };
+    let Some((a, b)) = l.contiguous_offsets() else {
+        candle_core::bail!("deterministic matmul expects contiguous inputs")
+    };
+    Ok(&v[a..b])
+}
+
+/// lhs (or lhs^T) times rhs (or rhs^T) as a new [m, n] tensor.
+#[allow(clippy::too_many_arguments)]
+fn det_product(
+    lhs: &Tensor,
+    lhs_t: bool,
+    rhs: &Tensor,
+    rhs_t: bool,
+    m: usize,
+    n: usize,
+    k: usize,
+) -> Result<Tensor> {
+    let (lhs, rhs) = (lhs.contiguous()?, rhs.contiguous()?);
+    let mut out = vec![0f32; m * n];
+    {
+        let (ls, ll) = lhs.storage_and_layout();
+        let (rs, rl) = rhs.storage_and_layout();
+        let (candle_core::Storage::Cpu(ls), candle_core::Storage::Cpu(rs)) = (&*ls, &*rs) else {
+            candle_core::bail!("deterministic matmul: tensors must be on the CPU")
+        };
+        let (a, b) = (f32_contiguous(ls, ll)?, f32_contiguous(rs, rl)?);
+        super::det::matmul(&mut out, false, a, lhs_t, b, rhs_t, m, n, k);
+    }
+    Tensor::from_vec(out, (m, n), lhs.device())
+}
+
+impl candle_core::CustomOp2 for DetMatmul {
+    fn name(&self) -> &'static str {
+        "deterministic-matmul"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &candle_core::CpuStorage,
+        l1: &candle_core::Layout,
+        s2: &candle_core::CpuStorage,
+        l2: &candle_core::Layout,
+    ) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        let (x, w) = (f32_contiguous(s1, l1)?, f32_contiguous(s2, l2)?);
+        let (xd, wd) = (l1.dims(), l2.dims());
+        if xd.len() != 2 || wd.len() != 2 || xd[1] != wd[0] {
+            candle_core::bail!("deterministic matmul: shapes {xd:?} and {wd:?} do not multiply")
+        }
+        let (m, k, n) = (xd[0], xd[1], wd[1]);
+        let mut out = vec![0f32; m * n];
+        super::det::matmul(&mut out, false, x, false, w, false, m, n, k);
+        Ok((
+            candle_core::CpuStorage::F32(out),
+            candle_core::Shape::from((m, n)),
+        ))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let (m, k) = x.dims2()?;
+        let n = w.dims2()?.1;
+        let dx = det_product(grad, false, w, true, m, k, n)?;
+        let dw = det_product(x, true, grad, false, k, n, m)?;
+        Ok((Some(dx), Some(dw)))
     }
 }
 

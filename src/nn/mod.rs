@@ -4,6 +4,7 @@
 pub mod ac;
 pub mod act;
 pub mod adam;
+pub mod det;
 pub mod distributions;
 pub mod fused;
 pub mod mlp;
@@ -12,6 +13,7 @@ pub mod params;
 pub use ac::*;
 pub use act::Activation;
 pub use adam::Adam;
+pub use det::{deterministic, set_deterministic, simd_path, SimdPath};
 pub use distributions::{
     gaussian_log_prob, kl, Categorical, DiagGaussian, DistParams, Distribution, SquashedGaussian,
 };

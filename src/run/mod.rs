@@ -289,6 +289,10 @@ pub fn check_resume_command(
 /// Carry out a parsed `spinup-tutor run` command: plan and run the grid (with `--cpu` workers,
 /// or the MPI processes when started by `mpirun`), or resume a run with `--resume DIR`.
 pub fn run_command(cmd: &RunCommand) -> Result<()> {
+    crate::nn::det::simd_override().map_err(usage)?;
+    if cmd.deterministic {
+        crate::nn::set_deterministic(true);
+    }
     let mpi_processes = algos::comm::launched_processes().filter(|&n| n > 1);
     #[cfg(feature = "mpi")]
     let mpi = algos::comm::MpiComm::from_env()?;
@@ -542,6 +546,8 @@ pub struct RunCommand {
     pub resume: Option<PathBuf>,
     /// `--overwrite`: replace run directories that already hold a run.
     pub overwrite: bool,
+    /// `--deterministic`: the same numbers on every x86-64 machine (see `nn::det`).
+    pub deterministic: bool,
     pub help: bool,
 }
 
@@ -573,6 +579,7 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
         cpu_given: false,
         resume: None,
         overwrite: false,
+        deterministic: false,
         help: false,
     };
     let mut exp_name = None;
@@ -615,6 +622,16 @@ pub fn parse_run_args(args: &[String]) -> Result<RunCommand> {
             }
             "overwrite" => {
                 cmd.overwrite = true;
+                continue;
+            }
+            "deterministic" => {
+                if !values.is_empty() {
+                    return Err(usage(format!(
+                        "--deterministic takes no value, got '{}'",
+                        values.join(" ")
+                    )));
+                }
+                cmd.deterministic = true;
                 continue;
             }
             _ => {}
@@ -903,6 +920,7 @@ pub fn help_text(algo: &str) -> Result<String> {
          --datestamp / --dt           put date and time in the directory names\n  --parallel N                 run N experiments of the grid at once\n  \
          --cpu N|auto                 data-parallel workers (vpg, trpo, ppo)\n  --resume DIR                 continue an interrupted run from its last checkpoint\n  \
          --overwrite                  replace runs already in the output directories\n  \
+         --deterministic              the same numbers on every x86-64 machine (slower; see README)\n  \
          --FLAG[sh] v1 v2             use 'sh' for FLAG in directory names\n",
     );
     Ok(s)
