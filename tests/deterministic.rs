@@ -42,22 +42,15 @@ fn run(tmp: &Path, name: &str, path: SimdPath, deterministic: bool, args: &[&str
     dir
 }
 
-/// A hash of every file under the run's rs_save/ (names and bytes, in name order).
+/// A hash of the final saved model: rs_save/model.safetensors (every network's parameters) and
+/// model.json. (The checkpoint also records the wall-clock time, so it differs between runs.)
 fn saved_hash(dir: &Path) -> u64 {
     let mut files = BTreeMap::new();
-    let mut stack = vec![dir.join("rs_save")];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().to_string();
-                files.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
+    for name in ["model.safetensors", "model.json"] {
+        let p = dir.join("rs_save").join(name);
+        let bytes = std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        files.insert(name, bytes);
     }
-    assert!(!files.is_empty(), "rs_save of {} is empty", dir.display());
     let mut h = std::hash::DefaultHasher::new();
     for (name, bytes) in &files {
         h.write(name.as_bytes());
