@@ -542,6 +542,36 @@ mod tests {
     }
 
     #[test]
+    fn deterministic_tanh_is_the_same_on_every_path() {
+        use crate::nn::det::SimdPath;
+        let mut xs: Vec<f32> = (0..1037).map(|i| (i as f32 - 518.0) * 0.0173).collect();
+        xs.extend([f32::NAN, -0.0, 1e-30, 25.0, -0.3, 0.3, 0.29999998]);
+        let b: Vec<f32> = (0..xs.len()).map(|j| (j % 5) as f32 * 0.01).collect();
+        let mut first: Option<Vec<f32>> = None;
+        for path in SimdPath::available() {
+            let mut z = xs.clone();
+            tanh_rows_deterministic(path, &mut z, &b);
+            for ((x, bi), y) in xs.iter().zip(&b).zip(&z) {
+                let want = ((*x + bi) as f64).tanh();
+                assert!(
+                    (x.is_nan() && y.is_nan())
+                        || (*y as f64 - want).abs() <= 1e-6 * want.abs().max(1e-30),
+                    "{path:?}: tanh({x} + {bi}) = {y}, want {want}"
+                );
+            }
+            let bits: Vec<u32> = z.iter().map(|v| v.to_bits()).collect();
+            match &first {
+                None => first = Some(z),
+                Some(f) => assert_eq!(
+                    f.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    bits,
+                    "{path:?} differs from the scalar path"
+                ),
+            }
+        }
+    }
+
+    #[test]
     fn bias_and_tanh_in_one_pass() {
         for n in [1usize, 5, 16, 37, 64] {
             let rows = 7;
