@@ -192,24 +192,60 @@ pub fn bias_tanh_in_place(z: &mut [f32], b: &[f32]) {
         }
         return;
     }
+    let path = super::det::simd_path();
+    if super::det::deterministic() {
+        return tanh_rows_deterministic(path, z, b);
+    }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU supports the features the function is compiled for.
+    if path == super::det::SimdPath::Avx512 {
+        // SAFETY: the CPU supports the features the function is compiled for (`simd_path` is
+        // never above the detected path).
         unsafe { tanh_rows_avx512(z, b) };
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports the features the function is compiled for.
+    if path == super::det::SimdPath::Avx2 {
+        // SAFETY: as above; the AVX2 path implies FMA.
         unsafe { tanh_rows_avx2(z, b) };
         return;
     }
+    tanh_rows_portable(z, b)
+}
+
+#[inline(always)]
+fn tanh_rows_portable(z: &mut [f32], b: &[f32]) {
     let n = if b.is_empty() { z.len() } else { b.len() };
     for row in z.chunks_exact_mut(n) {
         for (i, v) in row.iter_mut().enumerate() {
             *v = tanh_portable(if b.is_empty() { *v } else { *v + b[i] });
         }
     }
+}
+
+/// Deterministic mode: [`tanh_portable`]'s plain multiplies and adds in every lane, compiled
+/// for the wider vector units where `path` allows (the compiler vectorises the same
+/// operations without fusing any, so every path gives the same bits).
+fn tanh_rows_deterministic(path: super::det::SimdPath, z: &mut [f32], b: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn avx2(z: &mut [f32], b: &[f32]) {
+        tanh_rows_portable(z, b)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn avx512(z: &mut [f32], b: &[f32]) {
+        tanh_rows_portable(z, b)
+    }
+    #[cfg(target_arch = "x86_64")]
+    match path {
+        // SAFETY: `simd_path` is never above what the CPU supports.
+        super::det::SimdPath::Avx512 => return unsafe { avx512(z, b) },
+        // SAFETY: as above.
+        super::det::SimdPath::Avx2 => return unsafe { avx2(z, b) },
+        super::det::SimdPath::Scalar => {}
+    }
+    let _ = path;
+    tanh_rows_portable(z, b)
 }
 
 /// Each row in whole vectors of 8, then its tail padded to a vector, so that every element
@@ -502,6 +538,36 @@ mod tests {
         // The portable formulas agree with the vector ones to rounding.
         for (x, y) in xs.iter().zip(&whole) {
             assert!((tanh_portable(*x) - y).abs() <= 2.0 * f32::EPSILON, "x={x}");
+        }
+    }
+
+    #[test]
+    fn deterministic_tanh_is_the_same_on_every_path() {
+        use crate::nn::det::SimdPath;
+        let mut xs: Vec<f32> = (0..1037).map(|i| (i as f32 - 518.0) * 0.0173).collect();
+        xs.extend([f32::NAN, -0.0, 1e-30, 25.0, -0.3, 0.3, 0.29999998]);
+        let b: Vec<f32> = (0..xs.len()).map(|j| (j % 5) as f32 * 0.01).collect();
+        let mut first: Option<Vec<f32>> = None;
+        for path in SimdPath::available() {
+            let mut z = xs.clone();
+            tanh_rows_deterministic(path, &mut z, &b);
+            for ((x, bi), y) in xs.iter().zip(&b).zip(&z) {
+                let want = ((*x + bi) as f64).tanh();
+                assert!(
+                    (x.is_nan() && y.is_nan())
+                        || (*y as f64 - want).abs() <= 1e-6 * want.abs().max(1e-30),
+                    "{path:?}: tanh({x} + {bi}) = {y}, want {want}"
+                );
+            }
+            let bits: Vec<u32> = z.iter().map(|v| v.to_bits()).collect();
+            match &first {
+                None => first = Some(z),
+                Some(f) => assert_eq!(
+                    f.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    bits,
+                    "{path:?} differs from the scalar path"
+                ),
+            }
         }
     }
 
