@@ -293,6 +293,100 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
     }
 
     #[test]
+    fn taxi_and_frozen_lake_give_discrete_observations_through_python() {
+        if !gymnasium_or_skip() {
+            return;
+        }
+        // Taxi-v4 has no native version: its plain id goes to Gymnasium.
+        let mut taxi = env::make("Taxi-v4").expect("Taxi-v4");
+        assert_eq!(taxi.observation_space(), &Space::Discrete(500));
+        assert_eq!(taxi.action_space(), &Space::Discrete(6));
+        assert_eq!(taxi.max_episode_steps(), Some(200));
+        assert!(taxi.grid_world().is_none(), "Gymnasium's model stays in Python");
+        let first = taxi.reset(Some(3)).expect("reset");
+        assert_eq!(first.len(), 1);
+        assert!(first[0].fract() == 0.0 && (0.0..500.0).contains(&first[0]), "{first:?}");
+        assert_eq!(taxi.reset(Some(3)).expect("reset"), first, "seeded reset");
+        // Gymnasium's Taxi: -1 a step, -10 for an illegal pickup (action 4 where no passenger
+        // waits is illegal from almost every start); 200 steps and it is truncated.
+        let mut truncated_at = None;
+        for t in 1..=200 {
+            let s = taxi.step(&Action::Discrete(t % 4)).expect("step");
+            assert_eq!(s.obs.len(), 1);
+            assert!((0.0..500.0).contains(&s.obs[0]));
+            assert_eq!(s.reward, -1.0);
+            assert!(!s.terminated, "moving never delivers");
+            if s.truncated {
+                truncated_at = Some(t);
+                break;
+            }
+        }
+        assert_eq!(truncated_at, Some(200));
+        assert!(taxi.step(&Action::Discrete(6)).is_err(), "action 6 is out of range");
+
+        // gym:FrozenLake-v1 runs Gymnasium's lake; it plays like the native one.
+        let mut lake = env::make("gym:FrozenLake-v1").expect("gym:FrozenLake-v1");
+        assert_eq!(lake.observation_space(), &Space::Discrete(16));
+        assert_eq!(lake.action_space(), &Space::Discrete(4));
+        assert_eq!(lake.max_episode_steps(), Some(100));
+        assert!(lake.grid_world().is_none());
+        let native = env::make("FrozenLake-v1").expect("native lake");
+        assert_eq!(native.observation_space(), lake.observation_space());
+        assert!(native.grid_world().is_some());
+        // Every step goes to a cell the native table allows from where it was, with its reward.
+        let model = native.grid_world().unwrap().model().clone();
+        let mut o = lake.reset(Some(0)).expect("reset");
+        assert_eq!(o, vec![0.0]);
+        let mut steps = 0;
+        for ep in 0..20u64 {
+            if ep > 0 {
+                o = lake.reset(None).expect("reset");
+            }
+            loop {
+                let s0 = o[0] as usize;
+                let a = (steps * 7 + ep as usize) % 4;
+                let st = lake.step(&Action::Discrete(a)).expect("step");
+                steps += 1;
+                let s1 = st.obs[0] as usize;
+                let allowed = model.p[s0][a].iter().find(|x| x.next == s1);
+                let out = allowed.unwrap_or_else(|| panic!("{s0} -{a}-> {s1} is not in P"));
+                assert_eq!((st.reward, st.terminated), (out.reward, out.terminated));
+                o = st.obs;
+                if st.terminated || st.truncated {
+                    break;
+                }
+            }
+        }
+        assert!(steps > 20);
+    }
+
+    #[test]
+    fn ppo_runs_on_gymnasiums_frozen_lake_with_one_hot_observations() {
+        if !gymnasium_or_skip() {
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let mut cfg = spinup::run::default_config("ppo").unwrap();
+        cfg["steps_per_epoch"] = 300.into();
+        cfg["epochs"] = 2.into();
+        cfg["train_pi_iters"] = 5.into();
+        cfg["train_v_iters"] = 5.into();
+        let opts = spinup::algos::RunOptions::quiet(Some(dir.path()), "lake");
+        let summary = spinup::run::run_one("ppo", "gym:FrozenLake-v1", &cfg, opts).unwrap();
+        assert_eq!(summary.column("Epoch"), vec![0.0, 1.0]);
+        let info: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("rs_save/model.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(info["observation_space"], serde_json::json!({"Discrete": 16}));
+        let policy = spinup::algos::policy::load_policy(dir.path(), -1).unwrap();
+        let mut rng = spinup::nn::seeded_rng(0);
+        let a = policy.act(&[5.0], true, &mut rng).unwrap();
+        assert!(a.len() == 1 && a[0] < 4.0, "{a:?}");
+        assert!(policy.act(&[16.0], true, &mut rng).is_err(), "state 16 is off the map");
+    }
+
+    #[test]
     fn spaces_other_than_box_and_discrete_are_refused_by_name() {
         if !gymnasium_or_skip() {
             return;

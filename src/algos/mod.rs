@@ -29,6 +29,7 @@ pub mod registry;
 pub mod replay;
 pub mod rollout;
 pub mod sac;
+pub mod tabular;
 pub mod td3;
 pub mod trpo;
 pub mod vpg;

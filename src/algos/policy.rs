@@ -48,7 +48,10 @@ pub enum PolicyError {
 pub struct LoadedPolicy {
     info: ModelInfo,
     net: PolicyNet,
+    /// Values in one observation as the environment gives it (1 for a Discrete observation).
     obs_dim: usize,
+    /// `Some(n)`: the environment's Discrete(n) observation is one-hot encoded for the network.
+    one_hot: Option<usize>,
 }
 
 enum PolicyNet {
@@ -58,6 +61,9 @@ enum PolicyNet {
     Deterministic(MlpDetActor),
     /// sac: a squashed Gaussian.
     Sac(SquashedGaussianActor),
+    /// value_iteration, policy_iteration, q_learning, sarsa: the greedy action of a table
+    /// Q[s][a] (`q`, shape [states, actions]).
+    Table(candle_core::Var),
 }
 
 impl LoadedPolicy {
@@ -88,8 +94,42 @@ impl LoadedPolicy {
             ))
             .into());
         }
+        let encoded;
+        let obs = match self.one_hot {
+            Some(n) => {
+                encoded = crate::env::one_hot_obs(n, obs)?;
+                &encoded[..]
+            }
+            None => obs,
+        };
         let a = match &self.net {
             PolicyNet::OnPolicy(ac) => ac.act(obs, deterministic, rng)?,
+            PolicyNet::Table(q) => {
+                let (n_states, _) = q.dims2()?;
+                let s = obs[0];
+                if !(s.fract() == 0.0 && s >= 0.0 && (s as usize) < n_states) {
+                    return Err(PolicyError::DoesNotFit(format!(
+                        "the {} table has states 0..{n_states}, got the observation {s}",
+                        self.info.algo
+                    ))
+                    .into());
+                }
+                let row = q.as_tensor().get(s as usize)?.to_vec1::<f32>()?;
+                // Greedy; a tie goes to the lowest action, so that the same state always gets
+                // the same action.
+                let best = row
+                    .iter()
+                    .enumerate()
+                    .fold((0, f32::NEG_INFINITY), |(bi, bq), (i, &x)| {
+                        if x > bq {
+                            (i, x)
+                        } else {
+                            (bi, bq)
+                        }
+                    })
+                    .0;
+                vec![best as f32]
+            }
             PolicyNet::Deterministic(pi) => pi
                 .forward(&obs_row(obs)?)?
                 .flatten_all()?
@@ -110,7 +150,11 @@ impl LoadedPolicy {
     /// Whether `env` has the spaces the policy was trained with.
     pub fn check_env(&self, env: &dyn Env) -> anyhow::Result<()> {
         let (o, a) = (env.observation_space(), env.action_space());
-        let obs_ok = !o.is_discrete() && o.flat_dim() == self.obs_dim;
+        let obs_ok = match (&self.info.observation_space, o) {
+            (Space::Discrete(n), Space::Discrete(m)) => n == m,
+            (Space::Box { .. }, Space::Box { .. }) => o.flat_dim() == self.obs_dim,
+            _ => false,
+        };
         let act_ok = match (&self.info.action_space, a) {
             (Space::Discrete(n), Space::Discrete(m)) => n == m,
             (Space::Box { .. }, Space::Box { .. }) => {
@@ -132,6 +176,9 @@ impl LoadedPolicy {
         Ok(())
     }
 }
+
+/// The algorithms whose saved "model" is a table `q` [states, actions] (and `v` [states]).
+pub const TABULAR_ALGOS: &[&str] = &["value_iteration", "policy_iteration", "q_learning", "sarsa"];
 
 /// Load the policy saved in `run_dir/rs_save/`: the latest (`model.*`) when `itr` < 0, else the
 /// snapshot `model{itr}.*`.
@@ -162,7 +209,7 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
             ));
         } else {
             msg.push_str(
-                " Runs of vpg, trpo, ppo, ddpg, td3 and sac save their model every save_freq epochs and at the end; the Part 3 examples simple_pg and rtg_pg save none.",
+                " Runs of vpg, trpo, ppo, ddpg, td3 and sac save their model every save_freq epochs and at the end, the tabular algorithms at the end; the Part 3 examples simple_pg and rtg_pg save none.",
             );
         }
         return Err(PolicyError::MissingModel(msg).into());
@@ -214,7 +261,17 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
             save_dir.display()
         ))
     };
-    let obs_dim = nn::obs_dim(&info.observation_space).map_err(does_not_fit)?;
+    let tabular = TABULAR_ALGOS.contains(&info.algo.as_str());
+    let one_hot = match info.observation_space {
+        Space::Discrete(n) if !tabular => Some(n),
+        _ => None,
+    };
+    let obs_dim = match (&info.observation_space, tabular) {
+        (Space::Discrete(_), _) => 1,
+        (space, _) => nn::obs_dim(space).map_err(does_not_fit)?,
+    };
+    // What the networks take: a Discrete observation as its one-hot vector.
+    let net_obs_space = crate::env::one_hot_space(&info.observation_space);
     let hid = &info.ac_kwargs.hidden_sizes;
     let act = info.ac_kwargs.activation;
     // The initial values are overwritten by the saved ones.
@@ -222,8 +279,24 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
     let off_policy_action = || nn::box_action(&info.action_space, &info.algo).map_err(does_not_fit);
     let (params, net) = match info.algo.as_str() {
         "vpg" | "trpo" | "npg" | "ppo" => {
-            let ac = MlpActorCritic::new(&info.observation_space, &info.action_space, hid, act, &mut rng)?;
+            let ac = MlpActorCritic::new(&net_obs_space, &info.action_space, hid, act, &mut rng)?;
             (ac.params(), PolicyNet::OnPolicy(ac))
+        }
+        _ if tabular => {
+            let (Space::Discrete(n_states), Space::Discrete(n_actions)) =
+                (&info.observation_space, &info.action_space)
+            else {
+                return Err(does_not_fit(format!(
+                    "{} keeps a table over Discrete states and actions, but model.json gives observations {} and actions {}",
+                    info.algo, info.observation_space, info.action_space
+                ))
+                .into());
+            };
+            let (n_states, n_actions) = (*n_states, *n_actions);
+            let mut params = ParamSet::new();
+            let q = params.add("q", vec![0.0; n_states * n_actions], &[n_states, n_actions])?;
+            params.add("v", vec![0.0; n_states], &[n_states])?;
+            (params, PolicyNet::Table(q))
         }
         "ddpg" => {
             let (act_dim, act_limit) = off_policy_action()?;
@@ -242,14 +315,27 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
         }
         other => {
             return Err(PolicyError::CorruptModel(format!(
-                "{} names the algorithm '{other}', which this version cannot rebuild (known: vpg, trpo, ppo, ddpg, td3, sac)",
+                "{} names the algorithm '{other}', which this version cannot rebuild (known: vpg, trpo, ppo, ddpg, td3, sac, value_iteration, policy_iteration, q_learning, sarsa)",
                 json_path.display()
             ))
             .into())
         }
     };
+    // Of the networks, only the on-policy ones take (one-hot encoded) Discrete observations.
+    if one_hot.is_some() && !matches!(net, PolicyNet::OnPolicy(_)) {
+        return Err(does_not_fit(format!(
+            "{} takes Box observations, but model.json gives {}",
+            info.algo, info.observation_space
+        ))
+        .into());
+    }
     load_params(&params, &st_path, &info)?;
-    Ok(LoadedPolicy { info, net, obs_dim })
+    Ok(LoadedPolicy {
+        info,
+        net,
+        obs_dim,
+        one_hot,
+    })
 }
 
 /// Read `model.json`. JSON has no infinity, so unbounded space limits were written as `null`:

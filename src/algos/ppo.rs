@@ -258,7 +258,11 @@ fn ppo_worker(
     let mut rng = nn::seeded_rng(worker_seed(cfg.seed, comm.rank()));
 
     // Environment.
-    let mut env = env_fn()?;
+    // A Discrete observation reaches the networks one-hot encoded; the saved model records the
+    // environment's own space, so that test-policy encodes it the same way.
+    let raw_env = env_fn()?;
+    let env_obs_space = raw_env.observation_space().clone();
+    let mut env = crate::env::one_hot(raw_env);
     let obs_space = env.observation_space().clone();
     let act_space = env.action_space().clone();
     let obs_dim = check_obs_space(&obs_space, "ppo")?;
@@ -321,7 +325,7 @@ fn ppo_worker(
     let info = ModelInfo {
         algo: "ppo".into(),
         env: env.id().to_string(),
-        observation_space: obs_space.clone(),
+        observation_space: env_obs_space.clone(),
         action_space: act_space.clone(),
         ac_kwargs: cfg.ac_kwargs.clone(),
         epoch: 0,

@@ -16,7 +16,7 @@ pub enum Policy {
     Off,
 }
 
-/// The action spaces an algorithm accepts (every algorithm here takes Box observations).
+/// The action spaces an algorithm accepts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Actions {
     /// Discrete or Box.
@@ -25,6 +25,20 @@ pub enum Actions {
     Continuous,
     /// Discrete only.
     Discrete,
+}
+
+/// The observation spaces an algorithm accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Observations {
+    /// Box only (the networks take vectors).
+    Box,
+    /// Box, or Discrete given to the networks one-hot encoded (vpg, trpo, ppo).
+    BoxOrOneHot,
+    /// Discrete only: a table with one row per state (q_learning, sarsa).
+    Discrete,
+    /// Discrete, with the environment's model `P` (value_iteration, policy_iteration): the
+    /// native grid worlds.
+    Model,
 }
 
 /// One algorithm's entry.
@@ -37,6 +51,7 @@ pub struct Algorithm {
     /// Runs as several data-parallel workers (`--cpu N`, mpirun).
     pub data_parallel: bool,
     pub actions: Actions,
+    pub observations: Observations,
     /// Writes checkpoints and can be resumed (`--resume`).
     pub resumable: bool,
     /// The environment the TUI's form starts with.
@@ -71,10 +86,11 @@ fn cfg<T: DeserializeOwned>(c: &Json) -> Result<T> {
 pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "vpg",
-        summary: "Vanilla Policy Gradient with GAE-lambda advantages (on-policy; Discrete or Box actions).",
+        summary: "Vanilla Policy Gradient with GAE-lambda advantages (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded).",
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
+        observations: Observations::BoxOrOneHot,
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<vpg::VpgConfig>,
@@ -83,10 +99,11 @@ pub const ALGORITHMS: &[Algorithm] = &[
     },
     Algorithm {
         name: "trpo",
-        summary: "Trust Region Policy Optimization (on-policy; Discrete or Box actions). --algo npg gives the Natural Policy Gradient.",
+        summary: "Trust Region Policy Optimization (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded). --algo npg gives the Natural Policy Gradient.",
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
+        observations: Observations::BoxOrOneHot,
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<trpo::TrpoConfig>,
@@ -95,10 +112,11 @@ pub const ALGORITHMS: &[Algorithm] = &[
     },
     Algorithm {
         name: "ppo",
-        summary: "Proximal Policy Optimization, clipped objective with early stopping on KL (on-policy; Discrete or Box actions).",
+        summary: "Proximal Policy Optimization, clipped objective with early stopping on KL (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded).",
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
+        observations: Observations::BoxOrOneHot,
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<ppo::PpoConfig>,
@@ -111,6 +129,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
+        observations: Observations::Box,
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<ddpg::DdpgConfig>,
@@ -123,6 +142,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
+        observations: Observations::Box,
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<td3::Td3Config>,
@@ -135,6 +155,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
+        observations: Observations::Box,
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<sac::SacConfig>,
@@ -147,6 +168,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::On,
         data_parallel: false,
         actions: Actions::Discrete,
+        observations: Observations::Box,
         resumable: false,
         default_env: "CartPole-v1",
         default_config: defaults::<pg_math::PgConfig>,
@@ -159,6 +181,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::On,
         data_parallel: false,
         actions: Actions::Discrete,
+        observations: Observations::Box,
         resumable: false,
         default_env: "CartPole-v1",
         default_config: defaults::<pg_math::PgConfig>,
@@ -194,6 +217,29 @@ impl Algorithm {
             )),
             (Actions::Discrete, Space::Box { .. }) => Err(format!(
                 "{algo} needs a discrete action space (e.g. CartPole-v1); for continuous actions try vpg or ppo"
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Whether it can learn from `env`'s observations; the error says what would work.
+    pub fn observations_ok(&self, env: &dyn crate::env::Env) -> std::result::Result<(), String> {
+        let (algo, id) = (self.name, env.id());
+        let space = env.observation_space();
+        match (self.observations, space) {
+            (Observations::Box, Space::Discrete(n)) => Err(format!(
+                "{algo} needs Box observations (vectors of numbers), but {id} has Discrete({n}) observations \
+                 (one state index): try vpg, trpo or ppo (they one-hot encode a Discrete observation), \
+                 q_learning or sarsa (tabular), or an environment with Box observations such as Pendulum-v1"
+            )),
+            (Observations::Discrete | Observations::Model, Space::Box { .. }) => Err(format!(
+                "{algo} is tabular: it needs Discrete observations (one state index, as in FrozenLake-v1, \
+                 CliffWalking-v1 or Taxi-v4), but {id} has {space} observations: try vpg, trpo or ppo"
+            )),
+            (Observations::Model, Space::Discrete(_)) if env.grid_world().is_none() => Err(format!(
+                "{algo} plans with the environment's model P, which only the native grid worlds expose \
+                 (FrozenLake-v1, FrozenLake8x8-v1, CliffWalking-v1); {id} gives none here: use q_learning or \
+                 sarsa, which learn from experience instead"
             )),
             _ => Ok(()),
         }

@@ -100,11 +100,97 @@ pub trait Env: Send {
     fn render_text(&self) -> String;
     /// The time limit of an episode, as in Gymnasium's registration.
     fn max_episode_steps(&self) -> Option<usize>;
+    /// The grid world behind this environment, with its whole model `P`, when it is one of the
+    /// native grid worlds (planning algorithms and value maps need it); `None` for the others,
+    /// including Gymnasium's own grid worlds, whose model stays in Python.
+    fn grid_world(&self) -> Option<&native::grid::GridWorld> {
+        None
+    }
+}
+
+/// A Discrete(n) observation `[i]` as the one-hot vector of length n that networks take
+/// (`e_i`). Box observations pass through a [`OneHot`] unchanged.
+pub fn one_hot_obs(n: usize, obs: &[f32]) -> EnvResult<Vec<f32>> {
+    let bad = || {
+        EnvError::Backend(format!(
+            "a Discrete({n}) observation is one whole number in 0..{n}, got {obs:?}"
+        ))
+    };
+    let [i] = obs else { return Err(bad()) };
+    if !(i.fract() == 0.0 && *i >= 0.0 && (*i as usize) < n) {
+        return Err(bad());
+    }
+    let mut v = vec![0.0; n];
+    v[*i as usize] = 1.0;
+    Ok(v)
+}
+
+/// The space networks see for `space`: a Discrete(n) observation becomes the box [0, 1]^n of
+/// its one-hot vectors; a Box stays as it is.
+pub fn one_hot_space(space: &Space) -> Space {
+    match space {
+        Space::Discrete(n) => Space::uniform_box(0.0, 1.0, *n),
+        other => other.clone(),
+    }
+}
+
+/// An environment whose Discrete observations are given one-hot encoded, for the algorithms
+/// whose networks take vectors (vpg, trpo, ppo). Everything else is the wrapped environment's.
+pub struct OneHot {
+    inner: Box<dyn Env>,
+    n: usize,
+    space: Space,
+}
+
+/// `env` with one-hot observations if they are Discrete; otherwise `env` itself.
+pub fn one_hot(env: Box<dyn Env>) -> Box<dyn Env> {
+    match env.observation_space() {
+        Space::Discrete(n) => {
+            let n = *n;
+            Box::new(OneHot {
+                space: one_hot_space(&Space::Discrete(n)),
+                inner: env,
+                n,
+            })
+        }
+        Space::Box { .. } => env,
+    }
+}
+
+impl Env for OneHot {
+    fn id(&self) -> &str {
+        self.inner.id()
+    }
+    fn observation_space(&self) -> &Space {
+        &self.space
+    }
+    fn action_space(&self) -> &Space {
+        self.inner.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> EnvResult<Vec<f32>> {
+        one_hot_obs(self.n, &self.inner.reset(seed)?)
+    }
+    fn step(&mut self, action: &Action) -> EnvResult<Step> {
+        let s = self.inner.step(action)?;
+        Ok(Step {
+            obs: one_hot_obs(self.n, &s.obs)?,
+            ..s
+        })
+    }
+    fn render_text(&self) -> String {
+        self.inner.render_text()
+    }
+    fn max_episode_steps(&self) -> Option<usize> {
+        self.inner.max_episode_steps()
+    }
+    fn grid_world(&self) -> Option<&native::grid::GridWorld> {
+        self.inner.grid_world()
+    }
 }
 
 /// Make an environment from its id.
 ///
-/// - a native id (see [`native::NATIVE_IDS`]) runs the Rust version;
+/// - a native id (see [`native::NATIVE_IDS`], the grid worlds included) runs the Rust version;
 /// - `gym:ID` always runs Gymnasium's `ID` in Python, even when a native version exists
 ///   (useful to compare the two);
 /// - any other id is looked up in Gymnasium (feature `gymnasium`, on by default).

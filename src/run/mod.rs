@@ -800,8 +800,9 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
             let e = env::make(&env_name).map_err(|e| usage(e.to_string()))?;
             action_space_ok(&cmd.algo, e.action_space())
                 .map_err(|m| usage(format!("{m} ({env_name})")))?;
-            algos::check_obs_space(e.observation_space(), &cmd.algo)
-                .map_err(|m| usage(m.to_string()))?;
+            if let Some(a) = registry::get(&cmd.algo) {
+                a.observations_ok(e.as_ref()).map_err(usage)?;
+            }
             checked_envs.push(env_name.clone());
         }
         let without_env: grid::Variant =

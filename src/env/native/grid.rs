@@ -82,6 +82,15 @@ impl Move {
         }
     }
 
+    fn arrow(self) -> &'static str {
+        match self {
+            Move::Left => "←",
+            Move::Down => "↓",
+            Move::Right => "→",
+            Move::Up => "↑",
+        }
+    }
+
     fn name(self) -> &'static str {
         match self {
             Move::Left => "left",
@@ -330,6 +339,31 @@ impl GridWorld {
             .collect()
     }
 
+    /// The arrow of each action, in this world's numbering (`["←","↓","→","↑"]` on the lake,
+    /// `["↑","→","↓","←"]` on the cliff).
+    pub fn arrows(&self) -> [&'static str; 4] {
+        self.moves.map(Move::arrow)
+    }
+
+    /// The map as one string of R*C letters, as the value map writes it: S start, F frozen or
+    /// free, H hole, G goal, C cliff.
+    pub fn cells(&self) -> String {
+        self.tiles()
+            .into_iter()
+            .map(|t| if t == '.' { 'F' } else { t })
+            .collect()
+    }
+
+    /// Whether the episode is over in state `s` (a hole or the goal; the cliff walk's goal).
+    pub fn is_terminal(&self, s: usize) -> bool {
+        matches!(self.tiles().get(s), Some('H' | 'G'))
+    }
+
+    /// The current state (the cell's index).
+    pub fn current_state(&self) -> usize {
+        self.s
+    }
+
     /// The name of action `a` ("left", "down", ...), in this world's numbering.
     pub fn action_name(&self, a: usize) -> &'static str {
         self.moves.get(a).map_or("?", |m| m.name())
@@ -348,6 +382,10 @@ fn step_in_grid(s: usize, m: Move, nrow: usize, ncol: usize) -> usize {
 impl Dynamics for GridWorld {
     fn id(&self) -> &'static str {
         self.id
+    }
+
+    fn as_grid(&self) -> Option<&GridWorld> {
+        Some(self)
     }
 
     fn observation_space(&self) -> &Space {

@@ -45,11 +45,13 @@ pub const NATIVE_IDS: &[&str] = &[
     "MountainCarContinuous-v0",
     "Pendulum-v1",
     "InvertedPendulum-rs-v0",
+    "FrozenLake-v1",
+    "FrozenLake8x8-v1",
+    "CliffWalking-v1",
 ];
 
-/// The grid worlds of [`grid`], made by [`make_native`] and [`grid_world`]. Not yet in
-/// [`NATIVE_IDS`]: `run` and the TUI still refuse discrete observations, so until they take
-/// them, [`crate::env::make`] sends these ids to Gymnasium as before.
+/// The grid worlds of [`grid`] (the last of [`NATIVE_IDS`]): Discrete observations, and a
+/// model `P` that [`crate::env::Env::grid_world`] exposes.
 pub const GRID_IDS: &[&str] = &["FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1"];
 
 /// The bare dynamics of an environment: Gymnasium's `env.unwrapped`.
@@ -84,6 +86,10 @@ pub trait Dynamics: Send {
     fn set_state(&mut self, state: &[f64]) -> EnvResult<()>;
     /// One frame as text art.
     fn render_text(&self) -> String;
+    /// The grid world itself, for the dynamics that are one.
+    fn as_grid(&self) -> Option<&grid::GridWorld> {
+        None
+    }
 }
 
 /// An [`Env`] whose exact internal state can be read and written, for tests and teaching.
@@ -200,6 +206,10 @@ impl<D: Dynamics> Env for TimeLimit<D> {
         self.inner
             .has_time_limit()
             .then_some(self.max_episode_steps)
+    }
+
+    fn grid_world(&self) -> Option<&grid::GridWorld> {
+        self.inner.as_grid()
     }
 }
 
@@ -399,19 +409,23 @@ mod tests {
     #[test]
     fn all_native_ids_are_constructible_with_their_time_limits() {
         let expected = [
-            ("CartPole-v1", 500),
-            ("Acrobot-v1", 500),
-            ("MountainCar-v0", 200),
-            ("MountainCarContinuous-v0", 999),
-            ("Pendulum-v1", 200),
-            ("InvertedPendulum-rs-v0", 1000),
+            ("CartPole-v1", Some(500)),
+            ("Acrobot-v1", Some(500)),
+            ("MountainCar-v0", Some(200)),
+            ("MountainCarContinuous-v0", Some(999)),
+            ("Pendulum-v1", Some(200)),
+            ("InvertedPendulum-rs-v0", Some(1000)),
+            ("FrozenLake-v1", Some(100)),
+            ("FrozenLake8x8-v1", Some(200)),
+            ("CliffWalking-v1", None),
         ];
         assert_eq!(NATIVE_IDS.len(), expected.len());
         for (id, limit) in expected {
             assert!(is_native(id));
             let env = make(id).expect("native id should be constructible");
             assert_eq!(env.id(), id);
-            assert_eq!(env.max_episode_steps(), Some(limit), "{id}");
+            assert_eq!(env.max_episode_steps(), limit, "{id}");
+            assert_eq!(env.grid_world().is_some(), GRID_IDS.contains(&id), "{id}");
             let native = make_native(id).expect("native id should be constructible");
             assert_eq!(native.id(), id);
         }
@@ -422,7 +436,10 @@ mod tests {
         for &id in NATIVE_IDS {
             let mut env = make_native(id).expect("native id");
             env.reset(Some(0)).expect("reset");
-            let limit = env.max_episode_steps().expect("limit");
+            let Some(limit) = env.max_episode_steps() else {
+                assert_eq!(id, "CliffWalking-v1", "only the cliff walk has no time limit");
+                continue;
+            };
             let start = env.state();
             for step in 1..=limit {
                 // Hold the system at its start so no termination gets in the way.
@@ -464,6 +481,10 @@ mod tests {
             // The next unseeded reset continues the same random stream in both.
             assert_eq!(a.reset(None).expect("reset"), b.reset(None).expect("reset"));
             assert_eq!(a.state(), b.state(), "{id}");
+            if GRID_IDS.contains(&id) {
+                // A grid world always starts on its one start tile.
+                continue;
+            }
             assert_ne!(a.state(), first_state, "{id}");
             // Another seed gives another start.
             assert_ne!(a.reset(Some(43)).expect("reset"), first, "{id}");
@@ -560,7 +581,8 @@ mod tests {
 
     #[test]
     fn diverged_states_neither_hang_nor_panic() {
-        for &id in NATIVE_IDS {
+        // A grid world's state is a cell index, which set_state checks (grid.rs's tests).
+        for &id in NATIVE_IDS.iter().filter(|id| !GRID_IDS.contains(id)) {
             let mut env = make_native(id).expect("native id");
             env.reset(Some(0)).expect("reset");
             let n = env.state().len();
