@@ -24,14 +24,18 @@ pub mod comm;
 pub mod ddpg;
 pub mod pg_math;
 pub mod policy;
+pub mod policy_iteration;
 pub mod ppo;
+pub mod q_learning;
 pub mod registry;
 pub mod replay;
 pub mod rollout;
 pub mod sac;
+pub mod sarsa;
 pub mod tabular;
 pub mod td3;
 pub mod trpo;
+pub mod value_iteration;
 pub mod vpg;
 
 /// Makes a fresh environment (Spinning Up's `env_fn`).

@@ -6,7 +6,10 @@ use anyhow::Result;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value as Json;
 
-use super::{ddpg, pg_math, ppo, sac, td3, trpo, vpg, EnvFn, Exec, RunOptions, RunSummary};
+use super::{
+    ddpg, pg_math, policy_iteration, ppo, q_learning, sac, sarsa, td3, trpo, value_iteration, vpg,
+    EnvFn, Exec, RunOptions, RunSummary,
+};
 use crate::env::Space;
 
 /// Whether the data an algorithm learns from comes from its current policy.
@@ -187,6 +190,58 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<pg_math::PgConfig>,
         typed_config: typed::<pg_math::PgConfig>,
         run: |env_fn, c, opts, _| pg_math::rtg_pg::rtg_pg(env_fn, &cfg(c)?, opts),
+    },
+    Algorithm {
+        name: "value_iteration",
+        summary: "Value iteration: Bellman optimality sweeps on the model P of a native grid world (planning; Discrete states and actions).",
+        policy: Policy::Off,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        observations: Observations::Model,
+        resumable: false,
+        default_env: "FrozenLake-v1",
+        default_config: defaults::<value_iteration::ValueIterationConfig>,
+        typed_config: typed::<value_iteration::ValueIterationConfig>,
+        run: |env_fn, c, opts, exec| value_iteration::value_iteration(env_fn, &cfg(c)?, opts, exec),
+    },
+    Algorithm {
+        name: "policy_iteration",
+        summary: "Policy iteration: evaluate the policy, improve it greedily, until it is stable; on the model P of a native grid world (planning).",
+        policy: Policy::Off,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        observations: Observations::Model,
+        resumable: false,
+        default_env: "FrozenLake-v1",
+        default_config: defaults::<policy_iteration::PolicyIterationConfig>,
+        typed_config: typed::<policy_iteration::PolicyIterationConfig>,
+        run: |env_fn, c, opts, exec| policy_iteration::policy_iteration(env_fn, &cfg(c)?, opts, exec),
+    },
+    Algorithm {
+        name: "q_learning",
+        summary: "Tabular Q-learning, epsilon-greedy with linear decay (off-policy; Discrete states and actions: grid worlds, Taxi-v4).",
+        policy: Policy::Off,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        observations: Observations::Discrete,
+        resumable: false,
+        default_env: "FrozenLake-v1",
+        default_config: defaults::<q_learning::QLearningConfig>,
+        typed_config: typed::<q_learning::QLearningConfig>,
+        run: |env_fn, c, opts, exec| q_learning::q_learning(env_fn, &cfg(c)?, opts, exec),
+    },
+    Algorithm {
+        name: "sarsa",
+        summary: "Tabular SARSA, epsilon-greedy with linear decay (on-policy TD control; Discrete states and actions).",
+        policy: Policy::On,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        observations: Observations::Discrete,
+        resumable: false,
+        default_env: "CliffWalking-v1",
+        default_config: defaults::<sarsa::SarsaConfig>,
+        typed_config: typed::<sarsa::SarsaConfig>,
+        run: |env_fn, c, opts, exec| sarsa::sarsa(env_fn, &cfg(c)?, opts, exec),
     },
 ];
 

@@ -14,7 +14,7 @@ use rand::Rng;
 use serde_json::json;
 
 use super::{save_model, AcKwargs, ModelInfo};
-use crate::env::native::grid::GridWorld;
+use crate::env::native::grid::{GridWorld, TabularModel};
 use crate::env::{Action, Env, Space};
 use crate::logx::EpochLogger;
 use crate::nn::{Activation, ParamSet};
@@ -215,6 +215,51 @@ pub fn check_gamma(algo: &str, gamma: f64) -> Result<()> {
         bail!("{algo}: --gamma must be between 0 and 1, got {gamma}");
     }
     Ok(())
+}
+
+/// The one-step look-ahead of `v` in state `s`: for each action a,
+/// Q(s,a) = sum over outcomes p (r + gamma V(s') (1 - terminated)).
+pub fn q_row(model: &TabularModel, v: &[f64], s: usize, gamma: f64) -> Vec<f64> {
+    model.p[s]
+        .iter()
+        .map(|outcomes| {
+            outcomes
+                .iter()
+                .map(|o| {
+                    let future = if o.terminated { 0.0 } else { v[o.next] };
+                    o.prob * (o.reward + gamma * future)
+                })
+                .sum()
+        })
+        .collect()
+}
+
+/// Q(s,a) of `v` for every state, by [`q_row`].
+pub fn q_table(model: &TabularModel, v: &[f64], gamma: f64) -> Vec<Vec<f64>> {
+    (0..model.n_states)
+        .map(|s| q_row(model, v, s, gamma))
+        .collect()
+}
+
+/// The greedy action of `q_row` up to rounding: the first action within 1e-12 (relative) of the
+/// best, so that values equal in exact arithmetic count as a tie.
+pub fn greedy_tol(q_row: &[f64]) -> usize {
+    let best = q_row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let eps = 1e-12 * (1.0 + best.abs());
+    q_row.iter().position(|&q| q >= best - eps).unwrap_or(0)
+}
+
+/// Refuse an environment without a model, naming what would work.
+pub fn model_of<'e>(env: &'e dyn Env, algo: &str) -> Result<&'e TabularModel> {
+    match env.grid_world() {
+        Some(g) => Ok(g.model()),
+        None => bail!(
+            "{algo} plans with the environment's model P, which only the native grid worlds expose \
+             (FrozenLake-v1, FrozenLake8x8-v1, CliffWalking-v1); {} has none: use q_learning or sarsa, \
+             which learn from experience instead",
+            env.id()
+        ),
+    }
 }
 
 #[cfg(test)]

@@ -43,7 +43,13 @@ pub fn value_problems(config: &Json) -> Vec<String> {
     let int = |k: &str| config.get(k).and_then(Json::as_u64);
 
     // Whole numbers that must be at least 1 (worded as for any value of the wrong kind).
+    // For q_learning and sarsa (the configs with epsilon_decay_steps), max_ep_len 0 means the
+    // environment's own limit.
+    let zero_means_env_limit = config.get("epsilon_decay_steps").is_some();
     for k in AT_LEAST_ONE {
+        if *k == "max_ep_len" && zero_means_env_limit {
+            continue;
+        }
         if int(k) == Some(0) {
             bad.push(format!(
                 "--{k} 0: not a valid value ({} expected)",
@@ -52,7 +58,7 @@ pub fn value_problems(config: &Json) -> Vec<String> {
         }
     }
     // Discount and averaging factors in [0, 1].
-    for k in ["gamma", "lam", "polyak"] {
+    for k in ["gamma", "lam", "polyak", "epsilon_start", "epsilon_end"] {
         if let Some(v) = num(k) {
             if !(0.0..=1.0).contains(&v) {
                 bad.push(format!("--{k} must be between 0 and 1, got {v}"));
@@ -68,6 +74,7 @@ pub fn value_problems(config: &Json) -> Vec<String> {
         "clip_ratio",
         "target_kl",
         "delta",
+        "tol",
     ] {
         if let Some(v) = num(k) {
             if !(v > 0.0 && v.is_finite()) {

@@ -920,6 +920,15 @@ pub fn meaning_for(algo: &str, key: &str) -> &'static str {
         ("simple_pg" | "rtg_pg", "batch_size") => {
             "environment steps per epoch (one policy gradient step on them)"
         }
+        ("q_learning" | "sarsa", "lr") => "step size alpha: Q(s,a) += alpha (target - Q(s,a))",
+        ("q_learning" | "sarsa", "max_ep_len") => {
+            "cut an episode after this many steps (0: the environment's own limit)"
+        }
+        ("value_iteration", "tol") => "stop when the largest change of V in a sweep is below this",
+        ("policy_iteration", "tol") => {
+            "each policy evaluation sweeps until the largest change of V is below this"
+        }
+        ("value_iteration" | "policy_iteration", "seed") => "seed of the evaluation episodes",
         _ => meaning(key),
     }
 }
@@ -963,6 +972,13 @@ pub fn meaning(key: &str) -> &'static str {
         "noise_clip" => "limit of the target policy smoothing noise",
         "policy_delay" => "policy and target updates happen every this many Q updates",
         "num_test_episodes" => "deterministic test episodes at the end of each epoch",
+        "max_sweeps" => "stop value iteration after this many sweeps",
+        "max_iters" => "stop policy iteration after this many evaluate-and-improve rounds",
+        "eval_episodes" => "episodes the final greedy policy plays (success rate, mean return)",
+        "epsilon_start" => "exploration rate epsilon at the first step",
+        "epsilon_end" => "exploration rate once the decay is over",
+        "epsilon_decay_steps" => "steps over which epsilon falls linearly (0: at once)",
+        "test_episodes" => "greedy test episodes at the end of each epoch",
         "alpha" => {
             "entropy coefficient; 'auto' learns it towards entropy -dim(A) (beyond Spinning Up)"
         }
