@@ -51,12 +51,22 @@ fn ppo_runs_on_the_native_frozen_lake_and_test_policy_plays_it() {
     assert!(model.contains("\"Discrete\": 16"), "{model}");
 
     let played = tutor(
-        &["test-policy", run.to_str().unwrap(), "-n", "3", "--norender"],
+        &[
+            "test-policy",
+            run.to_str().unwrap(),
+            "-n",
+            "3",
+            "--norender",
+        ],
         tmp.path(),
     );
     assert_eq!(played.status.code(), Some(0), "{}", text(&played));
     let t = text(&played);
-    assert_eq!(t.lines().filter(|l| l.starts_with("Episode ")).count(), 3, "{t}");
+    assert_eq!(
+        t.lines().filter(|l| l.starts_with("Episode ")).count(),
+        3,
+        "{t}"
+    );
 }
 
 #[test]

@@ -302,10 +302,16 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
         assert_eq!(taxi.observation_space(), &Space::Discrete(500));
         assert_eq!(taxi.action_space(), &Space::Discrete(6));
         assert_eq!(taxi.max_episode_steps(), Some(200));
-        assert!(taxi.grid_world().is_none(), "Gymnasium's model stays in Python");
+        assert!(
+            taxi.grid_world().is_none(),
+            "Gymnasium's model stays in Python"
+        );
         let first = taxi.reset(Some(3)).expect("reset");
         assert_eq!(first.len(), 1);
-        assert!(first[0].fract() == 0.0 && (0.0..500.0).contains(&first[0]), "{first:?}");
+        assert!(
+            first[0].fract() == 0.0 && (0.0..500.0).contains(&first[0]),
+            "{first:?}"
+        );
         assert_eq!(taxi.reset(Some(3)).expect("reset"), first, "seeded reset");
         // Gymnasium's Taxi: -1 a step, -10 for an illegal pickup (action 4 where no passenger
         // waits is illegal from almost every start); 200 steps and it is truncated.
@@ -322,7 +328,10 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
             }
         }
         assert_eq!(truncated_at, Some(200));
-        assert!(taxi.step(&Action::Discrete(6)).is_err(), "action 6 is out of range");
+        assert!(
+            taxi.step(&Action::Discrete(6)).is_err(),
+            "action 6 is out of range"
+        );
 
         // gym:FrozenLake-v1 runs Gymnasium's lake; it plays like the native one.
         let mut lake = env::make("gym:FrozenLake-v1").expect("gym:FrozenLake-v1");
@@ -378,12 +387,18 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
             &std::fs::read_to_string(dir.path().join("rs_save/model.json")).unwrap(),
         )
         .unwrap();
-        assert_eq!(info["observation_space"], serde_json::json!({"Discrete": 16}));
+        assert_eq!(
+            info["observation_space"],
+            serde_json::json!({"Discrete": 16})
+        );
         let policy = spinup::algos::policy::load_policy(dir.path(), -1).unwrap();
         let mut rng = spinup::nn::seeded_rng(0);
         let a = policy.act(&[5.0], true, &mut rng).unwrap();
         assert!(a.len() == 1 && a[0] < 4.0, "{a:?}");
-        assert!(policy.act(&[16.0], true, &mut rng).is_err(), "state 16 is off the map");
+        assert!(
+            policy.act(&[16.0], true, &mut rng).is_err(),
+            "state 16 is off the map"
+        );
     }
 
     #[test]

@@ -437,7 +437,10 @@ mod tests {
             let mut env = make_native(id).expect("native id");
             env.reset(Some(0)).expect("reset");
             let Some(limit) = env.max_episode_steps() else {
-                assert_eq!(id, "CliffWalking-v1", "only the cliff walk has no time limit");
+                assert_eq!(
+                    id, "CliffWalking-v1",
+                    "only the cliff walk has no time limit"
+                );
                 continue;
             };
             let start = env.state();
