@@ -449,6 +449,8 @@ pub fn frame_period(env_id: &str) -> f64 {
         "MountainCar-v0" | "MountainCarContinuous-v0" => 1.0 / 30.0,
         "Pendulum-v1" => 0.05,
         "InvertedPendulum-rs-v0" | "InvertedPendulum-v5" | "InvertedPendulum-v4" => 0.04,
+        // A grid world moves one cell a step: slow enough to follow the agent.
+        "FrozenLake-v1" | "FrozenLake8x8-v1" | "CliffWalking-v1" | "Taxi-v4" => 0.25,
         _ => 1.0 / 50.0,
     }
 }
@@ -842,5 +844,6 @@ mod tests {
         assert_eq!(frame_period("CartPole-v1"), 0.02);
         assert_eq!(frame_period("Pendulum-v1"), 0.05);
         assert_eq!(frame_period("gym:LunarLander-v3"), 0.02);
+        assert_eq!(frame_period("FrozenLake-v1"), 0.25);
     }
 }
