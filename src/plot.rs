@@ -552,6 +552,23 @@ fn data_bounds(curves: &[Curve]) -> Option<((f64, f64), (f64, f64))> {
     Some((xs, (ys.0 - margin, ys.1 + margin)))
 }
 
+/// The x column to use: `asked`, except that the planners value_iteration and policy_iteration
+/// take no environment steps, so for their runs the default `TotalEnvInteracts` becomes their
+/// `Sweep` or `Iteration` counter.
+fn x_column(runs: &[Run], asked: &str) -> String {
+    let has = |r: &Run, c: &str| r.progress.columns.iter().any(|k| k == c);
+    if asked != "TotalEnvInteracts" || runs.is_empty() || runs.iter().any(|r| has(r, asked)) {
+        return asked.to_string();
+    }
+    for alt in ["Sweep", "Iteration"] {
+        if runs.iter().all(|r| has(r, alt)) {
+            eprintln!("note: these runs log no TotalEnvInteracts (they plan on the model); the x axis is {alt}");
+            return alt.to_string();
+        }
+    }
+    asked.to_string()
+}
+
 /// The (x, y) series of one run, with y smoothed; an error names the run and its columns.
 fn run_series(run: &Run, xaxis: &str, value: &str, k: usize) -> Result<(Vec<f64>, Vec<f64>)> {
     let missing = |name: &str| {
@@ -1218,10 +1235,11 @@ pub fn plot(args: &PlotArgs) -> Result<Vec<PathBuf>> {
     }
 
     // Build every figure before drawing any, so that a bad column name fails early.
+    let xaxis = x_column(&runs, &args.xaxis);
     let figures = args
         .value
         .iter()
-        .map(|value| build_figure(&runs, &args.xaxis, value, args.smooth, args.count, args.est))
+        .map(|value| build_figure(&runs, &xaxis, value, args.smooth, args.count, args.est))
         .collect::<Result<Vec<_>>>()?;
 
     if args.term {

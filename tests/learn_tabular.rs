@@ -444,3 +444,49 @@ fn planning_without_a_model_and_tables_on_boxes_are_refused() {
     .to_string();
     assert!(err.contains("model P"), "{err}");
 }
+
+#[test]
+fn plot_draws_the_tabular_runs_from_their_columns() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (vi, q) = (tmp.path().join("vi/vi_s0"), tmp.path().join("q/q_s0"));
+    value_iteration(
+        &lake,
+        &Default::default(),
+        RunOptions::quiet(Some(&vi), "vi"),
+        &Exec::default(),
+    )
+    .unwrap();
+    let cfg = QLearningConfig {
+        steps_per_epoch: 2000,
+        epochs: 3,
+        ..Default::default()
+    };
+    q_learning(
+        &lake,
+        &cfg,
+        RunOptions::quiet(Some(&q), "q"),
+        &Exec::default(),
+    )
+    .unwrap();
+    let plot = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
+            .arg("plot")
+            .args(args)
+            .current_dir(tmp.path())
+            .output()
+            .unwrap()
+    };
+    // The planner's default x axis is its sweep counter; Q-learning's its steps.
+    for (dir, value, png) in [
+        ("vi", "MaxResidual", "vi_MaxResidual.png"),
+        ("q", "SuccessRate", "q_SuccessRate.png"),
+        ("q", "Epsilon", "q_Epsilon.png"),
+    ] {
+        let out = plot(&[dir, "-y", value, "-o", png]);
+        let text = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{dir} {value}: {text}");
+        assert!(tmp.path().join(png).is_file(), "{png}");
+    }
+    let out = plot(&["vi", "-y", "MeanV", "--term"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the x axis is Sweep"));
+}
