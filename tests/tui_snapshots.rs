@@ -670,7 +670,10 @@ fn home_lists_the_practice_screens() {
     let (_dir, mut app) = lab_app(Theme::plain());
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "Practice"), "{}", s.join("\n"));
-    assert!(contains(&s, "Algorithms (8)"));
+    assert!(contains(
+        &s,
+        &format!("Algorithms ({})", spinup::run::ALGOS.len())
+    ));
     assert!(contains(&s, "Experiments"));
     assert!(contains(
         &s,
@@ -760,7 +763,11 @@ fn algorithms_open_their_lessons() {
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "Lesson 1/2 · PPO"), "{}", s.join("\n"));
     key(&mut app, KeyCode::Esc);
-    key(&mut app, KeyCode::End);
+    // Find rtg_pg by name (the tabular methods come after it).
+    for k in ['/', 'r', 't', 'g'] {
+        key(&mut app, KeyCode::Char(k));
+    }
+    key(&mut app, KeyCode::Enter);
     key(&mut app, KeyCode::Enter);
     let s = screen(&mut app, 80, 24);
     assert!(contains(&s, "Lesson 2/2 · Part 3"), "{}", s.join("\n"));

@@ -1,5 +1,5 @@
-//! The algorithms screen: the six reference algorithms and the two simple policy gradients of
-//! Part 3, each with its lesson, its hyperparameters and a "run it" that opens the Experiments
+//! The algorithms screen: the six reference algorithms, the two simple policy gradients of
+//! Part 3 and the tabular methods of the Foundations lesson, each with its lesson, its hyperparameters and a "run it" that opens the Experiments
 //! form preset with its defaults.
 
 use crossterm::event::{KeyCode, KeyEvent, MouseEvent, MouseEventKind};
@@ -112,6 +112,44 @@ pub const INFO: &[Info] = &[
         lesson: "rl_intro3_policy_optimization.md",
         heading: Some("reward-to-go"),
     },
+    Info {
+        algo: "value_iteration",
+        name: "Value iteration",
+        kind: "planning on the model P of a grid world",
+        actions: "discrete only",
+        lesson: "foundations.md",
+        heading: Some("value iteration"),
+    },
+    Info {
+        algo: "policy_iteration",
+        name: "Policy iteration",
+        kind: "planning on the model P of a grid world",
+        actions: "discrete only",
+        lesson: "foundations.md",
+        heading: Some("policy iteration"),
+    },
+    Info {
+        algo: "q_learning",
+        name: "Tabular Q-learning",
+        kind: "off-policy, tabular (Discrete observations)",
+        actions: "discrete only",
+        lesson: "foundations.md",
+        heading: Some("q-learning"),
+    },
+    Info {
+        algo: "sarsa",
+        name: "Tabular SARSA",
+        kind: "on-policy, tabular (Discrete observations)",
+        actions: "discrete only",
+        lesson: "foundations.md",
+        heading: Some("sarsa"),
+    },
+];
+
+/// Where the list's group headings go: after the entry at each index.
+const GROUPS: &[(usize, &str)] = &[
+    (5, "From Part 3 of the introduction:"),
+    (7, "Tabular, from the Foundations lesson:"),
 ];
 
 // ---------------------------------------------------------------------------------------------
@@ -266,9 +304,10 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let left_w = left.width;
     let inner = left_w.saturating_sub(2) as usize;
     let mut lines: Vec<Line<'static>> = Vec::new();
+    let w = INFO.iter().map(|i| i.algo.len()).max().unwrap_or(10);
     for (i, info) in INFO.iter().enumerate() {
         let text = if left_w >= 44 {
-            format!(" {:<10} {}", info.algo, info.name)
+            format!(" {:<w$} {}", info.algo, info.name)
         } else {
             format!(" {:<10} {}", info.algo, info.kind)
         };
@@ -278,12 +317,8 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             _ => theme.text,
         };
         lines.push(Line::from(Span::styled(pad(&text, inner), style)));
-        if i == 5 {
-            lines.extend(indented_wrap(
-                "From Part 3 of the introduction:",
-                inner,
-                theme.dim,
-            ));
+        if let Some((_, heading)) = GROUPS.iter().find(|(after, _)| *after == i) {
+            lines.extend(indented_wrap(heading, inner, theme.dim));
         }
     }
     if let Some(q) = &a.search {

@@ -104,7 +104,7 @@ pub fn scan_dir(data_dir: &Path) -> Scan {
 fn config_epochs(dir: &Path) -> Option<usize> {
     let text = std::fs::read_to_string(dir.join("config.json")).ok()?;
     let config: serde_json::Value = serde_json::from_str(&text).ok()?;
-    config.get("epochs")?.as_u64().map(|n| n as usize)
+    Some(super::jobs::planned_epochs(&config)).filter(|&n| n > 0)
 }
 
 /// A row of the past-runs list.

@@ -62,6 +62,15 @@ pub struct RunState {
     pub replace: bool,
 }
 
+/// How many rows a run of `config` writes at most: its `epochs`, or for the planners its
+/// `max_sweeps` (value_iteration) or `max_iters` (policy_iteration), which they may stop before.
+pub fn planned_epochs(config: &Json) -> usize {
+    ["epochs", "max_sweeps", "max_iters"]
+        .iter()
+        .find_map(|k| config.get(*k).and_then(Json::as_u64))
+        .unwrap_or(0) as usize
+}
+
 impl RunState {
     /// The interrupted run that `info` describes, to be continued from its checkpoint; `rows`
     /// are the epochs it had finished (they stay on the chart).
@@ -85,7 +94,7 @@ impl RunState {
     }
 
     pub fn from_planned(r: PlannedRun) -> RunState {
-        let epochs = r.config.get("epochs").and_then(Json::as_u64).unwrap_or(0) as usize;
+        let epochs = planned_epochs(&r.config);
         RunState {
             algo: r.algo,
             env_name: r.env_name,
