@@ -12,6 +12,7 @@ use ratatui::backend::TestBackend;
 use ratatui::style::Color;
 use ratatui::Terminal;
 
+use spinup::algos::Exec;
 use spinup::lessons::{Course, LessonSource, TryAction, TryIt, TryRun};
 use spinup::tui::check::Check;
 use spinup::tui::jobs::{GymStatus, RunStatus};
@@ -116,10 +117,12 @@ fn fixture() -> (tempfile::TempDir, Course) {
     }
     let course =
         Course::load(LessonSource::Dir(dir.path().to_path_buf())).expect("load the fixture");
-    // The fixture is valid apart from having 3 papers instead of the real list's 88.
+    // The fixture is valid apart from having 3 papers instead of the real list's PAPER_COUNT.
     let problems = course.validate();
     assert!(
-        problems.iter().all(|p| p.message.contains("expected 88")),
+        problems.iter().all(|p| p
+            .message
+            .contains(&format!("expected {}", spinup::lessons::PAPER_COUNT))),
         "{problems:?}"
     );
     (dir, course)
@@ -1362,7 +1365,8 @@ fn past_runs_resume_an_interrupted_run() {
     };
     let env =
         || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("CartPole-v1")?) };
-    let first = ppo(&env, &cfg, opts).expect("the first part of the run");
+    let first = ppo(&env, &cfg, opts, &Exec::single(), &Default::default())
+        .expect("the first part of the run");
     assert_eq!(first.rows.len(), 2);
 
     app.apply(Action::OpenExperiments(ExpView::Past));

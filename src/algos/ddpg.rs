@@ -26,13 +26,14 @@ use candle_core::Tensor;
 use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{RunState, Saver};
 pub use super::replay::Batch;
-use super::replay::ReplayBuffer;
+use super::replay::{OffPolicyState, ReplayBuffer};
+use super::saved_box_sizes;
 use super::{action_bounds, random_action};
 use super::{
     check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, Worker,
+    RunOptions, RunSummary, SavedPolicy, Worker,
 };
 use crate::env::{Action, Space};
 use crate::logx::EpochLogger;
@@ -149,12 +150,17 @@ pub trait DdpgModel {
 
 /// Builds an actor-critic from the observation space, the action space and `ac_kwargs`.
 /// Called twice per run: once for the networks, once for the targets (then overwritten by a copy).
-pub type DdpgAcFn = dyn Fn(
-    &Space,
-    &Space,
-    &AcKwargs,
-    &mut nn::SeededRng,
-) -> candle_core::Result<Box<dyn DdpgModel>>;
+pub type DdpgAcFn = dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn DdpgModel>>
+    + Send
+    + Sync;
+
+/// DDPG's exercise hooks, used only by the graders (none by default).
+#[derive(Clone, Copy, Default)]
+pub struct DdpgHooks<'a> {
+    /// Builds the actor-critic (and its target) instead of [`DdpgActorCritic::build`]
+    /// (exercise 2.2).
+    pub actor_critic: Option<&'a DdpgAcFn>,
+}
 
 /// Spinning Up's DDPG actor-critic: pi(o) = act_limit * tanh(MLP(o)), q(o, a) = MLP(concat(o, a)).
 pub struct DdpgActorCritic {
@@ -279,36 +285,30 @@ fn act(ac: &dyn DdpgModel, obs: &[f32]) -> Result<Vec<f32>> {
     Ok(ac.pi(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()?)
 }
 
-/// DDPG with Spinning Up's MLP actor-critic.
-pub fn ddpg(env_fn: &EnvFn, cfg: &DdpgConfig, opts: RunOptions) -> Result<RunSummary> {
-    ddpg_with_ac(env_fn, cfg, opts, &DdpgActorCritic::build)
+/// The saved policy of DDPG: the actor of [`DdpgActorCritic`] (the registry's `saved_policy`).
+pub fn saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
+    let ac = DdpgActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
+    Ok((ac.params(), Box::new(ac.pi)))
 }
 
-/// DDPG whose actor-critic (and target) is built by `ac_fn` (exercise 2.2 plugs in its own).
-pub fn ddpg_with_ac(
-    env_fn: &EnvFn,
-    cfg: &DdpgConfig,
-    opts: RunOptions,
-    ac_fn: &DdpgAcFn,
-) -> Result<RunSummary> {
-    ddpg_worker(env_fn, cfg, opts, ac_fn, Worker::single())
-}
-
-/// DDPG that may resume from a checkpoint (`exec.resume`); it runs on one worker.
-pub fn ddpg_exec(
+/// DDPG, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker. `hooks`
+/// are the exercise hooks (none outside the graders).
+pub fn ddpg(
     env_fn: &EnvFn,
     cfg: &DdpgConfig,
     opts: RunOptions,
     exec: &Exec,
+    hooks: &DdpgHooks,
 ) -> Result<RunSummary> {
-    launch(
-        "ddpg",
-        &serde_json::to_value(cfg)?,
-        env_fn,
-        opts,
-        exec,
-        |w, opts| ddpg_worker(env_fn, cfg, opts, &DdpgActorCritic::build, w),
-    )
+    let config = serde_json::to_value(cfg)?;
+    let ac_fn = hooks.actor_critic.unwrap_or(&DdpgActorCritic::build);
+    launch("ddpg", &config, env_fn, opts, exec, |w, opts| {
+        ddpg_worker(env_fn, cfg, opts, ac_fn, w)
+    })
 }
 
 fn ddpg_worker(
@@ -357,11 +357,11 @@ fn ddpg_worker(
     }
 
     // Experience buffer.
-    let mut replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
+    let replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
 
     // Optimizers.
-    let mut pi_optimizer = Adam::new(ac.pi_params(), cfg.pi_lr);
-    let mut q_optimizer = Adam::new(ac.q_params(), cfg.q_lr);
+    let pi_optimizer = Adam::new(ac.pi_params(), cfg.pi_lr);
+    let q_optimizer = Adam::new(ac.q_params(), cfg.q_lr);
 
     // Saving.
     let info = ModelInfo {
@@ -374,41 +374,17 @@ fn ddpg_worker(
     };
 
     // Resuming: networks, optimizers, replay buffer and generator as the checkpoint left them.
-    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
-    if let Some(ck) = w.resume {
-        ck.load_params("ac", &ac_params)?;
-        ck.load_params("ac_targ", &targ_params)?;
-        pi_optimizer = ck.adam("pi_optimizer")?;
-        q_optimizer = ck.adam("q_optimizer")?;
-        replay_buffer.restore(ck)?;
-        rng = ck.rng("rng")?;
-        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
-    }
-    let env_name = w.env_name(env.as_ref()).to_string();
-    let checkpoint = |epochs_done: usize,
-                      elapsed: f64,
-                      pi_opt: &Adam,
-                      q_opt: &Adam,
-                      buf: &ReplayBuffer,
-                      rng: &nn::SeededRng|
-     -> Result<Checkpoint> {
-        let mut ck = Checkpoint::new(
-            "ddpg",
-            &env_name,
-            1,
-            epochs_done,
-            cfg.epochs,
-            elapsed,
-            serde_json::to_value(cfg)?,
-        );
-        ck.put_params("ac", &ac_params)?;
-        ck.put_params("ac_targ", &targ_params)?;
-        ck.put_adam("pi_optimizer", pi_opt);
-        ck.put_adam("q_optimizer", q_opt);
-        buf.save_to(&mut ck);
-        ck.put_rng("rng", rng);
-        Ok(ck)
+    let mut st = OffPolicyState {
+        ac: ac_params.clone(),
+        ac_targ: targ_params.clone(),
+        pi_optimizer,
+        q_optimizer,
+        replay_buffer,
+        rng,
     };
+    let (start_epoch, elapsed_before) = st.resume(w.resume)?;
+    let config = serde_json::to_value(cfg)?;
+    let saver = Saver::new("ddpg", w.env_name(env.as_ref()), 1, cfg.epochs, config);
 
     // One gradient step for Q, one for pi, then the target update.
     let update = |data: &Batch,
@@ -464,8 +440,8 @@ fn ddpg_worker(
     let start_time = Instant::now();
     // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
     let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
-    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
-        checkpoint(0, 0.0, &pi_optimizer, &q_optimizer, &replay_buffer, &rng)?.save(dir)?;
+    if start_epoch == 0 {
+        saver.save(logger.output_dir(), 0, 0.0, &mut st)?;
     }
     let (mut ep_ret, mut ep_len) = (0f64, 0usize);
     let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
@@ -475,12 +451,12 @@ fn ddpg_worker(
         let a = if t >= cfg.start_steps {
             let mut a = act(ac.as_ref(), &o)?;
             for ai in a.iter_mut() {
-                let eps: f64 = StandardNormal.sample(&mut rng);
+                let eps: f64 = StandardNormal.sample(&mut st.rng);
                 *ai = (*ai as f64 + cfg.act_noise * eps).clamp(-act_limit, act_limit) as f32;
             }
             a
         } else {
-            random_action(&act_space, &mut rng)
+            random_action(&act_space, &mut st.rng)
         };
 
         // Step the env.
@@ -490,7 +466,8 @@ fn ddpg_worker(
 
         // Store d = terminated only: a time limit (Gymnasium's `truncated`, or max_ep_len) is an
         // artificial end, and the state after it still has value.
-        replay_buffer.store(&o, &a, s.reward as f32, &s.obs, s.terminated);
+        st.replay_buffer
+            .store(&o, &a, s.reward as f32, &s.obs, s.terminated);
 
         // Super critical, easy to overlook step: make sure to update the most recent observation!
         o = s.obs;
@@ -507,8 +484,13 @@ fn ddpg_worker(
         // Update handling: as many gradient steps as env steps since the last round.
         if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for _ in 0..cfg.update_every {
-                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(&batch, &mut pi_optimizer, &mut q_optimizer, &mut logger)?;
+                let batch = st.replay_buffer.sample_batch(cfg.batch_size, &mut st.rng)?;
+                update(
+                    &batch,
+                    &mut st.pi_optimizer,
+                    &mut st.q_optimizer,
+                    &mut logger,
+                )?;
             }
         }
         bar.set(
@@ -548,21 +530,10 @@ fn ddpg_worker(
             logger.log_tabular("LossQ", false, true);
             let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
             logger.log_value("Time", elapsed);
-            logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
-            if let Some(dir) = logger.output_dir() {
-                checkpoint(
-                    epoch,
-                    elapsed,
-                    &pi_optimizer,
-                    &q_optimizer,
-                    &replay_buffer,
-                    &rng,
-                )?
-                .save(dir)?;
-            }
+            saver.save(logger.output_dir(), epoch, elapsed, &mut st)?;
             if opts.stop_requested() {
                 break;
             }
@@ -573,29 +544,6 @@ fn ddpg_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// Spinning Up's column order for DDPG's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "AverageTestEpRet",
-    "StdTestEpRet",
-    "MaxTestEpRet",
-    "MinTestEpRet",
-    "EpLen",
-    "TestEpLen",
-    "TotalEnvInteracts",
-    "AverageQVals",
-    "StdQVals",
-    "MaxQVals",
-    "MinQVals",
-    "LossPi",
-    "LossQ",
-    "Time",
-];
 
 #[cfg(test)]
 #[path = "tests/ddpg.rs"]

@@ -2,7 +2,8 @@
 //!
 //! Every algorithm saves `rs_save/model.json` (a [`ModelInfo`]: algorithm, environment, spaces,
 //! network sizes) beside `rs_save/model.safetensors` (the parameters). [`load_policy`] rebuilds
-//! the algorithm's network from the first and fills it from the second:
+//! the algorithm's network from the first, by the registry's `saved_policy` of the algorithm,
+//! and fills it from the second:
 //!
 //! | algo           | network             | saved parameter names (prefixes)  |
 //! |----------------|---------------------|-----------------------------------|
@@ -10,6 +11,9 @@
 //! | ddpg           | [`DdpgActorCritic`] | `pi.*`, `q.*`                     |
 //! | td3            | [`Td3ActorCritic`]  | `pi.*`, `q1.*`, `q2.*`            |
 //! | sac            | [`SacActorCritic`]  | `pi.*`, `q1.*`, `q2.*`            |
+//! | value_iteration, policy_iteration, q_learning, sarsa | a table | `q` [S, A], `v` [S] |
+//!
+//! A Discrete observation reaches the on-policy networks one-hot encoded, as in training.
 //!
 //! Each network's `params()` gives the exact names; every one must be in the file, with its shape.
 //!
@@ -24,12 +28,10 @@ use std::time::{Duration, Instant};
 use candle_core::{Device, Tensor};
 use rand::RngCore;
 
-use super::ddpg::DdpgActorCritic;
-use super::sac::SacActorCritic;
-use super::td3::Td3ActorCritic;
-use super::{obs_row, to_action, ModelInfo};
+use super::registry::ALGORITHMS;
+use super::{to_action, ModelInfo, SavedPolicy};
 use crate::env::{Env, Space};
-use crate::nn::{self, MlpActorCritic, MlpDetActor, ParamSet, SquashedGaussianActor};
+use crate::nn::{self, ParamSet};
 
 /// Why a saved policy could not be loaded or run (the CLI exits with status 2 for these).
 #[derive(Debug, thiserror::Error)]
@@ -47,23 +49,8 @@ pub enum PolicyError {
 /// A policy rebuilt from a run's saved model.
 pub struct LoadedPolicy {
     info: ModelInfo,
-    net: PolicyNet,
-    /// Values in one observation as the environment gives it (1 for a Discrete observation).
+    net: Box<dyn SavedPolicy>,
     obs_dim: usize,
-    /// `Some(n)`: the environment's Discrete(n) observation is one-hot encoded for the network.
-    one_hot: Option<usize>,
-}
-
-enum PolicyNet {
-    /// vpg, trpo, ppo: a categorical or Gaussian actor.
-    OnPolicy(MlpActorCritic),
-    /// ddpg, td3: a = act_limit tanh(MLP(o)).
-    Deterministic(MlpDetActor),
-    /// sac: a squashed Gaussian.
-    Sac(SquashedGaussianActor),
-    /// value_iteration, policy_iteration, q_learning, sarsa: the greedy action of a table
-    /// Q[s][a] (`q`, shape [states, actions]).
-    Table(candle_core::Var),
 }
 
 impl LoadedPolicy {
@@ -94,56 +81,7 @@ impl LoadedPolicy {
             ))
             .into());
         }
-        let encoded;
-        let obs = match self.one_hot {
-            Some(n) => {
-                encoded = crate::env::one_hot_obs(n, obs)?;
-                &encoded[..]
-            }
-            None => obs,
-        };
-        let a = match &self.net {
-            PolicyNet::OnPolicy(ac) => ac.act(obs, deterministic, rng)?,
-            PolicyNet::Table(q) => {
-                let (n_states, _) = q.dims2()?;
-                let s = obs[0];
-                if !(s.fract() == 0.0 && s >= 0.0 && (s as usize) < n_states) {
-                    return Err(PolicyError::DoesNotFit(format!(
-                        "the {} table has states 0..{n_states}, got the observation {s}",
-                        self.info.algo
-                    ))
-                    .into());
-                }
-                let row = q.as_tensor().get(s as usize)?.to_vec1::<f32>()?;
-                // Greedy; a tie goes to the lowest action, so that the same state always gets
-                // the same action.
-                let best = row
-                    .iter()
-                    .enumerate()
-                    .fold((0, f32::NEG_INFINITY), |(bi, bq), (i, &x)| {
-                        if x > bq {
-                            (i, x)
-                        } else {
-                            (bi, bq)
-                        }
-                    })
-                    .0;
-                vec![best as f32]
-            }
-            PolicyNet::Deterministic(pi) => pi
-                .forward(&obs_row(obs)?)?
-                .flatten_all()?
-                .to_vec1::<f32>()?,
-            PolicyNet::Sac(pi) => {
-                let dist = pi.distribution(&obs_row(obs)?)?;
-                let a = if deterministic {
-                    dist.mean_action()?
-                } else {
-                    dist.rsample(rng)?.0
-                };
-                a.flatten_all()?.to_vec1::<f32>()?
-            }
-        };
+        let a = self.net.act(obs, deterministic, rng)?;
         Ok(a)
     }
 
@@ -177,9 +115,6 @@ impl LoadedPolicy {
     }
 }
 
-/// The algorithms whose saved "model" is a table `q` [states, actions] (and `v` [states]).
-pub const TABULAR_ALGOS: &[&str] = &["value_iteration", "policy_iteration", "q_learning", "sarsa"];
-
 /// Load the policy saved in `run_dir/rs_save/`: the latest (`model.*`) when `itr` < 0, else the
 /// snapshot `model{itr}.*`.
 pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
@@ -208,9 +143,12 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
                 names.join(", ")
             ));
         } else {
-            msg.push_str(
-                " Runs of vpg, trpo, ppo, ddpg, td3 and sac save their model every save_freq epochs and at the end, the tabular algorithms at the end; the Part 3 examples simple_pg and rtg_pg save none.",
-            );
+            let (saving, not) = saving_algorithms();
+            msg.push_str(&format!(
+                " Runs of {} save their model every save_freq epochs and at the end; runs of {} save none.",
+                saving.join(", "),
+                not.join(", ")
+            ));
         }
         return Err(PolicyError::MissingModel(msg).into());
     }
@@ -261,81 +199,35 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
             save_dir.display()
         ))
     };
-    let tabular = TABULAR_ALGOS.contains(&info.algo.as_str());
-    let one_hot = match info.observation_space {
-        Space::Discrete(n) if !tabular => Some(n),
-        _ => None,
+    // A Discrete observation is one number (the on-policy networks one-hot encode it).
+    let obs_dim = match &info.observation_space {
+        Space::Discrete(_) => 1,
+        space => nn::obs_dim(space).map_err(does_not_fit)?,
     };
-    let obs_dim = match (&info.observation_space, tabular) {
-        (Space::Discrete(_), _) => 1,
-        (space, _) => nn::obs_dim(space).map_err(does_not_fit)?,
-    };
-    // What the networks take: a Discrete observation as its one-hot vector.
-    let net_obs_space = crate::env::one_hot_space(&info.observation_space);
-    let hid = &info.ac_kwargs.hidden_sizes;
-    let act = info.ac_kwargs.activation;
     // The initial values are overwritten by the saved ones.
     let mut rng = nn::seeded_rng(0);
-    let off_policy_action = || nn::box_action(&info.action_space, &info.algo).map_err(does_not_fit);
-    let (params, net) = match info.algo.as_str() {
-        "vpg" | "trpo" | "npg" | "ppo" => {
-            let ac = MlpActorCritic::new(&net_obs_space, &info.action_space, hid, act, &mut rng)?;
-            (ac.params(), PolicyNet::OnPolicy(ac))
-        }
-        _ if tabular => {
-            let (Space::Discrete(n_states), Space::Discrete(n_actions)) =
-                (&info.observation_space, &info.action_space)
-            else {
-                return Err(does_not_fit(format!(
-                    "{} keeps a table over Discrete states and actions, but model.json gives observations {} and actions {}",
-                    info.algo, info.observation_space, info.action_space
-                ))
-                .into());
-            };
-            let (n_states, n_actions) = (*n_states, *n_actions);
-            let mut params = ParamSet::new();
-            let q = params.add("q", vec![0.0; n_states * n_actions], &[n_states, n_actions])?;
-            params.add("v", vec![0.0; n_states], &[n_states])?;
-            (params, PolicyNet::Table(q))
-        }
-        "ddpg" => {
-            let (act_dim, act_limit) = off_policy_action()?;
-            let ac = DdpgActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, &mut rng)?;
-            (ac.params(), PolicyNet::Deterministic(ac.pi))
-        }
-        "td3" => {
-            let (act_dim, act_limit) = off_policy_action()?;
-            let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, &mut rng)?;
-            (ac.params().clone(), PolicyNet::Deterministic(ac.pi))
-        }
-        "sac" => {
-            let (act_dim, act_limit) = off_policy_action()?;
-            let ac = SacActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, &mut rng)?;
-            (ac.params(), PolicyNet::Sac(ac.pi))
-        }
-        other => {
-            return Err(PolicyError::CorruptModel(format!(
-                "{} names the algorithm '{other}', which this version cannot rebuild (known: vpg, trpo, ppo, ddpg, td3, sac, value_iteration, policy_iteration, q_learning, sarsa)",
-                json_path.display()
+    let build = ALGORITHMS
+        .iter()
+        .find(|a| a.name == info.algo)
+        .and_then(|a| a.saved_policy)
+        .ok_or_else(|| {
+            PolicyError::CorruptModel(format!(
+                "{} names the algorithm '{}', which this version cannot rebuild (known: {})",
+                json_path.display(),
+                info.algo,
+                saving_algorithms().0.join(", ")
             ))
-            .into())
-        }
-    };
-    // Of the networks, only the on-policy ones take (one-hot encoded) Discrete observations.
-    if one_hot.is_some() && !matches!(net, PolicyNet::OnPolicy(_)) {
-        return Err(does_not_fit(format!(
-            "{} takes Box observations, but model.json gives {}",
-            info.algo, info.observation_space
-        ))
-        .into());
-    }
+        })?;
+    let (params, net) = build(&info, &mut rng).map_err(|e| does_not_fit(format!("{e:#}")))?;
     load_params(&params, &st_path, &info)?;
-    Ok(LoadedPolicy {
-        info,
-        net,
-        obs_dim,
-        one_hot,
-    })
+    Ok(LoadedPolicy { info, net, obs_dim })
+}
+
+/// The algorithms whose runs save a model, and those whose runs save none.
+fn saving_algorithms() -> (Vec<&'static str>, Vec<&'static str>) {
+    let (saving, not): (Vec<_>, Vec<_>) = ALGORITHMS.iter().partition(|a| a.saved_policy.is_some());
+    let names = |v: Vec<&super::registry::Algorithm>| v.iter().map(|a| a.name).collect();
+    (names(saving), names(not))
 }
 
 /// Read `model.json`. JSON has no infinity, so unbounded space limits were written as `null`:
@@ -610,7 +502,14 @@ mod tests {
             train_v_iters: 2,
             ..Default::default()
         };
-        ppo::ppo(&cartpole, &cfg, RunOptions::quiet(Some(dir.path()), "ppo")).unwrap();
+        ppo::ppo(
+            &cartpole,
+            &cfg,
+            RunOptions::quiet(Some(dir.path()), "ppo"),
+            &crate::algos::Exec::single(),
+            &Default::default(),
+        )
+        .unwrap();
         let policy = load_policy(dir.path(), -1).unwrap();
         assert_eq!(policy.env_id(), "CartPole-v1");
         assert_eq!(policy.info().algo, "ppo");
@@ -666,7 +565,14 @@ mod tests {
                         num_test_episodes: tests,
                         ..Default::default()
                     };
-                    ddpg::ddpg(&pendulum, &cfg, opts).unwrap();
+                    ddpg::ddpg(
+                        &pendulum,
+                        &cfg,
+                        opts,
+                        &crate::algos::Exec::single(),
+                        &Default::default(),
+                    )
+                    .unwrap();
                 }
                 "td3" => {
                     let cfg = td3::Td3Config {
@@ -680,7 +586,14 @@ mod tests {
                         num_test_episodes: tests,
                         ..Default::default()
                     };
-                    td3::td3(&pendulum, &cfg, opts).unwrap();
+                    td3::td3(
+                        &pendulum,
+                        &cfg,
+                        opts,
+                        &crate::algos::Exec::single(),
+                        &Default::default(),
+                    )
+                    .unwrap();
                 }
                 _ => {
                     let cfg = sac::SacConfig {
@@ -694,7 +607,7 @@ mod tests {
                         num_test_episodes: tests,
                         ..Default::default()
                     };
-                    sac::sac(&pendulum, &cfg, opts).unwrap();
+                    sac::sac(&pendulum, &cfg, opts, &crate::algos::Exec::single()).unwrap();
                 }
             }
             let policy = load_policy(dir.path(), -1).unwrap_or_else(|e| panic!("{algo}: {e:#}"));
@@ -768,7 +681,14 @@ mod tests {
             train_v_iters: 1,
             ..Default::default()
         };
-        ppo::ppo(&cartpole, &cfg, RunOptions::quiet(Some(&run), "exp")).unwrap();
+        ppo::ppo(
+            &cartpole,
+            &cfg,
+            RunOptions::quiet(Some(&run), "exp"),
+            &crate::algos::Exec::single(),
+            &Default::default(),
+        )
+        .unwrap();
         // The experiment's folder instead of the run's: the run is suggested.
         let err = load_policy(&dir.path().join("exp"), -1).err().unwrap();
         assert!(err.to_string().contains("exp_s0"), "{err}");

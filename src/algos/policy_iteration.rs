@@ -155,7 +155,6 @@ pub fn policy_iteration(
         }
         logger.log_value("AverageEpRet", ret);
         logger.log_value("SuccessRate", success);
-        logger.set_column_order(COLUMNS);
         logger.dump_tabular()?;
         // V^pi of the evaluated policy, and the (improved) policy that comes out of it.
         map.write(iteration, &v, &policy)?;

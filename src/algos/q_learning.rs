@@ -276,7 +276,6 @@ pub(crate) fn td_control(
         for k in ["EpRet", "Success", "TestEpRet", "TestSuccess", "EpLen"] {
             logger.set_stored(k, Vec::new());
         }
-        logger.set_column_order(COLUMNS);
         logger.dump_tabular()?;
         map.write(epoch, &v, &greedy)?;
         tabular::save_table(&logger, algo, env.as_ref(), &q, &v, epoch)?;

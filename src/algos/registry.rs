@@ -6,10 +6,9 @@ use anyhow::Result;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value as Json;
 
-use super::{
-    ddpg, pg_math, policy_iteration, ppo, q_learning, sac, sarsa, td3, trpo, value_iteration, vpg,
-    EnvFn, Exec, RunOptions, RunSummary,
-};
+use super::{ddpg, pg_math, policy_iteration, ppo, q_learning, rollout, sac, sarsa, tabular};
+use super::{td3, trpo, value_iteration, vpg};
+use super::{EnvFn, Exec, RunOptions, RunSummary, SavedPolicyFn};
 use crate::env::Space;
 
 /// Whether the data an algorithm learns from comes from its current policy.
@@ -65,6 +64,8 @@ pub struct Algorithm {
     pub typed_config: fn(&Json) -> std::result::Result<Json, serde_json::Error>,
     /// The entry point: a complete config as JSON, the run's options and workers.
     pub run: fn(&EnvFn, &Json, RunOptions, &Exec) -> Result<RunSummary>,
+    /// Rebuilds the policy a run saved (`test-policy`); `None` when its runs save no model.
+    pub saved_policy: Option<SavedPolicyFn>,
 }
 
 fn defaults<T: Default + Serialize>() -> Json {
@@ -98,7 +99,8 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "CartPole-v1",
         default_config: defaults::<vpg::VpgConfig>,
         typed_config: typed::<vpg::VpgConfig>,
-        run: |env_fn, c, opts, exec| vpg::vpg_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| vpg::vpg(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(rollout::saved_policy),
     },
     Algorithm {
         name: "trpo",
@@ -111,7 +113,8 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "CartPole-v1",
         default_config: defaults::<trpo::TrpoConfig>,
         typed_config: typed::<trpo::TrpoConfig>,
-        run: |env_fn, c, opts, exec| trpo::trpo_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| trpo::trpo(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(rollout::saved_policy),
     },
     Algorithm {
         name: "ppo",
@@ -124,7 +127,8 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "CartPole-v1",
         default_config: defaults::<ppo::PpoConfig>,
         typed_config: typed::<ppo::PpoConfig>,
-        run: |env_fn, c, opts, exec| ppo::ppo_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| ppo::ppo(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(rollout::saved_policy),
     },
     Algorithm {
         name: "ddpg",
@@ -137,7 +141,8 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "Pendulum-v1",
         default_config: defaults::<ddpg::DdpgConfig>,
         typed_config: typed::<ddpg::DdpgConfig>,
-        run: |env_fn, c, opts, exec| ddpg::ddpg_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| ddpg::ddpg(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(ddpg::saved_policy),
     },
     Algorithm {
         name: "td3",
@@ -150,7 +155,8 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "Pendulum-v1",
         default_config: defaults::<td3::Td3Config>,
         typed_config: typed::<td3::Td3Config>,
-        run: |env_fn, c, opts, exec| td3::td3_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| td3::td3(env_fn, &cfg(c)?, opts, exec, &Default::default()),
+        saved_policy: Some(td3::saved_policy),
     },
     Algorithm {
         name: "sac",
@@ -163,7 +169,8 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "Pendulum-v1",
         default_config: defaults::<sac::SacConfig>,
         typed_config: typed::<sac::SacConfig>,
-        run: |env_fn, c, opts, exec| sac::sac_exec(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| sac::sac(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(sac::saved_policy),
     },
     Algorithm {
         name: "simple_pg",
@@ -177,6 +184,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<pg_math::PgConfig>,
         typed_config: typed::<pg_math::PgConfig>,
         run: |env_fn, c, opts, _| pg_math::simple_pg::simple_pg(env_fn, &cfg(c)?, opts),
+        saved_policy: None,
     },
     Algorithm {
         name: "rtg_pg",
@@ -190,6 +198,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<pg_math::PgConfig>,
         typed_config: typed::<pg_math::PgConfig>,
         run: |env_fn, c, opts, _| pg_math::rtg_pg::rtg_pg(env_fn, &cfg(c)?, opts),
+        saved_policy: None,
     },
     Algorithm {
         name: "value_iteration",
@@ -203,6 +212,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<value_iteration::ValueIterationConfig>,
         typed_config: typed::<value_iteration::ValueIterationConfig>,
         run: |env_fn, c, opts, exec| value_iteration::value_iteration(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(tabular::saved_policy),
     },
     Algorithm {
         name: "policy_iteration",
@@ -216,6 +226,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<policy_iteration::PolicyIterationConfig>,
         typed_config: typed::<policy_iteration::PolicyIterationConfig>,
         run: |env_fn, c, opts, exec| policy_iteration::policy_iteration(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(tabular::saved_policy),
     },
     Algorithm {
         name: "q_learning",
@@ -229,6 +240,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<q_learning::QLearningConfig>,
         typed_config: typed::<q_learning::QLearningConfig>,
         run: |env_fn, c, opts, exec| q_learning::q_learning(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(tabular::saved_policy),
     },
     Algorithm {
         name: "sarsa",
@@ -242,6 +254,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<sarsa::SarsaConfig>,
         typed_config: typed::<sarsa::SarsaConfig>,
         run: |env_fn, c, opts, exec| sarsa::sarsa(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(tabular::saved_policy),
     },
 ];
 

@@ -209,6 +209,51 @@ pub fn save_table(
     save_model(logger, &params, &info, None)
 }
 
+/// The saved policy of the tabular algorithms (the registry's `saved_policy`): the table `q`
+/// [states, actions] (and `v`), acting greedily, a tie going to the lowest action so that a
+/// state always gets the same one.
+pub fn saved_policy(
+    info: &ModelInfo,
+    _rng: &mut crate::nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn super::SavedPolicy>)> {
+    let (Space::Discrete(n_states), Space::Discrete(n_actions)) =
+        (&info.observation_space, &info.action_space)
+    else {
+        bail!(
+            "{} keeps a table over Discrete states and actions, but model.json gives observations {} and actions {}",
+            info.algo,
+            info.observation_space,
+            info.action_space
+        );
+    };
+    let (n_states, n_actions) = (*n_states, *n_actions);
+    let mut params = ParamSet::new();
+    let q = params.add("q", vec![0.0; n_states * n_actions], &[n_states, n_actions])?;
+    params.add("v", vec![0.0; n_states], &[n_states])?;
+    Ok((params, Box::new(TablePolicy { q, n_states })))
+}
+
+/// A saved table's greedy policy.
+struct TablePolicy {
+    q: candle_core::Var,
+    n_states: usize,
+}
+
+impl super::SavedPolicy for TablePolicy {
+    fn act(&self, obs: &[f32], _: bool, _: &mut dyn rand::RngCore) -> Result<Vec<f32>> {
+        let s = state_of(obs, self.n_states)?;
+        let row: Vec<f64> = self
+            .q
+            .as_tensor()
+            .get(s)?
+            .to_vec1::<f32>()?
+            .into_iter()
+            .map(f64::from)
+            .collect();
+        Ok(vec![greedy_first(&row) as f32])
+    }
+}
+
 /// `gamma` must be in [0, 1]; `gamma` = 1 only converges where every policy ends its episodes.
 pub fn check_gamma(algo: &str, gamma: f64) -> Result<()> {
     if !(0.0..=1.0).contains(&gamma) {

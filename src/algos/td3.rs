@@ -23,13 +23,14 @@ use candle_core::Tensor;
 use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{RunState, Saver};
 pub use super::replay::Batch;
-use super::replay::ReplayBuffer;
+use super::replay::{OffPolicyState, ReplayBuffer};
+use super::saved_box_sizes;
 use super::{action_bounds, random_action};
 use super::{
     check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, Worker,
+    RunOptions, RunSummary, SavedPolicy, Worker,
 };
 use crate::env::Action;
 use crate::logx::EpochLogger;
@@ -298,26 +299,41 @@ pub fn update(
     Ok(())
 }
 
-/// TD3 with Spinning Up's MLP actor-critic.
-pub fn td3(env_fn: &EnvFn, cfg: &Td3Config, opts: RunOptions) -> Result<RunSummary> {
-    td3_worker(env_fn, cfg, opts, Worker::single(), Td3Losses::default())
+/// The saved policy of TD3: the actor of [`Td3ActorCritic`] (the registry's `saved_policy`).
+pub fn saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
+    let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
+    Ok((ac.params().clone(), Box::new(ac.pi)))
 }
 
-/// TD3 that may resume from a checkpoint (`exec.resume`); it runs on one worker.
-pub fn td3_exec(
+/// TD3, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker. `hooks`
+/// are the exercise hooks (none outside the graders).
+pub fn td3(
     env_fn: &EnvFn,
     cfg: &Td3Config,
     opts: RunOptions,
     exec: &Exec,
+    hooks: &Td3Hooks,
 ) -> Result<RunSummary> {
-    launch(
-        "td3",
-        &serde_json::to_value(cfg)?,
-        env_fn,
-        opts,
-        exec,
-        |w, opts| td3_worker(env_fn, cfg, opts, w, Td3Losses::default()),
-    )
+    let config = serde_json::to_value(cfg)?;
+    let losses = Td3Losses {
+        loss_q: hooks.loss_q.unwrap_or(compute_loss_q),
+        loss_pi: hooks.loss_pi.unwrap_or(compute_loss_pi),
+    };
+    launch("td3", &config, env_fn, opts, exec, |w, opts| {
+        td3_worker(env_fn, cfg, opts, w, losses)
+    })
+}
+
+/// TD3's exercise hooks, used only by the graders (exercise 1.3): the loss functions to use
+/// instead of [`compute_loss_q`] and [`compute_loss_pi`] (none by default).
+#[derive(Clone, Copy, Default)]
+pub struct Td3Hooks {
+    pub loss_q: Option<LossQFn>,
+    pub loss_pi: Option<LossPiFn>,
 }
 
 /// The two loss functions TD3 minimises, with the signatures of [`compute_loss_q`] and
@@ -342,16 +358,6 @@ impl Default for Td3Losses {
             loss_pi: compute_loss_pi,
         }
     }
-}
-
-/// TD3 with Spinning Up's MLP actor-critic and the loss functions in `losses`.
-pub fn td3_with_losses(
-    env_fn: &EnvFn,
-    cfg: &Td3Config,
-    opts: RunOptions,
-    losses: Td3Losses,
-) -> Result<RunSummary> {
-    td3_worker(env_fn, cfg, opts, Worker::single(), losses)
 }
 
 fn td3_worker(
@@ -400,11 +406,11 @@ fn td3_worker(
     }
 
     // Experience buffer.
-    let mut replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
+    let replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
 
     // Optimizers.
-    let mut pi_optimizer = Adam::new(&ac.pi.params, cfg.pi_lr);
-    let mut q_optimizer = Adam::new(q_params, cfg.q_lr);
+    let pi_optimizer = Adam::new(&ac.pi.params, cfg.pi_lr);
+    let q_optimizer = Adam::new(q_params, cfg.q_lr);
 
     // Saving.
     let info = ModelInfo {
@@ -417,41 +423,17 @@ fn td3_worker(
     };
 
     // Resuming: networks, optimizers, replay buffer and generator as the checkpoint left them.
-    let (mut start_epoch, mut elapsed_before) = (0, 0.0);
-    if let Some(ck) = w.resume {
-        ck.load_params("ac", ac_params)?;
-        ck.load_params("ac_targ", targ_params)?;
-        pi_optimizer = ck.adam("pi_optimizer")?;
-        q_optimizer = ck.adam("q_optimizer")?;
-        replay_buffer.restore(ck)?;
-        rng = ck.rng("rng")?;
-        (start_epoch, elapsed_before) = (ck.info.epochs_done, ck.info.elapsed);
-    }
-    let env_name = w.env_name(env.as_ref()).to_string();
-    let checkpoint = |epochs_done: usize,
-                      elapsed: f64,
-                      pi_opt: &Adam,
-                      q_opt: &Adam,
-                      buf: &ReplayBuffer,
-                      rng: &nn::SeededRng|
-     -> Result<Checkpoint> {
-        let mut ck = Checkpoint::new(
-            "td3",
-            &env_name,
-            1,
-            epochs_done,
-            cfg.epochs,
-            elapsed,
-            serde_json::to_value(cfg)?,
-        );
-        ck.put_params("ac", ac_params)?;
-        ck.put_params("ac_targ", targ_params)?;
-        ck.put_adam("pi_optimizer", pi_opt);
-        ck.put_adam("q_optimizer", q_opt);
-        buf.save_to(&mut ck);
-        ck.put_rng("rng", rng);
-        Ok(ck)
+    let mut st = OffPolicyState {
+        ac: ac_params.clone(),
+        ac_targ: targ_params.clone(),
+        pi_optimizer,
+        q_optimizer,
+        replay_buffer,
+        rng,
     };
+    let (start_epoch, elapsed_before) = st.resume(w.resume)?;
+    let config = serde_json::to_value(cfg)?;
+    let saver = Saver::new("td3", w.env_name(env.as_ref()), 1, cfg.epochs, config);
 
     // Run the deterministic policy (no noise) on the test environment.
     let test_env_seed = cfg.seed.wrapping_add(10_000);
@@ -480,8 +462,8 @@ fn td3_worker(
     let start_time = Instant::now();
     // A resumed run starts a new episode (the interrupted one's steps are in the buffer).
     let mut o = env.reset(Some(cfg.seed.wrapping_add(start_epoch as u64)))?;
-    if let (0, Some(dir)) = (start_epoch, logger.output_dir()) {
-        checkpoint(0, 0.0, &pi_optimizer, &q_optimizer, &replay_buffer, &rng)?.save(dir)?;
+    if start_epoch == 0 {
+        saver.save(logger.output_dir(), 0, 0.0, &mut st)?;
     }
     let (mut ep_ret, mut ep_len) = (0f64, 0usize);
     let mut bar = ProgressBar::new(cfg.steps_per_epoch, logger.verbose);
@@ -491,12 +473,12 @@ fn td3_worker(
         let a = if t >= cfg.start_steps {
             let mut a = ac.act(&o)?;
             for ai in a.iter_mut() {
-                let eps: f64 = StandardNormal.sample(&mut rng);
+                let eps: f64 = StandardNormal.sample(&mut st.rng);
                 *ai = (*ai as f64 + cfg.act_noise * eps).clamp(-act_limit, act_limit) as f32;
             }
             a
         } else {
-            random_action(&act_space, &mut rng)
+            random_action(&act_space, &mut st.rng)
         };
 
         // Step the env.
@@ -506,7 +488,8 @@ fn td3_worker(
 
         // Store d = terminated only: a time limit (Gymnasium's `truncated`, or max_ep_len) is an
         // artificial end, and the state after it still has value.
-        replay_buffer.store(&o, &a, s.reward as f32, &s.obs, s.terminated);
+        st.replay_buffer
+            .store(&o, &a, s.reward as f32, &s.obs, s.terminated);
 
         // Super critical, easy to overlook step: make sure to update the most recent observation!
         o = s.obs;
@@ -523,8 +506,8 @@ fn td3_worker(
         // Update handling: as many gradient steps as env steps since the last round.
         if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for j in 0..cfg.update_every {
-                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                let noise = standard_normal(batch.act.dims(), &mut rng)?;
+                let batch = st.replay_buffer.sample_batch(cfg.batch_size, &mut st.rng)?;
+                let noise = standard_normal(batch.act.dims(), &mut st.rng)?;
                 update(
                     &ac,
                     &ac_targ,
@@ -533,7 +516,7 @@ fn td3_worker(
                     j,
                     cfg,
                     losses,
-                    (&mut pi_optimizer, &mut q_optimizer),
+                    (&mut st.pi_optimizer, &mut st.q_optimizer),
                     &mut logger,
                 )?;
             }
@@ -576,21 +559,10 @@ fn td3_worker(
             logger.log_tabular("LossQ", false, true);
             let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
             logger.log_value("Time", elapsed);
-            logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
-            if let Some(dir) = logger.output_dir() {
-                checkpoint(
-                    epoch,
-                    elapsed,
-                    &pi_optimizer,
-                    &q_optimizer,
-                    &replay_buffer,
-                    &rng,
-                )?
-                .save(dir)?;
-            }
+            saver.save(logger.output_dir(), epoch, elapsed, &mut st)?;
             if opts.stop_requested() {
                 break;
             }
@@ -601,33 +573,6 @@ fn td3_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// Spinning Up's column order for TD3's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "AverageTestEpRet",
-    "StdTestEpRet",
-    "MaxTestEpRet",
-    "MinTestEpRet",
-    "EpLen",
-    "TestEpLen",
-    "TotalEnvInteracts",
-    "AverageQ1Vals",
-    "StdQ1Vals",
-    "MaxQ1Vals",
-    "MinQ1Vals",
-    "AverageQ2Vals",
-    "StdQ2Vals",
-    "MaxQ2Vals",
-    "MinQ2Vals",
-    "LossPi",
-    "LossQ",
-    "Time",
-];
 
 #[cfg(test)]
 #[path = "tests/td3.rs"]

@@ -126,7 +126,6 @@ pub fn value_iteration(
         }
         logger.log_value("AverageEpRet", ret);
         logger.log_value("SuccessRate", success);
-        logger.set_column_order(COLUMNS);
         logger.dump_tabular()?;
         map.write(sweep, &v, &greedy)?;
         if last {

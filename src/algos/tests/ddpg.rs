@@ -3,6 +3,29 @@
 use super::*;
 use candle_core::Device;
 
+/// Spinning Up's columns of DDPG's progress.txt, the order the code logs them.
+const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQVals",
+    "StdQVals",
+    "MaxQVals",
+    "MinQVals",
+    "LossPi",
+    "LossQ",
+    "Time",
+];
+
 /// pi(o) = 2 tanh(w o + b), q(o, a) = wo o + wa a + b on 1-d observations and actions.
 fn linear_ac(pi: [f32; 2], q: [f32; 3]) -> DdpgActorCritic {
     let kw = AcKwargs {
@@ -167,11 +190,15 @@ fn a_learner_model_runs_and_saves_pi_and_q() {
         max_ep_len: 20,
         ..Default::default()
     };
-    let run = ddpg_with_ac(
+    let hooks = DdpgHooks {
+        actor_critic: Some(&bugged),
+    };
+    let run = ddpg(
         &pendulum,
         &cfg,
         RunOptions::quiet(Some(dir.path()), "t"),
-        &bugged,
+        &crate::algos::Exec::single(),
+        &hooks,
     )
     .unwrap();
     assert!(run.column("LossQ")[0].is_finite());

@@ -4,6 +4,39 @@ use super::*;
 use candle_core::Device;
 use std::f64::consts::PI;
 
+/// Spinning Up's columns of SAC's progress.txt, the order the code logs them (`Alpha`, the epoch's mean alpha, only
+/// with `alpha = "auto"`).
+const COLUMNS: &[&str] = &[
+    "Epoch",
+    "AverageEpRet",
+    "StdEpRet",
+    "MaxEpRet",
+    "MinEpRet",
+    "AverageTestEpRet",
+    "StdTestEpRet",
+    "MaxTestEpRet",
+    "MinTestEpRet",
+    "EpLen",
+    "TestEpLen",
+    "TotalEnvInteracts",
+    "AverageQ1Vals",
+    "StdQ1Vals",
+    "MaxQ1Vals",
+    "MinQ1Vals",
+    "AverageQ2Vals",
+    "StdQ2Vals",
+    "MaxQ2Vals",
+    "MinQ2Vals",
+    "AverageLogPi",
+    "StdLogPi",
+    "MaxLogPi",
+    "MinLogPi",
+    "LossPi",
+    "LossQ",
+    "Alpha",
+    "Time",
+];
+
 fn linear_q(w: [f32; 3]) -> MlpQFunction {
     let q = MlpQFunction::new(1, 1, &[], Activation::Relu, &mut nn::seeded_rng(0)).unwrap();
     q.params.set_flat(&w).unwrap();
@@ -182,7 +215,13 @@ fn auto_alpha_runs_and_logs_alpha_before_time() {
         max_ep_len: 30,
         ..Default::default()
     };
-    let run = sac(&pendulum, &cfg, RunOptions::quiet(Some(dir.path()), "s")).unwrap();
+    let run = sac(
+        &pendulum,
+        &cfg,
+        RunOptions::quiet(Some(dir.path()), "s"),
+        &crate::algos::Exec::single(),
+    )
+    .unwrap();
     let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split('\t').collect();
     let want: Vec<&str> = COLUMNS.to_vec();
@@ -207,6 +246,7 @@ fn auto_alpha_runs_and_logs_alpha_before_time() {
             ..cfg
         },
         RunOptions::quiet(Some(dir.path()), "s"),
+        &crate::algos::Exec::single(),
     )
     .unwrap();
     let text = std::fs::read_to_string(dir.path().join("progress.txt")).unwrap();
@@ -223,6 +263,7 @@ fn discrete_actions_are_refused() {
         &cartpole,
         &SacConfig::default(),
         RunOptions::quiet(None, "s"),
+        &crate::algos::Exec::single(),
     )
     .err()
     .unwrap()
