@@ -11,6 +11,9 @@
 //! | ddpg           | [`DdpgActorCritic`] | `pi.*`, `q.*`                     |
 //! | td3            | [`Td3ActorCritic`]  | `pi.*`, `q1.*`, `q2.*`            |
 //! | sac            | [`SacActorCritic`]  | `pi.*`, `q1.*`, `q2.*`            |
+//! | value_iteration, policy_iteration, q_learning, sarsa | a table | `q` [S, A], `v` [S] |
+//!
+//! A Discrete observation reaches the on-policy networks one-hot encoded, as in training.
 //!
 //! Each network's `params()` gives the exact names; every one must be in the file, with its shape.
 //!
@@ -85,7 +88,11 @@ impl LoadedPolicy {
     /// Whether `env` has the spaces the policy was trained with.
     pub fn check_env(&self, env: &dyn Env) -> anyhow::Result<()> {
         let (o, a) = (env.observation_space(), env.action_space());
-        let obs_ok = !o.is_discrete() && o.flat_dim() == self.obs_dim;
+        let obs_ok = match (&self.info.observation_space, o) {
+            (Space::Discrete(n), Space::Discrete(m)) => n == m,
+            (Space::Box { .. }, Space::Box { .. }) => o.flat_dim() == self.obs_dim,
+            _ => false,
+        };
         let act_ok = match (&self.info.action_space, a) {
             (Space::Discrete(n), Space::Discrete(m)) => n == m,
             (Space::Box { .. }, Space::Box { .. }) => {
@@ -192,7 +199,11 @@ pub fn load_policy(run_dir: &Path, itr: i64) -> anyhow::Result<LoadedPolicy> {
             save_dir.display()
         ))
     };
-    let obs_dim = nn::obs_dim(&info.observation_space).map_err(does_not_fit)?;
+    // A Discrete observation is one number (the on-policy networks one-hot encode it).
+    let obs_dim = match &info.observation_space {
+        Space::Discrete(_) => 1,
+        space => nn::obs_dim(space).map_err(does_not_fit)?,
+    };
     // The initial values are overwritten by the saved ones.
     let mut rng = nn::seeded_rng(0);
     let build = ALGORITHMS
@@ -330,6 +341,8 @@ pub fn frame_period(env_id: &str) -> f64 {
         "MountainCar-v0" | "MountainCarContinuous-v0" => 1.0 / 30.0,
         "Pendulum-v1" => 0.05,
         "InvertedPendulum-rs-v0" | "InvertedPendulum-v5" | "InvertedPendulum-v4" => 0.04,
+        // A grid world moves one cell a step: slow enough to follow the agent.
+        "FrozenLake-v1" | "FrozenLake8x8-v1" | "CliffWalking-v1" | "Taxi-v4" => 0.25,
         _ => 1.0 / 50.0,
     }
 }
@@ -751,5 +764,6 @@ mod tests {
         assert_eq!(frame_period("CartPole-v1"), 0.02);
         assert_eq!(frame_period("Pendulum-v1"), 0.05);
         assert_eq!(frame_period("gym:LunarLander-v3"), 0.02);
+        assert_eq!(frame_period("FrozenLake-v1"), 0.25);
     }
 }

@@ -6,7 +6,8 @@ use anyhow::Result;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value as Json;
 
-use super::{ddpg, dqn, pg_math, ppo, rollout, sac, td3, trpo, vpg};
+use super::{ddpg, dqn, pg_math, policy_iteration, ppo, q_learning, rollout, sac, sarsa};
+use super::{tabular, td3, trpo, value_iteration, vpg};
 use super::{EnvFn, Exec, RunOptions, RunSummary, SavedPolicyFn};
 use crate::env::Space;
 
@@ -17,7 +18,7 @@ pub enum Policy {
     Off,
 }
 
-/// The action spaces an algorithm accepts (every algorithm here takes Box observations).
+/// The action spaces an algorithm accepts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Actions {
     /// Discrete or Box.
@@ -26,6 +27,20 @@ pub enum Actions {
     Continuous,
     /// Discrete only.
     Discrete,
+}
+
+/// The observation spaces an algorithm accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Observations {
+    /// Box only (the networks take vectors).
+    Box,
+    /// Box, or Discrete given to the networks one-hot encoded (vpg, trpo, ppo).
+    BoxOrOneHot,
+    /// Discrete only: a table with one row per state (q_learning, sarsa).
+    Discrete,
+    /// Discrete, with the environment's model `P` (value_iteration, policy_iteration): the
+    /// native grid worlds.
+    Model,
 }
 
 /// One algorithm's entry.
@@ -38,6 +53,7 @@ pub struct Algorithm {
     /// Runs as several data-parallel workers (`--cpu N`, mpirun).
     pub data_parallel: bool,
     pub actions: Actions,
+    pub observations: Observations,
     /// Writes checkpoints and can be resumed (`--resume`).
     pub resumable: bool,
     /// The environment the TUI's form starts with.
@@ -74,10 +90,11 @@ fn cfg<T: DeserializeOwned>(c: &Json) -> Result<T> {
 pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "vpg",
-        summary: "Vanilla Policy Gradient with GAE-lambda advantages (on-policy; Discrete or Box actions).",
+        summary: "Vanilla Policy Gradient with GAE-lambda advantages (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded).",
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
+        observations: Observations::BoxOrOneHot,
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<vpg::VpgConfig>,
@@ -87,10 +104,11 @@ pub const ALGORITHMS: &[Algorithm] = &[
     },
     Algorithm {
         name: "trpo",
-        summary: "Trust Region Policy Optimization (on-policy; Discrete or Box actions). --algo npg gives the Natural Policy Gradient.",
+        summary: "Trust Region Policy Optimization (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded). --algo npg gives the Natural Policy Gradient.",
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
+        observations: Observations::BoxOrOneHot,
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<trpo::TrpoConfig>,
@@ -100,10 +118,11 @@ pub const ALGORITHMS: &[Algorithm] = &[
     },
     Algorithm {
         name: "ppo",
-        summary: "Proximal Policy Optimization, clipped objective with early stopping on KL (on-policy; Discrete or Box actions).",
+        summary: "Proximal Policy Optimization, clipped objective with early stopping on KL (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded).",
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
+        observations: Observations::BoxOrOneHot,
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<ppo::PpoConfig>,
@@ -117,6 +136,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
+        observations: Observations::Box,
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<ddpg::DdpgConfig>,
@@ -130,6 +150,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
+        observations: Observations::Box,
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<td3::Td3Config>,
@@ -143,6 +164,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
+        observations: Observations::Box,
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<sac::SacConfig>,
@@ -156,6 +178,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::On,
         data_parallel: false,
         actions: Actions::Discrete,
+        observations: Observations::Box,
         resumable: false,
         default_env: "CartPole-v1",
         default_config: defaults::<pg_math::PgConfig>,
@@ -169,6 +192,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::On,
         data_parallel: false,
         actions: Actions::Discrete,
+        observations: Observations::Box,
         resumable: false,
         default_env: "CartPole-v1",
         default_config: defaults::<pg_math::PgConfig>,
@@ -182,12 +206,69 @@ pub const ALGORITHMS: &[Algorithm] = &[
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Discrete,
+        observations: Observations::Box,
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<dqn::DqnConfig>,
         typed_config: typed::<dqn::DqnConfig>,
         run: |env_fn, c, opts, exec| dqn::dqn(env_fn, &cfg(c)?, opts, exec),
         saved_policy: Some(dqn::saved_policy),
+    },
+    Algorithm {
+        name: "value_iteration",
+        summary: "Value iteration: Bellman optimality sweeps on the model P of a native grid world (planning; Discrete states and actions).",
+        policy: Policy::Off,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        observations: Observations::Model,
+        resumable: false,
+        default_env: "FrozenLake-v1",
+        default_config: defaults::<value_iteration::ValueIterationConfig>,
+        typed_config: typed::<value_iteration::ValueIterationConfig>,
+        run: |env_fn, c, opts, exec| value_iteration::value_iteration(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(tabular::saved_policy),
+    },
+    Algorithm {
+        name: "policy_iteration",
+        summary: "Policy iteration: evaluate the policy, improve it greedily, until it is stable; on the model P of a native grid world (planning).",
+        policy: Policy::Off,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        observations: Observations::Model,
+        resumable: false,
+        default_env: "FrozenLake-v1",
+        default_config: defaults::<policy_iteration::PolicyIterationConfig>,
+        typed_config: typed::<policy_iteration::PolicyIterationConfig>,
+        run: |env_fn, c, opts, exec| policy_iteration::policy_iteration(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(tabular::saved_policy),
+    },
+    Algorithm {
+        name: "q_learning",
+        summary: "Tabular Q-learning, epsilon-greedy with linear decay (off-policy; Discrete states and actions: grid worlds, Taxi-v4).",
+        policy: Policy::Off,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        observations: Observations::Discrete,
+        resumable: false,
+        default_env: "FrozenLake-v1",
+        default_config: defaults::<q_learning::QLearningConfig>,
+        typed_config: typed::<q_learning::QLearningConfig>,
+        run: |env_fn, c, opts, exec| q_learning::q_learning(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(tabular::saved_policy),
+    },
+    Algorithm {
+        name: "sarsa",
+        summary: "Tabular SARSA, epsilon-greedy with linear decay (on-policy TD control; Discrete states and actions).",
+        policy: Policy::On,
+        data_parallel: false,
+        actions: Actions::Discrete,
+        observations: Observations::Discrete,
+        resumable: false,
+        default_env: "CliffWalking-v1",
+        default_config: defaults::<sarsa::SarsaConfig>,
+        typed_config: typed::<sarsa::SarsaConfig>,
+        run: |env_fn, c, opts, exec| sarsa::sarsa(env_fn, &cfg(c)?, opts, exec),
+        saved_policy: Some(tabular::saved_policy),
     },
 ];
 
@@ -222,6 +303,29 @@ impl Algorithm {
             )),
             (Actions::Discrete, Space::Box { .. }) => Err(format!(
                 "{algo} needs a discrete action space (e.g. CartPole-v1); for continuous actions try vpg or ppo"
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Whether it can learn from `env`'s observations; the error says what would work.
+    pub fn observations_ok(&self, env: &dyn crate::env::Env) -> std::result::Result<(), String> {
+        let (algo, id) = (self.name, env.id());
+        let space = env.observation_space();
+        match (self.observations, space) {
+            (Observations::Box, Space::Discrete(n)) => Err(format!(
+                "{algo} needs Box observations (vectors of numbers), but {id} has Discrete({n}) observations \
+                 (one state index): try vpg, trpo or ppo (they one-hot encode a Discrete observation), \
+                 q_learning or sarsa (tabular), or an environment with Box observations such as Pendulum-v1"
+            )),
+            (Observations::Discrete | Observations::Model, Space::Box { .. }) => Err(format!(
+                "{algo} is tabular: it needs Discrete observations (one state index, as in FrozenLake-v1, \
+                 CliffWalking-v1 or Taxi-v4), but {id} has {space} observations: try vpg, trpo or ppo"
+            )),
+            (Observations::Model, Space::Discrete(_)) if env.grid_world().is_none() => Err(format!(
+                "{algo} plans with the environment's model P, which only the native grid worlds expose \
+                 (FrozenLake-v1, FrozenLake8x8-v1, CliffWalking-v1); {id} gives none here: use q_learning or \
+                 sarsa, which learn from experience instead"
             )),
             _ => Ok(()),
         }

@@ -66,8 +66,32 @@ pub fn saved_policy(
     rng: &mut nn::SeededRng,
 ) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
     let (hid, act) = (&info.ac_kwargs.hidden_sizes, info.ac_kwargs.activation);
-    let ac = MlpActorCritic::new(&info.observation_space, &info.action_space, hid, act, rng)?;
-    Ok((ac.params(), Box::new(ac)))
+    // A Discrete observation was given to the networks one-hot encoded: so it is here.
+    let net_obs = crate::env::one_hot_space(&info.observation_space);
+    let ac = MlpActorCritic::new(&net_obs, &info.action_space, hid, act, rng)?;
+    let params = ac.params();
+    match info.observation_space {
+        Space::Discrete(n) => Ok((params, Box::new(OneHotPolicy { ac, n }))),
+        Space::Box { .. } => Ok((params, Box::new(ac))),
+    }
+}
+
+/// An on-policy actor trained on one-hot encoded Discrete(n) observations.
+struct OneHotPolicy {
+    ac: MlpActorCritic,
+    n: usize,
+}
+
+impl SavedPolicy for OneHotPolicy {
+    fn act(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<Vec<f32>> {
+        let encoded = crate::env::one_hot_obs(self.n, obs)?;
+        Ok(self.ac.act(&encoded, deterministic, rng)?)
+    }
 }
 
 /// A categorical or Gaussian actor's action.
