@@ -27,17 +27,19 @@ use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{RunState, Saver};
+use super::core::all_params;
+use super::core::{check_off_policy, ddpg_act as act};
+pub use super::core::{ddpg_saved_policy as saved_policy, DdpgAcFn, DdpgActorCritic, DdpgModel};
 pub use super::replay::Batch;
 use super::replay::{OffPolicyState, ReplayBuffer};
-use super::saved_box_sizes;
 use super::{action_bounds, random_action};
 use super::{
-    check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, SavedPolicy, Worker,
+    check_obs_space, launch, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions,
+    RunSummary, Worker,
 };
-use crate::env::{Action, Space};
+use crate::env::Action;
 use crate::logx::EpochLogger;
-use crate::nn::{self, Activation, Adam, MlpDetActor, MlpQFunction, ParamSet};
+use crate::nn::{self, Activation, Adam};
 
 /// Hyperparameters, with Spinning Up's defaults.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -107,52 +109,16 @@ impl Default for DdpgConfig {
 impl DdpgConfig {
     /// Values the algorithm cannot run with, as one message.
     pub fn validate(&self) -> Result<()> {
-        let mut bad = Vec::new();
-        for (name, v) in [
-            ("steps_per_epoch", self.steps_per_epoch),
-            ("replay_size", self.replay_size),
-            ("batch_size", self.batch_size),
-            ("update_every", self.update_every),
-        ] {
-            if v == 0 {
-                bad.push(format!("{name} must be at least 1"));
-            }
-        }
-        if !(0.0..=1.0).contains(&self.polyak) {
-            bad.push(format!(
-                "polyak must be between 0 and 1, got {}",
-                self.polyak
-            ));
-        }
-        if !bad.is_empty() {
-            bail!("ddpg: {}", bad.join("; "));
-        }
-        Ok(())
+        let c = self;
+        let counts = [
+            ("steps_per_epoch", c.steps_per_epoch),
+            ("replay_size", c.replay_size),
+            ("batch_size", c.batch_size),
+            ("update_every", c.update_every),
+        ];
+        check_off_policy("ddpg", &counts, c.polyak)
     }
 }
-
-/// What DDPG needs from an actor-critic (Spinning Up's `actor_critic` argument).
-pub trait DdpgModel {
-    /// mu(o) for a batch of observations [batch, obs_dim]: actions [batch, act_dim].
-    fn pi(&self, obs: &Tensor) -> candle_core::Result<Tensor>;
-    /// Q(o, a) for a batch: shape [batch]. (Critical: make sure to flatten this!)
-    fn q(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor>;
-    /// The parameters the policy optimizer steps (saved as `pi.*`).
-    fn pi_params(&self) -> &ParamSet;
-    /// The parameters the Q optimizer steps (saved as `q.*`).
-    fn q_params(&self) -> &ParamSet;
-    /// Q(o, a) with Q's parameters held constant, for the policy step. By default `q` (then
-    /// Q's gradients are computed and left unused).
-    fn q_frozen(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
-        self.q(obs, act)
-    }
-}
-
-/// Builds an actor-critic from the observation space, the action space and `ac_kwargs`.
-/// Called twice per run: once for the networks, once for the targets (then overwritten by a copy).
-pub type DdpgAcFn = dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn DdpgModel>>
-    + Send
-    + Sync;
 
 /// DDPG's exercise hooks, used only by the graders (none by default).
 #[derive(Clone, Copy, Default)]
@@ -160,82 +126,6 @@ pub struct DdpgHooks<'a> {
     /// Builds the actor-critic (and its target) instead of [`DdpgActorCritic::build`]
     /// (exercise 2.2).
     pub actor_critic: Option<&'a DdpgAcFn>,
-}
-
-/// Spinning Up's DDPG actor-critic: pi(o) = act_limit * tanh(MLP(o)), q(o, a) = MLP(concat(o, a)).
-pub struct DdpgActorCritic {
-    pub pi: MlpDetActor,
-    pub q: MlpQFunction,
-}
-
-impl DdpgActorCritic {
-    pub fn new(
-        obs_dim: usize,
-        act_dim: usize,
-        act_limit: f64,
-        ac_kwargs: &AcKwargs,
-        rng: &mut dyn rand::RngCore,
-    ) -> candle_core::Result<Self> {
-        let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
-        Ok(DdpgActorCritic {
-            pi: MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
-            q: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
-        })
-    }
-
-    /// The default [`DdpgAcFn`].
-    pub fn build(
-        obs_space: &Space,
-        act_space: &Space,
-        ac_kwargs: &AcKwargs,
-        rng: &mut nn::SeededRng,
-    ) -> candle_core::Result<Box<dyn DdpgModel>> {
-        let obs_dim = nn::obs_dim(obs_space).map_err(candle_core::Error::msg)?;
-        let (act_dim, act_limit) =
-            nn::box_action(act_space, "ddpg").map_err(candle_core::Error::msg)?;
-        Ok(Box::new(DdpgActorCritic::new(
-            obs_dim, act_dim, act_limit, ac_kwargs, rng,
-        )?))
-    }
-
-    /// All parameters, `pi.*` then `q.*` (the saved layout).
-    pub fn params(&self) -> ParamSet {
-        all_params(self)
-    }
-
-    /// The deterministic action mu(o) for one observation, without noise.
-    pub fn act(&self, obs: &[f32]) -> candle_core::Result<Vec<f32>> {
-        self.pi
-            .forward(&obs_row(obs)?)?
-            .flatten_all()?
-            .to_vec1::<f32>()
-    }
-}
-
-impl DdpgModel for DdpgActorCritic {
-    fn pi(&self, obs: &Tensor) -> candle_core::Result<Tensor> {
-        self.pi.forward(obs)
-    }
-    fn q(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
-        self.q.forward(obs, act)
-    }
-    fn pi_params(&self) -> &ParamSet {
-        &self.pi.params
-    }
-    fn q_params(&self) -> &ParamSet {
-        &self.q.params
-    }
-    fn q_frozen(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
-        self.q.forward_frozen(obs, act)
-    }
-}
-
-/// `pi.*` then `q.*`, the layout DDPG saves.
-fn all_params(ac: &dyn DdpgModel) -> ParamSet {
-    let mut ps = ParamSet::new();
-    ps.extend("pi", ac.pi_params());
-    ps.extend("q", ac.q_params());
-    ps
 }
 
 /// Q-values seen by one Q loss evaluation, for the `QVals` statistics.
@@ -278,21 +168,6 @@ pub fn compute_loss_pi(ac: &dyn DdpgModel, data: &Batch) -> Result<Tensor> {
     let o = &data.obs;
     let q_pi = ac.q_frozen(o, &ac.pi(o)?)?;
     Ok(q_pi.mean_all()?.neg()?)
-}
-
-/// The deterministic action of `ac` for one observation.
-fn act(ac: &dyn DdpgModel, obs: &[f32]) -> Result<Vec<f32>> {
-    Ok(ac.pi(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()?)
-}
-
-/// The saved policy of DDPG: the actor of [`DdpgActorCritic`] (the registry's `saved_policy`).
-pub fn saved_policy(
-    info: &ModelInfo,
-    rng: &mut nn::SeededRng,
-) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
-    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
-    let ac = DdpgActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
-    Ok((ac.params(), Box::new(ac.pi)))
 }
 
 /// DDPG, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker. `hooks`

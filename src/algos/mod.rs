@@ -21,6 +21,7 @@ use comm::Comm;
 
 pub mod checkpoint;
 pub mod comm;
+pub mod core;
 pub mod ddpg;
 pub mod pg_math;
 pub mod policy;

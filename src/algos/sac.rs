@@ -29,20 +29,18 @@ use candle_core::{Tensor, Var};
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{RunState, Saved, Saver};
+use super::core::check_off_policy;
+pub use super::core::{sac_saved_policy as saved_policy, SacActorCritic};
 pub use super::replay::Batch;
 use super::replay::ReplayBuffer;
-use super::saved_box_sizes;
 use super::{action_bounds, random_action};
 use super::{
-    check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, SavedPolicy, Worker,
+    check_obs_space, launch, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions,
+    RunSummary, Worker,
 };
 use crate::env::Action;
 use crate::logx::EpochLogger;
-use crate::nn::{
-    self, distributions::standard_normal, Activation, Adam, MlpQFunction, ParamSet,
-    SquashedGaussianActor,
-};
+use crate::nn::{self, distributions::standard_normal, Activation, Adam, ParamSet};
 
 /// The entropy coefficient: a fixed number (Spinning Up) or `auto` (learned).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -176,86 +174,14 @@ impl Default for SacConfig {
 impl SacConfig {
     /// Values the algorithm cannot run with, as one message.
     pub fn validate(&self) -> Result<()> {
-        let mut bad = Vec::new();
-        for (name, v) in [
-            ("steps_per_epoch", self.steps_per_epoch),
-            ("replay_size", self.replay_size),
-            ("batch_size", self.batch_size),
-            ("update_every", self.update_every),
-        ] {
-            if v == 0 {
-                bad.push(format!("{name} must be at least 1"));
-            }
-        }
-        if !(0.0..=1.0).contains(&self.polyak) {
-            bad.push(format!(
-                "polyak must be between 0 and 1, got {}",
-                self.polyak
-            ));
-        }
-        if !bad.is_empty() {
-            bail!("sac: {}", bad.join("; "));
-        }
-        Ok(())
-    }
-}
-
-/// SAC's actor-critic: a squashed-Gaussian actor `pi` and two Q-functions `q1`, `q2`.
-pub struct SacActorCritic {
-    pub pi: SquashedGaussianActor,
-    pub q1: MlpQFunction,
-    pub q2: MlpQFunction,
-}
-
-impl SacActorCritic {
-    pub fn new(
-        obs_dim: usize,
-        act_dim: usize,
-        act_limit: f64,
-        ac_kwargs: &AcKwargs,
-        rng: &mut dyn rand::RngCore,
-    ) -> candle_core::Result<Self> {
-        let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
-        Ok(SacActorCritic {
-            pi: SquashedGaussianActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
-            q1: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
-            q2: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
-        })
-    }
-
-    /// All parameters: `pi.*`, then `q1.*`, then `q2.*` (the saved layout).
-    pub fn params(&self) -> ParamSet {
-        let mut ps = ParamSet::new();
-        ps.extend("pi", &self.pi.params);
-        ps.extend("q1", &self.q1.params);
-        ps.extend("q2", &self.q2.params);
-        ps
-    }
-
-    /// The Q-functions' parameters, `q1.*` then `q2.*`: one optimizer steps both, and only they
-    /// have targets.
-    pub fn q_params(&self) -> ParamSet {
-        let mut ps = ParamSet::new();
-        ps.extend("q1", &self.q1.params);
-        ps.extend("q2", &self.q2.params);
-        ps
-    }
-
-    /// An action for one observation: the mean act_limit tanh(mu) when `deterministic`, else a
-    /// sample a ~ pi(.|o).
-    pub fn act(
-        &self,
-        obs: &[f32],
-        deterministic: bool,
-        rng: &mut dyn rand::RngCore,
-    ) -> candle_core::Result<Vec<f32>> {
-        let dist = self.pi.distribution(&obs_row(obs)?)?;
-        let a = if deterministic {
-            dist.mean_action()?
-        } else {
-            dist.rsample(rng)?.0
-        };
-        a.flatten_all()?.to_vec1::<f32>()
+        let c = self;
+        let counts = [
+            ("steps_per_epoch", c.steps_per_epoch),
+            ("replay_size", c.replay_size),
+            ("batch_size", c.batch_size),
+            ("update_every", c.update_every),
+        ];
+        check_off_policy("sac", &counts, c.polyak)
     }
 }
 
@@ -356,34 +282,6 @@ pub fn compute_loss_alpha(
         .broadcast_mul(log_alpha.as_tensor())?
         .mean_all()?
         .neg()?)
-}
-
-/// The saved policy of SAC: the squashed Gaussian actor (the registry's `saved_policy`).
-pub fn saved_policy(
-    info: &ModelInfo,
-    rng: &mut nn::SeededRng,
-) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
-    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
-    let ac = SacActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
-    Ok((ac.params(), Box::new(ac.pi)))
-}
-
-/// The mean action act_limit tanh(mu) when deterministic, else a sample.
-impl SavedPolicy for SquashedGaussianActor {
-    fn act(
-        &self,
-        obs: &[f32],
-        deterministic: bool,
-        rng: &mut dyn rand::RngCore,
-    ) -> Result<Vec<f32>> {
-        let dist = self.distribution(&obs_row(obs)?)?;
-        let a = if deterministic {
-            dist.mean_action()?
-        } else {
-            dist.rsample(rng)?.0
-        };
-        Ok(a.flatten_all()?.to_vec1::<f32>()?)
-    }
 }
 
 /// What a checkpoint of SAC keeps: the networks and their targets, log alpha, the three

@@ -24,19 +24,18 @@ use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{RunState, Saver};
+use super::core::check_off_policy;
+pub use super::core::{td3_saved_policy as saved_policy, Td3ActorCritic};
 pub use super::replay::Batch;
 use super::replay::{OffPolicyState, ReplayBuffer};
-use super::saved_box_sizes;
 use super::{action_bounds, random_action};
 use super::{
-    check_obs_space, launch, obs_row, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
-    RunOptions, RunSummary, SavedPolicy, Worker,
+    check_obs_space, launch, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions,
+    RunSummary, Worker,
 };
 use crate::env::Action;
 use crate::logx::EpochLogger;
-use crate::nn::{
-    self, distributions::standard_normal, Activation, Adam, MlpDetActor, MlpQFunction, ParamSet,
-};
+use crate::nn::{self, distributions::standard_normal, Activation, Adam};
 
 /// Hyperparameters, with Spinning Up's defaults.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -115,80 +114,15 @@ impl Default for Td3Config {
 impl Td3Config {
     /// Values the algorithm cannot run with, as one message.
     pub fn validate(&self) -> Result<()> {
-        let mut bad = Vec::new();
-        for (name, v) in [
-            ("steps_per_epoch", self.steps_per_epoch),
-            ("replay_size", self.replay_size),
-            ("batch_size", self.batch_size),
-            ("update_every", self.update_every),
-            ("policy_delay", self.policy_delay),
-        ] {
-            if v == 0 {
-                bad.push(format!("{name} must be at least 1"));
-            }
-        }
-        if !(0.0..=1.0).contains(&self.polyak) {
-            bad.push(format!(
-                "polyak must be between 0 and 1, got {}",
-                self.polyak
-            ));
-        }
-        if !bad.is_empty() {
-            bail!("td3: {}", bad.join("; "));
-        }
-        Ok(())
-    }
-}
-
-/// TD3's actor-critic: a deterministic actor `pi` and two Q-functions `q1`, `q2`.
-pub struct Td3ActorCritic {
-    pub pi: MlpDetActor,
-    pub q1: MlpQFunction,
-    pub q2: MlpQFunction,
-    /// `pi.*`, `q1.*`, `q2.*` and `q1.*`, `q2.*`: handles on the same storage, made once.
-    all: ParamSet,
-    q: ParamSet,
-}
-
-impl Td3ActorCritic {
-    /// pi(o) = act_limit * tanh(MLP(o)); q1, q2 (o, a) = MLP(concat(o, a)), shape [batch].
-    pub fn new(
-        obs_dim: usize,
-        act_dim: usize,
-        act_limit: f64,
-        ac_kwargs: &AcKwargs,
-        rng: &mut dyn rand::RngCore,
-    ) -> candle_core::Result<Self> {
-        let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
-        let pi = MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?;
-        let q1 = MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?;
-        let q2 = MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?;
-        let mut q = ParamSet::new();
-        q.extend("q1", &q1.params);
-        q.extend("q2", &q2.params);
-        let mut all = ParamSet::new();
-        all.extend("pi", &pi.params);
-        all.extend("q1", &q1.params);
-        all.extend("q2", &q2.params);
-        Ok(Td3ActorCritic { pi, q1, q2, all, q })
-    }
-
-    /// All parameters: `pi.*`, then `q1.*`, then `q2.*` (the saved layout).
-    pub fn params(&self) -> &ParamSet {
-        &self.all
-    }
-
-    /// The Q-functions' parameters, `q1.*` then `q2.*`: one optimizer steps both.
-    pub fn q_params(&self) -> &ParamSet {
-        &self.q
-    }
-
-    /// The deterministic action mu(o) for one observation, without noise.
-    pub fn act(&self, obs: &[f32]) -> candle_core::Result<Vec<f32>> {
-        self.pi
-            .forward(&obs_row(obs)?)?
-            .flatten_all()?
-            .to_vec1::<f32>()
+        let c = self;
+        let counts = [
+            ("steps_per_epoch", c.steps_per_epoch),
+            ("replay_size", c.replay_size),
+            ("batch_size", c.batch_size),
+            ("update_every", c.update_every),
+            ("policy_delay", c.policy_delay),
+        ];
+        check_off_policy("td3", &counts, c.polyak)
     }
 }
 
@@ -297,16 +231,6 @@ pub fn update(
         ac_targ.params().polyak_from(ac.params(), cfg.polyak)?;
     }
     Ok(())
-}
-
-/// The saved policy of TD3: the actor of [`Td3ActorCritic`] (the registry's `saved_policy`).
-pub fn saved_policy(
-    info: &ModelInfo,
-    rng: &mut nn::SeededRng,
-) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
-    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
-    let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
-    Ok((ac.params().clone(), Box::new(ac.pi)))
 }
 
 /// TD3, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker. `hooks`

@@ -29,12 +29,13 @@ use rand::Rng;
 
 use super::checkpoint::{RunState, Saved, Saver};
 use super::comm::{self, share_stored, sync_params};
+pub use super::core::{compute_kl, hessian_vector_product, old_distribution};
 use super::rollout::{GaeBatch, GaeBuffer, OnPolicyHooks};
 use super::{
     check_obs_space, epoch_rng, launch, save_model, to_action, worker_seed, AcKwargs, EnvFn, Exec,
     ModelInfo, ProgressBar, RunOptions, RunSummary, Worker,
 };
-use crate::nn::{self, Activation, Actor, Adam, DistParams, MlpCritic, ParamSet};
+use crate::nn::{self, Activation, Actor, Adam, MlpCritic, ParamSet};
 
 /// `trpo` (with the line search) or `npg` (without).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -97,78 +98,6 @@ pub fn compute_loss_pi(pi: &dyn Actor, data: &GaeBatch) -> Result<Tensor> {
     let logp = pi.distribution(&data.obs)?.log_prob(&data.act)?;
     let ratio = (&logp - &data.logp_old)?.exp()?;
     Ok((ratio * &data.adv)?.mean_all()?.neg()?)
-}
-
-/// Mean KL(pi_old || pi_theta) over the batch, analytically.
-pub fn compute_kl(pi: &dyn Actor, obs: &Tensor, old: &DistParams) -> Result<Tensor> {
-    let new = pi
-        .distribution(obs)?
-        .params()
-        .ok_or_else(|| anyhow::anyhow!("trpo needs a policy distribution with an analytic KL (categorical or diagonal Gaussian)"))?;
-    Ok(nn::kl(old, &new)?.mean_all()?)
-}
-
-/// The parameters of pi_old on the batch, as constants.
-///
-/// They are copied, not only detached: the Gaussian's `log_std` is the parameter tensor itself,
-/// and a detached view shares its storage, so it would move with every `set_flat` below (the
-/// finite-difference Hessian and the line search) and the KL would not see log_std change.
-pub fn old_distribution(pi: &dyn Actor, obs: &Tensor) -> Result<DistParams> {
-    let p = pi
-        .distribution(obs)?
-        .params()
-        .ok_or_else(|| anyhow::anyhow!("trpo needs an analytic KL"))?;
-    Ok(match p {
-        DistParams::Categorical { logp_all } => DistParams::Categorical {
-            logp_all: logp_all.copy()?.detach(),
-        },
-        DistParams::Gaussian { mu, log_std } => DistParams::Gaussian {
-            mu: mu.copy()?.detach(),
-            log_std: log_std.copy()?.detach(),
-        },
-    })
-}
-
-/// The gradient of the mean KL at the policy's parameters theta + shift.
-fn kl_grad_at(
-    pi: &dyn Actor,
-    obs: &Tensor,
-    old: &DistParams,
-    theta: &[f32],
-    shift: &[f32],
-    eps: f32,
-) -> Result<Vec<f32>> {
-    let moved: Vec<f32> = theta.iter().zip(shift).map(|(t, s)| t + eps * s).collect();
-    pi.params().set_flat(&moved)?;
-    let grads = compute_kl(pi, obs, old)?.backward()?;
-    Ok(pi.params().flat_grad(&grads)?)
-}
-
-/// Hessian-vector product of the mean KL at theta (where the policy must currently be), plus
-/// damping: (H + damping I) v. Leaves the parameters at theta.
-pub fn hessian_vector_product(
-    pi: &dyn Actor,
-    obs: &Tensor,
-    old: &DistParams,
-    v: &[f32],
-    damping: f32,
-) -> Result<Vec<f32>> {
-    let theta = pi.params().flat()?;
-    let norm = v.iter().map(|x| x * x).sum::<f32>().sqrt();
-    if norm == 0.0 {
-        return Ok(vec![0.0; v.len()]);
-    }
-    // A step of length 1e-2 in parameter space keeps the O(eps^2) error and f32 round-off small.
-    let eps = 1e-2 / norm;
-    let gp = kl_grad_at(pi, obs, old, &theta, v, eps)?;
-    let gm = kl_grad_at(pi, obs, old, &theta, v, -eps)?;
-    pi.params().set_flat(&theta)?;
-    Ok(gp
-        .iter()
-        .zip(&gm)
-        .zip(v)
-        .map(|((p, m), vi)| (p - m) / (2.0 * eps) + damping * vi)
-        .collect())
 }
 
 fn dot(a: &[f32], b: &[f32]) -> f32 {

@@ -1,6 +1,8 @@
 //! Tests of [`super`] (`src/algos/ddpg.rs`).
 
 use super::*;
+use crate::env::Space;
+use crate::nn::ParamSet;
 use candle_core::Device;
 
 /// Spinning Up's columns of DDPG's progress.txt, the order the code logs them.

@@ -1,6 +1,7 @@
 //! Tests of [`super`] (`src/algos/sac.rs`).
 
 use super::*;
+use crate::nn::{MlpQFunction, SquashedGaussianActor};
 use candle_core::Device;
 use std::f64::consts::PI;
 

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::env::Space;
-use crate::nn::MlpActorCritic;
+use crate::nn::{DistParams, MlpActorCritic};
 use candle_core::Device;
 
 /// On a tiny categorical policy, the finite-difference H v equals F v with the dense Fisher

@@ -1,0 +1,364 @@
+//! What Spinning Up keeps in its `core.py` files: the actor-critics of DDPG, TD3 and SAC (with
+//! what `test-policy` rebuilds of them and the checks their configs share), and TRPO's KL and
+//! Hessian-vector product. Each algorithm's file re-exports its own.
+
+use anyhow::{bail, Result};
+use candle_core::Tensor;
+
+use super::{obs_row, saved_box_sizes, AcKwargs, ModelInfo, SavedPolicy};
+use crate::env::Space;
+use crate::nn::{
+    self, Actor, DistParams, MlpDetActor, MlpQFunction, ParamSet, SquashedGaussianActor,
+};
+
+/// Values an off-policy algorithm cannot run with, as one message: counts that must be at least 1,
+/// and polyak outside [0, 1].
+pub fn check_off_policy(algo: &str, counts: &[(&str, usize)], polyak: f64) -> Result<()> {
+    let mut bad: Vec<String> = counts
+        .iter()
+        .filter(|(_, v)| *v == 0)
+        .map(|(name, _)| format!("{name} must be at least 1"))
+        .collect();
+    if !(0.0..=1.0).contains(&polyak) {
+        bad.push(format!("polyak must be between 0 and 1, got {polyak}"));
+    }
+    if !bad.is_empty() {
+        bail!("{algo}: {}", bad.join("; "));
+    }
+    Ok(())
+}
+
+/// What DDPG needs from an actor-critic (Spinning Up's `actor_critic` argument).
+pub trait DdpgModel {
+    /// mu(o) for a batch of observations [batch, obs_dim]: actions [batch, act_dim].
+    fn pi(&self, obs: &Tensor) -> candle_core::Result<Tensor>;
+    /// Q(o, a) for a batch: shape [batch]. (Critical: make sure to flatten this!)
+    fn q(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor>;
+    /// The parameters the policy optimizer steps (saved as `pi.*`).
+    fn pi_params(&self) -> &ParamSet;
+    /// The parameters the Q optimizer steps (saved as `q.*`).
+    fn q_params(&self) -> &ParamSet;
+    /// Q(o, a) with Q's parameters held constant, for the policy step. By default `q` (then
+    /// Q's gradients are computed and left unused).
+    fn q_frozen(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
+        self.q(obs, act)
+    }
+}
+
+/// Builds an actor-critic from the observation space, the action space and `ac_kwargs`.
+/// Called twice per run: once for the networks, once for the targets (then overwritten by a copy).
+pub type DdpgAcFn = dyn Fn(&Space, &Space, &AcKwargs, &mut nn::SeededRng) -> candle_core::Result<Box<dyn DdpgModel>>
+    + Send
+    + Sync;
+
+/// Spinning Up's DDPG actor-critic: pi(o) = act_limit * tanh(MLP(o)), q(o, a) = MLP(concat(o, a)).
+pub struct DdpgActorCritic {
+    pub pi: MlpDetActor,
+    pub q: MlpQFunction,
+}
+
+impl DdpgActorCritic {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        act_limit: f64,
+        ac_kwargs: &AcKwargs,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Self> {
+        let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
+        Ok(DdpgActorCritic {
+            pi: MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
+            q: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
+        })
+    }
+
+    /// The default [`DdpgAcFn`].
+    pub fn build(
+        obs_space: &Space,
+        act_space: &Space,
+        ac_kwargs: &AcKwargs,
+        rng: &mut nn::SeededRng,
+    ) -> candle_core::Result<Box<dyn DdpgModel>> {
+        let obs_dim = nn::obs_dim(obs_space).map_err(candle_core::Error::msg)?;
+        let (act_dim, act_limit) =
+            nn::box_action(act_space, "ddpg").map_err(candle_core::Error::msg)?;
+        Ok(Box::new(DdpgActorCritic::new(
+            obs_dim, act_dim, act_limit, ac_kwargs, rng,
+        )?))
+    }
+
+    /// All parameters, `pi.*` then `q.*` (the saved layout).
+    pub fn params(&self) -> ParamSet {
+        all_params(self)
+    }
+
+    /// The deterministic action mu(o) for one observation, without noise.
+    pub fn act(&self, obs: &[f32]) -> candle_core::Result<Vec<f32>> {
+        self.pi
+            .forward(&obs_row(obs)?)?
+            .flatten_all()?
+            .to_vec1::<f32>()
+    }
+}
+
+impl DdpgModel for DdpgActorCritic {
+    fn pi(&self, obs: &Tensor) -> candle_core::Result<Tensor> {
+        self.pi.forward(obs)
+    }
+    fn q(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
+        self.q.forward(obs, act)
+    }
+    fn pi_params(&self) -> &ParamSet {
+        &self.pi.params
+    }
+    fn q_params(&self) -> &ParamSet {
+        &self.q.params
+    }
+    fn q_frozen(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<Tensor> {
+        self.q.forward_frozen(obs, act)
+    }
+}
+
+/// The deterministic action of DDPG's `ac` for one observation.
+pub fn ddpg_act(ac: &dyn DdpgModel, obs: &[f32]) -> Result<Vec<f32>> {
+    Ok(ac.pi(&obs_row(obs)?)?.flatten_all()?.to_vec1::<f32>()?)
+}
+
+/// `pi.*` then `q.*`, the layout DDPG saves.
+pub fn all_params(ac: &dyn DdpgModel) -> ParamSet {
+    let mut ps = ParamSet::new();
+    ps.extend("pi", ac.pi_params());
+    ps.extend("q", ac.q_params());
+    ps
+}
+
+/// The saved policy of DDPG: the actor of [`DdpgActorCritic`] (the registry's `saved_policy`).
+pub fn ddpg_saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
+    let ac = DdpgActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
+    Ok((ac.params(), Box::new(ac.pi)))
+}
+
+/// TD3's actor-critic: a deterministic actor `pi` and two Q-functions `q1`, `q2`.
+pub struct Td3ActorCritic {
+    pub pi: MlpDetActor,
+    pub q1: MlpQFunction,
+    pub q2: MlpQFunction,
+    /// `pi.*`, `q1.*`, `q2.*` and `q1.*`, `q2.*`: handles on the same storage, made once.
+    all: ParamSet,
+    q: ParamSet,
+}
+
+impl Td3ActorCritic {
+    /// pi(o) = act_limit * tanh(MLP(o)); q1, q2 (o, a) = MLP(concat(o, a)), shape [batch].
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        act_limit: f64,
+        ac_kwargs: &AcKwargs,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Self> {
+        let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
+        let pi = MlpDetActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?;
+        let q1 = MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?;
+        let q2 = MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?;
+        let mut q = ParamSet::new();
+        q.extend("q1", &q1.params);
+        q.extend("q2", &q2.params);
+        let mut all = ParamSet::new();
+        all.extend("pi", &pi.params);
+        all.extend("q1", &q1.params);
+        all.extend("q2", &q2.params);
+        Ok(Td3ActorCritic { pi, q1, q2, all, q })
+    }
+
+    /// All parameters: `pi.*`, then `q1.*`, then `q2.*` (the saved layout).
+    pub fn params(&self) -> &ParamSet {
+        &self.all
+    }
+
+    /// The Q-functions' parameters, `q1.*` then `q2.*`: one optimizer steps both.
+    pub fn q_params(&self) -> &ParamSet {
+        &self.q
+    }
+
+    /// The deterministic action mu(o) for one observation, without noise.
+    pub fn act(&self, obs: &[f32]) -> candle_core::Result<Vec<f32>> {
+        self.pi
+            .forward(&obs_row(obs)?)?
+            .flatten_all()?
+            .to_vec1::<f32>()
+    }
+}
+
+/// The saved policy of TD3: the actor of [`Td3ActorCritic`] (the registry's `saved_policy`).
+pub fn td3_saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
+    let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
+    Ok((ac.params().clone(), Box::new(ac.pi)))
+}
+
+/// SAC's actor-critic: a squashed-Gaussian actor `pi` and two Q-functions `q1`, `q2`.
+pub struct SacActorCritic {
+    pub pi: SquashedGaussianActor,
+    pub q1: MlpQFunction,
+    pub q2: MlpQFunction,
+}
+
+impl SacActorCritic {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        act_limit: f64,
+        ac_kwargs: &AcKwargs,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Self> {
+        let (hid, act) = (&ac_kwargs.hidden_sizes, ac_kwargs.activation);
+        Ok(SacActorCritic {
+            pi: SquashedGaussianActor::new(obs_dim, act_dim, hid, act, act_limit, rng)?,
+            q1: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
+            q2: MlpQFunction::new(obs_dim, act_dim, hid, act, rng)?,
+        })
+    }
+
+    /// All parameters: `pi.*`, then `q1.*`, then `q2.*` (the saved layout).
+    pub fn params(&self) -> ParamSet {
+        let mut ps = ParamSet::new();
+        ps.extend("pi", &self.pi.params);
+        ps.extend("q1", &self.q1.params);
+        ps.extend("q2", &self.q2.params);
+        ps
+    }
+
+    /// The Q-functions' parameters, `q1.*` then `q2.*`: one optimizer steps both, and only they
+    /// have targets.
+    pub fn q_params(&self) -> ParamSet {
+        let mut ps = ParamSet::new();
+        ps.extend("q1", &self.q1.params);
+        ps.extend("q2", &self.q2.params);
+        ps
+    }
+
+    /// An action for one observation: the mean act_limit tanh(mu) when `deterministic`, else a
+    /// sample a ~ pi(.|o).
+    pub fn act(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut dyn rand::RngCore,
+    ) -> candle_core::Result<Vec<f32>> {
+        let dist = self.pi.distribution(&obs_row(obs)?)?;
+        let a = if deterministic {
+            dist.mean_action()?
+        } else {
+            dist.rsample(rng)?.0
+        };
+        a.flatten_all()?.to_vec1::<f32>()
+    }
+}
+
+/// The saved policy of SAC: the squashed Gaussian actor (the registry's `saved_policy`).
+pub fn sac_saved_policy(
+    info: &ModelInfo,
+    rng: &mut nn::SeededRng,
+) -> Result<(ParamSet, Box<dyn SavedPolicy>)> {
+    let (obs_dim, act_dim, act_limit) = saved_box_sizes(info)?;
+    let ac = SacActorCritic::new(obs_dim, act_dim, act_limit, &info.ac_kwargs, rng)?;
+    Ok((ac.params(), Box::new(ac.pi)))
+}
+
+/// The mean action act_limit tanh(mu) when deterministic, else a sample.
+impl SavedPolicy for SquashedGaussianActor {
+    fn act(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<Vec<f32>> {
+        let dist = self.distribution(&obs_row(obs)?)?;
+        let a = if deterministic {
+            dist.mean_action()?
+        } else {
+            dist.rsample(rng)?.0
+        };
+        Ok(a.flatten_all()?.to_vec1::<f32>()?)
+    }
+}
+
+/// Mean KL(pi_old || pi_theta) over the batch, analytically.
+pub fn compute_kl(pi: &dyn Actor, obs: &Tensor, old: &DistParams) -> Result<Tensor> {
+    let new = pi
+        .distribution(obs)?
+        .params()
+        .ok_or_else(|| anyhow::anyhow!("trpo needs a policy distribution with an analytic KL (categorical or diagonal Gaussian)"))?;
+    Ok(nn::kl(old, &new)?.mean_all()?)
+}
+
+/// The parameters of pi_old on the batch, as constants.
+///
+/// They are copied, not only detached: the Gaussian's `log_std` is the parameter tensor itself,
+/// and a detached view shares its storage, so it would move with every `set_flat` below (the
+/// finite-difference Hessian and the line search) and the KL would not see log_std change.
+pub fn old_distribution(pi: &dyn Actor, obs: &Tensor) -> Result<DistParams> {
+    let p = pi
+        .distribution(obs)?
+        .params()
+        .ok_or_else(|| anyhow::anyhow!("trpo needs an analytic KL"))?;
+    Ok(match p {
+        DistParams::Categorical { logp_all } => DistParams::Categorical {
+            logp_all: logp_all.copy()?.detach(),
+        },
+        DistParams::Gaussian { mu, log_std } => DistParams::Gaussian {
+            mu: mu.copy()?.detach(),
+            log_std: log_std.copy()?.detach(),
+        },
+    })
+}
+
+/// The gradient of the mean KL at the policy's parameters theta + shift.
+fn kl_grad_at(
+    pi: &dyn Actor,
+    obs: &Tensor,
+    old: &DistParams,
+    theta: &[f32],
+    shift: &[f32],
+    eps: f32,
+) -> Result<Vec<f32>> {
+    let moved: Vec<f32> = theta.iter().zip(shift).map(|(t, s)| t + eps * s).collect();
+    pi.params().set_flat(&moved)?;
+    let grads = compute_kl(pi, obs, old)?.backward()?;
+    Ok(pi.params().flat_grad(&grads)?)
+}
+
+/// Hessian-vector product of the mean KL at theta (where the policy must currently be), plus
+/// damping: (H + damping I) v. Leaves the parameters at theta.
+pub fn hessian_vector_product(
+    pi: &dyn Actor,
+    obs: &Tensor,
+    old: &DistParams,
+    v: &[f32],
+    damping: f32,
+) -> Result<Vec<f32>> {
+    let theta = pi.params().flat()?;
+    let norm = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    if norm == 0.0 {
+        return Ok(vec![0.0; v.len()]);
+    }
+    // A step of length 1e-2 in parameter space keeps the O(eps^2) error and f32 round-off small.
+    let eps = 1e-2 / norm;
+    let gp = kl_grad_at(pi, obs, old, &theta, v, eps)?;
+    let gm = kl_grad_at(pi, obs, old, &theta, v, -eps)?;
+    pi.params().set_flat(&theta)?;
+    Ok(gp
+        .iter()
+        .zip(&gm)
+        .zip(v)
+        .map(|((p, m), vi)| (p - m) / (2.0 * eps) + damping * vi)
+        .collect())
+}
