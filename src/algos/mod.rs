@@ -21,6 +21,7 @@ use comm::Comm;
 
 pub mod checkpoint;
 pub mod comm;
+pub mod core;
 pub mod ddpg;
 pub mod dqn;
 pub mod pg_math;
