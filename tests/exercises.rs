@@ -700,6 +700,12 @@ fn profile_sections(manifest: &str) -> String {
 /// A scratch workspace: a copy of `exercises/` depending on this package, with `file` written
 /// as its exercise1_1.rs.
 fn scratch_workspace(file: &str) -> tempfile::TempDir {
+    scratch_workspace_with(&[("exercise1_1", file)])
+}
+
+/// A scratch workspace: a copy of `exercises/` depending on this package, holding only the
+/// given binaries (name, source).
+fn scratch_workspace_with(bins: &[(&str, &str)]) -> tempfile::TempDir {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let tmp = tempfile::tempdir().unwrap();
     let ws = tmp.path();
@@ -725,7 +731,9 @@ fn scratch_workspace(file: &str) -> tempfile::TempDir {
         ws.join("exercises/build.rs"),
     )
     .unwrap();
-    std::fs::write(ws.join("exercises/src/bin/exercise1_1.rs"), file).unwrap();
+    for (bin, text) in bins {
+        std::fs::write(ws.join(format!("exercises/src/bin/{bin}.rs")), text).unwrap();
+    }
     tmp
 }
 
@@ -919,6 +927,148 @@ fn check_json_and_usage_errors() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "2.1 has no file to reset");
+}
+
+// ---------------------------------------------------------------------------------------------
+// The meta-test over the whole track
+// ---------------------------------------------------------------------------------------------
+
+/// Run an exercise program with the quick request (and RUST_BACKTRACE=1): its verdict, exit
+/// code, stdout and stderr.
+fn run_quick(exe: &std::path::Path) -> (Option<(bool, String)>, Option<i32>, String, String) {
+    let request = serde_json::to_string(&quick(0)).unwrap();
+    let out = std::process::Command::new(exe)
+        .env(spinup::grade::report::REQUEST_VAR, &request)
+        .env("RUST_BACKTRACE", "1")
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", exe.display()));
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let verdict = stdout
+        .lines()
+        .filter_map(Event::parse)
+        .find_map(|e| match e {
+            Event::Verdict { passed, message } => Some((passed, message)),
+            _ => None,
+        });
+    (verdict, out.status.code(), stdout, stderr)
+}
+
+/// The meta-test: every exercise of `grade::EXERCISES`, whoever added it and however many
+/// there are, is checked here without being named.
+///
+/// - With code: its starting file, as the tutor embeds it (what `reset` puts back), built as
+///   the learner's binary and run with the quick request, ends with a NOT YET verdict that
+///   says something, exit code 1, and no panic or backtrace even with RUST_BACKTRACE=1; its
+///   worked solution passes with exit code 0. Where the learner has edited an exercise file,
+///   the embedded stub is built in a scratch workspace instead (under another binary name, so
+///   the learner's own binary is not overwritten).
+/// - Without code (2.1): it has questions; the answer key gets every one right and any other
+///   answer does not pass.
+///
+/// The full checks of the solutions, learning stages included, run (and are timed) in
+/// `cargo bench --bench exercise_checks`, which fails when a solution does not pass.
+#[test]
+fn every_stub_fails_and_every_solution_passes() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let exe = std::path::PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
+    let bins_dir = exe.parent().unwrap().to_path_buf();
+    let target = bins_dir.parent().unwrap().to_path_buf();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let build = |dir: &std::path::Path, packages: &[&str]| {
+        let mut cmd = std::process::Command::new(&cargo);
+        cmd.args(["build", "--release", "-q", "--bins"]);
+        for p in packages {
+            cmd.args(["-p", p]);
+        }
+        let ok = cmd
+            .current_dir(dir)
+            .env("CARGO_TARGET_DIR", &target)
+            .status()
+            .unwrap();
+        assert!(
+            ok.success(),
+            "{packages:?} do not build in {}",
+            dir.display()
+        );
+    };
+    build(root, &["exercises", "solutions"]);
+
+    // The stubs as embedded in the tutor; the edited exercise files get a scratch build.
+    let mut stub_exes = std::collections::HashMap::new();
+    let mut edited = Vec::new();
+    for ex in spinup::grade::EXERCISES {
+        let (Some(bin), Some(file), Some(stub)) = (ex.bin, ex.file(), ex.stub) else {
+            continue;
+        };
+        let working = std::fs::read_to_string(root.join(&file)).unwrap_or_default();
+        if working == stub {
+            stub_exes.insert(ex.id, bins_dir.join(bin));
+        } else {
+            edited.push((ex.id, format!("pristine_{bin}"), stub));
+        }
+    }
+    let _scratch = (!edited.is_empty()).then(|| {
+        let files: Vec<(&str, &str)> = edited.iter().map(|(_, b, s)| (b.as_str(), *s)).collect();
+        let tmp = scratch_workspace_with(&files);
+        build(tmp.path(), &["exercises"]);
+        for (id, bin, _) in &edited {
+            stub_exes.insert(*id, bins_dir.join(bin));
+        }
+        tmp
+    });
+
+    let mut checked = Vec::new();
+    for ex in spinup::grade::EXERCISES {
+        let Some(bin) = ex.bin else {
+            // No code: an experiment and questions.
+            assert!(ex.stub.is_none(), "{}: a stub but no binary", ex.id);
+            let qs = spinup::grade::questions(ex.id);
+            assert!(!qs.is_empty(), "{}: neither code nor questions", ex.id);
+            let letter = |i: usize| format!("{}\n", (b'a' + i as u8) as char);
+            let right: String = qs.iter().map(|q| letter(q.answer)).collect();
+            let wrong: String = qs
+                .iter()
+                .map(|q| letter((q.answer + 1) % q.choices.len()))
+                .collect();
+            let r = Reporter::silent();
+            let ask = |input: &str| spinup::grade::quiz::ask(qs, &mut input.as_bytes(), &r);
+            assert_eq!(ask(&right), qs.len(), "{}: the answer key", ex.id);
+            assert!(ask(&wrong) < qs.len(), "{}: wrong answers passed", ex.id);
+            assert_eq!(ask(""), 0, "{}: no answers", ex.id);
+            checked.push(ex.id);
+            continue;
+        };
+        assert!(ex.stub.is_some(), "{}: a binary without a stub", ex.id);
+        let stub_exe = &stub_exes[ex.id];
+        let soln_exe = bins_dir.join(format!("{bin}_soln"));
+        for (exe, want_pass) in [(stub_exe, false), (&soln_exe, true)] {
+            let name = format!("{} ({})", ex.id, exe.display());
+            let (verdict, code, stdout, stderr) = run_quick(exe);
+            let Some((passed, message)) = verdict else {
+                panic!("{name}: no verdict\nstdout:\n{stdout}\nstderr:\n{stderr}");
+            };
+            assert_eq!(passed, want_pass, "{name}: {message}");
+            assert_eq!(code, Some(i32::from(!want_pass)), "{name}");
+            if !want_pass {
+                assert!(
+                    message.len() > 20,
+                    "{name}: the verdict says nothing: {message}"
+                );
+                for text in [&stdout, &stderr] {
+                    assert!(
+                        !text.contains("stack backtrace") && !text.contains("RUST_BACKTRACE"),
+                        "{name} shows a backtrace:\n{text}"
+                    );
+                }
+                assert!(!message.contains("panicked"), "{name}: {message}");
+            }
+        }
+        checked.push(ex.id);
+    }
+    assert_eq!(checked.len(), spinup::grade::EXERCISES.len());
+    assert!(checked.len() >= 11, "only {checked:?}");
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -7,6 +7,9 @@
 //! - For every named mistake, a learner's function that makes it, and the verdict it must get.
 //! - Correct solutions written differently from the worked one pass.
 //! - The learning stages (3.1 on CartPole-v1, 3.2 through PPO) with seed 0.
+//!
+//! The meta-test over the whole track (every stub fails, every solution passes) is in
+//! `tests/exercises.rs`.
 
 use std::sync::{Arc, Mutex};
 
@@ -1004,77 +1007,6 @@ fn the_3_2_reference_agrees_with_the_projects_buffer() {
             "ret {i}: {got_ret:?} {ret:?}"
         );
     }
-}
-
-// ---------------------------------------------------------------------------------------------
-// The meta-test over the whole track, as binaries
-// ---------------------------------------------------------------------------------------------
-
-/// Every exercise of `grade::EXERCISES` (whoever added it): its starting file, built as the
-/// learner's binary and run with the quick request, ends with a NOT YET verdict and exit code 1,
-/// without a panic or a backtrace even with RUST_BACKTRACE=1; its worked solution passes with
-/// exit code 0.
-#[test]
-fn every_stub_fails_cleanly_and_every_solution_passes_as_a_binary() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let exe = std::path::PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
-    let target = exe.parent().unwrap().to_path_buf();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let built = std::process::Command::new(&cargo)
-        .args([
-            "build",
-            "--release",
-            "-q",
-            "-p",
-            "exercises",
-            "-p",
-            "solutions",
-            "--bins",
-        ])
-        .current_dir(root)
-        .env("CARGO_TARGET_DIR", target.parent().unwrap())
-        .status()
-        .unwrap();
-    assert!(built.success(), "the exercises and solutions do not build");
-    let request = serde_json::to_string(&quick(0)).unwrap();
-    let mut checked = 0;
-    for ex in spinup::grade::EXERCISES {
-        let Some(bin) = ex.bin else { continue };
-        for (name, want_pass) in [(bin.to_string(), false), (format!("{bin}_soln"), true)] {
-            let out = std::process::Command::new(target.join(&name))
-                .env(spinup::grade::report::REQUEST_VAR, &request)
-                .env("RUST_BACKTRACE", "1")
-                .stdin(std::process::Stdio::null())
-                .output()
-                .unwrap();
-            let stdout = String::from_utf8_lossy(&out.stdout);
-            let stderr = String::from_utf8_lossy(&out.stderr);
-            let verdict = stdout
-                .lines()
-                .filter_map(Event::parse)
-                .find_map(|e| match e {
-                    Event::Verdict { passed, message } => Some((passed, message)),
-                    _ => None,
-                });
-            let Some((passed, message)) = verdict else {
-                panic!("{name}: no verdict\nstdout:\n{stdout}\nstderr:\n{stderr}");
-            };
-            assert_eq!(passed, want_pass, "{name}: {message}");
-            assert_eq!(out.status.code(), Some(i32::from(!want_pass)), "{name}");
-            if !want_pass {
-                assert!(!message.is_empty(), "{name}: an empty verdict");
-                for text in [&*stdout, &*stderr] {
-                    assert!(
-                        !text.contains("stack backtrace") && !text.contains("RUST_BACKTRACE"),
-                        "{name} shows a backtrace:\n{text}"
-                    );
-                }
-                assert!(!message.contains("panicked"), "{name}: {message}");
-            }
-        }
-        checked += 1;
-    }
-    assert!(checked >= 7, "only {checked} exercises with code");
 }
 
 // ---------------------------------------------------------------------------------------------

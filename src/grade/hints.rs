@@ -106,6 +106,28 @@ pub fn hints(id: &str) -> &'static [&'static str] {
              theta_old + coeff^j * alpha * x (always from theta_old, never from the previous try), then accept only if problem.kl() <= delta AND \
              problem.surrogate() >= surr_old. After the loop, set theta_old back and return None.",
         ],
+        "0.2" => &[
+            "Work the example of the file: on FrozenLake-v1 with V = 0, a state's actions are worth something only if one of their outcomes reaches G \
+             (reward 1). From state 14, action 2 (right) slides into G with probability 1/3, so Q(14, 2) = 1/3 and V'(14) = 1/3. Every other term is 0.",
+            "Three nested loops: states s, actions a, outcomes o in &model.p[s][a]. For each outcome add o.prob * (o.reward + gamma * future), \
+             where future is v[o.next] unless o.terminated. Keep the best q and the action that gave it; push both after the actions' loop.",
+            "The probabilities matter: a slippery action has three outcomes, each with p = 1/3, and the check also uses random MDPs whose outcomes \
+             have unequal probabilities, so an unweighted sum or a plain average is caught. A terminal outcome (a hole, the goal) has no future: \
+             bootstrapping from it gives the hole a value it does not have.",
+            "The max is over the ACTIONS of one state (one value per state comes out), and the expectation over the outcomes comes first: the agent \
+             chooses a, the ice chooses where it lands. If the values pass but the greedy actions do not, check that you keep the action of the max, \
+             not of the min, and that `best` starts at f64::NEG_INFINITY (values can be negative, as on CliffWalking).",
+        ],
+        "0.3" => &[
+            "Start with q_learning_update, the file's example worked by hand: target = r + gamma * max of q[s2], td_error = target - q[s][a], \
+             then q[s][a] += lr * td_error. When t.done is true, s2 is terminal and the target is just r.",
+            "Q-learning's target takes the max over the next state's actions whatever the agent will do next: t.a2 is there because SARSA would use it, \
+             but Q-learning does not. `q[t.s2].iter().copied().fold(f64::NEG_INFINITY, f64::max)` is the max.",
+            "epsilon_greedy: `if rng.random::<f64>() < epsilon { return rng.random_range(0..q_row.len()); }` explores over ALL actions (the greedy one \
+             included). Otherwise collect the actions whose value equals the largest and return one of them: `ties[rng.random_range(0..ties.len())]`.",
+            "Why random ties: a fresh table is all zeros, so every action ties everywhere. An argmax that always returns the first (or, like `max_by`, \
+             the last) maximum sends the greedy agent the same way in every new state; the check counts your choices over many calls and notices.",
+        ],
         "3.5" => &[
             "Do squashed_sample first: u = mu + exp(log_std) * eps, a = act_limit * tanh(u), and logp = log N(u; mu, sigma) minus the sum over \
              dimensions of log(1 - tanh(u)^2). gaussian_log_prob(&u, mu, log_std) gives the first part, one number per row.",

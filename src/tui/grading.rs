@@ -60,6 +60,19 @@ const TASKS: &[(&str, &str)] = &[
          stopping at its episode's end. The check compares both with a reference.",
     ),
     (
+        "0.2",
+        "Write the Bellman optimality backup of value iteration: for every state, the \
+         expected reward plus discounted next value of each action over the model's outcomes, \
+         the best of them and its action. The check compares it with a reference, then runs \
+         value iteration with it on FrozenLake and CliffWalking.",
+    ),
+    (
+        "0.3",
+        "Write tabular Q-learning's two pieces: epsilon-greedy action choice with random tie \
+         breaking, and the update of Q(s, a) towards r + gamma max Q(s', .). The check compares \
+         them with a reference, then trains on FrozenLake-v1 and CliffWalking-v1.",
+    ),
+    (
         "3.1",
         "Write the weights of the simplest policy gradient (R(tau) or reward-to-go) and the \
          loss whose gradient is the policy gradient estimate. The check compares values and \
