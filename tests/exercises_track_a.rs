@@ -616,8 +616,8 @@ fn solution_3_1_learns_for_seeds_0_to_4() {
 type Norm = fn(&[f32]) -> Vec<f32>;
 
 fn grade_3_2(
-    f: impl Fn(&Path, f32, f32) -> (Vec<f32>, Vec<f32>),
-    n: impl Fn(&[f32]) -> Vec<f32>,
+    f: impl Fn(&Path, f32, f32) -> (Vec<f32>, Vec<f32>) + Clone + Send + Sync + 'static,
+    n: impl Fn(&[f32]) -> Vec<f32> + Clone + Send + Sync + 'static,
     seed: u64,
 ) -> (Outcome, Arc<Mutex<Vec<Event>>>) {
     graded(|r| ex3_2::grade(&f, &n, &quick(seed), r))
@@ -776,7 +776,7 @@ fn correct_3_2_solutions_written_differently_pass() {
         assert!(out.passed, "{out:?} {:?}", failed_checks(&ev));
         let right = Learner::default();
         let (out, ev) = grade_3_2(
-            |p: &Path, g, l| right.finish(p, g, l),
+            move |p: &Path, g, l| right.finish(p, g, l),
             soln3_2::normalize_advantages,
             seed,
         );
@@ -885,7 +885,7 @@ fn wrong_3_2_implementations_are_named() {
     let mut verdicts = std::collections::HashSet::new();
     for (learner, m) in cases {
         let (out, ev) = grade_3_2(
-            |p: &Path, g, l| learner.finish(p, g, l),
+            move |p: &Path, g, l| learner.finish(p, g, l),
             soln3_2::normalize_advantages,
             0,
         );

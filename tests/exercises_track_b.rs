@@ -281,7 +281,7 @@ fn wrong_3_3_implementations_are_named() {
         seen.push(out.message);
     }
     // The helper with nothing wrong passes: the flags above are the only difference.
-    let f = |a: &Tensor, b: &Tensor, c: &Tensor, e: f64| ppo_written(d, a, b, c, e);
+    let f = move |a: &Tensor, b: &Tensor, c: &Tensor, e: f64| ppo_written(d, a, b, c, e);
     let (out, ev) = graded(|r| ex3_3::grade(&f, &quick(0), r));
     assert!(out.passed, "{out:?} {:?}", failed_checks(&ev));
 }

@@ -20,6 +20,11 @@
 //! `tests/exercises_track_a.rs`). On a mismatch the grader evaluates the common mistakes and
 //! names the one the output agrees with. The standard deviation may be the population one (as
 //! the algorithms use) or the sample one.
+//!
+//! Then (not with `quick`) PPO trains on CartPole-v1 with both functions in its buffer (the
+//! algorithm's `finish_path` and `normalize` hooks; see [`super::onpolicy_stage`]): a path whose
+//! bootstrap value is 0 is handed over as `Terminated`, any other as `EpochCut` with that
+//! value. The mean AverageEpRet of the last 5 epochs must be above the stage's bar.
 
 use rand::Rng;
 
@@ -54,8 +59,8 @@ pub struct Path<'a> {
 /// The exercise binary's `main`: grade the two functions and exit.
 pub fn serve<F, N>(finish_path: F, normalize_advantages: N) -> !
 where
-    F: Fn(&Path, f32, f32) -> (Vec<f32>, Vec<f32>),
-    N: Fn(&[f32]) -> Vec<f32>,
+    F: Fn(&Path, f32, f32) -> (Vec<f32>, Vec<f32>) + Clone + Send + Sync + 'static,
+    N: Fn(&[f32]) -> Vec<f32> + Clone + Send + Sync + 'static,
 {
     report::serve("3.2", |req, r| {
         grade(&finish_path, &normalize_advantages, req, r)
@@ -598,8 +603,8 @@ pub fn grade<F, N>(
     r: &Reporter,
 ) -> Outcome
 where
-    F: Fn(&Path, f32, f32) -> (Vec<f32>, Vec<f32>),
-    N: Fn(&[f32]) -> Vec<f32>,
+    F: Fn(&Path, f32, f32) -> (Vec<f32>, Vec<f32>) + Clone + Send + Sync + 'static,
+    N: Fn(&[f32]) -> Vec<f32> + Clone + Send + Sync + 'static,
 {
     r.section("finish_path: GAE-lambda advantages and value targets of one path");
     let cs = cases(req.seed);
@@ -655,11 +660,55 @@ where
             ns.len()
         ));
     }
-    Outcome::pass(format!(
-        "finish_path matches the reference on all {} paths and normalize_advantages on all {} buffers.",
+    let checked = format!(
+        "finish_path matches the reference on all {} paths and normalize_advantages on all {} buffers",
         cs.len(),
         ns.len()
-    ))
+    );
+    if req.quick {
+        return Outcome::pass(format!("{checked} (the learning run was skipped)."));
+    }
+    let what = "finish_path and normalize_advantages";
+    super::onpolicy_stage::announce(what, req, r);
+    // The buffer hands over (rewards, values with the bootstrap value appended): 0 after a
+    // terminal state, the critic's V(s_T) when a time limit or the epoch's end cut the path.
+    // (The algorithm's hooks take owned functions: a copy of each of the learner's.)
+    let (fp, na) = (finish_path.clone(), normalize_advantages.clone());
+    let finish = move |rews: &[f32], vals: &[f32], gamma: f32, lam: f32| {
+        let n = rews.len();
+        let v_last = vals.get(n).copied().unwrap_or(0.0);
+        let path = Path {
+            rews,
+            vals: &vals[..n.min(vals.len())],
+            end: if v_last == 0.0 {
+                PathEnd::Terminated
+            } else {
+                PathEnd::EpochCut
+            },
+            v_last,
+        };
+        fp(&path, gamma, lam)
+    };
+    let normalize = move |adv: &[f32]| na(adv);
+    let hooks = crate::algos::ppo::PpoHooks {
+        on_policy: crate::algos::rollout::OnPolicyHooks {
+            finish_path: Some(&finish),
+            normalize: Some(&normalize),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    match super::onpolicy_stage::run(what, &hooks, req, r) {
+        Ok(rets) => {
+            let out = super::onpolicy_stage::judge(what, &rets, r);
+            if out.passed {
+                Outcome::pass(format!("{checked}. {}", out.message))
+            } else {
+                out
+            }
+        }
+        Err(msg) => Outcome::fail(format!("training stopped: {msg}")),
+    }
 }
 
 /// What every named mistake of `finish_path` gives on `case`.

@@ -15,6 +15,11 @@
 //! that does not detach it has the wrong gradient. The reference is computed here in f64 from
 //! the equations; on a mismatch the grader computes the common mistakes on the same batch and
 //! names the one the learner's numbers agree with.
+//!
+//! Then (not with `quick`) PPO trains on CartPole-v1 with the learner's loss in its update (the
+//! algorithm's `clip_loss` hook, the entropy term staying PPO's own; see
+//! [`super::onpolicy_stage`]): the mean AverageEpRet of the last 5 epochs must be above the
+//! stage's bar, and the learner's approx_kl drives PPO's early stopping as ours does.
 
 use candle_core::{Device, Tensor, Var};
 use rand::Rng;
@@ -525,7 +530,11 @@ fn check_case<F: ClipLoss>(f: &F, case: &Case) -> Result<(), String> {
 }
 
 /// Grade the learner's function.
-pub fn grade<F: ClipLoss>(f: &F, req: &Request, r: &Reporter) -> Outcome {
+pub fn grade<F: ClipLoss + Clone + Send + Sync + 'static>(
+    f: &F,
+    req: &Request,
+    r: &Reporter,
+) -> Outcome {
     r.section("Comparing ppo_clip_loss with the reference: loss, approx_kl, clip_frac and d loss / d logp");
     r.info("logp_old comes in attached to logp's graph, as when the old log-probabilities are computed by the same network");
     let cases = cases(req.seed);
@@ -540,10 +549,36 @@ pub fn grade<F: ClipLoss>(f: &F, req: &Request, r: &Reporter) -> Outcome {
             }
         }
     }
-    Outcome::pass(format!(
-        "ppo_clip_loss matches the reference on all {} batches: value, approx_kl, clip_frac and gradient.",
+    let checked = format!(
+        "ppo_clip_loss matches the reference on all {} batches: value, approx_kl, clip_frac and gradient",
         cases.len()
-    ))
+    );
+    if req.quick {
+        return Outcome::pass(format!("{checked} (the learning run was skipped)."));
+    }
+    let what = "clipped policy loss";
+    super::onpolicy_stage::announce(what, req, r);
+    // (PPO's hook takes an owned function: a copy of the learner's.)
+    let f = f.clone();
+    let clip = move |logp: &Tensor, logp_old: &Tensor, adv: &Tensor, eps: f32| {
+        let (loss, info) = f(logp, logp_old, adv, eps as f64)?;
+        Ok((loss, info.approx_kl as f32, info.clip_frac as f32))
+    };
+    let hooks = crate::algos::ppo::PpoHooks {
+        clip_loss: Some(&clip),
+        ..Default::default()
+    };
+    match super::onpolicy_stage::run(what, &hooks, req, r) {
+        Ok(rets) => {
+            let out = super::onpolicy_stage::judge(what, &rets, r);
+            if out.passed {
+                Outcome::pass(format!("{checked}. {}", out.message))
+            } else {
+                out
+            }
+        }
+        Err(msg) => Outcome::fail(format!("training stopped: {msg}")),
+    }
 }
 
 #[cfg(test)]

@@ -40,6 +40,7 @@ pub mod ex3_3;
 pub mod ex3_4;
 pub mod ex3_5;
 pub mod hints;
+pub mod onpolicy_stage;
 pub mod quiz;
 pub mod report;
 pub mod runs;

@@ -82,13 +82,14 @@ const TASKS: &[(&str, &str)] = &[
         "3.2",
         "Write the on-policy buffer's finish-path step: GAE-lambda advantages and value \
          targets, bootstrapping with V(s_T) when a path is cut and not after a terminal state, \
-         and the buffer-wide normalisation of the advantages.",
+         and the buffer-wide normalisation of the advantages. The check compares them with a \
+         reference, then trains PPO on CartPole-v1 with them.",
     ),
     (
         "3.3",
         "Write PPO-clip's policy loss from the new and old log-probabilities and the \
          advantages, with the approximate KL and the clip fraction PPO logs. The check compares \
-         values and gradients with a reference on batches of several sizes and clip ratios.",
+         values and gradients with a reference, then trains PPO on CartPole-v1 with it.",
     ),
     (
         "3.4",

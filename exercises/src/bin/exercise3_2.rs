@@ -27,6 +27,8 @@
 // HOW TO CHECK IT
 //   spinup-tutor check 3.2
 //   spinup-tutor hint 3.2
+//   The check compares both functions with a reference, then trains PPO on CartPole-v1 with
+//   them in its buffer (about half a minute).
 //
 // RUST IN FOUR LINES
 //   `match path.end { PathEnd::Terminated => ..., _ => ... }` chooses by the kind of end.

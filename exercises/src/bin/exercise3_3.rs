@@ -25,6 +25,8 @@
 // HOW TO CHECK IT
 //   spinup-tutor check 3.3            (or `--watch` to re-check on every save)
 //   spinup-tutor hint 3.3             (one more hint each time)
+//   The check compares your loss with a reference, then trains PPO on CartPole-v1 with it
+//   (about half a minute).
 //
 // RUST AND CANDLE IN FOUR LINES
 //   `(&a - &b)?`, `a.mul(&b)?` and `a.minimum(&b)?` work elementwise; `t.exp()?` too.
