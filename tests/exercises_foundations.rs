@@ -267,8 +267,11 @@ fn the_0_2_mistakes_differ_from_the_reference_and_from_each_other() {
     // The worked example of the file: V'(14) = 1/3 on FrozenLake-v1 from V = 0.
     let lake = spinup::env::native::grid_world("FrozenLake-v1").unwrap();
     let (v, g) = ex0_2::reference(lake.model(), &[0.0; 16], 0.99);
+    // (Down, right and up each reach G with probability 1/3 there; 11, above G, is a hole.)
     assert!(
-        (v[14] - 1.0 / 3.0).abs() < 1e-12 && g[14] == 2,
+        (v[14] - 1.0 / 3.0).abs() < 1e-12
+            && g[14] != 0
+            && v.iter().filter(|x| **x != 0.0).count() == 1,
         "{v:?} {g:?}"
     );
     // The optimal success rate of FrozenLake-v1 (100 steps, gamma 0.99) is about 0.74.

@@ -600,6 +600,25 @@ pub fn check_case(got: (Vec<f64>, Vec<usize>), case: &Case) -> Result<(), (Strin
     Ok(())
 }
 
+/// The value mistake that every case's values agree with (and that differs from the reference
+/// on at least one of them), if there is one.
+fn named_by_all(cs: &[Case], values: &[Option<Vec<f64>>]) -> Option<Mistake> {
+    let per_case: Vec<Vec<(Mistake, Vec<f64>)>> = cs.iter().map(mistakes).collect();
+    let n = per_case.first()?.len();
+    (0..n)
+        .find(|&i| {
+            let mut differs = false;
+            let all = cs.iter().zip(values).zip(&per_case).all(|((c, got), ms)| {
+                let Some(got) = got else { return false };
+                let want = reference(&c.model, &c.v, c.gamma).0;
+                differs |= !agrees(&ms[i].1, &want, tol(c));
+                agrees(got, &ms[i].1, 1e-6)
+            });
+            all && differs
+        })
+        .map(|i| per_case[0][i].0)
+}
+
 // ---------------------------------------------------------------------------------------------
 // Stage 2: value iteration
 // ---------------------------------------------------------------------------------------------
@@ -719,10 +738,20 @@ where
     let cs = cases(req.seed);
     let mut failed = 0;
     let mut first = None;
+    // The values of every case, to name a mistake by all of them together: on one case two
+    // mistakes can give the same numbers (on a lake with V = 0, summing the outcomes without
+    // their probabilities and taking only the first outcome often agree).
+    let mut all_values = Vec::new();
     for case in &cs {
         let res = match report::guard(|| bellman_backup(&case.model, &case.v, case.gamma)) {
-            Ok(got) => check_case(got, case),
-            Err(e) => Err((format!("bellman_backup {e}"), String::new())),
+            Ok(got) => {
+                all_values.push(Some(got.0.clone()));
+                check_case(got, case)
+            }
+            Err(e) => {
+                all_values.push(None);
+                Err((format!("bellman_backup {e}"), String::new()))
+            }
         };
         match res {
             Ok(()) => {
@@ -741,6 +770,10 @@ where
         }
     }
     if let Some(msg) = first {
+        let msg = match named_by_all(&cs, &all_values) {
+            Some(m) => format!("Looks like {}", m.message()),
+            None => msg,
+        };
         return Outcome::fail(format!(
             "bellman_backup: {failed} of {} cases differ from the reference. {msg}",
             cs.len()

@@ -502,7 +502,6 @@ where
     );
     match named {
         Some(m) => Err(format!("Looks like {} ({shown})", m.message())),
-        None if freq.first() == Some(&1.0) => Err(format!("epsilon_greedy always returns action 0: is it still the stub? Replace the placeholder under YOUR CODE HERE. ({shown})")),
         None => Err(format!("{shown}.")),
     }
 }
@@ -752,6 +751,17 @@ where
         "epsilon_greedy: the frequency of every action over {DRAWS} calls"
     ));
     let gs = greedy_cases();
+    // The stub first: always action 0, even where action 0 is not greedy and epsilon is 0 (on
+    // a row of ties alone it would look like a tie-breaking mistake).
+    let always_zero = gs.iter().enumerate().all(|(i, c)| {
+        frequencies(epsilon_greedy, c, req.seed.wrapping_add(i as u64))
+            .is_ok_and(|f| f.first() == Some(&1.0))
+    });
+    if always_zero {
+        let msg = "epsilon_greedy returns action 0 on every row, whatever the values and epsilon: is it still the stub? Replace the placeholder under YOUR CODE HERE.";
+        r.fail("every row", msg);
+        return Outcome::fail(format!("epsilon_greedy: {msg}"));
+    }
     let mut first = None;
     let mut failed = 0;
     for (i, c) in gs.iter().enumerate() {

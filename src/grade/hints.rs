@@ -108,7 +108,7 @@ pub fn hints(id: &str) -> &'static [&'static str] {
         ],
         "0.2" => &[
             "Work the example of the file: on FrozenLake-v1 with V = 0, a state's actions are worth something only if one of their outcomes reaches G \
-             (reward 1). From state 14, action 2 (right) slides into G with probability 1/3, so Q(14, 2) = 1/3 and V'(14) = 1/3. Every other term is 0.",
+             (reward 1). From state 14, action 2 (right) slides into G with probability 1/3, so Q(14, 2) = 1/3 and V'(14) = 1/3 (down and up tie with it). Every other state stays at 0.",
             "Three nested loops: states s, actions a, outcomes o in &model.p[s][a]. For each outcome add o.prob * (o.reward + gamma * future), \
              where future is v[o.next] unless o.terminated. Keep the best q and the action that gave it; push both after the actions' loop.",
             "The probabilities matter: a slippery action has three outcomes, each with p = 1/3, and the check also uses random MDPs whose outcomes \

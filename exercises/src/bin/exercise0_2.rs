@@ -15,8 +15,9 @@
 //
 //   Return (the new values V', one per state; the greedy action of every state).
 //
-//   On FrozenLake-v1 with V = 0 and gamma 0.99, only the two states next to the goal G get a
-//   value: from state 14, action 2 (right) reaches G with probability 1/3, so V'(14) = 1/3.
+//   On FrozenLake-v1 with V = 0 and gamma 0.99, only state 14, left of the goal G, gets a value
+//   (state 11 above G is a hole): action 2 (right) reaches G with probability 1/3, and so do
+//   down and up (the ice slides them right a third of the time), so V'(14) = 1/3.
 //
 // WHERE IT IS EXPLAINED
 //   Lesson "Foundations" (lessons/foundations.md): the Bellman optimality backup and value
