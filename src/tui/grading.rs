@@ -60,6 +60,19 @@ const TASKS: &[(&str, &str)] = &[
          stopping at its episode's end. The check compares both with a reference.",
     ),
     (
+        "0.2",
+        "Write the Bellman optimality backup of value iteration: for every state, the \
+         expected reward plus discounted next value of each action over the model's outcomes, \
+         the best of them and its action. The check compares it with a reference, then runs \
+         value iteration with it on FrozenLake and CliffWalking.",
+    ),
+    (
+        "0.3",
+        "Write tabular Q-learning's two pieces: epsilon-greedy action choice with random tie \
+         breaking, and the update of Q(s, a) towards r + gamma max Q(s', .). The check compares \
+         them with a reference, then trains on FrozenLake-v1 and CliffWalking-v1.",
+    ),
+    (
         "3.1",
         "Write the weights of the simplest policy gradient (R(tau) or reward-to-go) and the \
          loss whose gradient is the policy gradient estimate. The check compares values and \
@@ -69,13 +82,14 @@ const TASKS: &[(&str, &str)] = &[
         "3.2",
         "Write the on-policy buffer's finish-path step: GAE-lambda advantages and value \
          targets, bootstrapping with V(s_T) when a path is cut and not after a terminal state, \
-         and the buffer-wide normalisation of the advantages.",
+         and the buffer-wide normalisation of the advantages. The check compares them with a \
+         reference, then trains PPO on CartPole-v1 with them.",
     ),
     (
         "3.3",
         "Write PPO-clip's policy loss from the new and old log-probabilities and the \
          advantages, with the approximate KL and the clip fraction PPO logs. The check compares \
-         values and gradients with a reference on batches of several sizes and clip ratios.",
+         values and gradients with a reference, then trains PPO on CartPole-v1 with it.",
     ),
     (
         "3.4",
