@@ -1086,7 +1086,7 @@ fn exercises_list_80x24() {
     let list_text = list.join("\n");
     assert!(list_text.contains("0.1 Discounted returns"), "{text}");
     assert!(list_text.contains("and reward-to-go"), "{text}");
-    assert!(list_text.contains("and value targets"), "{text}");
+    assert!(list_text.contains("optimality backup"), "{text}");
     assert!(list_text.contains("1.1 Gaussian"), "{text}");
     assert!(list_text.contains("log-likelihood"), "{text}");
     assert!(list_text.contains("3.3 PPO-clip policy loss"), "{text}");
