@@ -1557,7 +1557,7 @@ mod tests {
             .message
             .contains("unknown environment"));
 
-        let unknown_algo = ok.replacen("simple_pg", "dqn", 1);
+        let unknown_algo = ok.replacen("simple_pg", "a2c", 1);
         assert!(parse_tryit(&unknown_algo)
             .unwrap_err()
             .message

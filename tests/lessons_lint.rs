@@ -334,10 +334,10 @@ fn the_lint_accepts_quoted_and_escaped_brackets_and_other_blocks() {
 
 #[test]
 fn the_lint_checks_run_commands_with_the_tutors_own_parser() {
-    let unknown_algo = "```bash\nspinup-tutor run dqn --env CartPole-v1\n```\n";
+    let unknown_algo = "```bash\nspinup-tutor run a2c --env CartPole-v1\n```\n";
     let p = lint("x.md", unknown_algo);
     assert_eq!(p.len(), 1, "{p:?}");
-    assert!(p[0].contains("unknown algorithm `dqn`"), "{p:?}");
+    assert!(p[0].contains("unknown algorithm `a2c`"), "{p:?}");
 
     let wrong_space = "```bash\nspinup-tutor run sac --env CartPole-v1\n```\n";
     let p = lint("x.md", wrong_space);
