@@ -6,7 +6,8 @@ use anyhow::{bail, Result};
 use candle_core::Tensor;
 
 use super::{obs_row, saved_box_sizes, AcKwargs, ModelInfo, SavedPolicy};
-use crate::env::Space;
+use crate::env::{Action, Env, Space};
+use crate::logx::EpochLogger;
 use crate::nn::{
     self, Actor, DistParams, MlpDetActor, MlpQFunction, ParamSet, SquashedGaussianActor,
 };
@@ -361,4 +362,50 @@ pub fn hessian_vector_product(
         .zip(v)
         .map(|((p, m), vi)| (p - m) / (2.0 * eps) + damping * vi)
         .collect())
+}
+
+/// Seed the test environment of an off-policy run before its first test episode: with no
+/// `test_start_seed` it is seeded once with `seed + 10000` and then continues its own random
+/// stream; with one, every test episode seeds its own start (see [`test_agent`]), so nothing is
+/// done here.
+pub fn seed_test_env(
+    test_env: &mut dyn Env,
+    seed: u64,
+    test_start_seed: Option<u64>,
+) -> Result<()> {
+    if test_start_seed.is_none() {
+        test_env.reset(Some(seed.wrapping_add(10_000)))?;
+    }
+    Ok(())
+}
+
+/// The test episodes at the end of an off-policy epoch: `episodes` episodes of `act` (the
+/// deterministic or mean-action policy) on `test_env`, each cut at `max_ep_len` steps, storing
+/// `TestEpRet` and `TestEpLen`. With `test_start_seed` B, episode j starts from
+/// `test_env.reset(Some(B + j))`, the same start states every epoch; without, from
+/// `test_env.reset(None)`.
+pub fn test_agent(
+    test_env: &mut dyn Env,
+    logger: &mut EpochLogger,
+    episodes: usize,
+    max_ep_len: usize,
+    test_start_seed: Option<u64>,
+    mut act: impl FnMut(&[f32]) -> Result<Action>,
+) -> Result<()> {
+    for j in 0..episodes {
+        let mut o = test_env.reset(test_start_seed.map(|b| b.wrapping_add(j as u64)))?;
+        let (mut ep_ret, mut ep_len) = (0f64, 0usize);
+        loop {
+            let s = test_env.step(&act(&o)?)?;
+            ep_ret += s.reward;
+            ep_len += 1;
+            o = s.obs;
+            if s.terminated || s.truncated || ep_len == max_ep_len {
+                break;
+            }
+        }
+        logger.store("TestEpRet", &[ep_ret]);
+        logger.store("TestEpLen", &[ep_len as f64]);
+    }
+    Ok(())
 }

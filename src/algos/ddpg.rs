@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{RunState, Saver};
 use super::core::all_params;
-use super::core::{check_off_policy, ddpg_act as act};
+use super::core::{check_off_policy, ddpg_act as act, seed_test_env, test_agent};
 pub use super::core::{ddpg_saved_policy as saved_policy, DdpgAcFn, DdpgActorCritic, DdpgModel};
 pub use super::replay::Batch;
 use super::replay::{OffPolicyState, ReplayBuffer};
@@ -73,6 +73,10 @@ pub struct DdpgConfig {
     pub act_noise: f64,
     /// Episodes of the deterministic policy run at the end of each epoch.
     pub num_test_episodes: usize,
+    /// Test episode j of every epoch starts from `reset(Some(test_start_seed + j))`, the same
+    /// start states each epoch (as `benches/reference/spinup_torch.py --test_start_seed`); `None`
+    /// (the default): the test environment is seeded once with `seed + 10000` and continues.
+    pub test_start_seed: Option<u64>,
     /// Maximum length of an episode (0: no limit beyond the environment's own).
     pub max_ep_len: usize,
     /// Save the model every `save_freq` epochs (and after the last).
@@ -100,6 +104,7 @@ impl Default for DdpgConfig {
             update_every: 50,
             act_noise: 0.1,
             num_test_episodes: 10,
+            test_start_seed: None,
             max_ep_len: 1000,
             save_freq: 1,
         }
@@ -290,25 +295,7 @@ fn ddpg_worker(
     };
 
     // Run the deterministic policy (no noise) on the test environment.
-    test_env.reset(Some(cfg.seed.wrapping_add(10_000)))?;
-    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> Result<()> {
-        for _ in 0..cfg.num_test_episodes {
-            let mut o = test_env.reset(None)?;
-            let (mut ep_ret, mut ep_len) = (0f64, 0usize);
-            loop {
-                let s = test_env.step(&Action::Continuous(act(ac.as_ref(), &o)?))?;
-                ep_ret += s.reward;
-                ep_len += 1;
-                o = s.obs;
-                if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
-                    break;
-                }
-            }
-            logger.store("TestEpRet", &[ep_ret]);
-            logger.store("TestEpLen", &[ep_len as f64]);
-        }
-        Ok(())
-    };
+    seed_test_env(test_env.as_mut(), cfg.seed, cfg.test_start_seed)?;
 
     // Main loop: collect experience in env and update/log each epoch.
     let total_steps = cfg.steps_per_epoch * cfg.epochs;
@@ -391,7 +378,15 @@ fn ddpg_worker(
             }
 
             // Test the performance of the deterministic version of the agent.
-            test_agent(test_env.as_mut(), &mut logger)?;
+            let pi = |o: &[f32]| Ok(Action::Continuous(act(ac.as_ref(), o)?));
+            test_agent(
+                test_env.as_mut(),
+                &mut logger,
+                cfg.num_test_episodes,
+                cfg.max_ep_len,
+                cfg.test_start_seed,
+                pi,
+            )?;
 
             // Log info about the epoch.
             logger.log_value("Epoch", epoch as f64);

@@ -24,7 +24,7 @@ use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{RunState, Saver};
-use super::core::check_off_policy;
+use super::core::{check_off_policy, seed_test_env, test_agent};
 pub use super::core::{td3_saved_policy as saved_policy, Td3ActorCritic};
 pub use super::replay::Batch;
 use super::replay::{OffPolicyState, ReplayBuffer};
@@ -75,6 +75,10 @@ pub struct Td3Config {
     pub policy_delay: usize,
     /// Episodes of the deterministic policy run at the end of each epoch.
     pub num_test_episodes: usize,
+    /// Test episode j of every epoch starts from `reset(Some(test_start_seed + j))`, the same
+    /// start states each epoch (as `benches/reference/spinup_torch.py --test_start_seed`); `None`
+    /// (the default): the test environment is seeded once with `seed + 10000` and continues.
+    pub test_start_seed: Option<u64>,
     /// Maximum length of an episode (0: no limit beyond the environment's own).
     pub max_ep_len: usize,
     /// Save the model every `save_freq` epochs (and after the last).
@@ -105,6 +109,7 @@ impl Default for Td3Config {
             noise_clip: 0.5,
             policy_delay: 2,
             num_test_episodes: 10,
+            test_start_seed: None,
             max_ep_len: 1000,
             save_freq: 1,
         }
@@ -360,26 +365,7 @@ fn td3_worker(
     let saver = Saver::new("td3", w.env_name(env.as_ref()), 1, cfg.epochs, config);
 
     // Run the deterministic policy (no noise) on the test environment.
-    let test_env_seed = cfg.seed.wrapping_add(10_000);
-    test_env.reset(Some(test_env_seed))?;
-    let test_agent = |test_env: &mut dyn crate::env::Env, logger: &mut EpochLogger| -> Result<()> {
-        for _ in 0..cfg.num_test_episodes {
-            let mut o = test_env.reset(None)?;
-            let (mut ep_ret, mut ep_len) = (0f64, 0usize);
-            loop {
-                let s = test_env.step(&Action::Continuous(ac.act(&o)?))?;
-                ep_ret += s.reward;
-                ep_len += 1;
-                o = s.obs;
-                if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
-                    break;
-                }
-            }
-            logger.store("TestEpRet", &[ep_ret]);
-            logger.store("TestEpLen", &[ep_len as f64]);
-        }
-        Ok(())
-    };
+    seed_test_env(test_env.as_mut(), cfg.seed, cfg.test_start_seed)?;
 
     // Main loop: collect experience in env and update/log each epoch.
     let total_steps = cfg.steps_per_epoch * cfg.epochs;
@@ -468,7 +454,15 @@ fn td3_worker(
             }
 
             // Test the performance of the deterministic version of the agent.
-            test_agent(test_env.as_mut(), &mut logger)?;
+            let act = |o: &[f32]| Ok(Action::Continuous(ac.act(o)?));
+            test_agent(
+                test_env.as_mut(),
+                &mut logger,
+                cfg.num_test_episodes,
+                cfg.max_ep_len,
+                cfg.test_start_seed,
+                act,
+            )?;
 
             // Log info about the epoch.
             logger.log_value("Epoch", epoch as f64);

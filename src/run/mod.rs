@@ -1013,6 +1013,9 @@ pub fn meaning(key: &str) -> &'static str {
         "noise_clip" => "limit of the target policy smoothing noise",
         "policy_delay" => "policy and target updates happen every this many Q updates",
         "num_test_episodes" => "deterministic test episodes at the end of each epoch",
+        "test_start_seed" => {
+            "test episode j of every epoch starts from reset(seed + j); null: the env's own stream"
+        }
         "max_sweeps" => "stop value iteration after this many sweeps",
         "max_iters" => "stop policy iteration after this many evaluate-and-improve rounds",
         "eval_episodes" => "episodes the final greedy policy plays (success rate, mean return)",
@@ -1277,6 +1280,19 @@ mod tests {
             "[64,64]",
         ] {
             assert!(h.contains(k), "{k} missing from help");
+        }
+    }
+
+    #[test]
+    fn off_policy_help_lists_test_start_seed() {
+        // benches/fidelity.py passes --test_start_seed only when `run ALGO --help` names it.
+        for algo in ["td3", "sac", "ddpg"] {
+            let h = help_text(algo).unwrap();
+            let line = h.lines().find(|l| l.contains("--test_start_seed"));
+            assert!(
+                line.is_some_and(|l| l.contains("reset(seed + j)")),
+                "{algo}: {h}"
+            );
         }
     }
 }

@@ -358,3 +358,112 @@ fn progress_columns_are_in_spinning_ups_order() {
     assert!(run.column("LossQ").iter().all(|x| x.is_finite()));
     assert!(dir.path().join("rs_save/model.safetensors").is_file());
 }
+
+/// Pendulum that records the seed and first observation of every reset into `log`.
+struct RecordResets {
+    inner: Box<dyn crate::env::Env>,
+    log: std::sync::Arc<std::sync::Mutex<Vec<(Option<u64>, Vec<f32>)>>>,
+}
+
+impl crate::env::Env for RecordResets {
+    fn id(&self) -> &str {
+        self.inner.id()
+    }
+    fn observation_space(&self) -> &crate::env::Space {
+        self.inner.observation_space()
+    }
+    fn action_space(&self) -> &crate::env::Space {
+        self.inner.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> crate::env::EnvResult<Vec<f32>> {
+        let o = self.inner.reset(seed)?;
+        self.log.lock().unwrap().push((seed, o.clone()));
+        Ok(o)
+    }
+    fn step(&mut self, action: &Action) -> crate::env::EnvResult<crate::env::Step> {
+        self.inner.step(action)
+    }
+    fn render_text(&self) -> String {
+        self.inner.render_text()
+    }
+    fn max_episode_steps(&self) -> Option<usize> {
+        self.inner.max_episode_steps()
+    }
+}
+
+/// The resets of the test environment (the second one made) in a short TD3 run.
+fn test_env_resets(seed: u64, test_start_seed: Option<u64>) -> Vec<(Option<u64>, Vec<f32>)> {
+    use std::sync::{Arc, Mutex};
+    let logs: Mutex<Vec<Arc<Mutex<Vec<(Option<u64>, Vec<f32>)>>>>> = Mutex::new(Vec::new());
+    let env_fn = || -> anyhow::Result<Box<dyn crate::env::Env>> {
+        let log = Arc::new(Mutex::new(Vec::new()));
+        logs.lock().unwrap().push(log.clone());
+        Ok(Box::new(RecordResets {
+            inner: crate::env::make("Pendulum-v1")?,
+            log,
+        }))
+    };
+    let cfg = Td3Config {
+        ac_kwargs: AcKwargs {
+            hidden_sizes: vec![8],
+            activation: Activation::Relu,
+        },
+        seed,
+        steps_per_epoch: 60,
+        epochs: 2,
+        start_steps: 30,
+        update_after: 30,
+        update_every: 30,
+        batch_size: 8,
+        num_test_episodes: 3,
+        max_ep_len: 5,
+        test_start_seed,
+        ..Default::default()
+    };
+    td3(
+        &env_fn,
+        &cfg,
+        RunOptions::quiet(None, "t"),
+        &crate::algos::Exec::single(),
+        &Default::default(),
+    )
+    .unwrap();
+    let logs = logs.into_inner().unwrap();
+    assert_eq!(logs.len(), 2, "td3 makes a training and a test environment");
+    let resets = logs[1].lock().unwrap().clone();
+    resets
+}
+
+#[test]
+fn test_start_seed_fixes_the_test_start_states() {
+    const B: u64 = 1_000_000;
+    let a = test_env_resets(0, Some(B));
+    let b = test_env_resets(1, Some(B));
+    // Both epochs test from reset(B), reset(B + 1), reset(B + 2), whatever the training seed.
+    let seeds: Vec<_> = a.iter().map(|(s, _)| *s).collect();
+    let want: Vec<_> = [0, 1, 2, 0, 1, 2].iter().map(|j| Some(B + j)).collect();
+    assert_eq!(seeds, want);
+    assert_eq!(
+        a, b,
+        "the same start observations for training seeds 0 and 1"
+    );
+    assert_eq!(a[..3], a[3..], "the same start states in every epoch");
+    assert_ne!(a[0].1, a[1].1, "each test episode has its own start state");
+
+    // Without it: seeded once with seed + 10000, then the env's own stream.
+    let c = test_env_resets(0, None);
+    let seeds: Vec<_> = c.iter().map(|(s, _)| *s).collect();
+    assert_eq!(seeds, [Some(10_000), None, None, None, None, None, None]);
+    let d = test_env_resets(1, None);
+    assert_ne!(c[1].1, d[1].1, "test starts follow the training seed");
+    assert_ne!(c[1].1, c[4].1, "and differ between epochs");
+}
+
+#[test]
+fn test_start_seed_is_in_the_config() {
+    let c: Td3Config = serde_json::from_str(r#"{"test_start_seed": 1000000}"#).unwrap();
+    assert_eq!(c.test_start_seed, Some(1_000_000));
+    // config.json holds null when it is not set (what benches/fidelity.py compares with None).
+    let json = serde_json::to_value(Td3Config::default()).unwrap();
+    assert_eq!(json["test_start_seed"], serde_json::Value::Null);
+}
