@@ -382,18 +382,23 @@ pub fn seed_test_env(
 /// The test episodes at the end of an off-policy epoch: `episodes` episodes of `act` (the
 /// deterministic or mean-action policy) on `test_env`, each cut at `max_ep_len` steps, storing
 /// `TestEpRet` and `TestEpLen`. With `test_start_seed` B, episode j starts from
-/// `test_env.reset(Some(B + j))`, the same start states every epoch; without, from
-/// `test_env.reset(None)`.
+/// `test_env.reset(Some(B + j))`, the same start states every epoch; without, episode 0 from
+/// `test_env.reset(first_seed)` and the others from `test_env.reset(None)`.
 pub fn test_agent(
     test_env: &mut dyn Env,
     logger: &mut EpochLogger,
     episodes: usize,
     max_ep_len: usize,
     test_start_seed: Option<u64>,
+    first_seed: Option<u64>,
     mut act: impl FnMut(&[f32]) -> Result<Action>,
 ) -> Result<()> {
     for j in 0..episodes {
-        let mut o = test_env.reset(test_start_seed.map(|b| b.wrapping_add(j as u64)))?;
+        let seed = match test_start_seed {
+            Some(b) => Some(b.wrapping_add(j as u64)),
+            None => first_seed.filter(|_| j == 0),
+        };
+        let mut o = test_env.reset(seed)?;
         let (mut ep_ret, mut ep_len) = (0f64, 0usize);
         loop {
             let s = test_env.step(&act(&o)?)?;

@@ -385,6 +385,7 @@ fn ddpg_worker(
                 cfg.num_test_episodes,
                 cfg.max_ep_len,
                 cfg.test_start_seed,
+                None,
                 pi,
             )?;
 

@@ -35,6 +35,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::Checkpoint;
+use super::core::test_agent;
 pub use super::replay::Batch;
 use super::replay::ReplayBuffer;
 use super::{
@@ -96,6 +97,10 @@ pub struct DqnConfig {
     pub double: bool,
     /// Episodes of the greedy policy run at the end of each epoch.
     pub num_test_episodes: usize,
+    /// Test episode j of every epoch starts from `reset(Some(test_start_seed + j))`, the same
+    /// start states each epoch; `None` (the default): episode 0 of epoch k starts from
+    /// `reset(Some(seed + 10000 + k))`, the others continue the test environment's stream.
+    pub test_start_seed: Option<u64>,
     /// Maximum length of an episode (the environment's own limit may end it sooner).
     pub max_ep_len: usize,
     /// Save the model every `save_freq` epochs (and after the last).
@@ -125,6 +130,7 @@ impl Default for DqnConfig {
             loss: DqnLoss::Huber,
             double: false,
             num_test_episodes: 10,
+            test_start_seed: None,
             max_ep_len: 1000,
             save_freq: 1,
             ac_kwargs: AcKwargs {
@@ -469,31 +475,6 @@ fn dqn_worker(
         Ok(ck)
     };
 
-    // Run the greedy policy (no exploration) on the test environment, seeded anew each epoch
-    // (so that a resumed run tests exactly as the uninterrupted one).
-    let test_agent = |test_env: &mut dyn crate::env::Env,
-                      epoch: usize,
-                      logger: &mut EpochLogger|
-     -> Result<()> {
-        let test_env_seed = cfg.seed.wrapping_add(10_000 + epoch as u64);
-        for ep in 0..cfg.num_test_episodes {
-            let mut o = test_env.reset((ep == 0).then_some(test_env_seed))?;
-            let (mut ep_ret, mut ep_len) = (0f64, 0usize);
-            loop {
-                let s = test_env.step(&Action::Discrete(q.act(&o)?))?;
-                ep_ret += s.reward;
-                ep_len += 1;
-                o = s.obs;
-                if s.terminated || s.truncated || ep_len == cfg.max_ep_len {
-                    break;
-                }
-            }
-            logger.store("TestEpRet", &[ep_ret]);
-            logger.store("TestEpLen", &[ep_len as f64]);
-        }
-        Ok(())
-    };
-
     // Main loop: collect experience in env and update/log each epoch.
     let total_steps = cfg.steps_per_epoch * cfg.epochs;
     let start_time = Instant::now();
@@ -580,7 +561,19 @@ fn dqn_worker(
             }
 
             // Test the performance of the greedy agent.
-            test_agent(test_env.as_mut(), epoch, &mut logger)?;
+            // (With no test_start_seed, seeded anew each epoch, so that a resumed run tests
+            // exactly as the uninterrupted one.)
+            let first_seed = cfg.seed.wrapping_add(10_000 + epoch as u64);
+            let greedy = |o: &[f32]| Ok(Action::Discrete(q.act(o)?));
+            test_agent(
+                test_env.as_mut(),
+                &mut logger,
+                cfg.num_test_episodes,
+                cfg.max_ep_len,
+                cfg.test_start_seed,
+                Some(first_seed),
+                greedy,
+            )?;
 
             // Log info about the epoch.
             logger.log_value("Epoch", epoch as f64);

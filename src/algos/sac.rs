@@ -551,6 +551,7 @@ fn sac_worker(
                 cfg.num_test_episodes,
                 cfg.max_ep_len,
                 cfg.test_start_seed,
+                None,
                 act,
             )?;
 

@@ -461,6 +461,7 @@ fn td3_worker(
                 cfg.num_test_episodes,
                 cfg.max_ep_len,
                 cfg.test_start_seed,
+                None,
                 act,
             )?;
 

@@ -961,6 +961,9 @@ pub fn meaning_for(algo: &str, key: &str) -> &'static str {
         ("dqn", "loss") => "loss on the TD error: huber or mse",
         ("dqn", "double") => "double DQN: the online net picks argmax a', the target net values it",
         ("dqn", "num_test_episodes") => "greedy test episodes at the end of each epoch",
+        ("dqn", "test_start_seed") => {
+            "test episode j of every epoch starts from reset(seed + j); null: seed + 10000 + epoch"
+        }
         ("q_learning" | "sarsa", "lr") => "step size alpha: Q(s,a) += alpha (target - Q(s,a))",
         ("q_learning" | "sarsa", "max_ep_len") => {
             "cut an episode after this many steps (0: the environment's own limit)"
@@ -1286,7 +1289,7 @@ mod tests {
     #[test]
     fn off_policy_help_lists_test_start_seed() {
         // benches/fidelity.py passes --test_start_seed only when `run ALGO --help` names it.
-        for algo in ["td3", "sac", "ddpg"] {
+        for algo in ["td3", "sac", "ddpg", "dqn"] {
             let h = help_text(algo).unwrap();
             let line = h.lines().find(|l| l.contains("--test_start_seed"));
             assert!(

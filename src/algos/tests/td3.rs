@@ -359,10 +359,13 @@ fn progress_columns_are_in_spinning_ups_order() {
     assert!(dir.path().join("rs_save/model.safetensors").is_file());
 }
 
+/// The seed and first observation of each reset of one environment.
+type ResetLog = std::sync::Arc<std::sync::Mutex<Vec<(Option<u64>, Vec<f32>)>>>;
+
 /// Pendulum that records the seed and first observation of every reset into `log`.
 struct RecordResets {
     inner: Box<dyn crate::env::Env>,
-    log: std::sync::Arc<std::sync::Mutex<Vec<(Option<u64>, Vec<f32>)>>>,
+    log: ResetLog,
 }
 
 impl crate::env::Env for RecordResets {
@@ -394,7 +397,7 @@ impl crate::env::Env for RecordResets {
 /// The resets of the test environment (the second one made) in a short TD3 run.
 fn test_env_resets(seed: u64, test_start_seed: Option<u64>) -> Vec<(Option<u64>, Vec<f32>)> {
     use std::sync::{Arc, Mutex};
-    let logs: Mutex<Vec<Arc<Mutex<Vec<(Option<u64>, Vec<f32>)>>>>> = Mutex::new(Vec::new());
+    let logs: Mutex<Vec<ResetLog>> = Mutex::new(Vec::new());
     let env_fn = || -> anyhow::Result<Box<dyn crate::env::Env>> {
         let log = Arc::new(Mutex::new(Vec::new()));
         logs.lock().unwrap().push(log.clone());
@@ -466,4 +469,24 @@ fn test_start_seed_is_in_the_config() {
     // config.json holds null when it is not set (what benches/fidelity.py compares with None).
     let json = serde_json::to_value(Td3Config::default()).unwrap();
     assert_eq!(json["test_start_seed"], serde_json::Value::Null);
+}
+
+#[test]
+fn shared_test_loop_seeds_as_dqn_asks() {
+    use crate::algos::core::test_agent;
+    let log = ResetLog::default();
+    let mut env = RecordResets {
+        inner: crate::env::make("CartPole-v1").unwrap(),
+        log: log.clone(),
+    };
+    let mut logger = EpochLogger::new(None, "t").unwrap();
+    let left = |_: &[f32]| Ok(Action::Discrete(0));
+    // DQN's way without test_start_seed: episode 0 from the epoch's seed, then the env's stream.
+    test_agent(&mut env, &mut logger, 3, 500, None, Some(10_003), left).unwrap();
+    // With it, the first seed is not used.
+    test_agent(&mut env, &mut logger, 2, 500, Some(7), Some(10_003), left).unwrap();
+    let seeds: Vec<_> = log.lock().unwrap().iter().map(|(s, _)| *s).collect();
+    assert_eq!(seeds, [Some(10_003), None, None, Some(7), Some(8)]);
+    assert_eq!(logger.stored("TestEpRet").len(), 5);
+    assert_eq!(logger.stored("TestEpLen").len(), 5);
 }
