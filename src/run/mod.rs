@@ -961,6 +961,9 @@ pub fn meaning_for(algo: &str, key: &str) -> &'static str {
         ("dqn", "loss") => "loss on the TD error: huber or mse",
         ("dqn", "double") => "double DQN: the online net picks argmax a', the target net values it",
         ("dqn", "num_test_episodes") => "greedy test episodes at the end of each epoch",
+        ("dqn", "test_start_seed") => {
+            "test episode j of every epoch starts from reset(seed + j); null: seed + 10000 + epoch"
+        }
         ("q_learning" | "sarsa", "lr") => "step size alpha: Q(s,a) += alpha (target - Q(s,a))",
         ("q_learning" | "sarsa", "max_ep_len") => {
             "cut an episode after this many steps (0: the environment's own limit)"
@@ -1013,6 +1016,9 @@ pub fn meaning(key: &str) -> &'static str {
         "noise_clip" => "limit of the target policy smoothing noise",
         "policy_delay" => "policy and target updates happen every this many Q updates",
         "num_test_episodes" => "deterministic test episodes at the end of each epoch",
+        "test_start_seed" => {
+            "test episode j of every epoch starts from reset(seed + j); null: the env's own stream"
+        }
         "max_sweeps" => "stop value iteration after this many sweeps",
         "max_iters" => "stop policy iteration after this many evaluate-and-improve rounds",
         "eval_episodes" => "episodes the final greedy policy plays (success rate, mean return)",
@@ -1277,6 +1283,19 @@ mod tests {
             "[64,64]",
         ] {
             assert!(h.contains(k), "{k} missing from help");
+        }
+    }
+
+    #[test]
+    fn off_policy_help_lists_test_start_seed() {
+        // benches/fidelity.py passes --test_start_seed only when `run ALGO --help` names it.
+        for algo in ["td3", "sac", "ddpg", "dqn"] {
+            let h = help_text(algo).unwrap();
+            let line = h.lines().find(|l| l.contains("--test_start_seed"));
+            assert!(
+                line.is_some_and(|l| l.contains("reset(seed + j)")),
+                "{algo}: {h}"
+            );
         }
     }
 }
