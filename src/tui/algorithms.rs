@@ -144,12 +144,21 @@ pub const INFO: &[Info] = &[
         lesson: "foundations.md",
         heading: Some("sarsa"),
     },
+    Info {
+        algo: "dqn",
+        name: "Deep Q-Network (double DQN with --double)",
+        kind: "off-policy, replay and a target network",
+        actions: "discrete only",
+        lesson: "foundations.md",
+        heading: Some("dqn: two fixes"),
+    },
 ];
 
 /// Where the list's group headings go: after the entry at each index.
 const GROUPS: &[(usize, &str)] = &[
     (5, "From Part 3 of the introduction:"),
     (7, "Tabular, from the Foundations lesson:"),
+    (11, "Deep Q-learning, from the Foundations lesson:"),
 ];
 
 // ---------------------------------------------------------------------------------------------
