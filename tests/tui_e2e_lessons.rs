@@ -9,74 +9,12 @@
 //!   it stays unmarked.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
-struct Tmux {
-    socket: String,
-}
-
-impl Tmux {
-    fn cmd(&self, args: &[&str]) -> Output {
-        Command::new("tmux")
-            .arg("-L")
-            .arg(&self.socket)
-            .args(args)
-            .output()
-            .unwrap_or_else(|e| panic!("running tmux {args:?}: {e}"))
-    }
-
-    fn keys(&self, keys: &[&str]) {
-        for k in keys {
-            let out = self.cmd(&["send-keys", "-t", "e2e", k]);
-            assert!(out.status.success(), "send-keys {k}: {out:?}");
-            std::thread::sleep(Duration::from_millis(120));
-        }
-    }
-
-    fn text(&self, text: &str) {
-        let out = self.cmd(&["send-keys", "-t", "e2e", "-l", text]);
-        assert!(out.status.success(), "send-keys -l {text}: {out:?}");
-        std::thread::sleep(Duration::from_millis(100));
-    }
-
-    fn screen(&self) -> String {
-        let out = self.cmd(&["capture-pane", "-p", "-t", "e2e"]);
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    }
-
-    fn wait_for(&self, what: &str, secs: u64, pred: impl Fn(&str) -> bool) -> String {
-        let start = Instant::now();
-        loop {
-            let s = self.screen();
-            if pred(&s) {
-                return s;
-            }
-            if start.elapsed() > Duration::from_secs(secs) {
-                panic!("timed out waiting for {what}; the screen was:\n{s}");
-            }
-            std::thread::sleep(Duration::from_millis(150));
-        }
-    }
-
-    fn wait_text(&self, needle: &str, secs: u64) -> String {
-        self.wait_for(&format!("“{needle}”"), secs, |s| s.contains(needle))
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        let _ = Command::new("tmux")
-            .arg("-L")
-            .arg(&self.socket)
-            .arg("kill-server")
-            .output();
-    }
-}
-
-fn sh(p: &Path) -> String {
-    format!("'{}'", p.display().to_string().replace('\'', "'\\''"))
-}
+#[path = "common/tmux.rs"]
+mod tmux;
+use tmux::{sh, Tmux};
 
 const INDEX: &str = "[[lesson]]\nid = \"quizzes\"\nfile = \"quizzes.md\"\ntitle = \"Three quizzes\"\ngroup = \"Intro\"\n\n[[lesson]]\nid = \"long\"\nfile = \"long.md\"\ntitle = \"A long lesson\"\ngroup = \"Intro\"\n";
 
@@ -135,6 +73,8 @@ fn start(tmp: &Path) -> Option<Tmux> {
     std::fs::write(lessons.join("long.md"), long_lesson()).expect("write");
     let bin = PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
     let tmux = Tmux {
+        session: "e2e",
+        key_delay: Duration::from_millis(120),
         socket: format!(
             "spinup-e2e-lessons-{}-{}",
             std::process::id(),

@@ -7,72 +7,12 @@
 //! where a missing tmux is a failure.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
-/// A tmux server of our own (its own socket), killed when dropped.
-struct Tmux {
-    socket: String,
-}
-
-impl Tmux {
-    fn cmd(&self, args: &[&str]) -> Output {
-        Command::new("tmux")
-            .arg("-L")
-            .arg(&self.socket)
-            .args(args)
-            .output()
-            .unwrap_or_else(|e| panic!("running tmux {args:?}: {e}"))
-    }
-
-    fn keys(&self, keys: &[&str]) {
-        for k in keys {
-            let out = self.cmd(&["send-keys", "-t", "form", k]);
-            assert!(out.status.success(), "send-keys {k}: {out:?}");
-            std::thread::sleep(Duration::from_millis(80));
-        }
-    }
-
-    fn text(&self, text: &str) {
-        let out = self.cmd(&["send-keys", "-t", "form", "-l", "--", text]);
-        assert!(out.status.success(), "send-keys -l {text}: {out:?}");
-        std::thread::sleep(Duration::from_millis(120));
-    }
-
-    fn screen(&self) -> String {
-        let out = self.cmd(&["capture-pane", "-p", "-t", "form"]);
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    }
-
-    /// Wait until the screen satisfies `pred`; panic with the screen after `secs`.
-    fn wait_for(&self, what: &str, secs: u64, pred: impl Fn(&str) -> bool) -> String {
-        let start = Instant::now();
-        loop {
-            let s = self.screen();
-            if pred(&s) {
-                return s;
-            }
-            if start.elapsed() > Duration::from_secs(secs) {
-                panic!("timed out waiting for {what}; the screen was:\n{s}");
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        let _ = Command::new("tmux")
-            .arg("-L")
-            .arg(&self.socket)
-            .arg("kill-server")
-            .output();
-    }
-}
-
-fn sh(p: &Path) -> String {
-    format!("'{}'", p.display().to_string().replace('\'', "'\\''"))
-}
+#[path = "common/tmux.rs"]
+mod tmux;
+use tmux::{sh, Tmux};
 
 /// The form's row of a field (`│ Epochs   -1█  ✗ ...`), if on screen.
 fn row<'a>(screen: &'a str, label: &str) -> Option<&'a str> {
@@ -111,6 +51,8 @@ fn the_form_marks_a_bad_value_as_it_is_typed_and_keeps_the_mark() {
     let bin = PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
     let lessons = Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
     let tmux = Tmux {
+        session: "form",
+        key_delay: Duration::from_millis(80),
         socket: format!("spinup-form-e2e-{}", std::process::id()),
     };
     // The tutor itself in an 80x24 pane, Python kept out (native environments only).
