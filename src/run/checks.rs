@@ -36,18 +36,18 @@ pub fn whole_number_wanted(key: &str) -> &'static str {
     }
 }
 
-/// Values the algorithms cannot run with, one sentence each (empty: all fine).
-pub fn value_problems(config: &Json) -> Vec<String> {
+/// Values the algorithms cannot run with, one sentence each (empty: all fine). `defaults` is the
+/// algorithm's own default config: a whole number whose default is 0 there (q_learning's
+/// `max_ep_len`, "the environment's own limit") may be 0.
+pub fn value_problems(config: &Json, defaults: &Json) -> Vec<String> {
     let mut bad = Vec::new();
     let num = |k: &str| config.get(k).and_then(Json::as_f64);
     let int = |k: &str| config.get(k).and_then(Json::as_u64);
 
-    // Whole numbers that must be at least 1 (worded as for any value of the wrong kind).
-    // For q_learning and sarsa (the configs with epsilon_decay_steps), max_ep_len 0 means the
-    // environment's own limit.
-    let zero_means_env_limit = config.get("epsilon_decay_steps").is_some();
+    // Whole numbers that must be at least 1 (worded as for any value of the wrong kind),
+    // unless 0 is the algorithm's own default and so has a meaning for it.
     for k in AT_LEAST_ONE {
-        if *k == "max_ep_len" && zero_means_env_limit {
+        if defaults.get(k).and_then(Json::as_u64) == Some(0) {
             continue;
         }
         if int(k) == Some(0) {
@@ -176,11 +176,18 @@ mod tests {
     fn ranges_are_checked_and_named() {
         let ok = json!({"epochs": 50, "gamma": 0.99, "lam": 0.97, "pi_lr": 3e-4, "clip_ratio": 0.2,
                         "ac_kwargs": {"hidden_sizes": [64, 64]}});
-        assert!(value_problems(&ok).is_empty());
+        assert!(value_problems(&ok, &json!({})).is_empty());
+        // max_ep_len 0 is refused where the default is a length, kept where 0 is the default
+        // ("the environment's own limit", as in q_learning and sarsa).
+        let zero_len = json!({"max_ep_len": 0});
+        assert!(
+            value_problems(&zero_len, &json!({"max_ep_len": 1000}))[0].contains("--max_ep_len 0")
+        );
+        assert!(value_problems(&zero_len, &json!({"max_ep_len": 0})).is_empty());
         let bad = json!({"epochs": 0, "gamma": 1.5, "lam": -0.1, "pi_lr": -1.0, "clip_ratio": 0.0,
                          "alpha": -1.0, "backtrack_coeff": 1.0,
                          "ac_kwargs": {"hidden_sizes": [100000, 100000]}});
-        let p = value_problems(&bad).join("\n");
+        let p = value_problems(&bad, &json!({})).join("\n");
         for flag in [
             "--epochs",
             "--gamma",

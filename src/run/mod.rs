@@ -835,7 +835,7 @@ pub fn plan(cmd: &RunCommand) -> Result<Vec<PlannedRun>> {
         let mut config = default_config(&cmd.algo)?;
         merge(&mut config, &grid::variant_to_json(&without_env));
         check_config(&cmd.algo, &config, &without_env)?;
-        let problems = checks::value_problems(&config);
+        let problems = checks::value_problems(&config, &default_config(&cmd.algo)?);
         if !problems.is_empty() {
             return Err(usage(format!(
                 "{}: {}. See `spinup-tutor run {} --help`.",
