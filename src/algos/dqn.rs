@@ -72,13 +72,18 @@ pub struct DqnConfig {
     pub replay_size: usize,
     /// Discount factor gamma.
     pub gamma: f64,
-    /// Learning rate of the Q-network (Adam).
+    /// Learning rate of the Q-network (Adam) when learning starts.
     pub q_lr: f64,
+    /// Learning rate at the last step: it falls linearly from q_lr, from start_steps to the
+    /// end of the run (equal to q_lr: constant).
+    pub q_lr_end: f64,
     /// Minibatch size of each gradient step.
     pub batch_size: usize,
+    /// Gradient steps taken every update_every environment steps.
+    pub gradient_steps: usize,
     /// Steps of uniform-random actions before learning starts (no gradient step before it).
     pub start_steps: usize,
-    /// Steps between gradient steps: one minibatch update every `update_every` env steps.
+    /// Environment steps between updates; each update is gradient_steps minibatch steps.
     pub update_every: usize,
     /// Steps between hard copies phi_targ <- phi of the target network (ignored when polyak > 0).
     pub target_update_every: usize,
@@ -119,7 +124,9 @@ impl Default for DqnConfig {
             replay_size: 50000,
             gamma: 0.99,
             q_lr: 1e-3,
+            q_lr_end: 1e-3,
             batch_size: 64,
+            gradient_steps: 1,
             start_steps: 1000,
             update_every: 2,
             target_update_every: 500,
@@ -151,6 +158,7 @@ impl DqnConfig {
             ("replay_size", self.replay_size),
             ("batch_size", self.batch_size),
             ("update_every", self.update_every),
+            ("gradient_steps", self.gradient_steps),
             ("target_update_every", self.target_update_every),
             ("max_ep_len", self.max_ep_len),
         ] {
@@ -176,10 +184,23 @@ impl DqnConfig {
         if !(0.0..=1.0).contains(&self.gamma) {
             bad.push(format!("gamma must be between 0 and 1, got {}", self.gamma));
         }
+        for (name, v) in [("q_lr", self.q_lr), ("q_lr_end", self.q_lr_end)] {
+            if !(v.is_finite() && v >= 0.0) {
+                bad.push(format!("{name} must be a number >= 0, got {v}"));
+            }
+        }
         if !bad.is_empty() {
             bail!("dqn: {}", bad.join("; "));
         }
         Ok(())
+    }
+
+    /// The learning rate at step t: linear from q_lr at start_steps to q_lr_end at the last step.
+    pub fn q_lr_at(&self, t: usize) -> f64 {
+        let total = self.steps_per_epoch * self.epochs;
+        let span = total.saturating_sub(self.start_steps).max(1) as f64;
+        let frac = (t.saturating_sub(self.start_steps) as f64 / span).min(1.0);
+        self.q_lr + frac * (self.q_lr_end - self.q_lr)
     }
 
     /// epsilon at step t: linear from epsilon_start to epsilon_end over the first
@@ -530,8 +551,11 @@ fn dqn_worker(
         // times on average, which is enough for DQN and ten times cheaper).
         if t >= cfg.start_steps {
             if t.is_multiple_of(cfg.update_every) {
-                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(&q, &q_targ, &batch, cfg, &mut q_optimizer, &mut logger)?;
+                q_optimizer.lr = cfg.q_lr_at(t);
+                for _ in 0..cfg.gradient_steps {
+                    let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
+                    update(&q, &q_targ, &batch, cfg, &mut q_optimizer, &mut logger)?;
+                }
             }
             // Hard target update phi_targ <- phi (polyak > 0 updates after each step instead).
             if cfg.polyak == 0.0 && t.is_multiple_of(cfg.target_update_every) {

@@ -955,6 +955,8 @@ pub fn meaning_for(algo: &str, key: &str) -> &'static str {
         ("dqn", "polyak") => {
             "target: phi_targ <- polyak phi_targ + (1 - polyak) phi per step; 0: hard copies"
         }
+        ("dqn", "gradient_steps") => "gradient steps taken every update_every environment steps",
+        ("dqn", "q_lr_end") => "learning rate at the last step (linear from q_lr; equal to q_lr: constant)",
         ("dqn", "epsilon_start") => "exploration rate epsilon at the start",
         ("dqn", "epsilon_end") => "exploration rate epsilon at the end of the schedule, kept after",
         ("dqn", "epsilon_decay_frac") => "fraction of all steps over which epsilon falls linearly",
