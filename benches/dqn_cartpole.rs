@@ -34,6 +34,7 @@ fn timed(env_id: &'static str, cfg: &DqnConfig) -> anyhow::Result<()> {
         cfg,
         RunOptions::quiet(None, "dqn-bench"),
         &Exec::default(),
+        &Default::default(),
     )?;
     let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
     let total = cfg.steps_per_epoch * cfg.epochs;

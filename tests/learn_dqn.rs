@@ -25,6 +25,7 @@ fn last5_by_seed(name: &str, cfg: &DqnConfig, seeds: &[u64]) -> (Vec<f64>, f64) 
             &cfg,
             RunOptions::quiet(None, name),
             &Exec::default(),
+            &Default::default(),
         )
         .unwrap();
         let test_ret = run.column("AverageTestEpRet");

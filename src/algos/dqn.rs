@@ -340,17 +340,30 @@ pub fn compute_loss_q(
     Ok((loss, q_sa.to_vec1::<f32>()?))
 }
 
-/// One gradient step of DQN on `data`, then the polyak update of the target when polyak > 0.
-/// Stores LossQ and QVals in `logger`.
+/// The signature of [`compute_loss_q`]: (q, q_targ, batch, cfg) -> (loss, Q(s, a) of the batch).
+pub type LossQFn =
+    dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)> + Sync;
+
+/// DQN's exercise hooks, used only by the graders (exercise 3.6): the loss to use instead of
+/// [`compute_loss_q`] (none by default).
+#[derive(Clone, Copy, Default)]
+pub struct DqnHooks<'a> {
+    pub loss_q: Option<&'a LossQFn>,
+}
+
+/// One gradient step of DQN on `data` with the loss `loss_q` ([`compute_loss_q`] outside the
+/// graders), then the polyak update of the target when polyak > 0. Stores LossQ and QVals in
+/// `logger`.
 pub fn update(
     q: &DqnQNetwork,
     q_targ: &DqnQNetwork,
     data: &Batch,
     cfg: &DqnConfig,
+    loss_q: &LossQFn,
     q_optimizer: &mut Adam,
     logger: &mut EpochLogger,
 ) -> Result<()> {
-    let (loss_q, q_vals) = compute_loss_q(q, q_targ, data, cfg)?;
+    let (loss_q, q_vals) = loss_q(q, q_targ, data, cfg)?;
     let grads = loss_q.backward()?;
     q_optimizer.step(q.params(), &q.params().flat_grad(&grads)?)?;
     logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
@@ -377,15 +390,22 @@ fn discrete_actions(space: &Space) -> Result<usize> {
 }
 
 /// DQN with an MLP Q-network; it runs on one worker and may resume from a checkpoint
-/// (`exec.resume`).
-pub fn dqn(env_fn: &EnvFn, cfg: &DqnConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
+/// (`exec.resume`). `hooks` are the exercise hooks (none outside the graders).
+pub fn dqn(
+    env_fn: &EnvFn,
+    cfg: &DqnConfig,
+    opts: RunOptions,
+    exec: &Exec,
+    hooks: &DqnHooks,
+) -> Result<RunSummary> {
+    let loss_q: &LossQFn = hooks.loss_q.unwrap_or(&compute_loss_q);
     launch(
         "dqn",
         &serde_json::to_value(cfg)?,
         env_fn,
         opts,
         exec,
-        |w, opts| dqn_worker(env_fn, cfg, opts, w),
+        |w, opts| dqn_worker(env_fn, cfg, opts, w, loss_q),
     )
 }
 
@@ -394,6 +414,7 @@ fn dqn_worker(
     cfg: &DqnConfig,
     mut opts: RunOptions,
     w: Worker,
+    loss_q: &LossQFn,
 ) -> Result<RunSummary> {
     cfg.validate()?;
     if w.comm.size() > 1 {
@@ -531,7 +552,7 @@ fn dqn_worker(
         if t >= cfg.start_steps {
             if t.is_multiple_of(cfg.update_every) {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(&q, &q_targ, &batch, cfg, &mut q_optimizer, &mut logger)?;
+                update(&q, &q_targ, &batch, cfg, loss_q, &mut q_optimizer, &mut logger)?;
             }
             // Hard target update phi_targ <- phi (polyak > 0 updates after each step instead).
             if cfg.polyak == 0.0 && t.is_multiple_of(cfg.target_update_every) {

@@ -211,7 +211,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_env: "CartPole-v1",
         default_config: defaults::<dqn::DqnConfig>,
         typed_config: typed::<dqn::DqnConfig>,
-        run: |env_fn, c, opts, exec| dqn::dqn(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| dqn::dqn(env_fn, &cfg(c)?, opts, exec, &Default::default()),
         saved_policy: Some(dqn::saved_policy),
     },
     Algorithm {
