@@ -341,14 +341,14 @@ pub fn compute_loss_q(
 }
 
 /// The signature of [`compute_loss_q`]: (q, q_targ, batch, cfg) -> (loss, Q(s, a) of the batch).
-pub type LossQFn =
-    dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)> + Sync;
+pub type LossQFn<'f> =
+    dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)> + Sync + 'f;
 
 /// DQN's exercise hooks, used only by the graders (exercise 3.6): the loss to use instead of
 /// [`compute_loss_q`] (none by default).
 #[derive(Clone, Copy, Default)]
 pub struct DqnHooks<'a> {
-    pub loss_q: Option<&'a LossQFn>,
+    pub loss_q: Option<&'a LossQFn<'a>>,
 }
 
 /// One gradient step of DQN on `data` with the loss `loss_q` ([`compute_loss_q`] outside the
@@ -359,7 +359,7 @@ pub fn update(
     q_targ: &DqnQNetwork,
     data: &Batch,
     cfg: &DqnConfig,
-    loss_q: &LossQFn,
+    loss_q: &LossQFn<'_>,
     q_optimizer: &mut Adam,
     logger: &mut EpochLogger,
 ) -> Result<()> {
@@ -398,7 +398,7 @@ pub fn dqn(
     exec: &Exec,
     hooks: &DqnHooks,
 ) -> Result<RunSummary> {
-    let loss_q: &LossQFn = hooks.loss_q.unwrap_or(&compute_loss_q);
+    let loss_q: &LossQFn<'_> = hooks.loss_q.unwrap_or(&compute_loss_q);
     launch(
         "dqn",
         &serde_json::to_value(cfg)?,
@@ -414,7 +414,7 @@ fn dqn_worker(
     cfg: &DqnConfig,
     mut opts: RunOptions,
     w: Worker,
-    loss_q: &LossQFn,
+    loss_q: &LossQFn<'_>,
 ) -> Result<RunSummary> {
     cfg.validate()?;
     if w.comm.size() > 1 {

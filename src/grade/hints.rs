@@ -138,6 +138,20 @@ pub fn hints(id: &str) -> &'static [&'static str] {
             "compute_loss_pi: sample at o with the given noise, q = min(q1, q2)(o, a) (use forward_frozen), loss = mean(alpha logp - q). \
              The entropy term enters with a minus in the target and a plus in the policy loss: both reward a high entropy.",
         ],
+        "3.6" => &[
+            "Three pieces, each a line or two: the prediction Q(s, a) from the online network at data.obs, the target y from the target network at \
+             data.obs2, and the mean loss on their difference. Work the example at the top of the file by hand first: plain and double DQN differ \
+             only in how the next action's value is found.",
+            "Q(s, a) is one column per row: `let idx = data.act.to_dtype(DType::U32)?;` then `q.forward(&data.obs)?.gather(&idx, 1)?.squeeze(1)?`. \
+             The actions are stored as floats, and gather needs integer indices; squeeze turns [batch, 1] into [batch], the shape of rew and done. \
+             Return this tensor as the second value.",
+            "The target: `let next = q_targ.forward_frozen(&data.obs2)?;` is [batch, n_acts]; `next.max(1)?` is each row's largest value (axis 1, the \
+             actions: axis 0 would be across the batch). y = r + gamma (1 - d) max, with `data.done.affine(-1.0, 1.0)?` as 1 - d and cfg.gamma, then \
+             `.detach()` so that no gradient reaches the target network.",
+            "Double DQN (cfg.double): the ONLINE network picks, the target network scores. `let a2 = q.forward_frozen(&data.obs2)?.argmax_keepdim(1)?;` \
+             then `next.gather(&a2, 1)?.squeeze(1)?`. For the loss, `match cfg.loss`: Mse is `td.sqr()?.mean_all()?`; Huber is x^2 / 2 where |x| <= 1 \
+             and |x| - 1/2 elsewhere, e.g. `abs.le(1.0)?.where_cond(&quadratic, &linear)?`, or with c = min(|x|, 1): c^2 / 2 + (|x| - c).",
+        ],
         _ => &[],
     }
 }

@@ -39,6 +39,7 @@ pub mod ex3_2;
 pub mod ex3_3;
 pub mod ex3_4;
 pub mod ex3_5;
+pub mod ex3_6;
 pub mod hints;
 pub mod onpolicy_stage;
 pub mod quiz;
@@ -146,6 +147,14 @@ pub const EXERCISES: &[Exercise] = &[
         lesson: "foundations.md (Q-learning, Exploration with epsilon-greedy)",
         stub: Some(include_str!("stubs/exercise0_3.rs")),
         solution: include_str!("../../solutions/src/bin/exercise0_3_soln.rs"),
+    },
+    Exercise {
+        id: "3.6",
+        title: ex3_6::TITLE,
+        bin: Some("exercise3_6"),
+        lesson: "foundations.md (The DQN loss, Overestimation and double DQN)",
+        stub: Some(include_str!("stubs/exercise3_6.rs")),
+        solution: include_str!("../../solutions/src/bin/exercise3_6_soln.rs"),
     },
     Exercise {
         id: "3.1",
