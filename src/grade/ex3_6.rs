@@ -466,6 +466,8 @@ fn compare_grads(got: &[f32], want: &[f32]) -> Result<(), String> {
 pub enum CaseFailure {
     /// A named mistake, and the numbers that show it.
     Named(Mistake, String),
+    /// Two named mistakes at once, and the numbers.
+    Pair(Mistake, Mistake, String),
     /// Anything else: the message.
     Other(String),
     /// The untouched stub.
@@ -476,6 +478,11 @@ impl CaseFailure {
     pub fn message(&self) -> String {
         match self {
             CaseFailure::Named(m, detail) => format!("Looks like {} ({detail})", m.message()),
+            CaseFailure::Pair(a, b, detail) => format!(
+                "{detail}. Two parts differ:\n- {}\n- {}",
+                a.message(),
+                b.message()
+            ),
             CaseFailure::Other(s) | CaseFailure::Stub(s) => s.clone(),
         }
     }
@@ -552,11 +559,7 @@ pub fn check_case<F: LossFn>(f: &F, c: &Case) -> Result<(), CaseFailure> {
                 let mut v = variant_of(*a);
                 merge(&mut v, &variant_of(*b));
                 if v != variant_of(*a) && v != variant_of(*b) && matches(&v) {
-                    return Err(CaseFailure::Other(format!(
-                        "{detail}. Two parts differ:\n- {}\n- {}",
-                        a.message(),
-                        b.message()
-                    )));
+                    return Err(CaseFailure::Pair(*a, *b, detail));
                 }
             }
         }
@@ -704,16 +707,13 @@ where
             }
         }
     }
-    // The verdict names a mistake when some case could (an error on one case, e.g. a shape
-    // that only fits when the batch size equals the action count, says less).
-    let first = failures
-        .iter()
-        .find(|f| matches!(f, CaseFailure::Stub(_)))
-        .or_else(|| {
-            failures
-                .iter()
-                .find(|f| matches!(f, CaseFailure::Named(..)))
-        })
+    // The verdict names mistakes when some case could (an error on one case, e.g. a shape
+    // that only fits when the batch size equals the action count, says less), two at once
+    // before one (a case without terminal states cannot show a missing done mask).
+    let find = |want: fn(&CaseFailure) -> bool| failures.iter().find(|f| want(f));
+    let first = find(|f| matches!(f, CaseFailure::Stub(_)))
+        .or_else(|| find(|f| matches!(f, CaseFailure::Pair(..))))
+        .or_else(|| find(|f| matches!(f, CaseFailure::Named(..))))
         .or(failures.first());
     if let Some(f) = first {
         return Outcome::fail(format!(
