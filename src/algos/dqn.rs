@@ -608,7 +608,6 @@ fn dqn_worker(
             logger.log_value("Epsilon", epsilon);
             let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
             logger.log_value("Time", elapsed);
-            logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -625,29 +624,6 @@ fn dqn_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// The column order of DQN's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "AverageTestEpRet",
-    "StdTestEpRet",
-    "MaxTestEpRet",
-    "MinTestEpRet",
-    "EpLen",
-    "TestEpLen",
-    "TotalEnvInteracts",
-    "AverageQVals",
-    "StdQVals",
-    "MaxQVals",
-    "MinQVals",
-    "LossQ",
-    "Epsilon",
-    "Time",
-];
 
 #[cfg(test)]
 #[path = "tests/dqn.rs"]

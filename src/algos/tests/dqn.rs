@@ -136,3 +136,54 @@ fn box_actions_are_refused_with_the_alternatives() {
     let e = bad.validate().unwrap_err().to_string();
     assert!(e.contains("polyak") && e.contains("update_every"), "{e}");
 }
+
+/// progress.txt's columns, in the order they are logged (Spinning Up's off-policy layout).
+#[test]
+fn the_columns_are_logged_in_their_order() {
+    let cfg = DqnConfig {
+        steps_per_epoch: 200,
+        epochs: 1,
+        start_steps: 100,
+        batch_size: 16,
+        num_test_episodes: 1,
+        ac_kwargs: AcKwargs {
+            hidden_sizes: vec![8],
+            activation: Activation::Relu,
+        },
+        ..Default::default()
+    };
+    let env = || -> Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("CartPole-v1")?) };
+    let run = dqn(
+        &env,
+        &cfg,
+        RunOptions::quiet(None, "dqn-columns"),
+        &Exec::default(),
+        &Default::default(),
+    )
+    .unwrap();
+    let keys: Vec<&str> = run.rows[0].iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(
+        keys,
+        [
+            "Epoch",
+            "AverageEpRet",
+            "StdEpRet",
+            "MaxEpRet",
+            "MinEpRet",
+            "AverageTestEpRet",
+            "StdTestEpRet",
+            "MaxTestEpRet",
+            "MinTestEpRet",
+            "EpLen",
+            "TestEpLen",
+            "TotalEnvInteracts",
+            "AverageQVals",
+            "StdQVals",
+            "MaxQVals",
+            "MinQVals",
+            "LossQ",
+            "Epsilon",
+            "Time",
+        ]
+    );
+}
