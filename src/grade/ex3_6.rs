@@ -716,11 +716,16 @@ where
         .or_else(|| find(|f| matches!(f, CaseFailure::Named(..))))
         .or(failures.first());
     if let Some(f) = first {
+        let msg = f.message();
+        let mut chars = msg.chars();
+        let msg: String = chars
+            .next()
+            .map(|c| c.to_uppercase().chain(chars).collect())
+            .unwrap_or_default();
         return Outcome::fail(format!(
-            "compute_loss_q: {} of {} cases differ from the reference. {}",
+            "compute_loss_q: {} of {} cases differ from the reference. {msg}",
             failures.len(),
             cs.len(),
-            f.message()
         ));
     }
     if req.quick {
