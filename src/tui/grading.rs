@@ -73,6 +73,13 @@ const TASKS: &[(&str, &str)] = &[
          them with a reference, then trains on FrozenLake-v1 and CliffWalking-v1.",
     ),
     (
+        "3.6",
+        "Write DQN's loss for a minibatch: the online network's Q(s, a) at the actions taken, \
+         the target r + gamma (1 - d) max Q_targ(s', .) from the target network with no \
+         gradient through it (double DQN as an option), and the Huber or squared loss. The \
+         check compares values and gradients with a reference, then trains DQN on CartPole-v1.",
+    ),
+    (
         "3.1",
         "Write the weights of the simplest policy gradient (R(tau) or reward-to-go) and the \
          loss whose gradient is the policy gradient estimate. The check compares values and \
