@@ -1,4 +1,4 @@
-//! Build script. It does two things:
+//! Build script. It does three things:
 //!
 //! 1. Embeds the lessons into the binary. Every `.md` and `.toml` file directly inside
 //!    `lessons/` becomes an entry of `EMBEDDED_LESSONS` (see `src/lessons.rs`), so a binary
@@ -20,12 +20,18 @@
 //!      `spinup-tutor doctor` can report it.
 //!
 //!    Without the feature nothing links to Python.
+//!
+//! 3. Reads the doc comments of the algorithms' config structs (every `struct ...Config` and
+//!    `AcKwargs` in `src/algos/`) with `syn` into `config_docs.rs`: one `FieldDocs` impl per
+//!    struct (see `src/algos/registry.rs`), so that `run ALGO --help` and the TUI show the
+//!    comment written beside each field instead of a second copy of it.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 fn main() {
     embed_lessons();
+    config_docs();
     #[cfg(feature = "gymnasium")]
     python::configure();
 }
@@ -64,6 +70,131 @@ fn embed_lessons() {
     let out_dir = std::env::var("OUT_DIR").unwrap_or_else(|_| ".".to_string());
     if let Err(e) = std::fs::write(Path::new(&out_dir).join("embedded_lessons.rs"), out) {
         panic!("cannot write embedded_lessons.rs: {e}");
+    }
+}
+
+/// One config struct: its Rust path from the crate root and its fields as (name, doc, type).
+struct DocStruct {
+    path: String,
+    name: String,
+    fields: Vec<(String, String, String)>,
+}
+
+/// The doc comment of an item or field: its `///` lines, one leading space of each removed.
+fn doc_of(attrs: &[syn::Attribute]) -> String {
+    let lines: Vec<String> = attrs
+        .iter()
+        .filter(|a| a.path().is_ident("doc"))
+        .filter_map(|a| match &a.meta {
+            syn::Meta::NameValue(nv) => match &nv.value {
+                syn::Expr::Lit(syn::ExprLit {
+                    lit: syn::Lit::Str(s),
+                    ..
+                }) => Some(s.value()),
+                _ => None,
+            },
+            _ => None,
+        })
+        .map(|l| l.strip_prefix(' ').unwrap_or(&l).trim_end().to_string())
+        .collect();
+    lines.join("\n").trim().to_string()
+}
+
+/// Every public `...Config` struct and `AcKwargs` with named fields in `file` (module path `module`).
+fn doc_structs(file: &Path, module: &str, out: &mut Vec<DocStruct>) {
+    let text = std::fs::read_to_string(file)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", file.display()));
+    let ast =
+        syn::parse_file(&text).unwrap_or_else(|e| panic!("cannot parse {}: {e}", file.display()));
+    for item in ast.items {
+        let syn::Item::Struct(s) = item else { continue };
+        let name = s.ident.to_string();
+        let public = matches!(s.vis, syn::Visibility::Public(_));
+        if !public || !(name.ends_with("Config") || name == "AcKwargs") {
+            continue;
+        }
+        let syn::Fields::Named(named) = &s.fields else {
+            continue;
+        };
+        let fields = named
+            .named
+            .iter()
+            .filter_map(|f| {
+                let ident = f.ident.as_ref()?.to_string();
+                let ty = match &f.ty {
+                    syn::Type::Path(p) => p.path.segments.last()?.ident.to_string(),
+                    _ => String::new(),
+                };
+                Some((ident, doc_of(&f.attrs), ty))
+            })
+            .collect();
+        out.push(DocStruct {
+            path: format!("{module}::{name}"),
+            name,
+            fields,
+        });
+    }
+}
+
+/// Writes `config_docs.rs`: `impl FieldDocs for ...Config` with every field's doc comment, keyed
+/// as `crate::config::flatten` names the keys (a field whose type is another of these structs,
+/// `ac_kwargs`, also gives one `ac_kwargs:FIELD` entry per field of that struct). A field
+/// without a doc comment gets "" (a test of the registry names it).
+fn config_docs() {
+    let manifest = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".to_string());
+    let dir = Path::new(&manifest).join("src").join("algos");
+    println!("cargo:rerun-if-changed={}", dir.display());
+    let mut files: Vec<(std::path::PathBuf, String)> = Vec::new();
+    let mut todo = vec![(dir.clone(), "crate::algos".to_string())];
+    while let Some((d, module)) = todo.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.filter_map(|e| e.ok()) {
+            let path = e.path();
+            let Some(stem) = path.file_stem().and_then(|s| s.to_str()).map(String::from) else {
+                continue;
+            };
+            if path.is_dir() {
+                if stem != "tests" {
+                    todo.push((path.clone(), format!("{module}::{stem}")));
+                }
+            } else if path.extension().is_some_and(|x| x == "rs") {
+                let m = if stem == "mod" {
+                    module.clone()
+                } else {
+                    format!("{module}::{stem}")
+                };
+                files.push((path, m));
+            }
+        }
+    }
+    files.sort();
+    let mut structs = Vec::new();
+    for (path, module) in &files {
+        println!("cargo:rerun-if-changed={}", path.display());
+        doc_structs(path, module, &mut structs);
+    }
+    let mut out = String::from("// Generated by build.rs from the doc comments of src/algos/.\n");
+    for s in &structs {
+        let _ = writeln!(
+            out,
+            "impl FieldDocs for {} {{\n    const FIELD_DOCS: &'static [(&'static str, &'static str)] = &[",
+            s.path
+        );
+        for (field, doc, ty) in &s.fields {
+            let _ = writeln!(out, "        ({field:?}, {doc:?}),");
+            if let Some(inner) = structs.iter().find(|t| &t.name == ty) {
+                for (sub, sub_doc, _) in &inner.fields {
+                    let _ = writeln!(out, "        (\"{field}:{sub}\", {sub_doc:?}),");
+                }
+            }
+        }
+        out.push_str("    ];\n}\n");
+    }
+    let out_dir = std::env::var("OUT_DIR").unwrap_or_else(|_| ".".to_string());
+    if let Err(e) = std::fs::write(Path::new(&out_dir).join("config_docs.rs"), out) {
+        panic!("cannot write config_docs.rs: {e}");
     }
 }
 

@@ -47,39 +47,42 @@ use crate::nn::{self, Activation, Adam};
 pub struct DdpgConfig {
     /// Sizes of the actor and the critic (256, 256 with ReLU).
     pub ac_kwargs: AcKwargs,
+    /// Seed of every random generator (several seeds: one run each).
     pub seed: u64,
     /// Steps of interaction (state-action pairs) per epoch.
     pub steps_per_epoch: usize,
+    /// Number of epochs; the run takes steps_per_epoch x epochs env steps.
     pub epochs: usize,
-    /// Maximum number of transitions kept in the replay buffer.
+    /// Replay buffer capacity: the most transitions kept.
     pub replay_size: usize,
-    /// Discount factor.
+    /// Discount factor gamma.
     pub gamma: f64,
-    /// rho in theta_targ <- rho theta_targ + (1 - rho) theta.
+    /// Target networks: theta_targ <- polyak theta_targ + (1 - polyak) theta.
     pub polyak: f64,
-    /// Learning rate of the policy.
+    /// Policy learning rate (Adam).
     pub pi_lr: f64,
-    /// Learning rate of the Q-network.
+    /// Q-function learning rate (Adam).
     pub q_lr: f64,
-    /// Minibatch size for each gradient step.
+    /// Minibatch size: transitions sampled from the replay buffer per update.
     pub batch_size: usize,
-    /// Steps of uniform-random actions at the start, for exploration.
+    /// Uniform-random actions for this many steps at the start (exploration).
     pub start_steps: usize,
-    /// Steps collected before the first gradient step.
+    /// Environment steps collected before the first gradient step.
     pub update_after: usize,
-    /// Steps between rounds of updates; each round takes as many gradient steps as env steps.
+    /// Environment steps between updates (then as many gradient steps).
     pub update_every: usize,
-    /// Standard deviation of the Gaussian exploration noise (training only).
+    /// Std of the Gaussian exploration noise added to actions (training only).
     pub act_noise: f64,
-    /// Episodes of the deterministic policy run at the end of each epoch.
+    /// Deterministic test episodes at the end of each epoch.
     pub num_test_episodes: usize,
-    /// Test episode j of every epoch starts from `reset(Some(test_start_seed + j))`, the same
-    /// start states each epoch (as `benches/reference/spinup_torch.py --test_start_seed`); `None`
-    /// (the default): the test environment is seeded once with `seed + 10000` and continues.
+    /// Test episode j of every epoch starts from reset(seed + j) for this seed (null: unfixed).
+    ///
+    /// The same start states every epoch (as `benches/reference/spinup_torch.py --test_start_seed`).
+    /// `None` (the default): the test environment is seeded once with `seed + 10000` and continues.
     pub test_start_seed: Option<u64>,
     /// Maximum length of an episode (0: no limit beyond the environment's own).
     pub max_ep_len: usize,
-    /// Save the model every `save_freq` epochs (and after the last).
+    /// Save the model every this many epochs (and after the last).
     pub save_freq: usize,
 }
 

@@ -66,48 +66,49 @@ pub enum DqnLoss {
 pub struct DqnConfig {
     /// Steps of interaction (state-action pairs) per epoch.
     pub steps_per_epoch: usize,
-    /// Number of epochs; the run takes steps_per_epoch * epochs environment steps.
+    /// Number of epochs; the run takes steps_per_epoch x epochs env steps.
     pub epochs: usize,
-    /// Maximum number of transitions kept in the replay buffer.
+    /// Replay buffer capacity: the most transitions kept.
     pub replay_size: usize,
     /// Discount factor gamma.
     pub gamma: f64,
-    /// Learning rate of the Q-network (Adam).
+    /// Q-network learning rate (Adam).
     pub q_lr: f64,
-    /// Minibatch size of each gradient step.
+    /// Minibatch size: transitions sampled from the replay buffer per step.
     pub batch_size: usize,
-    /// Steps of uniform-random actions before learning starts (no gradient step before it).
+    /// Uniform-random actions, and no learning, for this many steps.
     pub start_steps: usize,
-    /// Steps between gradient steps: one minibatch update every `update_every` env steps.
+    /// Environment steps between gradient steps (one step each time).
     pub update_every: usize,
-    /// Steps between hard copies phi_targ <- phi of the target network (ignored when polyak > 0).
+    /// Steps between hard copies phi_targ <- phi (only when polyak is 0).
     pub target_update_every: usize,
-    /// rho of phi_targ <- rho phi_targ + (1 - rho) phi after every gradient step; 0 means hard
-    /// copies every target_update_every steps instead.
+    /// Target: phi_targ <- polyak phi_targ + (1 - polyak) phi per step; 0: hard copies.
     pub polyak: f64,
     /// Exploration rate epsilon at the start of the schedule.
     pub epsilon_start: f64,
-    /// Exploration rate epsilon at the end of the schedule, kept afterwards.
+    /// Exploration rate epsilon at the end of the schedule, kept after.
     pub epsilon_end: f64,
-    /// Fraction of all steps over which epsilon falls linearly from epsilon_start to epsilon_end.
+    /// Fraction of all steps over which epsilon falls linearly.
     pub epsilon_decay_frac: f64,
-    /// Loss on the TD error: "huber" or "mse".
+    /// Loss on the TD error: huber or mse.
     pub loss: DqnLoss,
-    /// Double DQN: the online network picks argmax_a' Q(s', a'), the target network values it.
+    /// Double DQN: the online net picks argmax a', the target net values it.
     pub double: bool,
-    /// Episodes of the greedy policy run at the end of each epoch.
+    /// Greedy test episodes at the end of each epoch.
     pub num_test_episodes: usize,
-    /// Test episode j of every epoch starts from `reset(Some(test_start_seed + j))`, the same
-    /// start states each epoch; `None` (the default): episode 0 of epoch k starts from
-    /// `reset(Some(seed + 10000 + k))`, the others continue the test environment's stream.
+    /// Test episode j of every epoch starts from reset(seed + j) for this seed (null: unfixed).
+    ///
+    /// The same start states every epoch (as `benches/reference/spinup_torch.py --test_start_seed`).
+    /// `None` (the default): episode 0 of epoch k starts from `reset(Some(seed + 10000 + k))`,
+    /// the others continue the test environment's stream.
     pub test_start_seed: Option<u64>,
     /// Maximum length of an episode (the environment's own limit may end it sooner).
     pub max_ep_len: usize,
-    /// Save the model every `save_freq` epochs (and after the last).
+    /// Save the model every this many epochs (and after the last).
     pub save_freq: usize,
     /// Hidden layer sizes and activation of the Q-network.
     pub ac_kwargs: AcKwargs,
-    /// Seed of every random generator of the run.
+    /// Seed of every random generator (several seeds: one run each).
     pub seed: u64,
 }
 

@@ -46,7 +46,9 @@ pub type EnvFn<'a> = dyn Fn() -> anyhow::Result<Box<dyn Env>> + Sync + 'a;
 /// Network sizes, Spinning Up's `ac_kwargs`.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct AcKwargs {
+    /// Hidden layer sizes of every network, e.g. "[64,64]".
     pub hidden_sizes: Vec<usize>,
+    /// Activation between layers: tanh, relu, elu, sigmoid, softplus, leaky_relu, identity.
     pub activation: Activation,
 }
 

@@ -27,13 +27,13 @@ use crate::env::native::grid::TabularModel;
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct PolicyIterationConfig {
-    /// Discount factor gamma of the returns (1 only where every policy ends its episodes).
+    /// Discount factor gamma (1 only where every policy ends its episodes).
     pub gamma: f64,
     /// Each policy evaluation sweeps until the largest change of V is below this.
     pub tol: f64,
-    /// Stop after this many evaluate-and-improve iterations even if the policy still changes.
+    /// Stop after this many evaluate-and-improve rounds even if the policy changes.
     pub max_iters: usize,
-    /// Episodes the final greedy policy plays to measure its success rate and mean return.
+    /// Episodes the final greedy policy plays (success rate, mean return).
     pub eval_episodes: usize,
     /// Seed of the evaluation episodes.
     pub seed: u64,

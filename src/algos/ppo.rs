@@ -32,19 +32,33 @@ use crate::nn::{self, Activation, Actor, Adam, MlpActorCritic, MlpCritic};
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct PpoConfig {
+    /// Sizes and activation of the policy and value networks.
     pub ac_kwargs: AcKwargs,
+    /// Seed of every random generator (several seeds: one run each).
     pub seed: u64,
+    /// Environment steps per epoch (summed over the workers).
     pub steps_per_epoch: usize,
+    /// Number of epochs (one policy update each).
     pub epochs: usize,
+    /// Discount factor gamma.
     pub gamma: f32,
+    /// Clip epsilon: how far the new policy's probability ratio may move from 1.
     pub clip_ratio: f32,
+    /// Policy learning rate (Adam).
     pub pi_lr: f64,
+    /// Value-function learning rate (Adam).
     pub vf_lr: f64,
+    /// Most policy gradient steps per epoch (the KL early stop may end sooner).
     pub train_pi_iters: usize,
+    /// Value-function gradient steps per epoch.
     pub train_v_iters: usize,
+    /// GAE lambda: the bias-variance trade-off of the advantage estimate.
     pub lam: f32,
+    /// Maximum length of an episode (the environment's own limit may end it sooner).
     pub max_ep_len: usize,
+    /// Stop the policy steps of an epoch when the approximate KL passes 1.5 x this.
     pub target_kl: f32,
+    /// Save the model every this many epochs (and after the last).
     pub save_freq: usize,
 }
 

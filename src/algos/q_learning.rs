@@ -31,21 +31,21 @@ use crate::env::Action;
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct QLearningConfig {
-    /// Discount factor gamma of the returns.
+    /// Discount factor gamma.
     pub gamma: f64,
-    /// Step size alpha of the update Q(s,a) += alpha (target - Q(s,a)).
+    /// Step size alpha: Q(s,a) += alpha (target - Q(s,a)).
     pub lr: f64,
     /// Exploration rate epsilon at the first step.
     pub epsilon_start: f64,
     /// Exploration rate once the decay is over.
     pub epsilon_end: f64,
-    /// Steps over which epsilon falls linearly from epsilon_start to epsilon_end (0: at once).
+    /// Steps over which epsilon falls linearly to epsilon_end (0: at once).
     pub epsilon_decay_steps: usize,
     /// Environment steps per epoch.
     pub steps_per_epoch: usize,
     /// Number of epochs.
     pub epochs: usize,
-    /// Cut an episode after this many steps (0: the environment's own time limit).
+    /// Cut an episode after this many steps (0: the environment's own limit).
     pub max_ep_len: usize,
     /// Greedy test episodes at the end of each epoch.
     pub test_episodes: usize,

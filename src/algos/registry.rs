@@ -43,6 +43,16 @@ pub enum Observations {
     Model,
 }
 
+/// The doc comments of a config struct's fields, keyed as [`crate::config::flatten`] names the
+/// keys (`gamma`, `ac_kwargs:hidden_sizes`). `build.rs` writes one impl per `...Config` struct of
+/// `src/algos/` (and `AcKwargs`) from the `///` lines above each field; their first line is the
+/// field's help in `run ALGO --help`, the TUI's form and its Algorithms screen.
+pub trait FieldDocs {
+    const FIELD_DOCS: &'static [(&'static str, &'static str)];
+}
+
+include!(concat!(env!("OUT_DIR"), "/config_docs.rs"));
+
 /// One algorithm's entry.
 pub struct Algorithm {
     /// The name `spinup-tutor run` takes.
@@ -60,6 +70,8 @@ pub struct Algorithm {
     pub default_env: &'static str,
     /// The config type's defaults, as nested JSON.
     pub default_config: fn() -> Json,
+    /// The config type's field docs ([`FieldDocs`]), read by [`Algorithm::help`].
+    pub field_docs: &'static [(&'static str, &'static str)],
     /// `config` read into the config type and written back, or why it does not fit.
     pub typed_config: fn(&Json) -> std::result::Result<Json, serde_json::Error>,
     /// The entry point: a complete config as JSON, the run's options and workers.
@@ -98,6 +110,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<vpg::VpgConfig>,
+        field_docs: <vpg::VpgConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<vpg::VpgConfig>,
         run: |env_fn, c, opts, exec| vpg::vpg(env_fn, &cfg(c)?, opts, exec, &Default::default()),
         saved_policy: Some(rollout::saved_policy),
@@ -112,6 +125,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<trpo::TrpoConfig>,
+        field_docs: <trpo::TrpoConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<trpo::TrpoConfig>,
         run: |env_fn, c, opts, exec| trpo::trpo(env_fn, &cfg(c)?, opts, exec, &Default::default()),
         saved_policy: Some(rollout::saved_policy),
@@ -126,6 +140,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<ppo::PpoConfig>,
+        field_docs: <ppo::PpoConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<ppo::PpoConfig>,
         run: |env_fn, c, opts, exec| ppo::ppo(env_fn, &cfg(c)?, opts, exec, &Default::default()),
         saved_policy: Some(rollout::saved_policy),
@@ -140,6 +155,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<ddpg::DdpgConfig>,
+        field_docs: <ddpg::DdpgConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<ddpg::DdpgConfig>,
         run: |env_fn, c, opts, exec| ddpg::ddpg(env_fn, &cfg(c)?, opts, exec, &Default::default()),
         saved_policy: Some(ddpg::saved_policy),
@@ -154,6 +170,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<td3::Td3Config>,
+        field_docs: <td3::Td3Config as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<td3::Td3Config>,
         run: |env_fn, c, opts, exec| td3::td3(env_fn, &cfg(c)?, opts, exec, &Default::default()),
         saved_policy: Some(td3::saved_policy),
@@ -168,6 +185,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: true,
         default_env: "Pendulum-v1",
         default_config: defaults::<sac::SacConfig>,
+        field_docs: <sac::SacConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<sac::SacConfig>,
         run: |env_fn, c, opts, exec| sac::sac(env_fn, &cfg(c)?, opts, exec),
         saved_policy: Some(sac::saved_policy),
@@ -182,6 +200,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: false,
         default_env: "CartPole-v1",
         default_config: defaults::<pg_math::PgConfig>,
+        field_docs: <pg_math::PgConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<pg_math::PgConfig>,
         run: |env_fn, c, opts, _| pg_math::simple_pg::simple_pg(env_fn, &cfg(c)?, opts),
         saved_policy: None,
@@ -196,6 +215,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: false,
         default_env: "CartPole-v1",
         default_config: defaults::<pg_math::PgConfig>,
+        field_docs: <pg_math::PgConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<pg_math::PgConfig>,
         run: |env_fn, c, opts, _| pg_math::rtg_pg::rtg_pg(env_fn, &cfg(c)?, opts),
         saved_policy: None,
@@ -210,6 +230,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: true,
         default_env: "CartPole-v1",
         default_config: defaults::<dqn::DqnConfig>,
+        field_docs: <dqn::DqnConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<dqn::DqnConfig>,
         run: |env_fn, c, opts, exec| dqn::dqn(env_fn, &cfg(c)?, opts, exec),
         saved_policy: Some(dqn::saved_policy),
@@ -224,6 +245,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: false,
         default_env: "FrozenLake-v1",
         default_config: defaults::<value_iteration::ValueIterationConfig>,
+        field_docs: <value_iteration::ValueIterationConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<value_iteration::ValueIterationConfig>,
         run: |env_fn, c, opts, exec| value_iteration::value_iteration(env_fn, &cfg(c)?, opts, exec),
         saved_policy: Some(tabular::saved_policy),
@@ -238,6 +260,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: false,
         default_env: "FrozenLake-v1",
         default_config: defaults::<policy_iteration::PolicyIterationConfig>,
+        field_docs: <policy_iteration::PolicyIterationConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<policy_iteration::PolicyIterationConfig>,
         run: |env_fn, c, opts, exec| policy_iteration::policy_iteration(env_fn, &cfg(c)?, opts, exec),
         saved_policy: Some(tabular::saved_policy),
@@ -252,6 +275,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: false,
         default_env: "FrozenLake-v1",
         default_config: defaults::<q_learning::QLearningConfig>,
+        field_docs: <q_learning::QLearningConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<q_learning::QLearningConfig>,
         run: |env_fn, c, opts, exec| q_learning::q_learning(env_fn, &cfg(c)?, opts, exec),
         saved_policy: Some(tabular::saved_policy),
@@ -266,6 +290,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         resumable: false,
         default_env: "CliffWalking-v1",
         default_config: defaults::<sarsa::SarsaConfig>,
+        field_docs: <sarsa::SarsaConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<sarsa::SarsaConfig>,
         run: |env_fn, c, opts, exec| sarsa::sarsa(env_fn, &cfg(c)?, opts, exec),
         saved_policy: Some(tabular::saved_policy),
@@ -289,6 +314,20 @@ pub const NAMES: [&str; ALGORITHMS.len()] = {
 };
 
 impl Algorithm {
+    /// The short help of hyperparameter `key` (a key of [`crate::config::flatten`]): the first
+    /// line of its field's doc comment; "" for a key the config does not have.
+    pub fn help(&self, key: &str) -> &'static str {
+        self.doc(key).lines().next().unwrap_or("")
+    }
+
+    /// The whole doc comment of hyperparameter `key`'s field ("" when there is none).
+    pub fn doc(&self, key: &str) -> &'static str {
+        self.field_docs
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map_or("", |(_, d)| d)
+    }
+
     /// Whether it can act in `space`; the error says what to use instead.
     pub fn action_space_ok(&self, space: &Space) -> std::result::Result<(), String> {
         let algo = self.name;
@@ -358,5 +397,47 @@ mod tests {
         }
         assert!(get("ppo").is_some_and(|a| a.data_parallel && a.policy == Policy::On));
         assert!(get("dqn").is_some_and(|a| a.policy == Policy::Off && a.resumable));
+    }
+
+    #[test]
+    fn every_hyperparameter_has_a_help_line_from_its_doc_comment() {
+        for a in ALGORITHMS {
+            let keys = crate::config::flatten(&(a.default_config)());
+            assert!(keys.len() >= 5, "{}: {keys:?}", a.name);
+            for (k, _) in &keys {
+                let help = a.help(k);
+                assert!(
+                    !help.trim().is_empty(),
+                    "{}: --{k} has no help: give its config field a /// comment",
+                    a.name
+                );
+                // Shown as plain text in a terminal: no rustdoc markup, one line of help.
+                assert!(!help.contains('`'), "{}: --{k}: {help}", a.name);
+                assert!(
+                    help.chars().count() <= 90,
+                    "{}: --{k} too long: {help}",
+                    a.name
+                );
+            }
+            for (field, doc) in a.field_docs {
+                assert!(
+                    !doc.trim().is_empty(),
+                    "{}: field {field} has no doc comment",
+                    a.name
+                );
+            }
+        }
+        let td3 = get("td3").unwrap();
+        assert_eq!(
+            td3.help("noise_clip"),
+            "Limit c of the smoothing noise: it is clipped to [-c, c]."
+        );
+        assert!(td3
+            .help("ac_kwargs:hidden_sizes")
+            .starts_with("Hidden layer sizes"));
+        // The rest of a doc comment is not help; it stays in the full doc.
+        let alpha = get("sac").unwrap().doc("alpha");
+        assert!(alpha.lines().count() > 1 && alpha.contains("target_entropy = -act_dim"));
+        assert_eq!(td3.help("no_such_key"), "");
     }
 }

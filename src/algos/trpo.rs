@@ -49,21 +49,37 @@ pub enum TrpoAlgo {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrpoConfig {
+    /// Sizes and activation of the policy and value networks.
     pub ac_kwargs: AcKwargs,
+    /// Seed of every random generator (several seeds: one run each).
     pub seed: u64,
+    /// Environment steps per epoch (summed over the workers).
     pub steps_per_epoch: usize,
+    /// Number of epochs (one policy update each).
     pub epochs: usize,
+    /// Discount factor gamma.
     pub gamma: f32,
+    /// KL trust-region size: the largest mean KL of one update.
     pub delta: f32,
+    /// Value-function learning rate (Adam).
     pub vf_lr: f64,
+    /// Value-function gradient steps per epoch.
     pub train_v_iters: usize,
+    /// Damping added to the Hessian-vector product: (H + damping I) x.
     pub damping_coeff: f32,
+    /// Conjugate gradient iterations for the step direction H^-1 g.
     pub cg_iters: usize,
+    /// Most line-search steps back from the full step.
     pub backtrack_iters: usize,
+    /// Line-search shrink factor of each backtracking step.
     pub backtrack_coeff: f32,
+    /// GAE lambda: the bias-variance trade-off of the advantage estimate.
     pub lam: f32,
+    /// Maximum length of an episode (the environment's own limit may end it sooner).
     pub max_ep_len: usize,
+    /// Save the model every this many epochs (and after the last).
     pub save_freq: usize,
+    /// trpo (with the line search) or npg (the natural gradient step without it).
     pub algo: TrpoAlgo,
 }
 

@@ -25,13 +25,13 @@ use super::{EnvFn, Exec, RunOptions, RunSummary};
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct ValueIterationConfig {
-    /// Discount factor gamma of the returns (1 only where every policy ends its episodes).
+    /// Discount factor gamma (1 only where every policy ends its episodes).
     pub gamma: f64,
-    /// Stop when the largest change of V in a sweep (the Bellman residual) is below this.
+    /// Stop when the largest change of V in a sweep is below this.
     pub tol: f64,
-    /// Stop after this many sweeps even if the residual is still above `tol`.
+    /// Stop after this many sweeps even if the residual is still above tol.
     pub max_sweeps: usize,
-    /// Episodes the final greedy policy plays to measure its success rate and mean return.
+    /// Episodes the final greedy policy plays (success rate, mean return).
     pub eval_episodes: usize,
     /// Seed of the evaluation episodes.
     pub seed: u64,

@@ -904,13 +904,14 @@ pub fn overview_text() -> String {
 /// The `--help` text of `spinup-tutor run ALGO`.
 pub fn help_text(algo: &str) -> Result<String> {
     let defaults = default_config(algo)?;
+    let help = |key: &str| registry::get(algo).map_or("", |a| a.help(key));
     let mut s = format!(
         "spinup-tutor run {algo} --env ENV [--flag value ...]\n\n{}\n\nHyperparameters (several values after a flag run every combination):\n",
         algo_summary(algo)
     );
     s.push_str(&format!(
         "  {:<30} {:<18} {}\n",
-        "--env / --env_name", "(required)", "environment id: native or Gymnasium"
+        "--env / --env_name", "(required)", "Environment id: native or Gymnasium."
     ));
     for (k, v) in flatten(&defaults) {
         let flag = match k.as_str() {
@@ -921,7 +922,7 @@ pub fn help_text(algo: &str) -> Result<String> {
         s.push_str(&format!(
             "  {flag:<30} {:<18} {}\n",
             v.to_string(),
-            meaning_for(algo, &k)
+            help(&k)
         ));
     }
     s.push_str(
@@ -937,100 +938,6 @@ pub fn help_text(algo: &str) -> Result<String> {
 
 fn algo_summary(algo: &str) -> &'static str {
     registry::get(algo).map_or("", |a| a.summary)
-}
-
-/// What a hyperparameter means for `algo` (the few whose meaning depends on it), else as
-/// [`meaning`] says.
-pub fn meaning_for(algo: &str, key: &str) -> &'static str {
-    match (algo, key) {
-        ("simple_pg" | "rtg_pg", "batch_size") => {
-            "environment steps per epoch (one policy gradient step on them)"
-        }
-        // DQN's own keys (its config's doc comments say the same).
-        ("dqn", "update_every") => "environment steps between gradient steps (one step each time)",
-        ("dqn", "start_steps") => "uniform-random actions, and no learning, for this many steps",
-        ("dqn", "target_update_every") => {
-            "steps between hard target copies (only when polyak is 0)"
-        }
-        ("dqn", "polyak") => {
-            "target: phi_targ <- polyak phi_targ + (1 - polyak) phi per step; 0: hard copies"
-        }
-        ("dqn", "epsilon_start") => "exploration rate epsilon at the start",
-        ("dqn", "epsilon_end") => "exploration rate epsilon at the end of the schedule, kept after",
-        ("dqn", "epsilon_decay_frac") => "fraction of all steps over which epsilon falls linearly",
-        ("dqn", "loss") => "loss on the TD error: huber or mse",
-        ("dqn", "double") => "double DQN: the online net picks argmax a', the target net values it",
-        ("dqn", "num_test_episodes") => "greedy test episodes at the end of each epoch",
-        ("dqn", "test_start_seed") => {
-            "test episode j of every epoch starts from reset(seed + j); null: seed + 10000 + epoch"
-        }
-        ("q_learning" | "sarsa", "lr") => "step size alpha: Q(s,a) += alpha (target - Q(s,a))",
-        ("q_learning" | "sarsa", "max_ep_len") => {
-            "cut an episode after this many steps (0: the environment's own limit)"
-        }
-        ("value_iteration", "tol") => "stop when the largest change of V in a sweep is below this",
-        ("policy_iteration", "tol") => {
-            "each policy evaluation sweeps until the largest change of V is below this"
-        }
-        ("value_iteration" | "policy_iteration", "seed") => "seed of the evaluation episodes",
-        _ => meaning(key),
-    }
-}
-
-/// What each hyperparameter means.
-pub fn meaning(key: &str) -> &'static str {
-    match key {
-        "ac_kwargs:hidden_sizes" => "hidden layer sizes of every network, e.g. \"[64,64]\"",
-        "ac_kwargs:activation" => {
-            "activation between layers: tanh, relu, elu, sigmoid, softplus, leaky_relu, identity"
-        }
-        "seed" => "seed of every random generator (several seeds: one run each)",
-        "steps_per_epoch" => "environment steps per epoch",
-        "epochs" => "number of epochs",
-        "gamma" => "discount factor",
-        "lam" => "GAE lambda (bias-variance trade-off of the advantage estimate)",
-        "clip_ratio" => "PPO clip epsilon: how far the new policy may move from the old",
-        "pi_lr" => "policy learning rate (Adam)",
-        "vf_lr" => "value-function learning rate (Adam)",
-        "q_lr" => "Q-function learning rate (Adam)",
-        "lr" => "learning rate (Adam)",
-        "train_pi_iters" => "max policy gradient steps per epoch (early stopping may end sooner)",
-        "train_v_iters" => "value-function gradient steps per epoch",
-        "max_ep_len" => "maximum length of an episode",
-        "target_kl" => "stop policy steps when the approximate KL exceeds 1.5 x this",
-        "save_freq" => "save the model every this many epochs (and at the end)",
-        "delta" => "KL trust-region size",
-        "damping_coeff" => "damping added to the Hessian-vector product (H + damping I)",
-        "cg_iters" => "conjugate gradient iterations",
-        "backtrack_iters" => "maximum backtracking line-search steps",
-        "backtrack_coeff" => "line-search step shrink factor",
-        "algo" => "trpo (with line search) or npg (without)",
-        "replay_size" => "replay buffer capacity",
-        "polyak" => "target networks: theta_targ <- polyak theta_targ + (1 - polyak) theta",
-        "batch_size" => "minibatch size: transitions sampled from the replay buffer per update",
-        "start_steps" => "uniform-random actions for this many steps at the start",
-        "update_after" => "environment steps before the first gradient update",
-        "update_every" => "environment steps between updates (then as many gradient steps)",
-        "act_noise" => "std of the Gaussian exploration noise",
-        "target_noise" => "std of the target policy smoothing noise",
-        "noise_clip" => "limit of the target policy smoothing noise",
-        "policy_delay" => "policy and target updates happen every this many Q updates",
-        "num_test_episodes" => "deterministic test episodes at the end of each epoch",
-        "test_start_seed" => {
-            "test episode j of every epoch starts from reset(seed + j); null: the env's own stream"
-        }
-        "max_sweeps" => "stop value iteration after this many sweeps",
-        "max_iters" => "stop policy iteration after this many evaluate-and-improve rounds",
-        "eval_episodes" => "episodes the final greedy policy plays (success rate, mean return)",
-        "epsilon_start" => "exploration rate epsilon at the first step",
-        "epsilon_end" => "exploration rate once the decay is over",
-        "epsilon_decay_steps" => "steps over which epsilon falls linearly (0: at once)",
-        "test_episodes" => "greedy test episodes at the end of each epoch",
-        "alpha" => {
-            "entropy coefficient; 'auto' learns it towards entropy -dim(A) (beyond Spinning Up)"
-        }
-        _ => "",
-    }
 }
 
 /// Run the planned experiments: in series, or `parallel` at a time in threads.

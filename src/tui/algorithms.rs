@@ -420,12 +420,14 @@ fn detail_lines(info: &Info, inner: usize, ctx: &Ctx<'_>) -> Vec<Line<'static>> 
                 Span::styled(" and their defaults (r: run it with these)", theme.dim),
             ]));
             let flat = crate::run::flatten(&defaults);
+            let entry = crate::algos::registry::get(info.algo);
+            let help = |k: &str| entry.map_or("", |a| a.help(k));
             let key_w = flat.iter().map(|(k, _)| k.len()).max().unwrap_or(10);
             // Meanings beside the values when there is room, else below them.
             let beside = inner >= key_w + 11 + 50;
             for (k, v) in flat {
                 let shown = super::form::show_value(&v);
-                let meaning = crate::run::meaning_for(info.algo, &k).to_string();
+                let meaning = help(&k).to_string();
                 if beside {
                     d.push(Line::from(vec![
                         Span::styled(format!("{k:<key_w$} "), theme.code),

@@ -227,6 +227,8 @@ impl Form {
                 "names the folder data/NAME/NAME_sSEED the run is written to",
             ),
         ];
+        // The first line of each config field's doc comment.
+        let help = |key: &str| crate::algos::registry::get(algo).map_or("", |a| a.help(key));
         let mut common = |key: &str, flag: &str, label: &str| {
             if let Some(d) = default_of(key) {
                 let kind = if key == "ac_kwargs:activation" {
@@ -237,13 +239,7 @@ impl Form {
                 } else {
                     Kind::Text
                 };
-                fields.push(Field::new(
-                    flag,
-                    label,
-                    d,
-                    kind,
-                    run::meaning_for(algo, key),
-                ));
+                fields.push(Field::new(flag, label, d, kind, help(key)));
             }
         };
         common("epochs", "epochs", "Epochs");
@@ -263,13 +259,7 @@ impl Form {
             if COMMON.contains(&key.as_str()) {
                 continue;
             }
-            fields.push(Field::new(
-                key,
-                key,
-                show_value(v),
-                Kind::Text,
-                run::meaning_for(algo, key),
-            ));
+            fields.push(Field::new(key, key, show_value(v), Kind::Text, help(key)));
         }
         fields.push(Field::new(
             "parallel",

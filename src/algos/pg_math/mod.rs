@@ -14,11 +14,17 @@ use crate::nn::Activation;
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct PgConfig {
+    /// Sizes and activation of the policy network.
     pub ac_kwargs: AcKwargs,
+    /// Seed of every random generator (several seeds: one run each).
     pub seed: u64,
+    /// Policy learning rate (Adam).
     pub lr: f64,
+    /// Number of epochs (one policy gradient step each).
     pub epochs: usize,
-    /// Environment steps per epoch; the last episode runs to its end, so a batch may be longer.
+    /// Environment steps per epoch (one policy gradient step on them).
+    ///
+    /// The last episode runs to its end, so a batch may be longer.
     pub batch_size: usize,
 }
 

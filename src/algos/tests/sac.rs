@@ -183,7 +183,7 @@ fn alpha_is_a_number_or_auto() {
     assert_eq!(serde_json::to_value(Alpha::Auto).unwrap(), "auto");
     assert_eq!("AUTO".parse::<Alpha>().unwrap(), Alpha::Auto);
     assert_eq!("0.2".parse::<Alpha>().unwrap().to_string(), "0.2");
-    assert!(ALPHA_HELP.contains("auto"));
+    assert!(crate::algos::registry::get("sac").is_some_and(|a| a.help("alpha").contains("auto")));
     let c = SacConfig::default();
     assert_eq!(
         (c.lr, c.alpha, c.polyak, c.gamma, c.batch_size),
