@@ -7,6 +7,9 @@
 //!   answer; and `G` `c` on a fresh open answered Q3, only partly in view.
 //! - Reading: `End` does not mark a lesson read; scrolling through it does; `m` unmarks it and
 //!   it stays unmarked.
+//! - Links: after scrolling, Tab focuses the first link at or after the reading position (the
+//!   top line in view) and Shift-Tab the last one before it. The old reader's Shift-Tab went
+//!   to the last link on screen.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -45,7 +48,9 @@ fn quizzes_lesson() -> String {
 fn long_lesson() -> String {
     let mut s = String::from("# A long lesson\n\n");
     for i in 0..60 {
-        s.push_str(&format!("Paragraph {i} of the long lesson.\n\n"));
+        s.push_str(&format!(
+            "Paragraph {i} of the long lesson, see [site {i}](https://example.org/{i}).\n\n"
+        ));
     }
     s
 }
@@ -196,4 +201,117 @@ fn end_does_not_mark_a_lesson_read_scrolling_through_does() {
     let s = tmux.wait_text("course map", 10);
     assert!(s.contains("Lessons read  0/2"), "{s}");
     tmux.keys(&["q"]);
+}
+
+/// The number of the first `Paragraph N of the long lesson` on screen: the reading position.
+fn first_paragraph(screen: &str) -> usize {
+    screen
+        .lines()
+        .find_map(|l| {
+            let rest = &l[l.find("Paragraph ")? + "Paragraph ".len()..];
+            let n: String = rest.chars().take_while(char::is_ascii_digit).collect();
+            rest[n.len()..]
+                .starts_with(" of the long")
+                .then(|| n.parse().ok())?
+        })
+        .unwrap_or_else(|| panic!("no paragraph on screen:\n{screen}"))
+}
+
+/// The text the screen shows in the keyboard focus's colours (the coloured theme's black on
+/// light yellow, background colour 11), from a capture with escape sequences.
+fn focused_text(tmux: &Tmux) -> String {
+    let out = tmux.cmd(&["capture-pane", "-e", "-p", "-t", tmux.session]);
+    let styled = String::from_utf8_lossy(&out.stdout).into_owned();
+    let mut found = String::new();
+    // A run of text after the SGR sequence that sets that background, up to the next escape.
+    for (i, _) in styled.match_indices("\x1b[") {
+        let rest = &styled[i + 2..];
+        let Some(end) = rest.find('m') else { continue };
+        let params = &rest[..end];
+        if params != "48;5;11" {
+            continue;
+        }
+        let text = &rest[end + 1..];
+        let text = &text[..text.find('\x1b').unwrap_or(text.len())];
+        if !text.trim().is_empty() {
+            if !found.is_empty() {
+                found.push('|');
+            }
+            found.push_str(text);
+        }
+    }
+    found
+}
+
+/// Open the long lesson (second on the map) and scroll it down two pages; the reading
+/// position's paragraph number.
+fn long_lesson_scrolled(tmux: &Tmux) -> usize {
+    tmux.keys(&["Down", "Enter"]);
+    tmux.wait_text("Lesson 2/2", 10);
+    tmux.keys(&["PageDown", "PageDown", "j"]);
+    let s = tmux.wait_for("the lesson scrolled down", 10, |s| {
+        !s.contains("Paragraph 0 of") && s.contains("Paragraph ")
+    });
+    let n = first_paragraph(&s);
+    assert!(n > 5, "scrolled only to paragraph {n}:\n{s}");
+    n
+}
+
+#[test]
+fn tab_focuses_the_first_link_after_the_reading_position() {
+    let tmp = tempfile::tempdir().expect("a temporary folder");
+    let Some(tmux) = start(tmp.path()) else {
+        return;
+    };
+    let n = long_lesson_scrolled(&tmux);
+    tmux.keys(&["Tab"]);
+    let want = format!("site {n}");
+    tmux.wait_for(&format!("“{want}” focused"), 10, |_| {
+        focused_text(&tmux) == want
+    });
+    // The screen did not move, and Enter follows that link.
+    assert_eq!(first_paragraph(&tmux.screen()), n, "{}", tmux.screen());
+    tmux.keys(&["Enter"]);
+    tmux.wait_text(
+        &format!("Open in your browser: https://example.org/{n}"),
+        10,
+    );
+    // Tab again: the next link.
+    tmux.keys(&["Tab"]);
+    let want = format!("site {}", n + 1);
+    tmux.wait_for(&format!("“{want}” focused"), 10, |_| {
+        focused_text(&tmux) == want
+    });
+    tmux.keys(&["q", "q"]);
+}
+
+#[test]
+fn shift_tab_focuses_the_last_link_before_the_reading_position() {
+    let tmp = tempfile::tempdir().expect("a temporary folder");
+    let Some(tmux) = start(tmp.path()) else {
+        return;
+    };
+    let n = long_lesson_scrolled(&tmux);
+    tmux.keys(&["BTab"]);
+    // The link just above the view, brought into view; not the last link on screen.
+    let want = format!("site {}", n - 1);
+    let s = tmux.wait_for(&format!("“{want}” focused"), 10, |_| {
+        focused_text(&tmux) == want
+    });
+    assert!(
+        s.contains(&format!("Paragraph {} of", n - 1)),
+        "the focused link is not on screen:\n{s}"
+    );
+    tmux.keys(&["Enter"]);
+    tmux.wait_text(
+        &format!("Open in your browser: https://example.org/{}", n - 1),
+        10,
+    );
+    // Shift-Tab again: the one before it.
+    tmux.keys(&["BTab"]);
+    let want = format!("site {}", n - 2);
+    tmux.wait_for(&format!("“{want}” focused"), 10, |_| {
+        focused_text(&tmux) == want
+    });
+    tmux.keys(&["q", "q"]);
 }

@@ -26,7 +26,8 @@ pub const KEYS: &[(&str, &str)] = &[
     ("mouse wheel", "scroll"),
     (
         "Tab  Shift-Tab",
-        "next / previous link, quiz choice, worked solution or demo after the reading position",
+        "next link, quiz choice, worked solution or demo after the reading position / the \
+         previous one before it",
     ),
     (
         "Enter",
@@ -453,20 +454,19 @@ impl Reader {
         let next = match (current, forward) {
             (Some(i), true) => (i + 1) % items.len(),
             (Some(i), false) => (i + items.len() - 1) % items.len(),
-            // From the quiz marked for the letter keys (after `<` `>`), else from the view.
+            // From the quiz marked for the letter keys (after `<` `>`), else forwards from the
+            // reading position (the top line in view): the first item at or below it.
             (None, true) => self
                 .marked_quiz_choices(&items)
                 .map(|(first, _)| first)
                 .or_else(|| items.iter().position(|(_, l)| *l >= self.scroll))
                 .unwrap_or(0),
+            // Backwards from the reading position (the top line in view): the last item
+            // above it, wrapping round to the lesson's last item.
             (None, false) => self
                 .marked_quiz_choices(&items)
                 .map(|(_, last)| last)
-                .or_else(|| {
-                    items
-                        .iter()
-                        .rposition(|(_, l)| *l < self.scroll + self.height)
-                })
+                .or_else(|| items.iter().rposition(|(_, l)| *l < self.scroll))
                 .unwrap_or(items.len() - 1),
         };
         let (f, _) = items[next];
