@@ -25,8 +25,9 @@ fn s_has(screen: &str, needle: &str) -> bool {
     screen.contains(needle)
 }
 
-#[test]
-fn the_form_marks_a_bad_value_as_it_is_typed_and_keeps_the_mark() {
+/// The tutor in an 80x24 tmux pane, everything in `tmp`; `None` (skipped with a note) without
+/// tmux, except under `CI`, where a missing tmux is a failure.
+fn start(tmp: &Path, session: &'static str) -> Option<Tmux> {
     let have_tmux = Command::new("tmux")
         .arg("-V")
         .output()
@@ -37,25 +38,20 @@ fn the_form_marks_a_bad_value_as_it_is_typed_and_keeps_the_mark() {
             "tmux is needed for the TUI end-to-end tests (apt-get install -y tmux)"
         );
         eprintln!("SKIPPED tui_form_e2e: tmux is not installed (apt-get install -y tmux)");
-        return;
+        return None;
     }
-    let tmp = tempfile::tempdir().expect("a temporary folder");
-    let (home, tutor_home, work) = (
-        tmp.path().join("home"),
-        tmp.path().join("tutor"),
-        tmp.path().join("work"),
-    );
+    let (home, tutor_home, work) = (tmp.join("home"), tmp.join("tutor"), tmp.join("work"));
     for d in [&home, &tutor_home, &work] {
         std::fs::create_dir_all(d).expect("create a folder");
     }
     let bin = PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
     let lessons = Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
     let tmux = Tmux {
-        session: "form",
+        session,
         key_delay: Duration::from_millis(80),
-        socket: format!("spinup-form-e2e-{}", std::process::id()),
+        socket: format!("spinup-form-e2e-{}-{session}", std::process::id()),
     };
-    // The tutor itself in an 80x24 pane, Python kept out (native environments only).
+    // The tutor itself in an 80x24 pane, with a bare environment.
     let command = format!(
         "cd {} && env -i PATH=\"$PATH\" HOME={} TERM=xterm-256color SPINUP_TUTOR_HOME={} \
          SPINUP_LESSONS_DIR={} {}",
@@ -71,7 +67,7 @@ fn the_form_marks_a_bad_value_as_it_is_typed_and_keeps_the_mark() {
         "new-session",
         "-d",
         "-s",
-        "form",
+        session,
         "-x",
         "80",
         "-y",
@@ -80,10 +76,17 @@ fn the_form_marks_a_bad_value_as_it_is_typed_and_keeps_the_mark() {
     ]);
     assert!(out.status.success(), "tmux new-session: {out:?}");
     tmux.wait_for("the course map", 20, |s| s.contains("course map"));
-
     tmux.keys(&["e"]);
     tmux.wait_for("the form", 10, |s| s.contains("New experiment: ppo"));
+    Some(tmux)
+}
 
+#[test]
+fn the_form_marks_a_bad_value_as_it_is_typed_and_keeps_the_mark() {
+    let tmp = tempfile::tempdir().expect("a temporary folder");
+    let Some(tmux) = start(tmp.path(), "form") else {
+        return;
+    };
     // Epochs: type -1. The ✗ shows while typing, and "✓ ready" is gone.
     tmux.keys(&["Down", "Down", "Down", "Enter", "C-u"]);
     tmux.text("-1");
@@ -130,4 +133,126 @@ fn the_form_marks_a_bad_value_as_it_is_typed_and_keeps_the_mark() {
         tmux.screen()
     );
     tmux.keys(&["Enter", "q", "q"]);
+}
+
+/// The rows inside the form's box (between its top and bottom border).
+fn form_rows(screen: &str) -> Vec<&str> {
+    screen
+        .lines()
+        .skip_while(|l| !l.starts_with("┌ New experiment"))
+        .skip(1)
+        .take_while(|l| !l.starts_with('└'))
+        .collect()
+}
+
+/// The form's bottom border.
+fn form_bottom(screen: &str) -> &str {
+    screen
+        .lines()
+        .skip_while(|l| !l.starts_with("┌ New experiment"))
+        .find(|l| l.starts_with('└'))
+        .unwrap_or_else(|| panic!("no form on screen:\n{screen}"))
+}
+
+/// The number before `word` in `text` (`↓ 8 more below` → 8 for "more below").
+fn number_before(text: &str, word: &str) -> Option<usize> {
+    let head = &text[..text.find(word)?];
+    head.split_whitespace().last()?.parse().ok()
+}
+
+#[test]
+fn fields_and_the_start_button_below_the_fold_are_announced() {
+    let tmp = tempfile::tempdir().expect("a temporary folder");
+    let Some(tmux) = start(tmp.path(), "fold") else {
+        return;
+    };
+    // At 80x24 the last fields and the Start button are below the fold: the bottom border
+    // says how many rows, and that Start comes after them.
+    let s = tmux.screen();
+    let bottom = form_bottom(&s);
+    let below = number_before(bottom, "more below, then ▶ Start (PgDn, End)")
+        .unwrap_or_else(|| panic!("no “more below” marker:\n{s}"));
+    let shown = form_rows(&s).len();
+    assert!(below > 0 && shown > 0, "{s}");
+    assert!(!s.contains("▶ Start (r)"), "Start is on screen:\n{s}");
+    assert!(!s.contains("Date in folder names"), "{s}");
+    // End: Start is in view, the marker now counts the rows above, and together with the
+    // rows in view they are every row of the form.
+    tmux.keys(&["End"]);
+    let s = tmux.wait_text("▶ Start (r)", 10);
+    let above = number_before(form_bottom(&s), "above")
+        .unwrap_or_else(|| panic!("no “above” marker after End:\n{s}"));
+    assert!(!form_bottom(&s).contains("more below"), "{s}");
+    assert!(s.contains("Date in folder names"), "{s}");
+    assert_eq!(above + form_rows(&s).len(), below + shown, "{s}");
+    // Home: back to the first rows, and the marker below again.
+    tmux.keys(&["Home"]);
+    let s = tmux.wait_for("the top of the form", 10, |s| {
+        form_bottom(s).contains("more below")
+    });
+    assert!(!s.contains("▶ Start (r)"), "{s}");
+    tmux.keys(&["q", "q"]);
+}
+
+/// What `spinup-tutor run` says about environment `env`, in the same bare environment as the
+/// pane (its `error: ` prefix left out).
+fn cli_message(tmp: &Path, env: &str) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
+        .args(["run", "ppo", "--env", env, "--epochs", "1"])
+        .current_dir(tmp.join("work"))
+        .env_clear()
+        .env("PATH", std::env::var_os("PATH").unwrap_or_default())
+        .env("HOME", tmp.join("home"))
+        .env("SPINUP_TUTOR_HOME", tmp.join("tutor"))
+        .output()
+        .expect("run spinup-tutor");
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    err.trim_start_matches("error: ").trim().to_string()
+}
+
+#[test]
+fn an_unknown_environment_lists_the_native_ones_and_how_to_see_gymnasiums() {
+    let tmp = tempfile::tempdir().expect("a temporary folder");
+    let Some(tmux) = start(tmp.path(), "env") else {
+        return;
+    };
+    tmux.keys(&["Down", "Enter", "C-u"]);
+    tmux.text("NoSuchEnv-v0");
+    tmux.keys(&["Enter", "r"]);
+    // Checked at once (no Gymnasium) or on launch (Gymnasium makes it): either way the row
+    // is marked and the Errors list says what the command line says, every line of it.
+    let s = tmux.wait_for("the environment's problem", 60, |s| {
+        row(s, "Environment").is_some_and(|r| r.contains('✗')) && s.contains("Errors:")
+    });
+    assert!(
+        row(&s, "Environment").is_some_and(|r| r.contains("unknown environment id")),
+        "{s}"
+    );
+    // The information box (below the form's box, above the footer) without its wrapping.
+    let info: String = s
+        .lines()
+        .skip_while(|l| !l.starts_with('└'))
+        .skip(1)
+        .collect::<Vec<_>>()
+        .join(" ")
+        .split_whitespace()
+        .collect();
+    assert!(!info.contains("morelines"), "the problem is cut:\n{s}");
+    let cli = cli_message(tmp.path(), "NoSuchEnv-v0");
+    assert!(cli.contains("Native environments: CartPole-v1"), "{cli}");
+    assert!(
+        cli.contains("pprint_registry") || cli.contains("pip install gymnasium"),
+        "{cli}"
+    );
+    for line in cli.lines() {
+        let words: String = line.split_whitespace().collect();
+        assert!(
+            info.contains(&words),
+            "the form does not say “{line}”; the screen was:\n{s}"
+        );
+    }
+    // The focused row stays in view.
+    assert!(row(&s, "Environment").is_some(), "{s}");
+    tmux.keys(&["q", "q"]);
 }

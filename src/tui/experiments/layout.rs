@@ -5,7 +5,7 @@ use ratatui::layout::Rect;
 
 use super::new_tab::info_lines;
 use super::state::{env_choices, Experiments};
-use super::{INFO_MIN_HEIGHT, WIDE};
+use super::{FORM_MIN_ROWS, INFO_MIN_HEIGHT, WIDE};
 use crate::tui::jobs::GymStatus;
 use crate::tui::widgets;
 use crate::tui::Ctx;
@@ -22,14 +22,22 @@ impl Experiments {
         let n = ctx.lab.experiments.len();
         self.selected = self.selected.min(n.saturating_sub(1));
         // Body rows: tab bar, form, and the information below it (narrow screens): at least
-        // 5 lines, more when there are errors to list, at most half the body.
+        // INFO_MIN_HEIGHT lines, at most half the body; when there are errors, as many as they
+        // need (every problem in full, as the command line prints it) while the form keeps
+        // FORM_MIN_ROWS rows.
         let info_h = if area.width >= WIDE {
             0
         } else {
             let body_h = area.height.saturating_sub(1);
             let lines = info_lines(self, ctx.lab.gym(), &ctx.lab.data_dir, ctx.theme);
             let wrapped = widgets::wrap_lines(&lines, area.width as usize).len() as u16;
-            (wrapped + 1).clamp(INFO_MIN_HEIGHT, (body_h / 2).max(INFO_MIN_HEIGHT))
+            let errors = matches!(&self.check, Err(p) if !p.is_empty());
+            let most = if errors {
+                body_h.saturating_sub(2 + FORM_MIN_ROWS)
+            } else {
+                body_h / 2
+            };
+            (wrapped + 1).clamp(INFO_MIN_HEIGHT, most.max(INFO_MIN_HEIGHT))
         };
         self.info_height = info_h;
         self.form_height = area.height.saturating_sub(3 + info_h) as usize;

@@ -87,6 +87,9 @@ pub const KEYS: &[(&str, &str)] = &[
 const WIDE: u16 = 110;
 /// The least rows of the information box below the form: its top border and 5 lines.
 const INFO_MIN_HEIGHT: u16 = 6;
+/// Rows of fields the form keeps (narrow screens) when the information box below it grows to
+/// list every problem in full (an unknown environment's list of native ids, say).
+const FORM_MIN_ROWS: u16 = 5;
 
 const FOOTER_NEW: &[(&str, &str)] = &[
     ("↑↓", "field"),

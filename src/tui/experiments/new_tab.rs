@@ -33,7 +33,8 @@ pub(super) fn draw_new(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: 
             },
         )
     } else {
-        let info_h = e.info_height.min(area.height / 2);
+        // As `layout` measured it; the form's box keeps its borders and a row.
+        let info_h = e.info_height.min(area.height.saturating_sub(3));
         (
             Rect {
                 height: area.height - info_h,
