@@ -66,53 +66,53 @@ pub enum DqnLoss {
 pub struct DqnConfig {
     /// Steps of interaction (state-action pairs) per epoch.
     pub steps_per_epoch: usize,
-    /// Number of epochs; the run takes steps_per_epoch * epochs environment steps.
+    /// Number of epochs; the run takes steps_per_epoch x epochs env steps.
     pub epochs: usize,
-    /// Maximum number of transitions kept in the replay buffer.
+    /// Replay buffer capacity: the most transitions kept.
     pub replay_size: usize,
     /// Discount factor gamma.
     pub gamma: f64,
-    /// Learning rate of the Q-network (Adam) when learning starts.
+    /// Q-network learning rate (Adam) when learning starts.
     pub q_lr: f64,
-    /// Learning rate at the last step: it falls linearly from q_lr, from start_steps to the
-    /// end of the run (equal to q_lr: constant).
+    /// Learning rate at the last step, reached linearly from q_lr (equal to q_lr: constant).
     pub q_lr_end: f64,
-    /// Minibatch size of each gradient step.
+    /// Minibatch size: transitions sampled from the replay buffer per gradient step.
     pub batch_size: usize,
     /// Gradient steps taken every update_every environment steps.
     pub gradient_steps: usize,
-    /// Steps of uniform-random actions before learning starts (no gradient step before it).
+    /// Uniform-random actions, and no learning, for this many steps.
     pub start_steps: usize,
-    /// Environment steps between updates; each update is gradient_steps minibatch steps.
+    /// Environment steps between updates (each of gradient_steps minibatch steps).
     pub update_every: usize,
-    /// Steps between hard copies phi_targ <- phi of the target network (ignored when polyak > 0).
+    /// Steps between hard copies phi_targ <- phi (only when polyak is 0).
     pub target_update_every: usize,
-    /// rho of phi_targ <- rho phi_targ + (1 - rho) phi after every gradient step; 0 means hard
-    /// copies every target_update_every steps instead.
+    /// Target: phi_targ <- polyak phi_targ + (1 - polyak) phi per step; 0: hard copies.
     pub polyak: f64,
     /// Exploration rate epsilon at the start of the schedule.
     pub epsilon_start: f64,
-    /// Exploration rate epsilon at the end of the schedule, kept afterwards.
+    /// Exploration rate epsilon at the end of the schedule, kept after.
     pub epsilon_end: f64,
-    /// Fraction of all steps over which epsilon falls linearly from epsilon_start to epsilon_end.
+    /// Fraction of all steps over which epsilon falls linearly.
     pub epsilon_decay_frac: f64,
-    /// Loss on the TD error: "huber" or "mse".
+    /// Loss on the TD error: huber or mse.
     pub loss: DqnLoss,
-    /// Double DQN: the online network picks argmax_a' Q(s', a'), the target network values it.
+    /// Double DQN: the online net picks argmax a', the target net values it.
     pub double: bool,
-    /// Episodes of the greedy policy run at the end of each epoch.
+    /// Greedy test episodes at the end of each epoch.
     pub num_test_episodes: usize,
-    /// Test episode j of every epoch starts from `reset(Some(test_start_seed + j))`, the same
-    /// start states each epoch; `None` (the default): episode 0 of epoch k starts from
-    /// `reset(Some(seed + 10000 + k))`, the others continue the test environment's stream.
+    /// Test episode j of every epoch starts from reset(seed + j) for this seed (null: unfixed).
+    ///
+    /// The same start states every epoch (as `benches/reference/spinup_torch.py --test_start_seed`).
+    /// `None` (the default): episode 0 of epoch k starts from `reset(Some(seed + 10000 + k))`,
+    /// the others continue the test environment's stream.
     pub test_start_seed: Option<u64>,
     /// Maximum length of an episode (the environment's own limit may end it sooner).
     pub max_ep_len: usize,
-    /// Save the model every `save_freq` epochs (and after the last).
+    /// Save the model every this many epochs (and after the last).
     pub save_freq: usize,
     /// Hidden layer sizes and activation of the Q-network.
     pub ac_kwargs: AcKwargs,
-    /// Seed of every random generator of the run.
+    /// Seed of every random generator (several seeds: one run each).
     pub seed: u64,
 }
 
@@ -361,17 +361,30 @@ pub fn compute_loss_q(
     Ok((loss, q_sa.to_vec1::<f32>()?))
 }
 
-/// One gradient step of DQN on `data`, then the polyak update of the target when polyak > 0.
-/// Stores LossQ and QVals in `logger`.
+/// The signature of [`compute_loss_q`]: (q, q_targ, batch, cfg) -> (loss, Q(s, a) of the batch).
+pub type LossQFn<'f> =
+    dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)> + Sync + 'f;
+
+/// DQN's exercise hooks, used only by the graders (exercise 3.6): the loss to use instead of
+/// [`compute_loss_q`] (none by default).
+#[derive(Clone, Copy, Default)]
+pub struct DqnHooks<'a> {
+    pub loss_q: Option<&'a LossQFn<'a>>,
+}
+
+/// One gradient step of DQN on `data` with the loss `loss_q` ([`compute_loss_q`] outside the
+/// graders), then the polyak update of the target when polyak > 0. Stores LossQ and QVals in
+/// `logger`.
 pub fn update(
     q: &DqnQNetwork,
     q_targ: &DqnQNetwork,
     data: &Batch,
     cfg: &DqnConfig,
+    loss_q: &LossQFn<'_>,
     q_optimizer: &mut Adam,
     logger: &mut EpochLogger,
 ) -> Result<()> {
-    let (loss_q, q_vals) = compute_loss_q(q, q_targ, data, cfg)?;
+    let (loss_q, q_vals) = loss_q(q, q_targ, data, cfg)?;
     let grads = loss_q.backward()?;
     q_optimizer.step(q.params(), &q.params().flat_grad(&grads)?)?;
     logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
@@ -398,15 +411,22 @@ fn discrete_actions(space: &Space) -> Result<usize> {
 }
 
 /// DQN with an MLP Q-network; it runs on one worker and may resume from a checkpoint
-/// (`exec.resume`).
-pub fn dqn(env_fn: &EnvFn, cfg: &DqnConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
+/// (`exec.resume`). `hooks` are the exercise hooks (none outside the graders).
+pub fn dqn(
+    env_fn: &EnvFn,
+    cfg: &DqnConfig,
+    opts: RunOptions,
+    exec: &Exec,
+    hooks: &DqnHooks,
+) -> Result<RunSummary> {
+    let loss_q: &LossQFn<'_> = hooks.loss_q.unwrap_or(&compute_loss_q);
     launch(
         "dqn",
         &serde_json::to_value(cfg)?,
         env_fn,
         opts,
         exec,
-        |w, opts| dqn_worker(env_fn, cfg, opts, w),
+        |w, opts| dqn_worker(env_fn, cfg, opts, w, loss_q),
     )
 }
 
@@ -415,6 +435,7 @@ fn dqn_worker(
     cfg: &DqnConfig,
     mut opts: RunOptions,
     w: Worker,
+    loss_q: &LossQFn<'_>,
 ) -> Result<RunSummary> {
     cfg.validate()?;
     if w.comm.size() > 1 {
@@ -554,7 +575,7 @@ fn dqn_worker(
                 q_optimizer.lr = cfg.q_lr_at(t);
                 for _ in 0..cfg.gradient_steps {
                     let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                    update(&q, &q_targ, &batch, cfg, &mut q_optimizer, &mut logger)?;
+                    update(&q, &q_targ, &batch, cfg, loss_q, &mut q_optimizer, &mut logger)?;
                 }
             }
             // Hard target update phi_targ <- phi (polyak > 0 updates after each step instead).
@@ -611,7 +632,6 @@ fn dqn_worker(
             logger.log_value("Epsilon", epsilon);
             let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
             logger.log_value("Time", elapsed);
-            logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -628,29 +648,6 @@ fn dqn_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// The column order of DQN's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "AverageTestEpRet",
-    "StdTestEpRet",
-    "MaxTestEpRet",
-    "MinTestEpRet",
-    "EpLen",
-    "TestEpLen",
-    "TotalEnvInteracts",
-    "AverageQVals",
-    "StdQVals",
-    "MaxQVals",
-    "MinQVals",
-    "LossQ",
-    "Epsilon",
-    "Time",
-];
 
 #[cfg(test)]
 #[path = "tests/dqn.rs"]
