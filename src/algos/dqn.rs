@@ -74,8 +74,8 @@ pub struct DqnConfig {
     pub gamma: f64,
     /// Q-network learning rate (Adam) when learning starts.
     pub q_lr: f64,
-    /// Learning rate at the last step, reached linearly from q_lr (equal to q_lr: constant).
-    pub q_lr_end: f64,
+    /// Learning rate at the last step, reached linearly from q_lr (null: q_lr throughout).
+    pub q_lr_end: Option<f64>,
     /// Minibatch size: transitions sampled from the replay buffer per gradient step.
     pub batch_size: usize,
     /// Gradient steps taken every update_every environment steps.
@@ -124,7 +124,7 @@ impl Default for DqnConfig {
             replay_size: 50000,
             gamma: 0.99,
             q_lr: 1e-3,
-            q_lr_end: 1e-3,
+            q_lr_end: None,
             batch_size: 64,
             gradient_steps: 1,
             start_steps: 1000,
@@ -184,7 +184,8 @@ impl DqnConfig {
         if !(0.0..=1.0).contains(&self.gamma) {
             bad.push(format!("gamma must be between 0 and 1, got {}", self.gamma));
         }
-        for (name, v) in [("q_lr", self.q_lr), ("q_lr_end", self.q_lr_end)] {
+        for (name, v) in [("q_lr", Some(self.q_lr)), ("q_lr_end", self.q_lr_end)] {
+            let Some(v) = v else { continue };
             if !(v.is_finite() && v >= 0.0) {
                 bad.push(format!("{name} must be a number >= 0, got {v}"));
             }
@@ -195,12 +196,16 @@ impl DqnConfig {
         Ok(())
     }
 
-    /// The learning rate at step t: linear from q_lr at start_steps to q_lr_end at the last step.
+    /// The learning rate at step t: linear from q_lr at start_steps to q_lr_end at the last step
+    /// (q_lr throughout without q_lr_end).
     pub fn q_lr_at(&self, t: usize) -> f64 {
+        let Some(q_lr_end) = self.q_lr_end else {
+            return self.q_lr;
+        };
         let total = self.steps_per_epoch * self.epochs;
         let span = total.saturating_sub(self.start_steps).max(1) as f64;
         let frac = (t.saturating_sub(self.start_steps) as f64 / span).min(1.0);
-        self.q_lr + frac * (self.q_lr_end - self.q_lr)
+        self.q_lr + frac * (q_lr_end - self.q_lr)
     }
 
     /// epsilon at step t: linear from epsilon_start to epsilon_end over the first
@@ -362,8 +367,9 @@ pub fn compute_loss_q(
 }
 
 /// The signature of [`compute_loss_q`]: (q, q_targ, batch, cfg) -> (loss, Q(s, a) of the batch).
-pub type LossQFn<'f> =
-    dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)> + Sync + 'f;
+pub type LossQFn<'f> = dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)>
+    + Sync
+    + 'f;
 
 /// DQN's exercise hooks, used only by the graders (exercise 3.6): the loss to use instead of
 /// [`compute_loss_q`] (none by default).
@@ -575,7 +581,15 @@ fn dqn_worker(
                 q_optimizer.lr = cfg.q_lr_at(t);
                 for _ in 0..cfg.gradient_steps {
                     let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                    update(&q, &q_targ, &batch, cfg, loss_q, &mut q_optimizer, &mut logger)?;
+                    update(
+                        &q,
+                        &q_targ,
+                        &batch,
+                        cfg,
+                        loss_q,
+                        &mut q_optimizer,
+                        &mut logger,
+                    )?;
                 }
             }
             // Hard target update phi_targ <- phi (polyak > 0 updates after each step instead).

@@ -187,3 +187,85 @@ fn the_columns_are_logged_in_their_order() {
         ]
     );
 }
+
+/// q_lr_end: the learning rate falls linearly from q_lr at start_steps to q_lr_end at the last
+/// step; without it q_lr holds throughout. A negative or non-finite end is refused.
+#[test]
+fn the_learning_rate_schedule_runs_from_q_lr_to_q_lr_end() {
+    let cfg = DqnConfig {
+        steps_per_epoch: 100,
+        epochs: 10,
+        start_steps: 200,
+        q_lr: 1e-3,
+        q_lr_end: Some(0.0),
+        ..Default::default()
+    };
+    assert_eq!(cfg.q_lr_at(0), 1e-3);
+    assert_eq!(cfg.q_lr_at(200), 1e-3);
+    assert!((cfg.q_lr_at(600) - 0.5e-3).abs() < 1e-12);
+    assert_eq!(cfg.q_lr_at(1000), 0.0);
+    assert_eq!(
+        cfg.q_lr_at(5000),
+        0.0,
+        "held at q_lr_end after the last step"
+    );
+    let constant = DqnConfig {
+        q_lr_end: None,
+        ..cfg.clone()
+    };
+    assert_eq!(constant.q_lr_at(600), 1e-3);
+    for bad in [-1e-4, f64::NAN] {
+        let e = DqnConfig {
+            q_lr_end: Some(bad),
+            ..cfg.clone()
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("q_lr_end"), "{e}");
+    }
+}
+
+/// gradient_steps minibatch steps per update: with update_every 10 after start_steps 100 of
+/// 200 steps there are 10 updates, so 10 losses with gradient_steps 1 and 30 with 3 (counted
+/// through the loss hook); 0 is refused.
+#[test]
+fn gradient_steps_sets_the_number_of_minibatch_steps_per_update() {
+    let cfg = |gradient_steps: usize| DqnConfig {
+        steps_per_epoch: 200,
+        epochs: 1,
+        start_steps: 100,
+        batch_size: 16,
+        update_every: 10,
+        gradient_steps,
+        num_test_episodes: 1,
+        ac_kwargs: AcKwargs {
+            hidden_sizes: vec![8],
+            activation: Activation::Relu,
+        },
+        ..Default::default()
+    };
+    let count = |gradient_steps: usize| {
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let counting = |q: &DqnQNetwork, q_targ: &DqnQNetwork, b: &Batch, c: &DqnConfig| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            compute_loss_q(q, q_targ, b, c)
+        };
+        let env = || -> Result<Box<dyn crate::env::Env>> { Ok(crate::env::make("CartPole-v1")?) };
+        dqn(
+            &env,
+            &cfg(gradient_steps),
+            RunOptions::quiet(None, "dqn-gradient-steps"),
+            &Exec::default(),
+            &DqnHooks {
+                loss_q: Some(&counting),
+            },
+        )
+        .unwrap();
+        calls.into_inner()
+    };
+    assert_eq!(count(1), 10);
+    assert_eq!(count(3), 30);
+    let e = cfg(0).validate().unwrap_err().to_string();
+    assert!(e.contains("gradient_steps"), "{e}");
+}
