@@ -341,8 +341,9 @@ pub fn compute_loss_q(
 }
 
 /// The signature of [`compute_loss_q`]: (q, q_targ, batch, cfg) -> (loss, Q(s, a) of the batch).
-pub type LossQFn<'f> =
-    dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)> + Sync + 'f;
+pub type LossQFn<'f> = dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)>
+    + Sync
+    + 'f;
 
 /// DQN's exercise hooks, used only by the graders (exercise 3.6): the loss to use instead of
 /// [`compute_loss_q`] (none by default).
@@ -552,7 +553,15 @@ fn dqn_worker(
         if t >= cfg.start_steps {
             if t.is_multiple_of(cfg.update_every) {
                 let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(&q, &q_targ, &batch, cfg, loss_q, &mut q_optimizer, &mut logger)?;
+                update(
+                    &q,
+                    &q_targ,
+                    &batch,
+                    cfg,
+                    loss_q,
+                    &mut q_optimizer,
+                    &mut logger,
+                )?;
             }
             // Hard target update phi_targ <- phi (polyak > 0 updates after each step instead).
             if cfg.polyak == 0.0 && t.is_multiple_of(cfg.target_update_every) {
