@@ -11,9 +11,10 @@
 //!    noise; target actions at the limits; the policy loss), and on a mismatch the grader
 //!    evaluates deliberately wrong variants of the reference to name the part that differs.
 //! 2. A short learning run of the reference TD3 with the learner's two losses plugged in (see
-//!    [`td3_with_losses`]): hidden sizes [128, 128], episodes capped at 150 steps, 10 epochs, on
-//!    HalfCheetah-v5 when Gymnasium has MuJoCo (bar: 300) or else natively on Pendulum-v1
-//!    (bar: -250). The score is the last epoch's `AverageTestEpRet`.
+//!    [`td3_with_losses`]): hidden sizes [128, 128], episodes capped at 150 steps, natively on
+//!    Pendulum-v1 for 5 epochs of 2000 steps ([`PENDULUM`], bar: -250), or with
+//!    `--env HalfCheetah-v5` Spinning Up's 10 epochs of 4000 steps ([`SPINNING_UP`], bar: 300).
+//!    The score is the last epoch's `AverageTestEpRet`.
 
 use std::cell::RefCell;
 
@@ -30,10 +31,44 @@ use crate::nn::{self, Activation, ParamSet};
 
 pub const TITLE: &str = "The TD3 losses";
 
-/// The learning run's settings (Spinning Up's for this exercise).
+/// The learning run's network and episode cap (Spinning Up's for this exercise).
 pub const HIDDEN: [usize; 2] = [128, 128];
 pub const MAX_EP_LEN: usize = 150;
+/// Spinning Up's length of the run: 10 epochs of 4000 steps (TD3's default), the first 10000
+/// steps uniformly random. Used on HalfCheetah, which needs them (about a minute).
 pub const EPOCHS: usize = 10;
+
+/// How long the learning run is: epochs, steps per epoch, uniformly random steps first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Schedule {
+    pub epochs: usize,
+    pub steps_per_epoch: usize,
+    pub start_steps: usize,
+}
+
+/// Spinning Up's schedule (HalfCheetah, and any environment without a shorter one).
+pub const SPINNING_UP: Schedule = Schedule {
+    epochs: EPOCHS,
+    steps_per_epoch: 4000,
+    start_steps: 10000,
+};
+
+/// The native Pendulum-v1's schedule: 10000 steps, 3000 of them random, which keeps the check
+/// under 30 s. Measured over seeds 0-7 (2026-12-17, reference losses): the last epoch's
+/// AverageTestEpRet was between -158 and -122 (bar -250); the full 40000 steps give no better.
+pub const PENDULUM: Schedule = Schedule {
+    epochs: 5,
+    steps_per_epoch: 2000,
+    start_steps: 3000,
+};
+
+/// The schedule of the learning run on `env`.
+pub fn schedule(env: &str) -> Schedule {
+    match env.trim_start_matches("gym:") {
+        "Pendulum-v1" => PENDULUM,
+        _ => SPINNING_UP,
+    }
+}
 
 /// The columns of the live epoch table.
 const COLUMNS: &[&str] = &[
@@ -64,22 +99,10 @@ where
 }
 
 /// The environment and the bar of the learning stage: `--env` (with a bar for the ones we
-/// know), else HalfCheetah-v5 with MuJoCo, else Pendulum-v1.
+/// know), else the native Pendulum-v1 (a check of a few seconds; Spinning Up's HalfCheetah-v5
+/// run takes about a minute and is one `--env HalfCheetah-v5` away).
 pub fn env_and_bar(req: &Request) -> (String, Option<f64>) {
-    let name = match &req.env {
-        Some(e) => e.clone(),
-        None => {
-            #[cfg(feature = "gymnasium")]
-            let mujoco = crate::env::gym::mujoco_available().is_ok();
-            #[cfg(not(feature = "gymnasium"))]
-            let mujoco = false;
-            if mujoco {
-                "HalfCheetah-v5".to_string()
-            } else {
-                "Pendulum-v1".to_string()
-            }
-        }
-    };
+    let name = req.env.clone().unwrap_or_else(|| "Pendulum-v1".to_string());
     let bar = match name.trim_start_matches("gym:") {
         "HalfCheetah-v5" | "HalfCheetah-v4" => Some(300.0),
         "Pendulum-v1" => Some(-250.0),
@@ -651,9 +674,13 @@ where
     }
 
     let (env_name, bar) = env_and_bar(req);
-    r.section(format!("Stage 2: TD3 with your losses on {env_name}: hidden {HIDDEN:?}, episodes of at most {MAX_EP_LEN} steps, {EPOCHS} epochs"));
-    if let Some(note) = super::mujoco_fallback_note(req, "HalfCheetah-v5", &env_name) {
-        r.info(note);
+    let sched = schedule(&env_name);
+    r.section(format!(
+        "Stage 2: TD3 with your losses on {env_name}: hidden {HIDDEN:?}, episodes of at most {MAX_EP_LEN} steps, {} epochs of {} steps (the first {} random)",
+        sched.epochs, sched.steps_per_epoch, sched.start_steps
+    ));
+    if req.env.is_none() {
+        r.info("Spinning Up ran this exercise on HalfCheetah: `--env HalfCheetah-v5` does (10 epochs of 4000 steps, about a minute; needs Gymnasium with MuJoCo, see `spinup-tutor doctor`)");
     }
     match bar {
         Some(b) => r.info(format!(
@@ -665,7 +692,9 @@ where
     }
     let cfg = Td3Config {
         seed: req.seed,
-        epochs: EPOCHS,
+        epochs: sched.epochs,
+        steps_per_epoch: sched.steps_per_epoch,
+        start_steps: sched.start_steps,
         max_ep_len: MAX_EP_LEN,
         ac_kwargs: AcKwargs {
             hidden_sizes: HIDDEN.to_vec(),
@@ -682,7 +711,7 @@ where
     r.emit(Event::RunStart {
         run: run.clone(),
         env: env_name.clone(),
-        epochs: EPOCHS,
+        epochs: sched.epochs,
         columns: COLUMNS.iter().map(|s| s.to_string()).collect(),
     });
     let (hook_r, hook_run) = (r.clone(), run.clone());
@@ -721,7 +750,7 @@ where
                 format!("{} (bar {b})", format_num(last)),
             );
             if ok {
-                Outcome::pass(format!("your losses match the reference and TD3 learns with them: AverageTestEpRet {} after {EPOCHS} epochs.", format_num(last)))
+                Outcome::pass(format!("your losses match the reference and TD3 learns with them: AverageTestEpRet {} after {} epochs.", format_num(last), sched.epochs))
             } else {
                 Outcome::fail(format!(
                     "the losses match the reference on the fixed checks, yet the run ended at AverageTestEpRet {} (bar {b}). Runs vary: try another --seed, or compare with `spinup-tutor check 1.3 --use-soln`.",

@@ -18,7 +18,8 @@
 // HOW TO CHECK IT
 //   spinup-tutor check 1.3           stage 1 compares your losses and their gradients with the
 //                                    reference on fixed batches; stage 2 trains TD3 with them
-//                                    (10 short epochs, about a minute natively)
+//                                    (5 short epochs on Pendulum-v1, a few seconds;
+//                                    --env HalfCheetah-v5 runs Spinning Up's setting)
 //   spinup-tutor check 1.3 --use-soln   the same with the reference losses, for comparison
 //   spinup-tutor hint 1.3
 //
