@@ -587,7 +587,7 @@ fn solution_1_3_learns_pendulum_seed_0() {
 }
 
 #[test]
-#[ignore = "5 seeds of 10 epochs; run with --ignored"]
+#[ignore = "5 seeds of 5 short epochs on Pendulum-v1; run with --ignored"]
 fn solution_1_3_learns_for_seeds_0_to_4_native() {
     let fails: Vec<String> = (0..5)
         .filter_map(|s| {
