@@ -157,6 +157,12 @@ impl EpochLogger {
             .extend_from_slice(values);
     }
 
+    /// [`EpochLogger::store`] for f32 values (as a network gives them), each widened to f64.
+    pub fn store_f32(&mut self, key: &str, values: &[f32]) {
+        let values: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+        self.store(key, &values);
+    }
+
     /// The values stored for `key` this epoch.
     pub fn stored(&self, key: &str) -> &[f64] {
         self.epoch_dict.get(key).map(Vec::as_slice).unwrap_or(&[])

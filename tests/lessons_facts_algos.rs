@@ -13,9 +13,9 @@ use serde_json::Value;
 use spinup::algos::comm::SingleComm;
 use spinup::algos::ppo::{compute_loss_pi, PpoConfig};
 use spinup::algos::rollout::{GaeBatch, GaeBuffer};
+use spinup::algos::trpo;
 use spinup::algos::vpg::VpgConfig;
 use spinup::algos::{ddpg::DdpgConfig, discount_cumsum, sac::SacConfig, td3::Td3Config};
-use spinup::algos::{sac, trpo};
 use spinup::nn::{self, Activation, Actor, MlpCategoricalActor, MlpGaussianActor};
 
 fn lesson(name: &str) -> String {
@@ -453,7 +453,12 @@ fn sac_log_prob_leaves_out_the_action_limit_term() {
         "the code should not include -sum log(act_limit)"
     );
 
-    assert!(sac::ALPHA_HELP.contains("target_entropy = -act_dim"));
+    // The doc comment of SacConfig::alpha, the text of `run sac --help` and the TUI.
+    let alpha_doc = spinup::algos::registry::get("sac").unwrap().doc("alpha");
+    assert!(
+        alpha_doc.contains("target_entropy = -act_dim"),
+        "{alpha_doc}"
+    );
     let page = lesson("algo_sac.md");
     assert!(
         page.contains("**leaves out") && page.contains(r"$-\sum_i \log a_{\text{limit}}$"),

@@ -11,8 +11,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use spinup::algos::ddpg::{ddpg, DdpgConfig};
 use spinup::algos::dqn::{dqn, DqnConfig};
 use spinup::algos::ppo::{ppo, PpoConfig};
+use spinup::algos::sac::{sac, Alpha, SacConfig};
 use spinup::algos::td3::{td3, Td3Config};
 use spinup::algos::trpo::{trpo, TrpoConfig};
 use spinup::algos::vpg::{vpg, VpgConfig};
@@ -264,6 +266,97 @@ fn off_policy_runs_resume_with_their_replay_buffer() {
         (ck.info.epochs_done, ck.get("replay.rew").unwrap().len()),
         (3, 900)
     );
+}
+
+/// The Adam step count `t` of optimizer `name` in `dir`'s checkpoint, and its epochs done.
+fn adam_steps(dir: &Path, name: &str) -> (u64, usize) {
+    let ck = spinup::algos::checkpoint::Checkpoint::load(dir)
+        .unwrap()
+        .unwrap();
+    let t = ck.info.state[name]["t"].as_u64().unwrap();
+    (t, ck.info.epochs_done)
+}
+
+#[test]
+fn sac_and_ddpg_resume_their_optimizers_and_log_alpha() {
+    // The off-policy runs start a new episode when resumed, so their parameters are not compared
+    // bit for bit; what the checkpoint restores is: SAC's log alpha and its optimizer (kept beside
+    // the shared off-policy state) and every optimizer's step count, which continues.
+    // Updates: every 50 steps from step 100, 50 each: 200 in epoch 1, 800 in 3 epochs.
+    let env = make("Pendulum-v1");
+    let relu16 = AcKwargs {
+        hidden_sizes: vec![16],
+        activation: Activation::Relu,
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    for alpha in [Alpha::Fixed(0.2), Alpha::Auto] {
+        let cfg = SacConfig {
+            seed: 4,
+            epochs: 3,
+            steps_per_epoch: 300,
+            start_steps: 200,
+            update_after: 100,
+            update_every: 50,
+            num_test_episodes: 1,
+            alpha,
+            ac_kwargs: relu16.clone(),
+            ..Default::default()
+        };
+        let dir = tmp.path().join(format!("sac_{alpha}"));
+        sac(&env, &cfg, opts(&dir, Some(1)), &Exec::default()).unwrap();
+        let learned = alpha == Alpha::Auto;
+        let ck = spinup::algos::checkpoint::Checkpoint::load(&dir)
+            .unwrap()
+            .unwrap();
+        let log_alpha = ck.get("log_alpha").unwrap().to_vec();
+        assert_eq!(log_alpha.len(), 1);
+        assert_eq!(
+            log_alpha[0] != 0.0,
+            learned,
+            "{alpha}: log alpha {log_alpha:?}"
+        );
+        let alpha_steps = if learned { 200 } else { 0 };
+        assert_eq!(adam_steps(&dir, "alpha_optimizer"), (alpha_steps, 1));
+        assert_eq!(adam_steps(&dir, "q_optimizer"), (200, 1));
+        let resume = Exec {
+            resume: true,
+            ..Default::default()
+        };
+        let run = sac(&env, &cfg, opts(&dir, None), &resume).unwrap();
+        assert_eq!(run.column("TotalEnvInteracts"), vec![300.0, 600.0, 900.0]);
+        assert_eq!(progress_epochs(&dir), vec!["1", "2", "3"]);
+        let alpha_steps = if learned { 800 } else { 0 };
+        assert_eq!(adam_steps(&dir, "alpha_optimizer"), (alpha_steps, 3));
+        assert_eq!(adam_steps(&dir, "pi_optimizer"), (800, 3));
+    }
+    let cfg = DdpgConfig {
+        seed: 5,
+        epochs: 3,
+        steps_per_epoch: 300,
+        start_steps: 200,
+        update_after: 100,
+        update_every: 50,
+        num_test_episodes: 1,
+        ac_kwargs: relu16,
+        ..Default::default()
+    };
+    let dir = tmp.path().join("ddpg");
+    ddpg(
+        &env,
+        &cfg,
+        opts(&dir, Some(1)),
+        &Exec::default(),
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!(adam_steps(&dir, "pi_optimizer"), (200, 1));
+    let resume = Exec {
+        resume: true,
+        ..Default::default()
+    };
+    ddpg(&env, &cfg, opts(&dir, None), &resume, &Default::default()).unwrap();
+    assert_eq!(progress_epochs(&dir), vec!["1", "2", "3"]);
+    assert_eq!(adam_steps(&dir, "q_optimizer"), (800, 3));
 }
 
 #[test]

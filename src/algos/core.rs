@@ -1,9 +1,12 @@
 //! What Spinning Up keeps in its `core.py` files: the actor-critics of DDPG, TD3 and SAC (with
-//! what `test-policy` rebuilds of them and the checks their configs share), and TRPO's KL and
-//! Hessian-vector product. Each algorithm's file re-exports its own.
+//! what `test-policy` rebuilds of them, their parameter counts and the checks their configs
+//! share), SAC's entropy coefficient type [`Alpha`], the Q-values TD3's and SAC's Q losses report
+//! ([`QInfo`]), the test loop of the off-policy algorithms, and TRPO's KL and Hessian-vector
+//! product. Each algorithm's file re-exports its own.
 
 use anyhow::{bail, Result};
 use candle_core::Tensor;
+use serde::{Deserialize, Serialize};
 
 use super::{obs_row, saved_box_sizes, AcKwargs, ModelInfo, SavedPolicy};
 use crate::env::{Action, Env, Space};
@@ -27,6 +30,84 @@ pub fn check_off_policy(algo: &str, counts: &[(&str, usize)], polyak: f64) -> Re
         bail!("{algo}: {}", bad.join("; "));
     }
     Ok(())
+}
+
+/// The entropy coefficient: a fixed number (Spinning Up) or `auto` (learned).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "AlphaRepr", into = "AlphaRepr")]
+pub enum Alpha {
+    Fixed(f64),
+    /// Learned to keep the policy's entropy near -act_dim.
+    Auto,
+}
+
+impl std::str::FromStr for Alpha {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Alpha, String> {
+        let s = s.trim();
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(Alpha::Auto);
+        }
+        match s.parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(Alpha::Fixed(x)),
+            _ => Err(format!(
+                "alpha must be a number (e.g. 0.2) or \"auto\", got '{s}'"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Alpha {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Alpha::Fixed(x) => write!(f, "{x}"),
+            Alpha::Auto => f.write_str("auto"),
+        }
+    }
+}
+
+/// How `alpha` is written in config files: a number or the string "auto".
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum AlphaRepr {
+    Number(f64),
+    Text(String),
+}
+
+impl TryFrom<AlphaRepr> for Alpha {
+    type Error = String;
+    fn try_from(r: AlphaRepr) -> Result<Alpha, String> {
+        match r {
+            AlphaRepr::Number(x) if x.is_finite() => Ok(Alpha::Fixed(x)),
+            AlphaRepr::Number(x) => Err(format!("alpha must be finite, got {x}")),
+            AlphaRepr::Text(s) => s.parse(),
+        }
+    }
+}
+
+impl From<Alpha> for AlphaRepr {
+    fn from(a: Alpha) -> AlphaRepr {
+        match a {
+            Alpha::Fixed(x) => AlphaRepr::Number(x),
+            Alpha::Auto => AlphaRepr::Text("auto".into()),
+        }
+    }
+}
+
+/// Q-values seen by one evaluation of TD3's or SAC's Q loss, for the `Q1Vals` and `Q2Vals`
+/// statistics.
+pub struct QInfo {
+    pub q1_vals: Vec<f32>,
+    pub q2_vals: Vec<f32>,
+}
+
+/// Spinning Up's "Number of parameters" line (`count_vars` of each network), printed when the run
+/// is verbose.
+pub fn log_var_counts(logger: &EpochLogger, counts: &[(&str, usize)]) {
+    if logger.verbose {
+        let counts: Vec<String> = counts.iter().map(|(n, c)| format!("{n}: {c}")).collect();
+        println!("\nNumber of parameters: \t {}\n", counts.join(", \t "));
+    }
 }
 
 /// What DDPG needs from an actor-critic (Spinning Up's `actor_critic` argument).
@@ -186,6 +267,12 @@ impl Td3ActorCritic {
         &self.q
     }
 
+    /// The parameter counts of pi, q1 and q2 (Spinning Up's `var_counts`).
+    pub fn var_counts(&self) -> [(&'static str, usize); 3] {
+        let (pi, q1, q2) = (&self.pi.params, &self.q1.params, &self.q2.params);
+        [("pi", pi.numel()), ("q1", q1.numel()), ("q2", q2.numel())]
+    }
+
     /// The deterministic action mu(o) for one observation, without noise.
     pub fn act(&self, obs: &[f32]) -> candle_core::Result<Vec<f32>> {
         self.pi
@@ -244,6 +331,12 @@ impl SacActorCritic {
         ps.extend("q1", &self.q1.params);
         ps.extend("q2", &self.q2.params);
         ps
+    }
+
+    /// The parameter counts of pi, q1 and q2 (Spinning Up's `var_counts`).
+    pub fn var_counts(&self) -> [(&'static str, usize); 3] {
+        let (pi, q1, q2) = (&self.pi.params, &self.q1.params, &self.q2.params);
+        [("pi", pi.numel()), ("q1", q1.numel()), ("q2", q2.numel())]
     }
 
     /// An action for one observation: the mean act_limit tanh(mu) when `deterministic`, else a

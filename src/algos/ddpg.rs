@@ -28,14 +28,14 @@ use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{RunState, Saver};
 use super::core::all_params;
-use super::core::{check_off_policy, ddpg_act as act, seed_test_env, test_agent};
+use super::core::{check_off_policy, ddpg_act as act, log_var_counts, seed_test_env, test_agent};
 pub use super::core::{ddpg_saved_policy as saved_policy, DdpgAcFn, DdpgActorCritic, DdpgModel};
 pub use super::replay::Batch;
 use super::replay::{OffPolicyState, ReplayBuffer};
 use super::{action_bounds, random_action};
 use super::{
-    check_obs_space, launch, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions,
-    RunSummary, Worker,
+    check_obs_space, launch, save_model_at, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
+    RunOptions, RunSummary, Worker,
 };
 use crate::env::Action;
 use crate::logx::EpochLogger;
@@ -202,13 +202,12 @@ fn ddpg_worker(
     w: Worker,
 ) -> Result<RunSummary> {
     cfg.validate()?;
-    if w.comm.size() > 1 {
-        bail!("ddpg is off-policy and runs in one process, as in Spinning Up");
-    }
+    w.single_process("ddpg")?;
 
     // Logger (a resumed run continues its progress.txt).
     let mut logger = opts.logger_for(w.resume)?;
-    logger.save_config(&serde_json::to_value(cfg)?)?;
+    let config = serde_json::to_value(cfg)?;
+    logger.save_config(&config)?;
 
     // Random seeds (and speed: one thread, subnormal floats flushed to zero).
     nn::single_threaded();
@@ -218,26 +217,20 @@ fn ddpg_worker(
     // Environment: one for training, one for testing.
     let mut env = env_fn()?;
     let mut test_env = env_fn()?;
-    let obs_space = env.observation_space().clone();
-    let act_space = env.action_space().clone();
-    let obs_dim = check_obs_space(&obs_space, "ddpg")?;
-    let (act_dim, act_limit) = action_bounds(&act_space, "ddpg")?;
+    let (obs_space, act_space) = (env.observation_space(), env.action_space());
+    let obs_dim = check_obs_space(obs_space, "ddpg")?;
+    let (act_dim, act_limit) = action_bounds(act_space, "ddpg")?;
 
     // Actor-critic, and target networks starting as exact copies (never given gradients).
-    let ac = ac_fn(&obs_space, &act_space, &cfg.ac_kwargs, &mut rng)?;
-    let ac_targ = ac_fn(&obs_space, &act_space, &cfg.ac_kwargs, &mut rng)?;
+    let ac = ac_fn(obs_space, act_space, &cfg.ac_kwargs, &mut rng)?;
+    let ac_targ = ac_fn(obs_space, act_space, &cfg.ac_kwargs, &mut rng)?;
     let (ac_params, targ_params) = (all_params(ac.as_ref()), all_params(ac_targ.as_ref()));
     if ac_params.names() != targ_params.names() || ac_params.numel() != targ_params.numel() {
         bail!("ddpg: the actor-critic builder made two networks with different parameters; it must build the same layout every time");
     }
     targ_params.copy_from(&ac_params)?;
-    if logger.verbose {
-        println!(
-            "\nNumber of parameters: \t pi: {}, \t q: {}\n",
-            ac.pi_params().numel(),
-            ac.q_params().numel()
-        );
-    }
+    let var_counts = [("pi", ac.pi_params().numel()), ("q", ac.q_params().numel())];
+    log_var_counts(&logger, &var_counts);
 
     // Experience buffer.
     let replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
@@ -247,14 +240,7 @@ fn ddpg_worker(
     let q_optimizer = Adam::new(ac.q_params(), cfg.q_lr);
 
     // Saving.
-    let info = ModelInfo {
-        algo: "ddpg".into(),
-        env: env.id().to_string(),
-        observation_space: obs_space.clone(),
-        action_space: act_space.clone(),
-        ac_kwargs: cfg.ac_kwargs.clone(),
-        epoch: 0,
-    };
+    let info = ModelInfo::new("ddpg", env.as_ref(), &cfg.ac_kwargs);
 
     // Resuming: networks, optimizers, replay buffer and generator as the checkpoint left them.
     let mut st = OffPolicyState {
@@ -264,9 +250,9 @@ fn ddpg_worker(
         q_optimizer,
         replay_buffer,
         rng,
+        alpha: None,
     };
     let (start_epoch, elapsed_before) = st.resume(w.resume)?;
-    let config = serde_json::to_value(cfg)?;
     let saver = Saver::new("ddpg", w.env_name(env.as_ref()), 1, cfg.epochs, config);
 
     // One gradient step for Q, one for pi, then the target update.
@@ -286,10 +272,7 @@ fn ddpg_worker(
         pi_opt.step(ac.pi_params(), &ac.pi_params().flat_grad(&grads)?)?;
 
         logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
-        logger.store(
-            "QVals",
-            &q_info.q_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-        );
+        logger.store_f32("QVals", &q_info.q_vals);
         logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
 
         // Finally, update the target networks by polyak averaging.
@@ -321,7 +304,7 @@ fn ddpg_worker(
             }
             a
         } else {
-            random_action(&act_space, &mut st.rng)
+            random_action(env.action_space(), &mut st.rng)
         };
 
         // Step the env.
@@ -368,17 +351,13 @@ fn ddpg_worker(
             let epoch = (t + 1) / cfg.steps_per_epoch;
 
             // Save the model.
-            if epoch.is_multiple_of(cfg.save_freq.max(1)) || epoch == cfg.epochs {
-                save_model(
-                    &logger,
-                    &ac_params,
-                    &ModelInfo {
-                        epoch,
-                        ..info.clone()
-                    },
-                    None,
-                )?;
-            }
+            save_model_at(
+                &logger,
+                &ac_params,
+                &info,
+                epoch,
+                (cfg.save_freq, cfg.epochs),
+            )?;
 
             // Test the performance of the deterministic version of the agent.
             let pi = |o: &[f32]| Ok(Action::Continuous(act(ac.as_ref(), o)?));

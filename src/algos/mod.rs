@@ -169,6 +169,15 @@ impl Worker<'_> {
     pub fn env_name<'e>(&'e self, env: &'e dyn Env) -> &'e str {
         self.env_name.unwrap_or(env.id())
     }
+
+    /// An error unless this is the run's only worker: the off-policy algorithms run in one
+    /// process, as in Spinning Up.
+    pub fn single_process(&self, algo: &str) -> anyhow::Result<()> {
+        if self.comm.size() > 1 {
+            bail!("{algo} is off-policy and runs in one process, as in Spinning Up");
+        }
+        Ok(())
+    }
 }
 
 /// Run `body` on the workers `exec` asks for. Worker 0 gets `opts` and alone writes files and
@@ -304,6 +313,21 @@ pub struct ModelInfo {
     pub epoch: usize,
 }
 
+impl ModelInfo {
+    /// What a saved model of `algo` says before its first save (epoch 0): `env`'s id and spaces
+    /// and the network sizes.
+    pub fn new(algo: &str, env: &dyn Env, ac_kwargs: &AcKwargs) -> ModelInfo {
+        ModelInfo {
+            algo: algo.into(),
+            env: env.id().to_string(),
+            observation_space: env.observation_space().clone(),
+            action_space: env.action_space().clone(),
+            ac_kwargs: ac_kwargs.clone(),
+            epoch: 0,
+        }
+    }
+}
+
 /// A policy rebuilt from a run's saved model (`test-policy`): its action for one observation;
 /// `deterministic` takes the distribution's mode.
 pub trait SavedPolicy {
@@ -340,6 +364,25 @@ pub fn saved_box_sizes(info: &ModelInfo) -> anyhow::Result<(usize, usize, f64)> 
 
 /// Save `params` as `rs_save/model.safetensors` plus `rs_save/model.json`, both atomically.
 /// With `itr`, the files are `model{itr}.*` and are kept beside the latest.
+/// Spinning Up's `if (epoch % save_freq == 0) or (epoch == epochs)`: [`save_model`] after
+/// `epoch` when it is a multiple of `save_freq` (0 counts as 1) or the last of `epochs`.
+pub fn save_model_at(
+    logger: &EpochLogger,
+    params: &ParamSet,
+    info: &ModelInfo,
+    epoch: usize,
+    (save_freq, epochs): (usize, usize),
+) -> anyhow::Result<()> {
+    if epoch.is_multiple_of(save_freq.max(1)) || epoch == epochs {
+        let info = ModelInfo {
+            epoch,
+            ..info.clone()
+        };
+        save_model(logger, params, &info, None)?;
+    }
+    Ok(())
+}
+
 pub fn save_model(
     logger: &EpochLogger,
     params: &ParamSet,

@@ -201,8 +201,8 @@ impl Saved for ReplayBuffer {
     }
 }
 
-/// What a checkpoint of DDPG or TD3 keeps: the networks and their targets, both optimizers,
-/// the replay buffer and the random generator.
+/// What a checkpoint of DDPG, TD3 or SAC keeps: the networks and their targets, both optimizers,
+/// the replay buffer, the random generator and SAC's log alpha with its optimizer.
 pub struct OffPolicyState {
     pub ac: ParamSet,
     pub ac_targ: ParamSet,
@@ -210,18 +210,25 @@ pub struct OffPolicyState {
     pub q_optimizer: Adam,
     pub replay_buffer: ReplayBuffer,
     pub rng: SeededRng,
+    /// SAC's log alpha and its optimizer (`None` for DDPG and TD3).
+    pub alpha: Option<(ParamSet, Adam)>,
 }
 
 impl RunState for OffPolicyState {
     fn parts(&mut self) -> Vec<(&'static str, &mut dyn Saved)> {
-        vec![
+        let mut parts: Vec<(&'static str, &mut dyn Saved)> = vec![
             ("ac", &mut self.ac),
             ("ac_targ", &mut self.ac_targ),
             ("pi_optimizer", &mut self.pi_optimizer),
             ("q_optimizer", &mut self.q_optimizer),
             ("replay", &mut self.replay_buffer),
             ("rng", &mut self.rng),
-        ]
+        ];
+        if let Some((log_alpha, alpha_optimizer)) = &mut self.alpha {
+            parts.push(("log_alpha", log_alpha));
+            parts.push(("alpha_optimizer", alpha_optimizer));
+        }
+        parts
     }
 }
 

@@ -24,85 +24,23 @@
 
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use candle_core::{Tensor, Var};
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::{RunState, Saved, Saver};
-use super::core::{check_off_policy, seed_test_env, test_agent};
-pub use super::core::{sac_saved_policy as saved_policy, SacActorCritic};
+use super::checkpoint::{RunState, Saver};
+use super::core::{check_off_policy, log_var_counts, seed_test_env, test_agent};
+pub use super::core::{sac_saved_policy as saved_policy, Alpha, QInfo, SacActorCritic};
 pub use super::replay::Batch;
-use super::replay::ReplayBuffer;
+use super::replay::{OffPolicyState, ReplayBuffer};
 use super::{action_bounds, random_action};
 use super::{
-    check_obs_space, launch, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions,
-    RunSummary, Worker,
+    check_obs_space, launch, save_model_at, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
+    RunOptions, RunSummary, Worker,
 };
 use crate::env::Action;
 use crate::logx::EpochLogger;
 use crate::nn::{self, distributions::standard_normal, Activation, Adam, ParamSet};
-
-/// The entropy coefficient: a fixed number (Spinning Up) or `auto` (learned).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "AlphaRepr", into = "AlphaRepr")]
-pub enum Alpha {
-    Fixed(f64),
-    /// Learned to keep the policy's entropy near -act_dim.
-    Auto,
-}
-
-impl std::str::FromStr for Alpha {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Alpha, String> {
-        let s = s.trim();
-        if s.eq_ignore_ascii_case("auto") {
-            return Ok(Alpha::Auto);
-        }
-        match s.parse::<f64>() {
-            Ok(x) if x.is_finite() => Ok(Alpha::Fixed(x)),
-            _ => Err(format!(
-                "alpha must be a number (e.g. 0.2) or \"auto\", got '{s}'"
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for Alpha {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Alpha::Fixed(x) => write!(f, "{x}"),
-            Alpha::Auto => f.write_str("auto"),
-        }
-    }
-}
-
-/// How `alpha` is written in config files: a number or the string "auto".
-#[derive(Serialize, Deserialize)]
-#[serde(untagged)]
-enum AlphaRepr {
-    Number(f64),
-    Text(String),
-}
-
-impl TryFrom<AlphaRepr> for Alpha {
-    type Error = String;
-    fn try_from(r: AlphaRepr) -> Result<Alpha, String> {
-        match r {
-            AlphaRepr::Number(x) if x.is_finite() => Ok(Alpha::Fixed(x)),
-            AlphaRepr::Number(x) => Err(format!("alpha must be finite, got {x}")),
-            AlphaRepr::Text(s) => s.parse(),
-        }
-    }
-}
-
-impl From<Alpha> for AlphaRepr {
-    fn from(a: Alpha) -> AlphaRepr {
-        match a {
-            Alpha::Fixed(x) => AlphaRepr::Number(x),
-            Alpha::Auto => AlphaRepr::Text("auto".into()),
-        }
-    }
-}
 
 /// Hyperparameters, with Spinning Up's defaults.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -191,12 +129,6 @@ impl SacConfig {
         ];
         check_off_policy("sac", &counts, c.polyak)
     }
-}
-
-/// Q-values seen by one Q loss evaluation, for the `Q1Vals` and `Q2Vals` statistics.
-pub struct QInfo {
-    pub q1_vals: Vec<f32>,
-    pub q2_vals: Vec<f32>,
 }
 
 /// What one policy loss evaluation saw.
@@ -292,34 +224,6 @@ pub fn compute_loss_alpha(
         .neg()?)
 }
 
-/// What a checkpoint of SAC keeps: the networks and their targets, log alpha, the three
-/// optimizers, the replay buffer and the random generator.
-struct SacState {
-    ac: ParamSet,
-    ac_targ: ParamSet,
-    log_alpha: ParamSet,
-    pi_optimizer: Adam,
-    q_optimizer: Adam,
-    alpha_optimizer: Adam,
-    replay_buffer: ReplayBuffer,
-    rng: nn::SeededRng,
-}
-
-impl RunState for SacState {
-    fn parts(&mut self) -> Vec<(&'static str, &mut dyn Saved)> {
-        vec![
-            ("ac", &mut self.ac),
-            ("ac_targ", &mut self.ac_targ),
-            ("log_alpha", &mut self.log_alpha),
-            ("pi_optimizer", &mut self.pi_optimizer),
-            ("q_optimizer", &mut self.q_optimizer),
-            ("alpha_optimizer", &mut self.alpha_optimizer),
-            ("replay", &mut self.replay_buffer),
-            ("rng", &mut self.rng),
-        ]
-    }
-}
-
 /// SAC, possibly resuming from a checkpoint (`exec.resume`); it runs on one worker.
 pub fn sac(env_fn: &EnvFn, cfg: &SacConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
     let config = serde_json::to_value(cfg)?;
@@ -335,13 +239,12 @@ fn sac_worker(
     w: Worker,
 ) -> Result<RunSummary> {
     cfg.validate()?;
-    if w.comm.size() > 1 {
-        bail!("sac is off-policy and runs in one process, as in Spinning Up");
-    }
+    w.single_process("sac")?;
 
     // Logger (a resumed run continues its progress.txt).
     let mut logger = opts.logger_for(w.resume)?;
-    logger.save_config(&serde_json::to_value(cfg)?)?;
+    let config = serde_json::to_value(cfg)?;
+    logger.save_config(&config)?;
 
     // Random seeds (and speed: one thread, subnormal floats flushed to zero).
     nn::single_threaded();
@@ -351,10 +254,8 @@ fn sac_worker(
     // Environment: one for training, one for testing.
     let mut env = env_fn()?;
     let mut test_env = env_fn()?;
-    let obs_space = env.observation_space().clone();
-    let act_space = env.action_space().clone();
-    let obs_dim = check_obs_space(&obs_space, "sac")?;
-    let (act_dim, act_limit) = action_bounds(&act_space, "sac")?;
+    let obs_dim = check_obs_space(env.observation_space(), "sac")?;
+    let (act_dim, act_limit) = action_bounds(env.action_space(), "sac")?;
 
     // Actor-critic, and target networks starting as exact copies (never given gradients).
     // Only the target Q-functions are used and updated: SAC's next actions come from the
@@ -364,14 +265,7 @@ fn sac_worker(
     ac_targ.params().copy_from(&ac.params())?;
     // One list for both Q-networks' parameters, and its target counterpart.
     let (q_params, q_targ_params) = (ac.q_params(), ac_targ.q_params());
-    if logger.verbose {
-        println!(
-            "\nNumber of parameters: \t pi: {}, \t q1: {}, \t q2: {}\n",
-            ac.pi.params.numel(),
-            ac.q1.params.numel(),
-            ac.q2.params.numel()
-        );
-    }
+    log_var_counts(&logger, &ac.var_counts());
 
     // The entropy coefficient; with `auto`, log_alpha is a parameter with its own optimizer.
     let mut alpha_params = ParamSet::new();
@@ -387,73 +281,49 @@ fn sac_worker(
     let alpha_optimizer = Adam::new(&alpha_params, cfg.lr);
 
     // Saving.
-    let info = ModelInfo {
-        algo: "sac".into(),
-        env: env.id().to_string(),
-        observation_space: obs_space.clone(),
-        action_space: act_space.clone(),
-        ac_kwargs: cfg.ac_kwargs.clone(),
-        epoch: 0,
-    };
+    let info = ModelInfo::new("sac", env.as_ref(), &cfg.ac_kwargs);
 
     // Resuming: networks, optimizers, alpha, replay buffer and generator as the checkpoint left them.
-    let (ac_params, targ_params) = (ac.params(), ac_targ.params());
-    let mut st = SacState {
-        ac: ac_params,
-        ac_targ: targ_params,
-        log_alpha: alpha_params.clone(),
+    let mut st = OffPolicyState {
+        ac: ac.params(),
+        ac_targ: ac_targ.params(),
         pi_optimizer,
         q_optimizer,
-        alpha_optimizer,
         replay_buffer,
         rng,
+        alpha: Some((alpha_params.clone(), alpha_optimizer)),
     };
     let (start_epoch, elapsed_before) = st.resume(w.resume)?;
-    let config = serde_json::to_value(cfg)?;
     let saver = Saver::new("sac", w.env_name(env.as_ref()), 1, cfg.epochs, config);
 
     // One gradient step for Q1 and Q2, one for pi (and alpha), then the target update.
-    let update = |data: &Batch,
-                  pi_opt: &mut Adam,
-                  q_opt: &mut Adam,
-                  alpha_opt: &mut Adam,
-                  logger: &mut EpochLogger,
-                  rng: &mut nn::SeededRng|
-     -> Result<()> {
+    let update = |data: &Batch, st: &mut OffPolicyState, logger: &mut EpochLogger| -> Result<()> {
         let alpha = match cfg.alpha {
             Alpha::Fixed(a) => a,
             Alpha::Auto => log_alpha.as_tensor().exp()?.to_vec1::<f32>()?[0] as f64,
         };
 
         // First run one gradient descent step for Q1 and Q2.
-        let noise = standard_normal(data.act.dims(), rng)?;
+        let noise = standard_normal(data.act.dims(), &mut st.rng)?;
         let (loss_q, q_info) = compute_loss_q(&ac, &ac_targ, data, &noise, alpha, cfg)?;
         let grads = loss_q.backward()?;
-        q_opt.step(&q_params, &q_params.flat_grad(&grads)?)?;
+        st.q_optimizer
+            .step(&q_params, &q_params.flat_grad(&grads)?)?;
         logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
-        logger.store(
-            "Q1Vals",
-            &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-        );
-        logger.store(
-            "Q2Vals",
-            &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-        );
+        logger.store_f32("Q1Vals", &q_info.q1_vals);
+        logger.store_f32("Q2Vals", &q_info.q2_vals);
 
         // Next run one gradient descent step for pi, with the Q-networks frozen.
-        let noise = standard_normal(data.act.dims(), rng)?;
+        let noise = standard_normal(data.act.dims(), &mut st.rng)?;
         let (loss_pi, pi_info) = compute_loss_pi(&ac, data, &noise, alpha)?;
         let grads = loss_pi.backward()?;
-        pi_opt.step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
+        st.pi_optimizer
+            .step(&ac.pi.params, &ac.pi.params.flat_grad(&grads)?)?;
         logger.store("LossPi", &[loss_pi.to_scalar::<f32>()? as f64]);
-        let logp_pi = pi_info.logp_pi.to_vec1::<f32>()?;
-        logger.store(
-            "LogPi",
-            &logp_pi.iter().map(|&l| l as f64).collect::<Vec<_>>(),
-        );
+        logger.store_f32("LogPi", &pi_info.logp_pi.to_vec1::<f32>()?);
 
         // With a learned alpha, one step on log_alpha too.
-        if cfg.alpha == Alpha::Auto {
+        if let (Alpha::Auto, Some((_, alpha_opt))) = (cfg.alpha, st.alpha.as_mut()) {
             let loss_alpha = compute_loss_alpha(&log_alpha, &pi_info.logp_pi, target_entropy)?;
             let grads = loss_alpha.backward()?;
             alpha_opt.step(&alpha_params, &alpha_params.flat_grad(&grads)?)?;
@@ -484,7 +354,7 @@ fn sac_worker(
         let a = if t >= cfg.start_steps {
             ac.act(&o, false, &mut st.rng)?
         } else {
-            random_action(&act_space, &mut st.rng)
+            random_action(env.action_space(), &mut st.rng)
         };
 
         // Step the env.
@@ -513,14 +383,7 @@ fn sac_worker(
         if t >= cfg.update_after && t.is_multiple_of(cfg.update_every) {
             for _ in 0..cfg.update_every {
                 let batch = st.replay_buffer.sample_batch(cfg.batch_size, &mut st.rng)?;
-                update(
-                    &batch,
-                    &mut st.pi_optimizer,
-                    &mut st.q_optimizer,
-                    &mut st.alpha_optimizer,
-                    &mut logger,
-                    &mut st.rng,
-                )?;
+                update(&batch, &mut st, &mut logger)?;
             }
         }
         bar.set(
@@ -533,17 +396,13 @@ fn sac_worker(
             let epoch = (t + 1) / cfg.steps_per_epoch;
 
             // Save the model.
-            if epoch.is_multiple_of(cfg.save_freq.max(1)) || epoch == cfg.epochs {
-                save_model(
-                    &logger,
-                    &ac.params(),
-                    &ModelInfo {
-                        epoch,
-                        ..info.clone()
-                    },
-                    None,
-                )?;
-            }
+            save_model_at(
+                &logger,
+                &ac.params(),
+                &info,
+                epoch,
+                (cfg.save_freq, cfg.epochs),
+            )?;
 
             // Test the performance of the deterministic version of the agent.
             let rng = &mut st.rng;

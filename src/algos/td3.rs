@@ -18,20 +18,20 @@
 
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use candle_core::Tensor;
 use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{RunState, Saver};
-use super::core::{check_off_policy, seed_test_env, test_agent};
-pub use super::core::{td3_saved_policy as saved_policy, Td3ActorCritic};
+use super::core::{check_off_policy, log_var_counts, seed_test_env, test_agent};
+pub use super::core::{td3_saved_policy as saved_policy, QInfo, Td3ActorCritic};
 pub use super::replay::Batch;
 use super::replay::{OffPolicyState, ReplayBuffer};
 use super::{action_bounds, random_action};
 use super::{
-    check_obs_space, launch, save_model, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar, RunOptions,
-    RunSummary, Worker,
+    check_obs_space, launch, save_model_at, AcKwargs, EnvFn, Exec, ModelInfo, ProgressBar,
+    RunOptions, RunSummary, Worker,
 };
 use crate::env::Action;
 use crate::logx::EpochLogger;
@@ -134,12 +134,6 @@ impl Td3Config {
     }
 }
 
-/// Q-values seen by one Q loss evaluation, for the `Q1Vals` and `Q2Vals` statistics.
-pub struct QInfo {
-    pub q1_vals: Vec<f32>,
-    pub q2_vals: Vec<f32>,
-}
-
 /// TD3's Q loss, mean (Q1(s,a) - y)^2 + mean (Q2(s,a) - y)^2, with the target
 /// y = r + gamma (1 - d) min_i Q_i,targ(s', a'(s')) and the smoothed target action
 /// a'(s') = clip(pi_targ(s') + clip(target_noise * eps, -noise_clip, noise_clip), -act_limit, act_limit).
@@ -218,14 +212,8 @@ pub fn update(
     let q_params = ac.q_params();
     q_optimizer.step(q_params, &q_params.flat_grad(&grads)?)?;
     logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
-    logger.store(
-        "Q1Vals",
-        &q_info.q1_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-    );
-    logger.store(
-        "Q2Vals",
-        &q_info.q2_vals.iter().map(|&q| q as f64).collect::<Vec<_>>(),
-    );
+    logger.store_f32("Q1Vals", &q_info.q1_vals);
+    logger.store_f32("Q2Vals", &q_info.q2_vals);
 
     // Possibly update pi and the target networks.
     if timer.is_multiple_of(cfg.policy_delay) {
@@ -300,13 +288,12 @@ fn td3_worker(
     losses: Td3Losses,
 ) -> Result<RunSummary> {
     cfg.validate()?;
-    if w.comm.size() > 1 {
-        bail!("td3 is off-policy and runs in one process, as in Spinning Up");
-    }
+    w.single_process("td3")?;
 
     // Logger (a resumed run continues its progress.txt).
     let mut logger = opts.logger_for(w.resume)?;
-    logger.save_config(&serde_json::to_value(cfg)?)?;
+    let config = serde_json::to_value(cfg)?;
+    logger.save_config(&config)?;
 
     // Random seeds (and speed: one thread, subnormal floats flushed to zero).
     nn::single_threaded();
@@ -316,10 +303,8 @@ fn td3_worker(
     // Environment: one for training, one for testing.
     let mut env = env_fn()?;
     let mut test_env = env_fn()?;
-    let obs_space = env.observation_space().clone();
-    let act_space = env.action_space().clone();
-    let obs_dim = check_obs_space(&obs_space, "td3")?;
-    let (act_dim, act_limit) = action_bounds(&act_space, "td3")?;
+    let obs_dim = check_obs_space(env.observation_space(), "td3")?;
+    let (act_dim, act_limit) = action_bounds(env.action_space(), "td3")?;
 
     // Actor-critic, and target networks starting as exact copies (never given gradients).
     let ac = Td3ActorCritic::new(obs_dim, act_dim, act_limit, &cfg.ac_kwargs, &mut rng)?;
@@ -328,14 +313,7 @@ fn td3_worker(
     targ_params.copy_from(ac_params)?;
     // One list for both Q-networks' parameters.
     let q_params = ac.q_params();
-    if logger.verbose {
-        println!(
-            "\nNumber of parameters: \t pi: {}, \t q1: {}, \t q2: {}\n",
-            ac.pi.params.numel(),
-            ac.q1.params.numel(),
-            ac.q2.params.numel()
-        );
-    }
+    log_var_counts(&logger, &ac.var_counts());
 
     // Experience buffer.
     let replay_buffer = ReplayBuffer::new(obs_dim, act_dim, cfg.replay_size);
@@ -345,14 +323,7 @@ fn td3_worker(
     let q_optimizer = Adam::new(q_params, cfg.q_lr);
 
     // Saving.
-    let info = ModelInfo {
-        algo: "td3".into(),
-        env: env.id().to_string(),
-        observation_space: obs_space.clone(),
-        action_space: act_space.clone(),
-        ac_kwargs: cfg.ac_kwargs.clone(),
-        epoch: 0,
-    };
+    let info = ModelInfo::new("td3", env.as_ref(), &cfg.ac_kwargs);
 
     // Resuming: networks, optimizers, replay buffer and generator as the checkpoint left them.
     let mut st = OffPolicyState {
@@ -362,9 +333,9 @@ fn td3_worker(
         q_optimizer,
         replay_buffer,
         rng,
+        alpha: None,
     };
     let (start_epoch, elapsed_before) = st.resume(w.resume)?;
-    let config = serde_json::to_value(cfg)?;
     let saver = Saver::new("td3", w.env_name(env.as_ref()), 1, cfg.epochs, config);
 
     // Run the deterministic policy (no noise) on the test environment.
@@ -391,7 +362,7 @@ fn td3_worker(
             }
             a
         } else {
-            random_action(&act_space, &mut st.rng)
+            random_action(env.action_space(), &mut st.rng)
         };
 
         // Step the env.
@@ -444,17 +415,13 @@ fn td3_worker(
             let epoch = (t + 1) / cfg.steps_per_epoch;
 
             // Save the model.
-            if epoch.is_multiple_of(cfg.save_freq.max(1)) || epoch == cfg.epochs {
-                save_model(
-                    &logger,
-                    ac_params,
-                    &ModelInfo {
-                        epoch,
-                        ..info.clone()
-                    },
-                    None,
-                )?;
-            }
+            save_model_at(
+                &logger,
+                ac_params,
+                &info,
+                epoch,
+                (cfg.save_freq, cfg.epochs),
+            )?;
 
             // Test the performance of the deterministic version of the agent.
             let act = |o: &[f32]| Ok(Action::Continuous(ac.act(o)?));
