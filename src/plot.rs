@@ -21,7 +21,8 @@
 //!    library is needed) or [`chart_widget`]/[`render_chart`] (a ratatui `Chart`, which the TUI
 //!    reuses for its live learning curves).
 //!
-//! [`plot`] runs the whole pipeline for the command line.
+//! [`plot`] runs the whole pipeline for the command line. With `--value-map` it draws a
+//! tabular run's value map instead ([`value_map`]).
 //!
 //! # Differences from Spinning Up, on purpose
 //!
@@ -47,6 +48,7 @@ use anyhow::{anyhow, bail, Context, Result};
 
 mod glyphs;
 mod lines;
+pub mod value_map;
 
 // ---------------------------------------------------------------------------------------------
 // Command-line arguments
@@ -128,6 +130,16 @@ pub struct PlotArgs {
     /// Draw the chart in the terminal. Without `-o` nothing is written to disk.
     #[arg(long)]
     pub term: bool,
+
+    /// Draw the value map of one tabular run instead (LOGDIR is its run directory, which holds
+    /// value_map.jsonl): V(s) as a heat map with the greedy action in each cell, written to
+    /// `-o FILE` (default value_map.png).
+    #[arg(long)]
+    pub value_map: bool,
+
+    /// With --value-map: the sweep or epoch to draw (default: the last).
+    #[arg(long, requires = "value_map")]
+    pub epoch: Option<i64>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1218,6 +1230,13 @@ fn colour_enabled() -> bool {
 /// in the terminal (`--term`) and/or write it to a file. Returns the files written; the caller
 /// reports them (the `plot` subcommand prints a `wrote FILE` line for each).
 pub fn plot(args: &PlotArgs) -> Result<Vec<PathBuf>> {
+    if args.value_map {
+        if args.term {
+            bail!("--value-map writes a PNG or SVG file, not a terminal chart: leave out --term (the TUI's Runs tab shows the map live, key v)");
+        }
+        let path = value_map::plot_value_map(&args.logdir, args.epoch, args.output.as_deref())?;
+        return Ok(vec![path]);
+    }
     let logdirs = find_logdirs(&args.logdir, &args.select, &args.exclude)?;
     let rule = "=".repeat(50);
     let mut listing = format!("Plotting from...\n{rule}\n\n");

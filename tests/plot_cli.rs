@@ -350,3 +350,215 @@ fn a_zero_window_is_refused_and_piped_charts_have_no_colour_codes() {
     assert!(text.contains('│') || text.contains('|'), "a chart: {text}");
     assert!(!text.contains('\x1b'), "colour codes in piped output");
 }
+
+/// The RGB pixels of a PNG: (width, height, pixel at (x, y)).
+fn png_pixels(path: &Path) -> (u32, u32, impl Fn(i32, i32) -> [u8; 3]) {
+    let decoder = png::Decoder::new(File::open(path).expect("png written"));
+    let mut reader = decoder.read_info().expect("valid png");
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut pixels).expect("png frame");
+    let (w, channels) = (info.width, info.color_type.samples());
+    let at = move |x: i32, y: i32| {
+        let i = (y as usize * w as usize + x as usize) * channels;
+        [pixels[i], pixels[i + 1], pixels[i + 2]]
+    };
+    (info.width, info.height, at)
+}
+
+#[test]
+fn value_map_png_of_a_value_iteration_run() {
+    use spinup::algos::value_iteration::{value_iteration, ValueIterationConfig};
+    use spinup::algos::{Exec, RunOptions};
+    use spinup::plot::value_map::{heat_rgb, Layout, ValueMap, GOAL_RGB, PIT_RGB};
+
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("vi_s0");
+    let env_fn =
+        || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("FrozenLake-v1")?) };
+    let opts = RunOptions::quiet(Some(&run_dir), "vi");
+    let cfg = ValueIterationConfig::default();
+    value_iteration(&env_fn, &cfg, opts, &Exec::default()).unwrap();
+    let m = ValueMap::read_last(&run_dir.join("value_map.jsonl"))
+        .unwrap()
+        .unwrap();
+
+    let png = tmp.path().join("map.png");
+    let dir = run_dir.display().to_string();
+    let args = parse_args(&[&dir, "--value-map", "-o", &png.display().to_string()]);
+    assert_eq!(plot::plot(&args).unwrap(), [png.clone()]);
+    let (w, h, at) = png_pixels(&png);
+    assert_eq!((w, h), plot::IMAGE_SIZE);
+
+    // A cell's colour, away from its arrow and value: its lower-left corner.
+    let lay = Layout::of(&m);
+    let colour = |i: usize| {
+        let (x0, _, _, y1) = lay.cell_rect(&m, i);
+        at(x0 + 3, y1 - 4)
+    };
+    let open: Vec<usize> = (0..m.v.len()).filter(|&i| !m.is_mark(i)).collect();
+    let by_value = |a: &usize, b: &usize| m.v[*a].total_cmp(&m.v[*b]);
+    let high = open.iter().copied().max_by(by_value).unwrap();
+    let low = open.iter().copied().min_by(by_value).unwrap();
+    assert!(m.v[high] > m.v[low] + 0.3, "{:?}", m.v);
+    let rgb = |(r, g, b): (u8, u8, u8)| [r, g, b];
+    assert_eq!(
+        colour(high),
+        rgb(heat_rgb(1.0)),
+        "cell {high}, the highest V"
+    );
+    assert_eq!(colour(low), rgb(heat_rgb(0.0)), "cell {low}, the lowest V");
+    assert_ne!(colour(high), colour(low));
+    // The holes and the goal of FrozenLake's 4x4 map (SFFF FHFH FFFH HFFG).
+    for hole in [5, 7, 11, 12] {
+        assert_eq!(colour(hole), rgb(PIT_RGB), "hole {hole}");
+    }
+    assert_eq!(colour(15), rgb(GOAL_RGB), "the goal");
+    // The greedy arrow is drawn in the cell: dark or light ink at the centre of the upper half.
+    let (x0, y0, x1, _) = lay.cell_rect(&m, high);
+    let inked =
+        (y0 + lay.cell / 4..y0 + lay.cell / 2).any(|y| at((x0 + x1) / 2, y) != colour(high));
+    assert!(inked, "no arrow in cell {high}");
+
+    // --epoch 1: the map after the first sweep, in its own colours: a cell whose value moved a
+    // long way in the range since then is drawn differently.
+    let all = ValueMap::read_all(&run_dir.join("value_map.jsonl")).unwrap();
+    let m1 = all.iter().find(|m| m.epoch == 1).unwrap();
+    let moved = open
+        .iter()
+        .copied()
+        .find(|&i| (m1.level(i) - m.level(i)).abs() > 0.3)
+        .expect("a cell whose value changed after the first sweep");
+    let first = tmp.path().join("first.png");
+    let first_name = first.display().to_string();
+    plot::plot(&parse_args(&[
+        &dir,
+        "--value-map",
+        "--epoch",
+        "1",
+        "-o",
+        &first_name,
+    ]))
+    .unwrap();
+    let (_, _, at1) = png_pixels(&first);
+    let (x0, _, _, y1) = lay.cell_rect(m1, moved);
+    assert_eq!(at1(x0 + 3, y1 - 4), rgb(heat_rgb(m1.level(moved))));
+    assert_eq!(colour(moved), rgb(heat_rgb(m.level(moved))));
+    assert_ne!(at1(x0 + 3, y1 - 4), colour(moved), "cell {moved}");
+
+    // The cliff walk: the cliff is marked (dark, like the holes), though it is not terminal.
+    use spinup::algos::q_learning::{q_learning, QLearningConfig};
+    let cliff_dir = tmp.path().join("ql_s0");
+    let cliff_env = || -> anyhow::Result<Box<dyn spinup::env::Env>> {
+        Ok(spinup::env::make("CliffWalking-v1")?)
+    };
+    let cfg = QLearningConfig {
+        epochs: 2,
+        steps_per_epoch: 2000,
+        ..Default::default()
+    };
+    let opts = RunOptions::quiet(Some(&cliff_dir), "ql");
+    q_learning(&cliff_env, &cfg, opts, &Exec::default()).unwrap();
+    let cm = ValueMap::read_last(&cliff_dir.join("value_map.jsonl"))
+        .unwrap()
+        .unwrap();
+    assert_eq!((cm.rows, cm.cols), (4, 12));
+    let cliff_png = tmp.path().join("cliff.png");
+    let name = cliff_png.display().to_string();
+    let cliff_run = cliff_dir.display().to_string();
+    plot::plot(&parse_args(&[&cliff_run, "--value-map", "-o", &name])).unwrap();
+    let (_, _, atc) = png_pixels(&cliff_png);
+    let cl = Layout::of(&cm);
+    for i in 37..47 {
+        assert!(cm.is_mark(i) && !cm.terminal[i], "cell {i} is the cliff");
+        let (x0, _, _, y1) = cl.cell_rect(&cm, i);
+        assert_eq!(atc(x0 + 3, y1 - 4), rgb(PIT_RGB), "cliff cell {i}");
+    }
+}
+
+#[test]
+fn value_map_errors_are_messages() {
+    let out = tempfile::tempdir().unwrap();
+    let png = out.path().join("map.png").display().to_string();
+    // A run without value_map.jsonl (PPO).
+    let ppo = fixtures().join("tutor_runs");
+    let ppo_run = std::fs::read_dir(&ppo)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .find(|p| p.is_dir())
+        .unwrap();
+    let err = plot::plot(&parse_args(&[
+        &ppo_run.display().to_string(),
+        "--value-map",
+        "-o",
+        &png,
+    ]))
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("has no value_map.jsonl") && err.contains("value_iteration"),
+        "{err}"
+    );
+
+    // A run directory with a map, and an epoch it does not have.
+    let run = out.path().join("vi");
+    std::fs::create_dir(&run).unwrap();
+    std::fs::copy(
+        fixtures().join("value_map/frozenlake4x4_value_map.jsonl"),
+        run.join("value_map.jsonl"),
+    )
+    .unwrap();
+    let dir = run.display().to_string();
+    let err = plot::plot(&parse_args(&[
+        &dir,
+        "--value-map",
+        "--epoch",
+        "7",
+        "-o",
+        &png,
+    ]))
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("has no sweep 7") && err.contains("sweep 0 to 570"),
+        "{err}"
+    );
+    let err = plot::plot(&parse_args(&[&dir, "--value-map", "--term"]))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("leave out --term"), "{err}");
+    let err = plot::plot(&parse_args(&[&dir, &dir, "--value-map", "-o", &png]))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("one run directory"), "{err}");
+    std::fs::write(
+        run.join("value_map.jsonl"),
+        "{\"epoch\": 0, \"rows\": 0}\n{\"epoch\"",
+    )
+    .unwrap();
+    let err = plot::plot(&parse_args(&[&dir, "--value-map", "-o", &png]))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("value_map.jsonl:1:"), "{err}");
+    assert_eq!(
+        std::fs::read_dir(out.path()).unwrap().count(),
+        1,
+        "only the run directory"
+    );
+
+    // Through the binary: a non-zero exit, the message, no panic or backtrace.
+    let exe = binary().expect("cargo builds the spinup-tutor binary for integration tests");
+    let missing = out.path().join("nothing_here").display().to_string();
+    let o = std::process::Command::new(exe)
+        .args(["plot", &missing, "--value-map"])
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(stderr.contains("is not a directory"), "{stderr}");
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("backtrace"),
+        "{stderr}"
+    );
+}

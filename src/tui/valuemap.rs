@@ -4,127 +4,20 @@
 //! Tabular algorithms (value and policy iteration, Q-learning, SARSA) append one JSON object per
 //! sweep or epoch to `<run_dir>/value_map.jsonl`; the last complete line is the newest map. A
 //! line still being written (no closing brace yet) is skipped, so the map can be followed live.
-
-use std::path::Path;
+//! [`crate::plot::value_map`] reads the file (and draws the same map as a PNG).
 
 use ratatui::layout::Rect;
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph};
 use ratatui::Frame;
-use serde::Deserialize;
 use unicode_width::UnicodeWidthStr;
 
 use super::theme::Theme;
 
-/// The name of the file in a run directory.
-pub const FILE: &str = "value_map.jsonl";
-
-/// One line of `value_map.jsonl`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct ValueMap {
-    pub epoch: i64,
-    pub rows: usize,
-    pub cols: usize,
-    /// `rows * cols` map characters: S start, F free, H hole, G goal, C cliff.
-    pub cells: String,
-    pub v: Vec<f64>,
-    pub greedy: Vec<usize>,
-    /// The arrow of each action index, in the env's own numbering.
-    pub arrows: Vec<String>,
-    pub terminal: Vec<bool>,
-    #[serde(default)]
-    pub algo: String,
-    #[serde(default)]
-    pub env: String,
-}
-
-impl ValueMap {
-    /// Parse one line, checking that every per-cell list has `rows * cols` entries.
-    pub fn parse(line: &str) -> Result<ValueMap, String> {
-        let m: ValueMap = serde_json::from_str(line).map_err(|e| e.to_string())?;
-        let n = m.rows * m.cols;
-        if n == 0 {
-            return Err("the map has no cells (rows or cols is 0)".to_string());
-        }
-        for (what, len) in [
-            ("cells", m.cells.chars().count()),
-            ("v", m.v.len()),
-            ("greedy", m.greedy.len()),
-            ("terminal", m.terminal.len()),
-        ] {
-            if len != n {
-                return Err(format!(
-                    "`{what}` has {len} entries, but rows x cols is {} x {} = {n}",
-                    m.rows, m.cols
-                ));
-            }
-        }
-        if let Some(a) = m.greedy.iter().find(|&&a| a >= m.arrows.len()) {
-            return Err(format!(
-                "greedy action {a} has no arrow (`arrows` has {})",
-                m.arrows.len()
-            ));
-        }
-        Ok(m)
-    }
-
-    /// The newest map of `path`: its last line that parses. `Ok(None)` when the file has no
-    /// complete line yet; an error names the file, the line and the problem when no line parses.
-    pub fn read_last(path: &Path) -> Result<Option<ValueMap>, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let mut last_err = None;
-        let lines: Vec<&str> = text.lines().collect();
-        for (i, line) in lines.iter().enumerate().rev() {
-            let line = line.trim();
-            if line.is_empty() {
-                continue;
-            }
-            match ValueMap::parse(line) {
-                Ok(m) => return Ok(Some(m)),
-                // The last line may still be being written.
-                Err(e) if last_err.is_none() && !line.ends_with('}') => {
-                    last_err = Some(format!("{}:{}: {e}", path.display(), i + 1));
-                }
-                Err(e) => {
-                    return Err(format!(
-                        "{}:{}: {e} (each line must be one value-map object)",
-                        path.display(),
-                        i + 1
-                    ))
-                }
-            }
-        }
-        Ok(None)
-    }
-
-    fn cell(&self, i: usize) -> char {
-        self.cells.chars().nth(i).unwrap_or('F')
-    }
-
-    /// The smallest and largest value over the non-terminal cells (all cells if all are
-    /// terminal).
-    pub fn range(&self) -> (f64, f64) {
-        let vals: Vec<f64> = (0..self.v.len())
-            .filter(|&i| !self.terminal[i])
-            .map(|i| self.v[i])
-            .filter(|v| v.is_finite())
-            .collect();
-        let vals = if vals.is_empty() {
-            self.v.clone()
-        } else {
-            vals
-        };
-        let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        if lo.is_finite() && hi.is_finite() {
-            (lo, hi)
-        } else {
-            (0.0, 0.0)
-        }
-    }
-}
+// The file's format and its reading live with the PNG figure of the same map (`plot
+// --value-map`), below the TUI.
+pub use crate::plot::value_map::{ValueMap, FILE};
 
 /// A value as few characters: `.54`, `-13`, `1.0`.
 fn short(v: f64, width: usize) -> String {
@@ -143,25 +36,11 @@ fn short(v: f64, width: usize) -> String {
     }
 }
 
-/// A colour from dark blue (low) through green to yellow (high), for `t` in 0..=1.
+/// A colour from dark blue (low) through green to yellow (high), for `t` in 0..=1 (the PNG's
+/// colours too).
 fn heat(t: f64) -> Color {
-    let t = if t.is_finite() {
-        t.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let stops = [
-        (40.0, 30.0, 110.0),
-        (30.0, 140.0, 120.0),
-        (250.0, 220.0, 40.0),
-    ];
-    let (a, b, u) = if t < 0.5 {
-        (stops[0], stops[1], t * 2.0)
-    } else {
-        (stops[1], stops[2], (t - 0.5) * 2.0)
-    };
-    let mix = |x: f64, y: f64| (x + (y - x) * u).round() as u8;
-    Color::Rgb(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+    let (r, g, b) = crate::plot::value_map::heat_rgb(t);
+    Color::Rgb(r, g, b)
 }
 
 /// The columns and rows one cell takes in `width` x `height` (inside the borders).
@@ -183,7 +62,8 @@ pub fn grid_lines(m: &ValueMap, cw: usize, ch: usize, theme: &Theme) -> Vec<Line
             for c in 0..m.cols {
                 let i = r * m.cols + c;
                 let kind = m.cell(i);
-                let terminal = m.terminal[i];
+                // Holes, the goal and the cliff show their letter.
+                let terminal = m.is_mark(i);
                 let label = if terminal {
                     match kind {
                         'H' => "H".to_string(),
@@ -305,6 +185,7 @@ pub fn draw(frame: &mut Frame<'_>, area: Rect, maps: &[&ValueMap], theme: &Theme
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     fn fixture() -> ValueMap {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
