@@ -72,13 +72,17 @@ pub struct DqnConfig {
     pub replay_size: usize,
     /// Discount factor gamma.
     pub gamma: f64,
-    /// Q-network learning rate (Adam).
+    /// Q-network learning rate (Adam) when learning starts.
     pub q_lr: f64,
-    /// Minibatch size: transitions sampled from the replay buffer per step.
+    /// Learning rate at the last step, reached linearly from q_lr (null: q_lr throughout).
+    pub q_lr_end: Option<f64>,
+    /// Minibatch size: transitions sampled from the replay buffer per gradient step.
     pub batch_size: usize,
+    /// Gradient steps taken every update_every environment steps.
+    pub gradient_steps: usize,
     /// Uniform-random actions, and no learning, for this many steps.
     pub start_steps: usize,
-    /// Environment steps between gradient steps (one step each time).
+    /// Environment steps between updates (each of gradient_steps minibatch steps).
     pub update_every: usize,
     /// Steps between hard copies phi_targ <- phi (only when polyak is 0).
     pub target_update_every: usize,
@@ -120,7 +124,9 @@ impl Default for DqnConfig {
             replay_size: 50000,
             gamma: 0.99,
             q_lr: 1e-3,
+            q_lr_end: None,
             batch_size: 64,
+            gradient_steps: 1,
             start_steps: 1000,
             update_every: 2,
             target_update_every: 500,
@@ -152,6 +158,7 @@ impl DqnConfig {
             ("replay_size", self.replay_size),
             ("batch_size", self.batch_size),
             ("update_every", self.update_every),
+            ("gradient_steps", self.gradient_steps),
             ("target_update_every", self.target_update_every),
             ("max_ep_len", self.max_ep_len),
         ] {
@@ -177,10 +184,28 @@ impl DqnConfig {
         if !(0.0..=1.0).contains(&self.gamma) {
             bad.push(format!("gamma must be between 0 and 1, got {}", self.gamma));
         }
+        for (name, v) in [("q_lr", Some(self.q_lr)), ("q_lr_end", self.q_lr_end)] {
+            let Some(v) = v else { continue };
+            if !(v.is_finite() && v >= 0.0) {
+                bad.push(format!("{name} must be a number >= 0, got {v}"));
+            }
+        }
         if !bad.is_empty() {
             bail!("dqn: {}", bad.join("; "));
         }
         Ok(())
+    }
+
+    /// The learning rate at step t: linear from q_lr at start_steps to q_lr_end at the last step
+    /// (q_lr throughout without q_lr_end).
+    pub fn q_lr_at(&self, t: usize) -> f64 {
+        let Some(q_lr_end) = self.q_lr_end else {
+            return self.q_lr;
+        };
+        let total = self.steps_per_epoch * self.epochs;
+        let span = total.saturating_sub(self.start_steps).max(1) as f64;
+        let frac = (t.saturating_sub(self.start_steps) as f64 / span).min(1.0);
+        self.q_lr + frac * (q_lr_end - self.q_lr)
     }
 
     /// epsilon at step t: linear from epsilon_start to epsilon_end over the first
@@ -341,17 +366,31 @@ pub fn compute_loss_q(
     Ok((loss, q_sa.to_vec1::<f32>()?))
 }
 
-/// One gradient step of DQN on `data`, then the polyak update of the target when polyak > 0.
-/// Stores LossQ and QVals in `logger`.
+/// The signature of [`compute_loss_q`]: (q, q_targ, batch, cfg) -> (loss, Q(s, a) of the batch).
+pub type LossQFn<'f> = dyn Fn(&DqnQNetwork, &DqnQNetwork, &Batch, &DqnConfig) -> Result<(Tensor, Vec<f32>)>
+    + Sync
+    + 'f;
+
+/// DQN's exercise hooks, used only by the graders (exercise 3.6): the loss to use instead of
+/// [`compute_loss_q`] (none by default).
+#[derive(Clone, Copy, Default)]
+pub struct DqnHooks<'a> {
+    pub loss_q: Option<&'a LossQFn<'a>>,
+}
+
+/// One gradient step of DQN on `data` with the loss `loss_q` ([`compute_loss_q`] outside the
+/// graders), then the polyak update of the target when polyak > 0. Stores LossQ and QVals in
+/// `logger`.
 pub fn update(
     q: &DqnQNetwork,
     q_targ: &DqnQNetwork,
     data: &Batch,
     cfg: &DqnConfig,
+    loss_q: &LossQFn<'_>,
     q_optimizer: &mut Adam,
     logger: &mut EpochLogger,
 ) -> Result<()> {
-    let (loss_q, q_vals) = compute_loss_q(q, q_targ, data, cfg)?;
+    let (loss_q, q_vals) = loss_q(q, q_targ, data, cfg)?;
     let grads = loss_q.backward()?;
     q_optimizer.step(q.params(), &q.params().flat_grad(&grads)?)?;
     logger.store("LossQ", &[loss_q.to_scalar::<f32>()? as f64]);
@@ -378,15 +417,22 @@ fn discrete_actions(space: &Space) -> Result<usize> {
 }
 
 /// DQN with an MLP Q-network; it runs on one worker and may resume from a checkpoint
-/// (`exec.resume`).
-pub fn dqn(env_fn: &EnvFn, cfg: &DqnConfig, opts: RunOptions, exec: &Exec) -> Result<RunSummary> {
+/// (`exec.resume`). `hooks` are the exercise hooks (none outside the graders).
+pub fn dqn(
+    env_fn: &EnvFn,
+    cfg: &DqnConfig,
+    opts: RunOptions,
+    exec: &Exec,
+    hooks: &DqnHooks,
+) -> Result<RunSummary> {
+    let loss_q: &LossQFn<'_> = hooks.loss_q.unwrap_or(&compute_loss_q);
     launch(
         "dqn",
         &serde_json::to_value(cfg)?,
         env_fn,
         opts,
         exec,
-        |w, opts| dqn_worker(env_fn, cfg, opts, w),
+        |w, opts| dqn_worker(env_fn, cfg, opts, w, loss_q),
     )
 }
 
@@ -395,6 +441,7 @@ fn dqn_worker(
     cfg: &DqnConfig,
     mut opts: RunOptions,
     w: Worker,
+    loss_q: &LossQFn<'_>,
 ) -> Result<RunSummary> {
     cfg.validate()?;
     if w.comm.size() > 1 {
@@ -531,8 +578,19 @@ fn dqn_worker(
         // times on average, which is enough for DQN and ten times cheaper).
         if t >= cfg.start_steps {
             if t.is_multiple_of(cfg.update_every) {
-                let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
-                update(&q, &q_targ, &batch, cfg, &mut q_optimizer, &mut logger)?;
+                q_optimizer.lr = cfg.q_lr_at(t);
+                for _ in 0..cfg.gradient_steps {
+                    let batch = replay_buffer.sample_batch(cfg.batch_size, &mut rng)?;
+                    update(
+                        &q,
+                        &q_targ,
+                        &batch,
+                        cfg,
+                        loss_q,
+                        &mut q_optimizer,
+                        &mut logger,
+                    )?;
+                }
             }
             // Hard target update phi_targ <- phi (polyak > 0 updates after each step instead).
             if cfg.polyak == 0.0 && t.is_multiple_of(cfg.target_update_every) {
@@ -588,7 +646,6 @@ fn dqn_worker(
             logger.log_value("Epsilon", epsilon);
             let elapsed = elapsed_before + start_time.elapsed().as_secs_f64();
             logger.log_value("Time", elapsed);
-            logger.set_column_order(COLUMNS);
             logger.dump_tabular()?;
 
             // Save a checkpoint to resume from, after the epoch's row is in progress.txt.
@@ -605,29 +662,6 @@ fn dqn_worker(
         rows: logger.rows.clone(),
     })
 }
-
-/// The column order of DQN's progress.txt.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "StdEpRet",
-    "MaxEpRet",
-    "MinEpRet",
-    "AverageTestEpRet",
-    "StdTestEpRet",
-    "MaxTestEpRet",
-    "MinTestEpRet",
-    "EpLen",
-    "TestEpLen",
-    "TotalEnvInteracts",
-    "AverageQVals",
-    "StdQVals",
-    "MaxQVals",
-    "MinQVals",
-    "LossQ",
-    "Epsilon",
-    "Time",
-];
 
 #[cfg(test)]
 #[path = "tests/dqn.rs"]

@@ -232,7 +232,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
         default_config: defaults::<dqn::DqnConfig>,
         field_docs: <dqn::DqnConfig as FieldDocs>::FIELD_DOCS,
         typed_config: typed::<dqn::DqnConfig>,
-        run: |env_fn, c, opts, exec| dqn::dqn(env_fn, &cfg(c)?, opts, exec),
+        run: |env_fn, c, opts, exec| dqn::dqn(env_fn, &cfg(c)?, opts, exec, &Default::default()),
         saved_policy: Some(dqn::saved_policy),
     },
     Algorithm {
