@@ -878,6 +878,39 @@ fn experiment_chart_with_fixture_epochs_80x24() {
 }
 
 #[test]
+fn value_iteration_charts_its_residual_per_sweep_on_a_log_scale_80x24() {
+    // Value iteration interacts with no environment (no TotalEnvInteracts): its chart is the
+    // max Bellman residual against the sweep, which falls by about γ a sweep, so on a log
+    // scale it reads as a line from 0.33 down to below the tolerance 1e-8.
+    let (_dir, mut app) = lab_app(Theme::plain());
+    let i = app
+        .lab
+        .push_experiment(tui_fixture::value_iteration_experiment());
+    app.apply(Action::OpenExperiments(ExpView::Show(i)));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "value_iteration on FrozenLake-v1"), "{text}");
+    assert!(contains(&s, "Convergence"), "{text}");
+    assert!(contains(&s, "MaxResidual (log)"), "{text}");
+    assert!(contains(&s, "Sweep"), "{text}");
+    assert!(!contains(&s, "TotalEnvInteracts"), "{text}");
+    assert!(
+        !contains(&s, "The chart fills in"),
+        "the chart is empty:\n{text}"
+    );
+    // Ticks at whole decades: 1 at the top, 1e-9 (below the last residual) at the bottom.
+    assert!(contains(&s, "1e-9"), "{text}");
+    assert!(s.iter().any(|l| l.starts_with("│1   │")), "{text}");
+    let braille = |l: &String| {
+        l.chars()
+            .filter(|c| ('\u{2801}'..='\u{28ff}').contains(c))
+            .count()
+    };
+    assert!(s.iter().map(braille).sum::<usize>() > 20, "{text}");
+    assert_snapshot("experiments_chart_value_iteration_80x24", &s);
+}
+
+#[test]
 fn experiment_chart_120x40_with_a_failed_run() {
     let (_dir, mut app) = lab_app(Theme::plain());
     let mut exp = tui_fixture::experiment(&[0, 10], &[30, 4], 30);

@@ -297,9 +297,15 @@ impl Form {
             // Keep the environment unless it does not suit the new algorithm (native ones
             // are quick to make and ask; Gymnasium ones are checked on launch).
             if let Some(env) = old.iter().find(|o| o.key == "env") {
+                // Both spaces: CartPole's Discrete actions suit value iteration, its Box
+                // observations do not.
                 let suits = !crate::env::native::is_native(&env.value)
-                    || crate::env::make(&env.value)
-                        .is_ok_and(|e| run::action_space_ok(algo, e.action_space()).is_ok());
+                    || crate::env::make(&env.value).is_ok_and(|e| {
+                        crate::algos::registry::get(algo).is_none_or(|a| {
+                            a.action_space_ok(e.action_space()).is_ok()
+                                && a.observations_ok(e.as_ref()).is_ok()
+                        })
+                    });
                 if suits {
                     if let Some(f) = fields.iter_mut().find(|f| f.key == "env") {
                         f.value = env.value.clone();

@@ -23,7 +23,7 @@ use super::check::Check;
 use super::effects::{self, Effect, Outcome};
 pub use super::effects::{gym_ids, GymStatus};
 pub use super::msg::{panic_text, Msg, WORKER_PREFIX};
-pub use super::series::{performance, value, Row, X_AXIS};
+pub use super::series::{value, Axes, Row, PERFORMANCE, X_AXIS};
 use crate::algos::RunOptions;
 use crate::logx::RowHook;
 use crate::plot::{Curve, Figure};
@@ -126,14 +126,10 @@ impl RunState {
         value(self.rows.last()?, column)
     }
 
-    /// The learning curve: Performance (`AverageTestEpRet` if logged, else `AverageEpRet`)
-    /// against `TotalEnvInteracts`, one point per epoch.
-    pub fn performance(&self) -> Vec<(f64, f64)> {
-        self.rows
-            .iter()
-            .filter_map(|r| Some((value(r, X_AXIS)?, performance(r)?)))
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-            .collect()
+    /// The run's curve on `axes`, one point per epoch (for the learning curve: Performance,
+    /// `AverageTestEpRet` if logged, else `AverageEpRet`, against `TotalEnvInteracts`).
+    pub fn points(&self, axes: &Axes) -> Vec<(f64, f64)> {
+        self.rows.iter().filter_map(|r| axes.point(r)).collect()
     }
 
     /// Seconds per epoch so far: from the `Time` column the algorithms log, else the clock.
@@ -218,14 +214,25 @@ impl Experiment {
 
     /// The chart: one line per run, and when all runs share one configuration, a min/max band
     /// over the seeds (attached to the first line).
+    /// What the experiment's chart plots, from the columns its runs log (the learning curve
+    /// until a run has logged its first epoch).
+    pub fn axes(&self) -> Axes {
+        self.runs
+            .iter()
+            .find_map(|r| r.rows.first())
+            .map_or(PERFORMANCE, |row| Axes::for_row(row))
+    }
+
+    /// One curve per run that has points on [`Experiment::axes`].
     pub fn curves(&self) -> Vec<Curve> {
         let labels = self.labels();
+        let axes = self.axes();
         let mut curves: Vec<Curve> = self
             .runs
             .iter()
             .zip(labels)
             .filter_map(|(r, label)| {
-                let points = r.performance();
+                let points = r.points(&axes);
                 (!points.is_empty()).then(|| Curve::new(label, points))
             })
             .collect();
@@ -252,9 +259,10 @@ impl Experiment {
             mean.upper = std::mem::take(&mut curves[0].upper);
             curves.insert(0, mean);
         }
+        let axes = self.axes();
         Figure {
-            xaxis: X_AXIS.to_string(),
-            value: "Performance".to_string(),
+            xaxis: axes.x.to_string(),
+            value: axes.y.to_string(),
             curves,
         }
     }

@@ -143,6 +143,12 @@ fn short(v: f64, width: usize) -> String {
     }
 }
 
+/// The background of the goal: near white, outside the heat scale (whose blue never exceeds
+/// 120 where its red and green are high), so the goal never reads as a value.
+const GOAL_BG: Color = Color::Rgb(235, 235, 235);
+/// The background of holes and the cliff: near black, darker than the scale's low end.
+const PIT_BG: Color = Color::Rgb(20, 20, 20);
+
 /// A colour from dark blue (low) through green to yellow (high), for `t` in 0..=1.
 fn heat(t: f64) -> Color {
     let t = if t.is_finite() {
@@ -224,9 +230,9 @@ pub fn grid_lines(m: &ValueMap, cw: usize, ch: usize, theme: &Theme) -> Vec<Line
                     match kind {
                         'G' => Style::default()
                             .fg(Color::Black)
-                            .bg(Color::Rgb(250, 220, 40))
+                            .bg(GOAL_BG)
                             .add_modifier(Modifier::BOLD),
-                        _ => Style::default().fg(Color::Gray).bg(Color::Rgb(20, 20, 20)),
+                        _ => Style::default().fg(Color::Gray).bg(PIT_BG),
                     }
                 } else {
                     let t = if hi > lo {
@@ -400,6 +406,74 @@ mod tests {
             old, text,
             "snapshot {name} differs (UPDATE_SNAPSHOTS=1 to accept)"
         );
+    }
+
+    /// The map drawn in colour on a test terminal.
+    fn coloured(m: &ValueMap, w: u16, h: u16) -> ratatui::buffer::Buffer {
+        use ratatui::backend::TestBackend;
+        use ratatui::Terminal;
+        let mut t = Terminal::new(TestBackend::new(w, h)).unwrap_or_else(|e| panic!("{e}"));
+        let theme = Theme::colored();
+        t.draw(|f| draw(f, f.area(), &[m], &theme))
+            .unwrap_or_else(|e| panic!("{e}"));
+        t.backend().buffer().clone()
+    }
+
+    /// Where `text` starts on the screen (each of its characters one cell wide).
+    fn find(b: &ratatui::buffer::Buffer, text: &str) -> (u16, u16) {
+        let area = b.area;
+        for y in 0..area.height {
+            let row: Vec<String> = (0..area.width)
+                .map(|x| b[(x, y)].symbol().to_string())
+                .collect();
+            let want: Vec<String> = text.chars().map(String::from).collect();
+            if let Some(x) = row.windows(want.len()).position(|w| w == want.as_slice()) {
+                return (x as u16, y);
+            }
+        }
+        panic!("“{text}” is not on the screen");
+    }
+
+    #[test]
+    fn the_heat_map_colours_low_and_high_values_apart_and_terminal_cells_their_own() {
+        let m = fixture();
+        let b = coloured(&m, 80, 24);
+        // The lowest non-terminal value (.36, right of the first hole) is dark blue with white
+        // text; the highest (.86, above the goal) yellow with black text; one between them
+        // (.59) neither.
+        let low = &b[find(&b, ".36")];
+        assert_eq!(low.bg, Color::Rgb(40, 30, 110));
+        assert_eq!(low.fg, Color::White);
+        let high = &b[find(&b, ".86")];
+        assert_eq!(high.bg, Color::Rgb(250, 220, 40));
+        assert_eq!(high.fg, Color::Black);
+        let mid = b[find(&b, ".59")].bg;
+        assert!(mid != low.bg && mid != high.bg, "{mid:?}");
+        // Every cell of a value's row carries its colour (the padding too).
+        let (x, y) = find(&b, ".86");
+        assert_eq!(b[(x - 1, y)].bg, high.bg);
+        // Holes and the goal have colours of their own, off the scale.
+        let holes: Vec<&ratatui::buffer::Cell> = b
+            .content()
+            .iter()
+            .filter(|c| c.symbol() == "H" && c.bg != Color::Reset)
+            .collect();
+        assert_eq!(holes.len(), 4);
+        assert!(holes.iter().all(|c| c.bg == PIT_BG && c.fg == Color::Gray));
+        let goal: Vec<&ratatui::buffer::Cell> = b
+            .content()
+            .iter()
+            .filter(|c| c.symbol() == "G" && c.bg != Color::Reset)
+            .collect();
+        assert_eq!(goal.len(), 1);
+        assert_eq!(goal[0].bg, GOAL_BG);
+        for t in 0..=100 {
+            let c = heat(f64::from(t) / 100.0);
+            assert!(c != GOAL_BG && c != PIT_BG, "{t}: {c:?}");
+        }
+        // The plain theme (NO_COLOR) draws the same map with no colour at all.
+        let plain = screen(&[&m], 80, 24);
+        assert!(plain.contains(".86"), "{plain}");
     }
 
     #[test]

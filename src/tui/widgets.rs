@@ -7,6 +7,7 @@ use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Clear, Paragraph, Wrap};
 use ratatui::Frame;
 
+use super::series::{Axes, PERFORMANCE};
 use super::theme::Theme;
 use crate::plot::Curve;
 
@@ -121,6 +122,21 @@ pub fn chart(
     empty_note: &str,
     theme: &Theme,
 ) {
+    chart_on(frame, area, curves, &PERFORMANCE, title, empty_note, theme);
+}
+
+/// [`chart`] on other axes: `axes` names the x and y columns, and with `log_y` the y values
+/// (which must then be positive; a 0 is drawn a decade below the smallest positive value) are
+/// drawn on a log scale with ticks at powers of ten.
+pub fn chart_on(
+    frame: &mut Frame<'_>,
+    area: Rect,
+    curves: &[Curve],
+    axes: &Axes,
+    title: &str,
+    empty_note: &str,
+    theme: &Theme,
+) {
     if area.width < 10 || area.height < 4 {
         return;
     }
@@ -144,7 +160,14 @@ pub fn chart(
         .border_style(theme.rule)
         .title(Span::styled(format!(" {title} "), theme.h2))
         .title_bottom(legend);
-    frame.render_widget(learning_chart(curves).block(block), area);
+    let logged;
+    let curves = if axes.log_y {
+        logged = log10_curves(curves);
+        &logged
+    } else {
+        curves
+    };
+    frame.render_widget(learning_chart(curves, axes).block(block), area);
     if theme.plain {
         strip_colours(frame, area);
     }
@@ -209,9 +232,72 @@ fn legend_line(curves: &[Curve], width: usize, theme: &Theme) -> Line<'static> {
     Line::from(spans)
 }
 
+/// The curves with each y replaced by its base-10 logarithm; values that are not positive
+/// (a residual of exactly 0) go a decade below the smallest positive one.
+fn log10_curves(curves: &[Curve]) -> Vec<Curve> {
+    let smallest = curves
+        .iter()
+        .flat_map(|c| c.points.iter().chain(&c.lower).chain(&c.upper))
+        .map(|p| p.1)
+        .filter(|y| *y > 0.0 && y.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let floor = if smallest.is_finite() {
+        smallest.log10().floor() - 1.0
+    } else {
+        -12.0
+    };
+    let log = |ps: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        ps.iter()
+            .map(|&(x, y)| (x, if y > 0.0 { y.log10() } else { floor }))
+            .collect()
+    };
+    curves
+        .iter()
+        .map(|c| Curve {
+            label: c.label.clone(),
+            points: log(&c.points),
+            lower: log(&c.lower),
+            upper: log(&c.upper),
+        })
+        .collect()
+}
+
+/// The y bounds of a log-scale chart, in powers of ten, and its tick labels: whole decades
+/// that hold every value, widened so that the (at most 5) ticks fall on whole decades.
+pub fn log_ticks(curves: &[Curve]) -> ((f64, f64), Vec<String>) {
+    let ys = curves
+        .iter()
+        .flat_map(|c| c.points.iter().chain(&c.lower).chain(&c.upper))
+        .map(|p| p.1)
+        .filter(|y| y.is_finite());
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+        (a.min(y), b.max(y))
+    });
+    let (mut lo, hi) = if lo <= hi {
+        (lo.floor(), hi.ceil())
+    } else {
+        (0.0, 1.0)
+    };
+    if hi <= lo {
+        lo = hi - 1.0;
+    }
+    // Ticks every `step` decades, at most 5 of them.
+    let span = (hi - lo) as i64;
+    let step = (span + 3) / 4;
+    let lo = hi - (step * ((span + step - 1) / step)) as f64;
+    let n = ((hi - lo) as i64 / step) as usize + 1;
+    let label = |k: i64| match k {
+        -2..=3 => crate::logx::format_g(10f64.powi(k as i32)),
+        _ => format!("1e{k}"),
+    };
+    let labels = (0..n).map(|i| label(lo as i64 + step * i as i64)).collect();
+    ((lo, hi), labels)
+}
+
 /// The ratatui chart of learning curves: braille lines in the plot palette, bands as dark
-/// grey lines, y range from the data ([`chart_bounds`]), no legend inside the plot.
-fn learning_chart<'a>(curves: &'a [Curve]) -> ratatui::widgets::Chart<'a> {
+/// grey lines, y range from the data ([`chart_bounds`]; for a log scale, [`log_ticks`]), no
+/// legend inside the plot.
+fn learning_chart<'a>(curves: &'a [Curve], axes: &Axes) -> ratatui::widgets::Chart<'a> {
     use ratatui::symbols::Marker;
     use ratatui::widgets::{Axis, Chart, Dataset, GraphType};
     let line = |data: &'a [(f64, f64)], colour: Color| {
@@ -241,20 +327,26 @@ fn learning_chart<'a>(curves: &'a [Curve]) -> ratatui::widgets::Chart<'a> {
             .collect()
     };
     let axis_style = Style::default().fg(Color::Gray);
+    let (y_bounds, y_labels, y_title) = if axes.log_y {
+        let (b, labels) = log_ticks(curves);
+        (b, labels, format!("{} (log)", axes.y))
+    } else {
+        ((y0, y1), ticks(y0, y1, 5), axes.y.to_string())
+    };
     Chart::new(datasets)
         .x_axis(
             Axis::default()
-                .title(super::series::X_AXIS)
+                .title(axes.x)
                 .style(axis_style)
                 .bounds([x0, x1])
                 .labels(ticks(x0, x1, 3)),
         )
         .y_axis(
             Axis::default()
-                .title("Performance")
+                .title(y_title)
                 .style(axis_style)
-                .bounds([y0, y1])
-                .labels(ticks(y0, y1, 5)),
+                .bounds([y_bounds.0, y_bounds.1])
+                .labels(y_labels),
         )
         .legend_position(None)
 }

@@ -97,3 +97,42 @@ pub fn experiment(seeds: &[u64], done: &[usize], epochs: usize) -> Experiment {
     exp.parallel = seeds.len();
     exp
 }
+
+/// A finished value iteration run on FrozenLake-v1 4x4: the rows of a real run's
+/// `progress.txt` (`spinup-tutor run value_iteration --env FrozenLake-v1`, 438 sweeps to a
+/// residual below 1e-8), in `tests/fixtures/value_map/frozenlake4x4_vi_progress.txt`.
+pub fn value_iteration_experiment() -> Experiment {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/value_map/frozenlake4x4_vi_progress.txt");
+    let text = std::fs::read_to_string(&path).expect("the value iteration fixture");
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .expect("a header")
+        .split('\t')
+        .map(str::to_string)
+        .collect();
+    let mut r = RunState::from_planned(PlannedRun {
+        algo: "value_iteration".into(),
+        exp_name: "cmd_value_iteration".into(),
+        env_name: "FrozenLake-v1".into(),
+        seed: 0,
+        config: serde_json::json!({ "max_sweeps": 1000, "tol": 1e-8, "gamma": 0.99 }),
+        output_dir: PathBuf::from("data/cmd_value_iteration/cmd_value_iteration_s0"),
+    });
+    r.rows = lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split('\t').map(|v| v.parse().expect("a number")))
+                .collect()
+        })
+        .collect();
+    r.status = RunStatus::Done;
+    Experiment::new(
+        "cmd_value_iteration · value_iteration on FrozenLake-v1",
+        vec!["spinup-tutor run value_iteration --env FrozenLake-v1".into()],
+        vec![r],
+    )
+}

@@ -266,15 +266,18 @@ pub(super) fn draw_runs(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx:
         rest.height.saturating_sub(table_h)
     };
     if chart_h >= 4 {
+        // The learning curve; for value and policy iteration, the residual per sweep.
         let curves = exp.curves();
-        widgets::chart(
+        let axes = exp.axes();
+        widgets::chart_on(
             frame,
             Rect {
                 height: chart_h,
                 ..rest
             },
             &curves,
-            "Performance",
+            &axes,
+            axes.title(),
             "The chart fills in after the first epoch.",
             theme,
         );
