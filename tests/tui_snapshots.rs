@@ -1480,6 +1480,122 @@ fn past_runs_resume_an_interrupted_run() {
     );
 }
 
+/// A launch whose folder holds a run asks what to do, with the command line's choices:
+/// replace it (y), keep both with the date in the new folder names (d), and continue it (c)
+/// only while it is unfinished (fewer epochs done than its config asks).
+#[test]
+fn a_launch_onto_an_old_run_offers_resume_only_for_an_unfinished_one() {
+    use spinup::algos::ppo::{ppo, PpoConfig};
+    use spinup::algos::RunOptions;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+
+    let (_dir, mut app) = lab_app(Theme::plain());
+    // The form's default folder for ppo, seed 0: an interrupted run of 4 epochs, 2 done.
+    let run_dir = app.lab.data_dir.join("cmd_ppo").join("cmd_ppo_s0");
+    let cfg = PpoConfig {
+        epochs: 4,
+        steps_per_epoch: 300,
+        train_pi_iters: 5,
+        train_v_iters: 5,
+        ..Default::default()
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    let mut seen = 0;
+    let opts = RunOptions {
+        output_dir: Some(run_dir.clone()),
+        exp_name: "cmd_ppo".into(),
+        verbose: false,
+        stop: Some(stop),
+        hooks: vec![Box::new(move |_row: &[(String, f64)]| {
+            seen += 1;
+            if seen == 2 {
+                flag.store(true, Ordering::Relaxed);
+            }
+        })],
+    };
+    let env =
+        || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("CartPole-v1")?) };
+    ppo(&env, &cfg, opts, &Exec::single(), &Default::default()).expect("the first part");
+    let wait = |app: &mut App| {
+        let t = std::time::Instant::now();
+        while app.lab.is_active() && t.elapsed().as_secs() < 120 {
+            app.lab.poll();
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        app.lab.poll();
+    };
+
+    // Launch the form onto it: the question says what the old run is and offers c.
+    key(&mut app, KeyCode::Char('e'));
+    set_form_field(&mut app, "Epochs", "4");
+    set_form_field(&mut app, "Steps per epoch", "300");
+    key(&mut app, KeyCode::Char('r'));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "Runs already there"), "{text}");
+    assert!(contains(&s, "stopped after 2 of its 4 epochs"), "{text}");
+    assert!(
+        contains(&s, "y  replace it: the old files are removed"),
+        "{text}"
+    );
+    assert!(
+        contains(&s, "d  keep both: date and time in the new"),
+        "{text}"
+    );
+    assert!(
+        contains(&s, "c  continue the old run from epoch 3 of 4"),
+        "{text}"
+    );
+    // c continues it, with its first two epochs kept on the chart.
+    key(&mut app, KeyCode::Char('c'));
+    wait(&mut app);
+    assert!(
+        app.status()
+            .is_some_and(|m| m.contains("Resuming cmd_ppo at epoch 3 of 4")),
+        "{:?}",
+        app.status()
+    );
+    wait(&mut app);
+    let exp = app.lab.experiments.last().expect("the resumed run");
+    assert_eq!(exp.runs[0].status, RunStatus::Done);
+    assert_eq!(exp.runs[0].rows.len(), 4, "the chart has all four epochs");
+    let progress = || std::fs::read_to_string(run_dir.join("progress.txt")).expect("progress");
+    assert_eq!(progress().lines().count(), 1 + 4);
+
+    // Finished now: the question says so and offers no c; c does nothing.
+    app.apply(Action::OpenExperiments(ExpView::New(None)));
+    key(&mut app, KeyCode::Char('r'));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "finished (4 epochs)"), "{text}");
+    assert!(!contains(&s, "continue the old run"), "{text}");
+    assert!(contains(&s, "d  keep both"), "{text}");
+    let n = app.lab.experiments.len();
+    key(&mut app, KeyCode::Char('c'));
+    assert!(
+        app.status().is_some_and(|m| m.contains("Not launched")),
+        "{:?}",
+        app.status()
+    );
+    assert_eq!(app.lab.experiments.len(), n);
+    // d keeps both: the new run goes to a folder with the date in its name.
+    app.apply(Action::OpenExperiments(ExpView::New(None)));
+    key(&mut app, KeyCode::Char('r'));
+    key(&mut app, KeyCode::Char('d'));
+    assert_eq!(app.lab.experiments.len(), n + 1, "{:?}", app.status());
+    let new_dir = app.lab.experiments[n].runs[0].output_dir.clone();
+    assert_ne!(new_dir, run_dir);
+    assert!(
+        new_dir.to_string_lossy().contains("cmd_ppo"),
+        "{}",
+        new_dir.display()
+    );
+    wait(&mut app);
+    assert_eq!(progress().lines().count(), 1 + 4, "the old run is kept");
+}
+
 /// Focus field `label` of the New tab (by `/` search) and type `value` into it.
 fn set_form_field(app: &mut App, label: &str, value: &str) {
     key(app, KeyCode::Char('/'));

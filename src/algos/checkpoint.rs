@@ -28,6 +28,18 @@ pub fn path(dir: &Path) -> PathBuf {
     dir.join("rs_save").join("checkpoint.safetensors")
 }
 
+/// The description stored in checkpoint file `p`, refused when another format version wrote it.
+fn parse_info(text: &str, p: &Path) -> Result<CheckpointInfo> {
+    let version = serde_json::from_str::<Json>(text)
+        .ok()
+        .and_then(|v| v.get("version").and_then(Json::as_u64));
+    if version != Some(VERSION as u64) {
+        bail!("{} was written by another version of spinup-tutor (format {version:?}, this one reads {VERSION}); it cannot be resumed", p.display());
+    }
+    serde_json::from_str(text)
+        .map_err(|e| anyhow!("{} is not a spinup-tutor checkpoint: {e}", p.display()))
+}
+
 /// What a checkpoint says about its run (stored as JSON in the file's metadata).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CheckpointInfo {
@@ -193,6 +205,39 @@ impl Checkpoint {
             .with_context(|| format!("cannot write {}", p.display()))
     }
 
+    /// What the checkpoint of `dir` says about its run, or `None` when it has none, read from
+    /// the file's header only (not its arrays, which hold a whole replay buffer for the
+    /// off-policy algorithms): cheap enough to ask about every run in the way of a launch.
+    pub fn load_info(dir: &Path) -> Result<Option<CheckpointInfo>> {
+        use std::io::Read;
+        let p = path(dir);
+        let mut file = match std::fs::File::open(&p) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(anyhow!("cannot read {}: {e}", p.display())),
+        };
+        let unreadable = |e: &dyn std::fmt::Display| {
+            anyhow!("{} is not a spinup-tutor checkpoint: {e}", p.display())
+        };
+        // A safetensors file starts with the header's length (u64, little-endian), then the
+        // header: JSON whose `__metadata__` holds the description.
+        let mut len = [0u8; 8];
+        file.read_exact(&mut len).map_err(|e| unreadable(&e))?;
+        let len = u64::from_le_bytes(len);
+        if len > 100_000_000 {
+            return Err(unreadable(&"its header is too long"));
+        }
+        let mut header = vec![0u8; len as usize];
+        file.read_exact(&mut header).map_err(|e| unreadable(&e))?;
+        let header: Json = serde_json::from_slice(&header).map_err(|e| unreadable(&e))?;
+        let text = header
+            .get("__metadata__")
+            .and_then(|m| m.get("spinup_checkpoint"))
+            .and_then(Json::as_str)
+            .ok_or_else(|| unreadable(&"no description"))?;
+        Ok(Some(parse_info(text, &p)?))
+    }
+
     /// The checkpoint of run directory `dir`, or `None` when it has none.
     pub fn load(dir: &Path) -> Result<Option<Checkpoint>> {
         let p = path(dir);
@@ -211,13 +256,7 @@ impl Checkpoint {
             .as_ref()
             .and_then(|m| m.get("spinup_checkpoint"))
             .ok_or_else(|| unreadable(&"no description"))?;
-        let version = serde_json::from_str::<Json>(text)
-            .ok()
-            .and_then(|v| v.get("version").and_then(Json::as_u64));
-        if version != Some(VERSION as u64) {
-            bail!("{} was written by another version of spinup-tutor (format {version:?}, this one reads {VERSION}); it cannot be resumed", p.display());
-        }
-        let info: CheckpointInfo = serde_json::from_str(text).map_err(|e| unreadable(&e))?;
+        let info = parse_info(text, &p)?;
         let st = safetensors::SafeTensors::deserialize(&data).map_err(|e| unreadable(&e))?;
         let mut arrays = BTreeMap::new();
         for name in st.names() {

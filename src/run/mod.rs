@@ -130,7 +130,7 @@ impl ResumeInfo {
 /// Read what `dir`'s checkpoint says; an error explains why the directory cannot be resumed
 /// (no checkpoint, unreadable, another algorithm's format).
 pub fn resume_info(dir: &Path) -> Result<ResumeInfo> {
-    let Some(ck) = algos::checkpoint::Checkpoint::load(dir)? else {
+    let Some(info) = algos::checkpoint::Checkpoint::load_info(dir)? else {
         let why = if dir.join("config.json").exists() {
             "it stopped before its first checkpoint, or was made by a version without checkpoints; start it again without --resume"
         } else {
@@ -150,7 +150,7 @@ pub fn resume_info(dir: &Path) -> Result<ResumeInfo> {
                 .map(|n| n.to_string_lossy().to_string())
                 .unwrap_or_default()
         });
-    let i = ck.info;
+    let i = info;
     Ok(ResumeInfo {
         dir: dir.to_path_buf(),
         algo: i.algo,
@@ -450,22 +450,44 @@ fn claim_run_dirs(runs: &[PlannedRun], overwrite: bool, clear: bool) -> Result<(
     Ok(())
 }
 
+/// The run a directory already holds, as far as continuing it goes.
+#[derive(Clone, Debug)]
+pub enum TakenRun {
+    /// A checkpoint with epochs left: it can be resumed.
+    Unfinished(ResumeInfo),
+    /// Every epoch done.
+    Finished(ResumeInfo),
+    /// No checkpoint (stopped before its first, or an algorithm that keeps none), or one that
+    /// cannot be read.
+    NotResumable,
+}
+
+/// What `dir`'s run is: the one test of "can `--resume` continue it", for the command line's
+/// message and the TUI's question alike.
+pub fn taken_run(dir: &Path) -> TakenRun {
+    match resume_info(dir) {
+        Ok(info) if !info.finished() => TakenRun::Unfinished(info),
+        Ok(info) => TakenRun::Finished(info),
+        Err(_) => TakenRun::NotResumable,
+    }
+}
+
 /// What the learner can do about a directory that already holds a run: `--resume` is offered
 /// only for a run that can be continued (a checkpoint with epochs left).
 pub fn taken_run_choices(dir: &Path) -> String {
     let keep = "Add --datestamp to keep both, choose another --exp_name";
-    match resume_info(dir) {
-        Ok(info) if !info.finished() => format!(
+    match taken_run(dir) {
+        TakenRun::Unfinished(info) => format!(
             ", stopped after {} of its {} epochs. {keep}, continue it with --resume {}, or pass --overwrite to replace it",
             info.epochs_done,
             info.epochs,
             dir.display()
         ),
-        Ok(info) => format!(
+        TakenRun::Finished(info) => format!(
             ", finished ({} epochs). {keep}, or pass --overwrite to replace it",
             info.epochs
         ),
-        Err(_) => format!(". {keep}, or pass --overwrite to replace it"),
+        TakenRun::NotResumable => format!(". {keep}, or pass --overwrite to replace it"),
     }
 }
 

@@ -135,7 +135,18 @@ fn resume(dir: PathBuf, mut rows: Vec<Row>) -> Outcome {
             info.exp_name, info.epochs
         ));
     }
-    // The chart keeps the epochs the checkpoint has.
+    // The chart keeps the epochs the checkpoint has (read from progress.txt when the caller
+    // has none, as when a launch continues the run in its way).
+    if rows.is_empty() {
+        rows = crate::plot::read_progress(dir.join("progress.txt"))
+            .map(|p| {
+                p.rows
+                    .iter()
+                    .map(|r| p.columns.iter().cloned().zip(r.iter().copied()).collect())
+                    .collect()
+            })
+            .unwrap_or_default();
+    }
     rows.truncate(info.epochs_done);
     Outcome::Resume { info, rows }
 }

@@ -43,6 +43,41 @@ pub fn confirm(frame: &mut Frame<'_>, area: Rect, title: &str, lines: &[String],
         Span::styled(" n ", theme.strong),
         Span::styled(" no (Esc)", theme.text),
     ]));
+    question_box(frame, area, title, text, theme);
+}
+
+/// A box in the middle of `area` offering `choices`, one a line: (key, what it does); the
+/// first is the one the box stands for, and any other key answers "no".
+pub fn choose(
+    frame: &mut Frame<'_>,
+    area: Rect,
+    title: &str,
+    lines: &[String],
+    choices: &[(String, String)],
+    theme: &Theme,
+) {
+    let mut text: Vec<Line<'static>> = lines
+        .iter()
+        .map(|l| Line::from(Span::styled(l.clone(), theme.text)))
+        .collect();
+    text.push(Line::from(""));
+    for (i, (key, what)) in choices.iter().enumerate() {
+        let key_style = if i == 0 { theme.focus } else { theme.strong };
+        text.push(Line::from(vec![
+            Span::styled(format!(" {key} "), key_style),
+            Span::styled(format!(" {what}"), theme.text),
+        ]));
+    }
+    question_box(frame, area, title, text, theme);
+}
+
+fn question_box(
+    frame: &mut Frame<'_>,
+    area: Rect,
+    title: &str,
+    text: Vec<Line<'static>>,
+    theme: &Theme,
+) {
     let width = (area.width.saturating_sub(4)).min(64);
     let inner = width.saturating_sub(4).max(1) as usize;
     let wrapped: usize = text.iter().map(|l| l.width().max(1).div_ceil(inner)).sum();

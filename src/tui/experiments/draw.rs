@@ -10,6 +10,7 @@ use super::new_tab::draw_new;
 use super::past_tab::draw_past;
 use super::runs_tab::draw_runs;
 use super::state::{Experiments, Tab};
+use crate::run::TakenRun;
 use crate::tui::widgets;
 use crate::tui::Ctx;
 
@@ -62,19 +63,52 @@ pub fn draw(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
         );
     }
     if let Some(p) = &e.confirm {
+        let n = p.existing.len();
         let mut lines = vec![format!(
-            "{} of these runs already exist{} and would be replaced:",
-            p.existing.len(),
-            if p.existing.len() == 1 { "s" } else { "" }
+            "{n} of these runs already exist{}:",
+            if n == 1 { "s" } else { "" }
         )];
-        for d in p.existing.iter().take(4) {
+        for (d, taken) in p.existing.iter().take(4) {
+            let what = match taken {
+                TakenRun::Unfinished(i) => {
+                    format!("stopped after {} of its {} epochs", i.epochs_done, i.epochs)
+                }
+                TakenRun::Finished(i) => format!("finished ({} epochs)", i.epochs),
+                TakenRun::NotResumable => "no checkpoint to continue from".to_string(),
+            };
             lines.push(format!("  {}", d.display()));
+            lines.push(format!("    {what}"));
         }
-        if p.existing.len() > 4 {
-            lines.push(format!("  … and {} more", p.existing.len() - 4));
+        if n > 4 {
+            lines.push(format!("  … and {} more", n - 4));
         }
-        lines.push("Launch anyway? (“Date in folder names” keeps old runs instead.)".to_string());
-        widgets::confirm(frame, area, "Replace old runs?", &lines, theme);
+        // The command line's choices: --overwrite, --datestamp, and --resume only for an
+        // unfinished run.
+        let mut choices = vec![
+            (
+                "y".to_string(),
+                format!(
+                    "replace {}: the old files are removed",
+                    if n == 1 { "it" } else { "them" }
+                ),
+            ),
+            (
+                "d".to_string(),
+                "keep both: date and time in the new folder names".to_string(),
+            ),
+        ];
+        if let Some(i) = p.resumable() {
+            choices.push((
+                "c".to_string(),
+                format!(
+                    "continue the old run from epoch {} of {} (its own settings)",
+                    i.epochs_done + 1,
+                    i.epochs
+                ),
+            ));
+        }
+        choices.push(("n".to_string(), "not now (Esc)".to_string()));
+        widgets::choose(frame, area, "Runs already there", &lines, &choices, theme);
     }
     if e.problems_open && e.tab == Tab::Past {
         let mut lines: Vec<String> = e

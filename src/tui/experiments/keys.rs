@@ -7,6 +7,7 @@ use super::new_tab::{edit_key, new_key};
 use super::past_tab::past_key;
 use super::runs_tab::runs_key;
 use super::state::{Experiments, Tab};
+use crate::tui::effects::Effect;
 use crate::tui::{Action, Ctx};
 
 // ---------------------------------------------------------------------------------------------
@@ -18,7 +19,27 @@ pub fn handle_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Acti
     if let Some(p) = e.confirm.take() {
         return match key.code {
             KeyCode::Char('y') | KeyCode::Char('Y') => e.start(p, ctx.lab),
-            _ => Action::Status("Not launched; turn on “Date in folder names” to keep both".into()),
+            // Keep both: the same runs in folders with the date and time in their names.
+            KeyCode::Char('d') | KeyCode::Char('D') => {
+                e.form.set("datestamp", "yes");
+                e.validate(&ctx.lab.data_dir);
+                e.launch(ctx)
+            }
+            KeyCode::Char('c') | KeyCode::Char('C') if p.resumable().is_some() => {
+                let dir = p.resumable().map(|i| i.dir.clone()).unwrap_or_default();
+                if ctx.lab.is_training_in(&dir) {
+                    return Action::Status(format!("{} is running already", dir.display()));
+                }
+                // Its epochs so far are read with the checkpoint, on a worker thread.
+                Action::Run(Effect::Resume {
+                    dir,
+                    rows: Vec::new(),
+                })
+            }
+            _ => Action::Status(
+                "Not launched; the old runs are kept (d keeps both, another Experiment name too)"
+                    .into(),
+            ),
         };
     }
     if e.problems_open {

@@ -64,10 +64,16 @@ impl Experiments {
             }
         };
         let command = format!("spinup-tutor run {}", quote_words(&words));
-        let existing: Vec<PathBuf> = runs
+        // What each run in the way is decides what the question offers: continuing it only
+        // when it is unfinished (the command line's test, which reads checkpoint headers only).
+        let existing: Vec<(PathBuf, crate::run::TakenRun)> = runs
             .iter()
             .map(|r| r.output_dir.clone())
             .filter(|d| crate::run::holds_run(d))
+            .map(|d| {
+                let taken = crate::run::taken_run(&d);
+                (d, taken)
+            })
             .collect();
         let pending = Pending {
             runs,
@@ -92,7 +98,7 @@ impl Experiments {
             .runs
             .into_iter()
             .map(|r| {
-                let replace = p.existing.contains(&r.output_dir);
+                let replace = p.existing.iter().any(|(d, _)| *d == r.output_dir);
                 let mut run = RunState::from_planned(r);
                 run.replace = replace;
                 run

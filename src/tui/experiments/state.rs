@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use super::{FOOTER_NEW, FOOTER_PAST, FOOTER_RUNS, INFO_MIN_HEIGHT};
-use crate::run::PlannedRun;
+use crate::run::{PlannedRun, ResumeInfo, TakenRun};
 use crate::tui::effects::Effect;
 use crate::tui::form::{Form, Problem};
 use crate::tui::history::{self, History};
@@ -36,7 +36,19 @@ pub struct Pending {
     pub runs: Vec<PlannedRun>,
     pub parallel: usize,
     pub command: String,
-    pub existing: Vec<PathBuf>,
+    /// The runs already in the planned runs' folders, each with what it is.
+    pub existing: Vec<(PathBuf, TakenRun)>,
+}
+
+impl Pending {
+    /// The run in the way when it is the only one and unfinished: the launch can continue it
+    /// instead (as `--resume` would), which a finished run cannot.
+    pub fn resumable(&self) -> Option<&ResumeInfo> {
+        match self.existing.as_slice() {
+            [(_, TakenRun::Unfinished(info))] => Some(info),
+            _ => None,
+        }
+    }
 }
 
 /// Experiments screen state.
