@@ -43,6 +43,20 @@ pub enum Observations {
     Model,
 }
 
+/// The part of the course an algorithm belongs to (the TUI's Algorithms screen lists them by
+/// it, in this order).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Section {
+    /// The six reference algorithms, each with its own lesson.
+    Reference,
+    /// The simple policy gradients of Part 3 of the introduction.
+    Part3,
+    /// The tabular methods of the Foundations lesson.
+    Tabular,
+    /// Deep Q-learning, from the Foundations lesson.
+    DeepQ,
+}
+
 /// The doc comments of a config struct's fields, keyed as [`crate::config::flatten`] names the
 /// keys (`gamma`, `ac_kwargs:hidden_sizes`). `build.rs` writes one impl per `...Config` struct of
 /// `src/algos/` (and `AcKwargs`) from the `///` lines above each field; their first line is the
@@ -59,6 +73,13 @@ pub struct Algorithm {
     pub name: &'static str,
     /// One line for `spinup-tutor run --help`.
     pub summary: &'static str,
+    /// Its full name (the TUI's Algorithms screen).
+    pub title: &'static str,
+    /// What sets it apart beyond its policy and spaces, said after them, if anything.
+    pub traits: Option<&'static str>,
+    /// The lesson that teaches it, and a word of the heading to open it at.
+    pub lesson: (&'static str, Option<&'static str>),
+    pub section: Section,
     pub policy: Policy,
     /// Runs as several data-parallel workers (`--cpu N`, mpirun).
     pub data_parallel: bool,
@@ -103,6 +124,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "vpg",
         summary: "Vanilla Policy Gradient with GAE-lambda advantages (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded).",
+        title: "Vanilla Policy Gradient",
+        traits: None,
+        lesson: ("algo_vpg.md", None),
+        section: Section::Reference,
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
@@ -118,6 +143,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "trpo",
         summary: "Trust Region Policy Optimization (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded). --algo npg gives the Natural Policy Gradient.",
+        title: "Trust Region Policy Optimization",
+        traits: None,
+        lesson: ("algo_trpo.md", None),
+        section: Section::Reference,
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
@@ -133,6 +162,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "ppo",
         summary: "Proximal Policy Optimization, clipped objective with early stopping on KL (on-policy; Discrete or Box actions; a Discrete observation is one-hot encoded).",
+        title: "Proximal Policy Optimization",
+        traits: None,
+        lesson: ("algo_ppo.md", None),
+        section: Section::Reference,
         policy: Policy::On,
         data_parallel: true,
         actions: Actions::Any,
@@ -148,6 +181,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "ddpg",
         summary: "Deep Deterministic Policy Gradient (off-policy; Box actions only).",
+        title: "Deep Deterministic Policy Gradient",
+        traits: None,
+        lesson: ("algo_ddpg.md", None),
+        section: Section::Reference,
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
@@ -163,6 +200,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "td3",
         summary: "Twin Delayed DDPG (off-policy; Box actions only).",
+        title: "Twin Delayed DDPG",
+        traits: None,
+        lesson: ("algo_td3.md", None),
+        section: Section::Reference,
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
@@ -178,6 +219,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "sac",
         summary: "Soft Actor-Critic (off-policy; Box actions only). --alpha auto tunes the entropy coefficient (an addition beyond Spinning Up, off by default).",
+        title: "Soft Actor-Critic",
+        traits: None,
+        lesson: ("algo_sac.md", None),
+        section: Section::Reference,
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Continuous,
@@ -193,6 +238,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "simple_pg",
         summary: "The simplest policy gradient of Part 3: weights R(tau) (Discrete actions).",
+        title: "The simplest policy gradient (Part 3)",
+        traits: None,
+        lesson: ("rl_intro3_policy_optimization.md", Some("implementing the simplest")),
+        section: Section::Part3,
         policy: Policy::On,
         data_parallel: false,
         actions: Actions::Discrete,
@@ -208,6 +257,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "rtg_pg",
         summary: "Reward-to-go policy gradient of Part 3 (Discrete actions).",
+        title: "Reward-to-go policy gradient (Part 3)",
+        traits: None,
+        lesson: ("rl_intro3_policy_optimization.md", Some("reward-to-go")),
+        section: Section::Part3,
         policy: Policy::On,
         data_parallel: false,
         actions: Actions::Discrete,
@@ -223,6 +276,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "dqn",
         summary: "Deep Q-Network with a target network and epsilon-greedy exploration (off-policy; Discrete actions only). --double gives double DQN.",
+        title: "Deep Q-Network (double DQN with --double)",
+        traits: Some("replay and a target network"),
+        lesson: ("foundations.md", Some("dqn: two fixes")),
+        section: Section::DeepQ,
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Discrete,
@@ -238,6 +295,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "value_iteration",
         summary: "Value iteration: Bellman optimality sweeps on the model P of a native grid world (planning; Discrete states and actions).",
+        title: "Value iteration",
+        traits: None,
+        lesson: ("foundations.md", Some("value iteration")),
+        section: Section::Tabular,
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Discrete,
@@ -253,6 +314,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "policy_iteration",
         summary: "Policy iteration: evaluate the policy, improve it greedily, until it is stable; on the model P of a native grid world (planning).",
+        title: "Policy iteration",
+        traits: None,
+        lesson: ("foundations.md", Some("policy iteration")),
+        section: Section::Tabular,
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Discrete,
@@ -268,6 +333,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "q_learning",
         summary: "Tabular Q-learning, epsilon-greedy with linear decay (off-policy; Discrete states and actions: grid worlds, Taxi-v4).",
+        title: "Tabular Q-learning",
+        traits: None,
+        lesson: ("foundations.md", Some("q-learning")),
+        section: Section::Tabular,
         policy: Policy::Off,
         data_parallel: false,
         actions: Actions::Discrete,
@@ -283,6 +352,10 @@ pub const ALGORITHMS: &[Algorithm] = &[
     Algorithm {
         name: "sarsa",
         summary: "Tabular SARSA, epsilon-greedy with linear decay (on-policy TD control; Discrete states and actions).",
+        title: "Tabular SARSA",
+        traits: None,
+        lesson: ("foundations.md", Some("sarsa")),
+        section: Section::Tabular,
         policy: Policy::On,
         data_parallel: false,
         actions: Actions::Discrete,

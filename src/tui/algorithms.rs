@@ -1,6 +1,7 @@
-//! The algorithms screen: the six reference algorithms, the two simple policy gradients of
-//! Part 3 and the tabular methods of the Foundations lesson, each with its lesson, its hyperparameters and a "run it" that opens the Experiments
-//! form preset with its defaults.
+//! The algorithms screen: every algorithm of the registry (the six reference algorithms, the
+//! two simple policy gradients of Part 3, the tabular methods and DQN of the Foundations
+//! lesson), each with its lesson, its hyperparameters and a "run it" that opens the
+//! Experiments form preset with its defaults.
 
 use crossterm::event::{KeyCode, KeyEvent, MouseEvent, MouseEventKind};
 use ratatui::layout::Rect;
@@ -11,6 +12,9 @@ use ratatui::Frame;
 
 use super::widgets::{self, pad};
 use super::{Action, Ctx, ExpView};
+use std::sync::OnceLock;
+
+use crate::algos::registry::{self, Actions, Algorithm, Observations, Policy, Section};
 use crate::lessons::{scan_lesson, Course};
 
 pub const KEYS: &[(&str, &str)] = &[
@@ -36,130 +40,70 @@ pub const FOOTER: &[(&str, &str)] = &[
     ("q", "back"),
 ];
 
-/// What the list says about each algorithm.
+/// What the list says about each algorithm, read from its entry in the registry
+/// ([`crate::algos::registry::ALGORITHMS`]): adding an algorithm there adds it here.
 pub struct Info {
     pub algo: &'static str,
     pub name: &'static str,
-    pub kind: &'static str,
+    /// Its policy (or planning) and observations, and what else sets it apart.
+    pub kind: String,
     pub actions: &'static str,
     /// The lesson file, and a word of the heading to open it at.
     pub lesson: &'static str,
     pub heading: Option<&'static str>,
+    pub section: Section,
 }
 
-pub const INFO: &[Info] = &[
-    Info {
-        algo: "vpg",
-        name: "Vanilla Policy Gradient",
-        kind: "on-policy",
-        actions: "discrete or continuous",
-        lesson: "algo_vpg.md",
-        heading: None,
-    },
-    Info {
-        algo: "trpo",
-        name: "Trust Region Policy Optimization",
-        kind: "on-policy",
-        actions: "discrete or continuous",
-        lesson: "algo_trpo.md",
-        heading: None,
-    },
-    Info {
-        algo: "ppo",
-        name: "Proximal Policy Optimization",
-        kind: "on-policy",
-        actions: "discrete or continuous",
-        lesson: "algo_ppo.md",
-        heading: None,
-    },
-    Info {
-        algo: "ddpg",
-        name: "Deep Deterministic Policy Gradient",
-        kind: "off-policy",
-        actions: "continuous only",
-        lesson: "algo_ddpg.md",
-        heading: None,
-    },
-    Info {
-        algo: "td3",
-        name: "Twin Delayed DDPG",
-        kind: "off-policy",
-        actions: "continuous only",
-        lesson: "algo_td3.md",
-        heading: None,
-    },
-    Info {
-        algo: "sac",
-        name: "Soft Actor-Critic",
-        kind: "off-policy",
-        actions: "continuous only",
-        lesson: "algo_sac.md",
-        heading: None,
-    },
-    Info {
-        algo: "simple_pg",
-        name: "The simplest policy gradient (Part 3)",
-        kind: "on-policy",
-        actions: "discrete only",
-        lesson: "rl_intro3_policy_optimization.md",
-        heading: Some("implementing the simplest"),
-    },
-    Info {
-        algo: "rtg_pg",
-        name: "Reward-to-go policy gradient (Part 3)",
-        kind: "on-policy",
-        actions: "discrete only",
-        lesson: "rl_intro3_policy_optimization.md",
-        heading: Some("reward-to-go"),
-    },
-    Info {
-        algo: "value_iteration",
-        name: "Value iteration",
-        kind: "planning on the model P of a grid world",
-        actions: "discrete only",
-        lesson: "foundations.md",
-        heading: Some("value iteration"),
-    },
-    Info {
-        algo: "policy_iteration",
-        name: "Policy iteration",
-        kind: "planning on the model P of a grid world",
-        actions: "discrete only",
-        lesson: "foundations.md",
-        heading: Some("policy iteration"),
-    },
-    Info {
-        algo: "q_learning",
-        name: "Tabular Q-learning",
-        kind: "off-policy, tabular (Discrete observations)",
-        actions: "discrete only",
-        lesson: "foundations.md",
-        heading: Some("q-learning"),
-    },
-    Info {
-        algo: "sarsa",
-        name: "Tabular SARSA",
-        kind: "on-policy, tabular (Discrete observations)",
-        actions: "discrete only",
-        lesson: "foundations.md",
-        heading: Some("sarsa"),
-    },
-    Info {
-        algo: "dqn",
-        name: "Deep Q-Network (double DQN with --double)",
-        kind: "off-policy, replay and a target network",
-        actions: "discrete only",
-        lesson: "foundations.md",
-        heading: Some("dqn: two fixes"),
-    },
-];
+impl Info {
+    fn of(a: &'static Algorithm) -> Info {
+        let policy = match a.policy {
+            Policy::On => "on-policy",
+            Policy::Off => "off-policy",
+        };
+        let mut kind = match a.observations {
+            Observations::Model => "planning on the model P of a grid world".to_string(),
+            Observations::Discrete => format!("{policy}, tabular (Discrete observations)"),
+            Observations::Box | Observations::BoxOrOneHot => policy.to_string(),
+        };
+        if let Some(t) = a.traits {
+            kind.push_str(", ");
+            kind.push_str(t);
+        }
+        Info {
+            algo: a.name,
+            name: a.title,
+            kind,
+            actions: match a.actions {
+                Actions::Any => "discrete or continuous",
+                Actions::Continuous => "continuous only",
+                Actions::Discrete => "discrete only",
+            },
+            lesson: a.lesson.0,
+            heading: a.lesson.1,
+            section: a.section,
+        }
+    }
+}
 
-/// Where the list's group headings go: after the entry at each index.
-const GROUPS: &[(usize, &str)] = &[
-    (5, "From Part 3 of the introduction:"),
-    (7, "Tabular, from the Foundations lesson:"),
-    (11, "Deep Q-learning, from the Foundations lesson:"),
-];
+/// Every algorithm of the registry, by section (in the registry's order within one).
+pub fn infos() -> &'static [Info] {
+    static INFOS: OnceLock<Vec<Info>> = OnceLock::new();
+    INFOS.get_or_init(|| {
+        let mut all: Vec<Info> = registry::ALGORITHMS.iter().map(Info::of).collect();
+        all.sort_by_key(|i| i.section);
+        all
+    })
+}
+
+/// The heading the list shows above a section's first algorithm (none above the first).
+fn section_heading(s: Section) -> Option<&'static str> {
+    match s {
+        Section::Reference => None,
+        Section::Part3 => Some("From Part 3 of the introduction:"),
+        Section::Tabular => Some("Tabular, from the Foundations lesson:"),
+        Section::DeepQ => Some("Deep Q-learning, from the Foundations lesson:"),
+    }
+}
 
 // ---------------------------------------------------------------------------------------------
 // State
@@ -180,7 +124,7 @@ pub struct Algorithms {
 
 impl Algorithms {
     pub fn layout(&mut self, area: Rect, ctx: &mut Ctx<'_>) {
-        self.selected = self.selected.min(INFO.len() - 1);
+        self.selected = self.selected.min(infos().len() - 1);
         let (_, right) = split(area);
         let n = detail_lines(self.info(), right.width.saturating_sub(2) as usize, ctx).len();
         self.detail_max = n.saturating_sub(right.height.saturating_sub(2) as usize);
@@ -188,11 +132,12 @@ impl Algorithms {
     }
 
     fn info(&self) -> &'static Info {
-        &INFO[self.selected.min(INFO.len() - 1)]
+        &infos()[self.selected.min(infos().len() - 1)]
     }
 
     fn move_by(&mut self, delta: isize) {
-        self.selected = (self.selected as isize + delta).clamp(0, INFO.len() as isize - 1) as usize;
+        self.selected =
+            (self.selected as isize + delta).clamp(0, infos().len() as isize - 1) as usize;
         self.detail_scroll = 0;
     }
 }
@@ -222,7 +167,7 @@ pub fn handle_key(a: &mut Algorithms, key: KeyEvent, ctx: &mut Ctx<'_>) -> Actio
             KeyCode::Enter => {
                 let q = q.to_lowercase();
                 a.search = None;
-                return match INFO
+                return match infos()
                     .iter()
                     .position(|i| i.algo.contains(&q) || i.name.to_lowercase().contains(&q))
                 {
@@ -313,8 +258,8 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
     let left_w = left.width;
     let inner = left_w.saturating_sub(2) as usize;
     let mut lines: Vec<Line<'static>> = Vec::new();
-    let w = INFO.iter().map(|i| i.algo.len()).max().unwrap_or(10);
-    for (i, info) in INFO.iter().enumerate() {
+    let w = infos().iter().map(|i| i.algo.len()).max().unwrap_or(10);
+    for (i, info) in infos().iter().enumerate() {
         let text = if left_w >= 44 {
             format!(" {:<w$} {}", info.algo, info.name)
         } else {
@@ -326,7 +271,11 @@ pub fn draw(a: &Algorithms, frame: &mut Frame<'_>, area: Rect, ctx: &Ctx<'_>) {
             _ => theme.text,
         };
         lines.push(Line::from(Span::styled(pad(&text, inner), style)));
-        if let Some((_, heading)) = GROUPS.iter().find(|(after, _)| *after == i) {
+        let next = infos().get(i + 1).map(|n| n.section);
+        if let Some(heading) = next
+            .filter(|&n| n != info.section)
+            .and_then(section_heading)
+        {
             lines.extend(indented_wrap(heading, inner, theme.dim));
         }
     }
@@ -458,4 +407,61 @@ fn detail_lines(info: &Info, inner: usize, ctx: &Ctx<'_>) -> Vec<Line<'static>> 
         ))),
     }
     widgets::wrap_lines(&d, inner)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lessons::LessonSource;
+
+    #[test]
+    fn the_list_is_the_registry_by_section_and_every_entry_opens_its_lesson_heading() {
+        let names: Vec<&str> = infos().iter().map(|i| i.algo).collect();
+        let mut want: Vec<&str> = registry::ALGORITHMS.iter().map(|a| a.name).collect();
+        assert_eq!(names.len(), want.len(), "{names:?}");
+        let mut sorted = names.clone();
+        sorted.sort_unstable();
+        want.sort_unstable();
+        assert_eq!(sorted, want, "every algorithm of the registry, once");
+        // Sections follow each other in order; DQN has its own, after the tabular methods.
+        assert!(infos().windows(2).all(|w| w[0].section <= w[1].section));
+        assert_eq!(names.last(), Some(&"dqn"));
+        let course = Course::load(LessonSource::Dir(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons"),
+        ))
+        .unwrap_or_else(|e| panic!("{e:?}"));
+        for info in infos() {
+            let (index, anchor) = lesson_of(info, &course)
+                .unwrap_or_else(|| panic!("{}: no lesson {}", info.algo, info.lesson));
+            assert!(course.lessons[index].text.is_some(), "{}", info.lesson);
+            if info.heading.is_some() {
+                assert!(
+                    anchor.is_some(),
+                    "{}: no heading {:?}",
+                    info.algo,
+                    info.heading
+                );
+            }
+        }
+        // The policy and spaces come from the registry's entry.
+        let get = |n: &str| {
+            infos()
+                .iter()
+                .find(|i| i.algo == n)
+                .map(|i| (i.kind.as_str(), i.actions))
+        };
+        assert_eq!(get("sac"), Some(("off-policy", "continuous only")));
+        assert_eq!(get("ppo"), Some(("on-policy", "discrete or continuous")));
+        assert_eq!(
+            get("sarsa"),
+            Some((
+                "on-policy, tabular (Discrete observations)",
+                "discrete only"
+            ))
+        );
+        assert_eq!(
+            get("dqn"),
+            Some(("off-policy, replay and a target network", "discrete only"))
+        );
+    }
 }
