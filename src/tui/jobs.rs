@@ -132,6 +132,11 @@ impl RunState {
         self.rows.iter().filter_map(|r| axes.point(r)).collect()
     }
 
+    /// The learning curve: [`RunState::points`] on [`PERFORMANCE`].
+    pub fn performance(&self) -> Vec<(f64, f64)> {
+        self.points(&PERFORMANCE)
+    }
+
     /// Seconds per epoch so far: from the `Time` column the algorithms log, else the clock.
     pub fn seconds_per_epoch(&self) -> Option<f64> {
         let n = self.rows.len();
