@@ -209,25 +209,6 @@ impl EpochLogger {
         }
     }
 
-    /// Put the header in this order before the first dump (keys not listed keep their place at
-    /// the end). Lets an algorithm log in the order of its code yet write Spinning Up's columns.
-    pub fn set_column_order(&mut self, order: &[&str]) {
-        if !self.first_row {
-            return;
-        }
-        let mut ordered: Vec<String> = order
-            .iter()
-            .filter(|k| self.headers.iter().any(|h| h == *k))
-            .map(|k| k.to_string())
-            .collect();
-        for h in &self.headers {
-            if !ordered.contains(h) {
-                ordered.push(h.clone());
-            }
-        }
-        self.headers = ordered;
-    }
-
     /// Print the row, append it to `progress.txt`, flush, and start a new row.
     pub fn dump_tabular(&mut self) -> io::Result<()> {
         let row: Vec<(String, f64)> = self

@@ -51,17 +51,6 @@ impl Default for PolicyIterationConfig {
     }
 }
 
-/// The progress.txt columns, in order.
-pub const COLUMNS: &[&str] = &[
-    "Iteration",
-    "EvalSweeps",
-    "MaxResidual",
-    "PolicyChanges",
-    "Time",
-    "AverageEpRet",
-    "SuccessRate",
-];
-
 /// The most sweeps one policy evaluation may take before it is declared divergent.
 const MAX_EVAL_SWEEPS: usize = 1_000_000;
 

@@ -103,20 +103,6 @@ impl QLearningConfig {
     }
 }
 
-/// The progress.txt columns, in order.
-pub const COLUMNS: &[&str] = &[
-    "Epoch",
-    "AverageEpRet",
-    "SuccessRate",
-    "AverageTestEpRet",
-    "TestSuccessRate",
-    "EpLen",
-    "Epsilon",
-    "MaxAbsTD",
-    "TotalEnvInteracts",
-    "Time",
-];
-
 /// Which one-step target the update uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Target {

@@ -49,17 +49,6 @@ impl Default for ValueIterationConfig {
     }
 }
 
-/// The progress.txt columns, in order.
-pub const COLUMNS: &[&str] = &[
-    "Sweep",
-    "MaxResidual",
-    "MeanV",
-    "PolicyChanges",
-    "Time",
-    "AverageEpRet",
-    "SuccessRate",
-];
-
 /// Value iteration on the model of the environment `env_fn` makes (a native grid world).
 /// Runs in one process; `exec` is accepted for the registry's shape (no workers, no resume).
 pub fn value_iteration(
