@@ -380,13 +380,27 @@ fn dqn_resumes_bit_for_bit_with_its_replay_buffer() {
         },
         ..Default::default()
     };
-    stop_and_resume_matches_from("dqn", 1, 2, 4, |o, e| dqn(&env, &cfg, o, e, &Default::default()), 1);
+    stop_and_resume_matches_from(
+        "dqn",
+        1,
+        2,
+        4,
+        |o, e| dqn(&env, &cfg, o, e, &Default::default()),
+        1,
+    );
     let cfg = DqnConfig {
         polyak: 0.9,
         double: true,
         ..cfg
     };
-    stop_and_resume_matches_from("dqn --double", 1, 1, 4, |o, e| dqn(&env, &cfg, o, e, &Default::default()), 1);
+    stop_and_resume_matches_from(
+        "dqn --double",
+        1,
+        1,
+        4,
+        |o, e| dqn(&env, &cfg, o, e, &Default::default()),
+        1,
+    );
 }
 
 #[test]

@@ -767,7 +767,12 @@ where
 
 /// The pass rule of the learning stage on the per-epoch AverageTestEpRet.
 pub fn judge(returns: &[f64], r: &Reporter) -> Outcome {
-    let Some(best) = returns.iter().copied().filter(|x| x.is_finite()).reduce(f64::max) else {
+    let Some(best) = returns
+        .iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .reduce(f64::max)
+    else {
         return Outcome::fail("the run logged no epochs");
     };
     let detail = format!(
