@@ -385,7 +385,7 @@ fn value_map_png_of_a_value_iteration_run() {
     let png = tmp.path().join("map.png");
     let dir = run_dir.display().to_string();
     let args = parse_args(&[&dir, "--value-map", "-o", &png.display().to_string()]);
-    assert_eq!(plot::plot(&args).unwrap(), [png.clone()]);
+    assert_eq!(plot::plot(&args).unwrap(), std::slice::from_ref(&png));
     let (w, h, at) = png_pixels(&png);
     assert_eq!((w, h), plot::IMAGE_SIZE);
 
