@@ -65,14 +65,33 @@ fn mpirun_two_processes_write_one_progress_file() {
     );
 
     // Root in a container or CI: Open MPI refuses root without these two.
-    let out = Command::new("mpirun")
+    // A process left waiting in a collective (its partner gone) would hang the suite: give
+    // the job 10 minutes (it takes seconds), then kill it and fail.
+    let child = Command::new("mpirun")
         .args(["-np", "2", "--oversubscribe"])
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .arg(&bin)
         .args(args(&mpi))
-        .output()
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
         .unwrap();
+    let pid = child.id();
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    let waiter = std::thread::spawn(move || {
+        let out = child.wait_with_output();
+        let _ = done_tx.send(());
+        out
+    });
+    if done_rx
+        .recv_timeout(std::time::Duration::from_secs(600))
+        .is_err()
+    {
+        let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
+        panic!("mpirun -np 2 did not finish in 10 minutes (a process left waiting for another?)");
+    }
+    let out = waiter.join().unwrap().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),

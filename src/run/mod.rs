@@ -353,7 +353,12 @@ pub fn run_command(cmd: &RunCommand) -> Result<()> {
         return Ok(());
     }
     let runs = plan(cmd)?;
-    claim_run_dirs(&runs, cmd.overwrite, rank0)?;
+    // Only the process that writes checks (and clears) the output directories: under mpirun
+    // the others would race it and find the config it has just written. Its refusal stops the
+    // whole job, so no process waits for it in a collective.
+    if rank0 {
+        claim_run_dirs(&runs, cmd.overwrite).map_err(stop_job)?;
+    }
     match comm {
         Some(c) => {
             if let Some(why) = not_data_parallel(&cmd.algo) {
@@ -420,8 +425,8 @@ pub fn clear_run_dir(dir: &Path) -> Result<()> {
 }
 
 /// Refuse to write over directories that already hold a run, unless `--overwrite` was given;
-/// then (on the process that writes, `clear`) remove the old runs' files first.
-fn claim_run_dirs(runs: &[PlannedRun], overwrite: bool, clear: bool) -> Result<()> {
+/// then remove the old runs' files first.
+fn claim_run_dirs(runs: &[PlannedRun], overwrite: bool) -> Result<()> {
     let taken: Vec<&Path> = runs
         .iter()
         .map(|r| r.output_dir.as_path())
@@ -441,11 +446,9 @@ fn claim_run_dirs(runs: &[PlannedRun], overwrite: bool, clear: bool) -> Result<(
             taken_run_choices(first)
         )));
     }
-    if clear {
-        for d in taken {
-            println!("replacing the run in {}", d.display());
-            clear_run_dir(d)?;
-        }
+    for d in taken {
+        println!("replacing the run in {}", d.display());
+        clear_run_dir(d)?;
     }
     Ok(())
 }
@@ -1144,22 +1147,19 @@ mod tests {
             tmp.path().display()
         );
         let runs = plan(&parse_run_args(&words(&line)).unwrap()).unwrap();
-        assert!(
-            claim_run_dirs(&runs, false, true).is_ok(),
-            "fresh directories"
-        );
+        assert!(claim_run_dirs(&runs, false).is_ok(), "fresh directories");
         let old = &runs[1].output_dir;
         std::fs::create_dir_all(old.join("rs_save")).unwrap();
         std::fs::write(old.join("progress.txt"), "Epoch\n0\n").unwrap();
         std::fs::write(old.join("rs_save/model.json"), "{}").unwrap();
         std::fs::write(old.join("notes.md"), "mine").unwrap();
 
-        let err = claim_run_dirs(&runs, false, true).unwrap_err();
+        let err = claim_run_dirs(&runs, false).unwrap_err();
         assert!(err.downcast_ref::<UsageError>().is_some());
         assert!(err.to_string().contains("--overwrite"), "{err}");
         assert!(old.join("progress.txt").exists() && old.join("rs_save/model.json").exists());
 
-        claim_run_dirs(&runs, true, true).unwrap();
+        claim_run_dirs(&runs, true).unwrap();
         assert!(!holds_run(old), "the old run's files are gone");
         assert!(old.join("notes.md").exists(), "other files stay");
     }
