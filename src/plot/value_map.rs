@@ -206,9 +206,11 @@ pub fn heat_rgb(t: f64) -> (u8, u8, u8) {
     (mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// The colour of a goal cell.
-pub const GOAL_RGB: (u8, u8, u8) = (250, 220, 40);
-/// The colour of a hole or cliff cell (any marked cell but the goal).
+/// The colour of a goal cell: near white, outside the heat scale (whose blue never exceeds 120
+/// where its red and green are high), so the goal never reads as a value.
+pub const GOAL_RGB: (u8, u8, u8) = (235, 235, 235);
+/// The colour of a hole or cliff cell (any marked cell but the goal): near black, darker than
+/// the scale's low end.
 pub const PIT_RGB: (u8, u8, u8) = (20, 20, 20);
 
 /// Pixel geometry of a figure: the top-left corner of the grid and the side of one cell.

@@ -36,11 +36,13 @@ fn short(v: f64, width: usize) -> String {
     }
 }
 
-/// The background of the goal: near white, outside the heat scale (whose blue never exceeds
-/// 120 where its red and green are high), so the goal never reads as a value.
-const GOAL_BG: Color = Color::Rgb(235, 235, 235);
-/// The background of holes and the cliff: near black, darker than the scale's low end.
-const PIT_BG: Color = Color::Rgb(20, 20, 20);
+/// The backgrounds of the goal and of holes and the cliff: the PNG's colours, off the heat scale.
+const GOAL_BG: Color = rgb(crate::plot::value_map::GOAL_RGB);
+const PIT_BG: Color = rgb(crate::plot::value_map::PIT_RGB);
+
+const fn rgb((r, g, b): (u8, u8, u8)) -> Color {
+    Color::Rgb(r, g, b)
+}
 
 /// A colour from dark blue (low) through green to yellow (high), for `t` in 0..=1 (the PNG's
 /// colours too).
