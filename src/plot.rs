@@ -131,6 +131,12 @@ pub struct PlotArgs {
     #[arg(long)]
     pub term: bool,
 
+    /// Draw the y axis on a log scale (every value must be positive; a 0 goes a decade below
+    /// the smallest). Runs of value_iteration or policy_iteration get it without asking: their
+    /// default chart is the max Bellman residual per sweep, which falls geometrically.
+    #[arg(long)]
+    pub logy: bool,
+
     /// Draw the value map of one tabular run instead (LOGDIR is its run directory, which holds
     /// value_map.jsonl): V(s) as a heat map with the greedy action in each cell, written to
     /// `-o FILE` (default value_map.png).
@@ -523,6 +529,9 @@ pub struct Figure {
     /// y-axis label and title (the value column name).
     pub value: String,
     pub curves: Vec<Curve>,
+    /// Draw y on a log scale (ticks at whole decades): for the max Bellman residual of value
+    /// and policy iteration, which falls geometrically.
+    pub log_y: bool,
 }
 
 impl Figure {
@@ -530,6 +539,75 @@ impl Figure {
     /// `None` when there is no finite point.
     pub fn bounds(&self) -> Option<((f64, f64), (f64, f64))> {
         data_bounds(&self.curves)
+    }
+}
+
+/// The curves with each y replaced by its base-10 logarithm; values that are not positive
+/// (a residual of exactly 0) go a decade below the smallest positive one.
+pub fn log10_curves(curves: &[Curve]) -> Vec<Curve> {
+    let smallest = curves
+        .iter()
+        .flat_map(|c| c.points.iter().chain(&c.lower).chain(&c.upper))
+        .map(|p| p.1)
+        .filter(|y| *y > 0.0 && y.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let floor = if smallest.is_finite() {
+        smallest.log10().floor() - 1.0
+    } else {
+        -12.0
+    };
+    let log = |ps: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        ps.iter()
+            .map(|&(x, y)| (x, if y > 0.0 { y.log10() } else { floor }))
+            .collect()
+    };
+    curves
+        .iter()
+        .map(|c| Curve {
+            label: c.label.clone(),
+            points: log(&c.points),
+            lower: log(&c.lower),
+            upper: log(&c.upper),
+        })
+        .collect()
+}
+
+/// The y bounds of a log-scale chart, in powers of ten, and its tick labels: whole decades
+/// that hold every value, widened so that the (at most 5) ticks fall on whole decades.
+pub fn log_ticks(curves: &[Curve]) -> ((f64, f64), Vec<String>) {
+    let ys = curves
+        .iter()
+        .flat_map(|c| c.points.iter().chain(&c.lower).chain(&c.upper))
+        .map(|p| p.1)
+        .filter(|y| y.is_finite());
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+        (a.min(y), b.max(y))
+    });
+    let (mut lo, hi) = if lo <= hi {
+        (lo.floor(), hi.ceil())
+    } else {
+        (0.0, 1.0)
+    };
+    if hi <= lo {
+        lo = hi - 1.0;
+    }
+    // Ticks every `step` decades, at most 5 of them.
+    let span = (hi - lo) as i64;
+    let step = (span + 3) / 4;
+    let lo = hi - (step * ((span + step - 1) / step)) as f64;
+    let n = ((hi - lo) as i64 / step) as usize + 1;
+    let labels = (0..n)
+        .map(|i| decade_label(lo as i64 + step * i as i64))
+        .collect();
+    ((lo, hi), labels)
+}
+
+/// The tick label of the decade 10^k: plain for 0.01 to 1000, else `1e-7`.
+pub fn decade_label(k: i64) -> String {
+    match k {
+        0..=3 => 10i64.pow(k as u32).to_string(),
+        -2..=-1 => 10f64.powi(k as i32).to_string(),
+        _ => format!("1e{k}"),
     }
 }
 
@@ -674,6 +752,7 @@ pub fn build_figure(
         xaxis: xaxis.to_string(),
         value: value.to_string(),
         curves,
+        log_y: false,
     })
 }
 
@@ -822,9 +901,24 @@ fn draw_figure<DB: plotters::prelude::DrawingBackend>(
     // plotters' errors borrow the backend's error type; turn them into plain messages.
     let err = |e: plotters::drawing::DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
 
-    let ((x0, x1), (y0, y1)) = fig
+    // A log scale: draw log10 of every y, with labels at whole decades only.
+    let logged;
+    let fig = if fig.log_y {
+        logged = Figure {
+            value: format!("{} (log scale)", fig.value),
+            curves: log10_curves(&fig.curves),
+            ..fig.clone()
+        };
+        &logged
+    } else {
+        fig
+    };
+    let ((x0, x1), (mut y0, mut y1)) = fig
         .bounds()
         .ok_or_else(|| anyhow!("nothing to draw for {}", fig.value))?;
+    if fig.log_y {
+        (y0, y1) = log_ticks(&fig.curves).0;
+    }
     let x_suffix = wants_suffix((x0, x1));
     let y_suffix = wants_suffix((y0, y1));
 
@@ -843,14 +937,27 @@ fn draw_figure<DB: plotters::prelude::DrawingBackend>(
         .fill(&RGBColor(0xEA, 0xEA, 0xF2))
         .map_err(err)?;
     let x_fmt = |v: &f64| format_tick(*v, x1 - x0, x_suffix);
-    let y_fmt = |v: &f64| format_tick(*v, y1 - y0, y_suffix);
+    let y_fmt = |v: &f64| {
+        if !fig.log_y {
+            format_tick(*v, y1 - y0, y_suffix)
+        } else if (v - v.round()).abs() < 1e-9 {
+            decade_label(v.round() as i64)
+        } else {
+            String::new()
+        }
+    };
+    let y_labels = if fig.log_y {
+        ((y1 - y0) as usize + 1).clamp(2, 12)
+    } else {
+        7
+    };
     chart
         .configure_mesh()
         .bold_line_style(WHITE.stroke_width(1))
         .max_light_lines(0)
         .axis_style(RGBColor(0xCC, 0xCC, 0xCC))
         .x_labels(7)
-        .y_labels(7)
+        .y_labels(y_labels)
         .x_label_formatter(&x_fmt)
         .y_label_formatter(&y_fmt)
         .label_style((FONT, 15))
@@ -1109,14 +1216,26 @@ pub fn render_chart(
 pub fn figure_to_ansi(fig: &Figure, width: u16, height: u16, colour: bool) -> String {
     let area = ratatui::layout::Rect::new(0, 0, width, height);
     let mut buf = ratatui::buffer::Buffer::empty(area);
-    render_chart(
-        area,
-        &mut buf,
-        &fig.curves,
-        &fig.xaxis,
-        &fig.value,
-        &fig.value,
-    );
+    if fig.log_y {
+        let y = format!("log10 {}", fig.value);
+        render_chart(
+            area,
+            &mut buf,
+            &log10_curves(&fig.curves),
+            &fig.xaxis,
+            &y,
+            &y,
+        );
+    } else {
+        render_chart(
+            area,
+            &mut buf,
+            &fig.curves,
+            &fig.xaxis,
+            &fig.value,
+            &fig.value,
+        );
+    }
     buffer_to_ansi(&buf, colour)
 }
 
@@ -1255,10 +1374,34 @@ pub fn plot(args: &PlotArgs) -> Result<Vec<PathBuf>> {
 
     // Build every figure before drawing any, so that a bad column name fails early.
     let xaxis = x_column(&runs, &args.xaxis);
+    let switched = xaxis != args.xaxis;
+    let planners = matches!(xaxis.as_str(), "Sweep" | "Iteration");
     let figures = args
         .value
         .iter()
-        .map(|value| build_figure(&runs, &xaxis, value, args.smooth, args.count, args.est))
+        .map(|value| {
+            // A planner's Performance is its one evaluation at the end: its progress is the
+            // residual, on a log scale.
+            let (value, log_y) = if switched && planners && value == PERFORMANCE {
+                eprintln!("note: for planning runs the chart is MaxResidual per {xaxis}, on a log scale (-y AverageEpRet for the final return)");
+                ("MaxResidual", true)
+            } else {
+                (value.as_str(), args.logy || (planners && value == "MaxResidual"))
+            };
+            let mut fig = build_figure(&runs, &xaxis, value, args.smooth, args.count, args.est)?;
+            let lowest = fig
+                .curves
+                .iter()
+                .flat_map(|c| c.points.iter())
+                .map(|p| p.1)
+                .filter(|y| y.is_finite())
+                .fold(f64::INFINITY, f64::min);
+            if args.logy && lowest < 0.0 {
+                bail!("--logy needs positive values, but {value} goes down to {lowest}: leave out --logy, or plot a column that is never negative");
+            }
+            fig.log_y = log_y;
+            Ok(fig)
+        })
         .collect::<Result<Vec<_>>>()?;
 
     if args.term {
@@ -1626,6 +1769,7 @@ mod tests {
                 },
                 Curve::new("vpg", vec![(0.0, 5.0), (8000.0, 20.0)]),
             ],
+            log_y: false,
         };
         let plain = figure_to_ansi(&fig, 80, 24, false);
         assert_eq!(plain.lines().count(), 24);

@@ -370,6 +370,68 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
     }
 
     #[test]
+    fn planning_reads_gymnasiums_model_p_through_the_bridge() {
+        if !gymnasium_or_skip() {
+            return;
+        }
+        // Gymnasium's lake has the same model as the native one: every P[s][a] outcome with its
+        // probability, reward and ending, and the same start distribution.
+        let lake = env::make("gym:FrozenLake-v1").expect("gym:FrozenLake-v1");
+        let theirs = lake.tabular_model().expect("FrozenLake's P").clone();
+        let native = env::make("FrozenLake-v1").unwrap();
+        let ours = native.tabular_model().unwrap();
+        assert_eq!((theirs.n_states, theirs.n_actions), (16, 4));
+        assert_eq!(theirs.initial, ours.initial);
+        for s in 0..16 {
+            for a in 0..4 {
+                let total =
+                    |m: &spinup::env::native::grid::TabularModel, next: usize| -> (f64, f64) {
+                        let outs = m.p[s][a].iter().filter(|o| o.next == next);
+                        outs.fold((0.0, 0.0), |(p, r), o| (p + o.prob, r + o.prob * o.reward))
+                    };
+                for next in 0..16 {
+                    let (pt, rt) = total(&theirs, next);
+                    let (po, ro) = total(ours, next);
+                    assert!(
+                        (pt - po).abs() < 1e-12 && (rt - ro).abs() < 1e-12,
+                        "P[{s}][{a}] -> {next}"
+                    );
+                }
+            }
+        }
+        let cliff = env::make("gym:CliffWalking-v1").expect("gym:CliffWalking-v1");
+        assert_eq!(cliff.tabular_model().expect("the cliff's P").n_states, 48);
+
+        // Value iteration plans on it and its greedy policy, played in Python, reaches the
+        // native optimum's success rate (0.74 on the slippery 4 x 4 lake with gamma 0.99).
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = spinup::run::default_config("value_iteration").unwrap();
+        let opts = spinup::algos::RunOptions::quiet(Some(dir.path()), "vi");
+        let s = spinup::run::run_one("value_iteration", "gym:FrozenLake-v1", &cfg, opts).unwrap();
+        let success = *s.column("SuccessRate").last().unwrap();
+        assert!((0.70..=0.79).contains(&success), "success rate {success}");
+        let opts = spinup::algos::RunOptions::quiet(Some(dir.path()), "pi");
+        let s =
+            spinup::run::run_one("policy_iteration", "gym:FrozenLake-v1", &cfg_pi(), opts).unwrap();
+        assert!(*s.column("SuccessRate").last().unwrap() > 0.7);
+
+        // Taxi has no native version and no grid the value map draws, but a model: planning
+        // delivers the passenger from every start (mean return about +8).
+        let taxi = env::make("Taxi-v4").expect("Taxi-v4");
+        let m = taxi.tabular_model().expect("Taxi's P");
+        assert_eq!((m.n_states, m.n_actions), (500, 6));
+        let opts = spinup::algos::RunOptions::quiet(Some(dir.path()), "taxi");
+        let s = spinup::run::run_one("value_iteration", "Taxi-v4", &cfg, opts).unwrap();
+        assert_eq!(*s.column("SuccessRate").last().unwrap(), 1.0);
+        let ret = *s.column("AverageEpRet").last().unwrap();
+        assert!((5.0..=11.0).contains(&ret), "Taxi return {ret}");
+    }
+
+    fn cfg_pi() -> serde_json::Value {
+        spinup::run::default_config("policy_iteration").unwrap()
+    }
+
+    #[test]
     fn ppo_runs_on_gymnasiums_frozen_lake_with_one_hot_observations() {
         if !gymnasium_or_skip() {
             return;

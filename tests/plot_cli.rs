@@ -562,3 +562,84 @@ fn value_map_errors_are_messages() {
         "{stderr}"
     );
 }
+
+/// Value and policy iteration take no environment steps: their default chart is the max
+/// Bellman residual per sweep (or iteration), on a log scale with labels at whole decades, in
+/// the file and in the terminal; `--logy` asks for a log scale elsewhere and refuses negative
+/// values.
+#[test]
+fn planning_runs_plot_their_residual_on_a_log_scale() {
+    use spinup::algos::policy_iteration::{policy_iteration, PolicyIterationConfig};
+    use spinup::algos::value_iteration::{value_iteration, ValueIterationConfig};
+    use spinup::algos::{Exec, RunOptions};
+
+    let tmp = tempfile::tempdir().unwrap();
+    let env_fn =
+        || -> anyhow::Result<Box<dyn spinup::env::Env>> { Ok(spinup::env::make("FrozenLake-v1")?) };
+    let vi = tmp.path().join("vi/vi_s0");
+    value_iteration(
+        &env_fn,
+        &ValueIterationConfig::default(),
+        RunOptions::quiet(Some(&vi), "vi"),
+        &Exec::default(),
+    )
+    .unwrap();
+    let svg = tmp.path().join("vi.svg");
+    let dir = format!("{}/", tmp.path().join("vi").display());
+    let args = parse_args(&[&dir, "-o", &svg.display().to_string()]);
+    plot::plot(&args).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("MaxResidual (log scale)"), "no log title");
+    // SVG text elements hold their text on a line of its own.
+    let label = |s: &str| text.contains(&format!(">\n{s}\n</text>"));
+    assert!(label("Sweep"), "x axis is the sweep");
+    // The residual falls from about 1 to below 1e-8 (the tolerance): decade labels only.
+    assert!(
+        label("1e-8") && label("1e-5") && label("0.01") && label("1"),
+        "{text}"
+    );
+    assert!(!label("0.5") && !label("5e-5"), "a label between decades");
+
+    let pi = tmp.path().join("pi/pi_s0");
+    policy_iteration(
+        &env_fn,
+        &PolicyIterationConfig::default(),
+        RunOptions::quiet(Some(&pi), "pi"),
+        &Exec::default(),
+    )
+    .unwrap();
+    let dir = format!("{}/", tmp.path().join("pi").display());
+    let mut args = parse_args(&[&dir, "--term"]);
+    args.output = Some(tmp.path().join("pi.png"));
+    plot::plot(&args).unwrap();
+    assert!(tmp.path().join("pi.png").exists());
+
+    // Elsewhere a log scale is asked for, and refused for a column that goes negative.
+    let ppo = format!("{}/", fixtures().join("tutor_runs").display());
+    let out = tmp.path().join("lossv.svg");
+    let args = parse_args(&[
+        &ppo,
+        "-y",
+        "LossV",
+        "--logy",
+        "-o",
+        &out.display().to_string(),
+    ]);
+    plot::plot(&args).unwrap();
+    assert!(std::fs::read_to_string(&out)
+        .unwrap()
+        .contains("LossV (log scale)"));
+    let args = parse_args(&[
+        &ppo,
+        "-y",
+        "LossPi",
+        "--logy",
+        "-o",
+        &out.display().to_string(),
+    ]);
+    let err = plot::plot(&args).unwrap_err().to_string();
+    assert!(
+        err.contains("--logy needs positive values") && err.contains("LossPi"),
+        "{err}"
+    );
+}

@@ -957,6 +957,47 @@ fn experiment_plot_is_saved_as_png_next_to_the_runs() {
 }
 
 #[test]
+fn past_value_iteration_runs_chart_their_residual_on_a_log_scale_80x24() {
+    // Finished runs of value iteration, read back from disk: the Past tab charts the same
+    // convergence as the Runs tab (MaxResidual per Sweep, log scale), not an empty learning
+    // curve (they log no TotalEnvInteracts and one return, at the end).
+    use spinup::algos::value_iteration::{value_iteration, ValueIterationConfig};
+    let (dir, mut app) = lab_app(Theme::plain());
+    let data = dir.path().join("data");
+    for (seed, gamma) in [(0u64, 0.99), (1, 0.95)] {
+        let run = data.join("vi_lake").join(format!("vi_lake_s{seed}"));
+        let env_fn = || -> anyhow::Result<Box<dyn spinup::env::Env>> {
+            Ok(spinup::env::make("FrozenLake-v1")?)
+        };
+        let cfg = ValueIterationConfig {
+            seed,
+            gamma,
+            ..Default::default()
+        };
+        let opts = spinup::algos::RunOptions::quiet(Some(&run), "vi_lake");
+        value_iteration(&env_fn, &cfg, opts, &spinup::algos::Exec::default()).unwrap();
+    }
+    app.apply(Action::OpenExperiments(ExpView::Past));
+    key(&mut app, KeyCode::Char(' '));
+    let s = screen(&mut app, 80, 24);
+    let text = s.join("\n");
+    assert!(contains(&s, "vi_lake (2)"), "{text}");
+    // Converged before max_sweeps: finished, not interrupted.
+    assert!(!contains(&s, "⏸") && !contains(&s, "R resumes"), "{text}");
+    assert!(contains(&s, "MaxResidual (log)"), "{text}");
+    assert!(contains(&s, "Sweep"), "{text}");
+    assert!(contains(&s, "1e-9") || contains(&s, "1e-8"), "{text}");
+    assert!(!contains(&s, "no data to plot"), "{text}");
+    let braille = |l: &String| {
+        l.chars()
+            .filter(|c| ('\u{2801}'..='\u{28ff}').contains(c))
+            .count()
+    };
+    assert!(s.iter().map(braille).sum::<usize>() > 20, "{text}");
+    assert_snapshot("experiments_past_value_iteration_80x24", &s);
+}
+
+#[test]
 fn past_runs_are_grouped_and_compared() {
     let (dir, mut app) = lab_app(Theme::plain());
     let data = dir.path().join("data");

@@ -294,7 +294,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
     },
     Algorithm {
         name: "value_iteration",
-        summary: "Value iteration: Bellman optimality sweeps on the model P of a native grid world (planning; Discrete states and actions).",
+        summary: "Value iteration: Bellman optimality sweeps on the model P of a finite MDP (the native grid worlds, or Gymnasium's toy-text ones such as Taxi-v4; planning, Discrete states and actions).",
         title: "Value iteration",
         traits: None,
         lesson: ("foundations.md", Some("value iteration")),
@@ -313,7 +313,7 @@ pub const ALGORITHMS: &[Algorithm] = &[
     },
     Algorithm {
         name: "policy_iteration",
-        summary: "Policy iteration: evaluate the policy, improve it greedily, until it is stable; on the model P of a native grid world (planning).",
+        summary: "Policy iteration: evaluate the policy, improve it greedily, until it is stable; on the model P of a finite MDP (the native grid worlds, or Gymnasium's toy-text ones such as Taxi-v4; planning).",
         title: "Policy iteration",
         traits: None,
         lesson: ("foundations.md", Some("policy iteration")),
@@ -434,11 +434,15 @@ impl Algorithm {
                 "{algo} is tabular: it needs Discrete observations (one state index, as in FrozenLake-v1, \
                  CliffWalking-v1 or Taxi-v4), but {id} has {space} observations: try vpg, trpo or ppo"
             )),
-            (Observations::Model, Space::Discrete(_)) if env.grid_world().is_none() => Err(format!(
-                "{algo} plans with the environment's model P, which only the native grid worlds expose \
-                 (FrozenLake-v1, FrozenLake8x8-v1, CliffWalking-v1); {id} gives none here: use q_learning or \
-                 sarsa, which learn from experience instead"
-            )),
+            (Observations::Model, Space::Discrete(_)) => match env.tabular_model() {
+                Ok(_) => Ok(()),
+                Err(why) => Err(format!(
+                    "{algo} plans with the environment's model P, which the native grid worlds \
+                     (FrozenLake-v1, FrozenLake8x8-v1, CliffWalking-v1) and Gymnasium's toy-text \
+                     environments (gym:FrozenLake-v1, Taxi-v4, ...) expose, but {why}: use q_learning or \
+                     sarsa, which learn from experience instead"
+                )),
+            },
             _ => Ok(()),
         }
     }

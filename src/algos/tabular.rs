@@ -296,13 +296,13 @@ pub fn greedy_tol(q_row: &[f64]) -> usize {
 
 /// Refuse an environment without a model, naming what would work.
 pub fn model_of<'e>(env: &'e dyn Env, algo: &str) -> Result<&'e TabularModel> {
-    match env.grid_world() {
-        Some(g) => Ok(g.model()),
-        None => bail!(
-            "{algo} plans with the environment's model P, which only the native grid worlds expose \
-             (FrozenLake-v1, FrozenLake8x8-v1, CliffWalking-v1); {} has none: use q_learning or sarsa, \
-             which learn from experience instead",
-            env.id()
+    match env.tabular_model() {
+        Ok(model) => Ok(model),
+        Err(why) => bail!(
+            "{algo} plans with the environment's model P, which the native grid worlds \
+             (FrozenLake-v1, FrozenLake8x8-v1, CliffWalking-v1) and Gymnasium's toy-text environments \
+             (gym:FrozenLake-v1, Taxi-v4, ...) expose, but {why}: use q_learning or sarsa, which learn \
+             from experience instead"
         ),
     }
 }

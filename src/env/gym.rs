@@ -43,6 +43,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use pyo3::{ffi, intern, IntoPyObjectExt};
 
+use super::native::grid::{Outcome, TabularModel};
 use super::{native, Action, Env, EnvError, EnvResult, Space, Step};
 
 // ---------------------------------------------------------------------------------------------
@@ -533,6 +534,8 @@ pub struct GymEnv {
     action_dtype: Option<Py<PyAny>>,
     action_shape: Option<Py<PyTuple>>,
     max_episode_steps: Option<usize>,
+    /// The toy-text environments' `env.unwrapped.P`, read once, or why there is none.
+    model: Result<TabularModel, String>,
     /// `false` until the first `reset`: Gymnasium refuses to step before it, and so do we.
     has_reset: bool,
     steps: usize,
@@ -593,6 +596,7 @@ impl GymEnv {
         let (action_space, action_start, action_dtype) =
             read_space(id, "action", &made.get_item(3)?)?.map_err(&refuse)?;
         let max_episode_steps: Option<usize> = made.get_item(4)?.extract()?;
+        let model = read_model(id, &observation_space, &action_space, &made.get_item(5)?)?;
 
         let numpy = py.import(intern!(py, "numpy"))?;
         let action_shape = match &action_space {
@@ -623,6 +627,7 @@ impl GymEnv {
             action_dtype,
             action_shape,
             max_episode_steps,
+            model,
             has_reset: false,
             steps: 0,
             last_reward: None,
@@ -906,6 +911,80 @@ impl Env for GymEnv {
     fn max_episode_steps(&self) -> Option<usize> {
         self.max_episode_steps
     }
+
+    fn tabular_model(&self) -> Result<&TabularModel, String> {
+        self.model.as_ref().map_err(String::clone)
+    }
+}
+
+/// The model `gym_bridge.tabular_model` read (None, a reason it is unusable, or
+/// `(rows, initial)`), checked: every state and action has outcomes whose probabilities sum to 1,
+/// every next state exists, and the start distribution covers the states and sums to 1.
+fn read_model(
+    id: &str,
+    obs: &Space,
+    act: &Space,
+    item: &Bound<'_, PyAny>,
+) -> Result<Result<TabularModel, String>, Failure> {
+    if item.is_none() {
+        return Ok(Err(format!(
+            "{id} (Gymnasium) exposes no model P: planning needs Discrete observations and \
+             actions and a dict `env.unwrapped.P`, as Gymnasium's toy-text environments have"
+        )));
+    }
+    if let Ok(reason) = item.extract::<String>() {
+        return Ok(Err(format!("{id} (Gymnasium): {reason}")));
+    }
+    let (Space::Discrete(n_states), Space::Discrete(n_actions)) = (obs, act) else {
+        return Ok(Err(format!("{id} (Gymnasium) has no Discrete spaces")));
+    };
+    let (rows, initial): (Vec<Vec<Vec<(f64, i64, f64, bool)>>>, Option<Vec<f64>>) =
+        item.extract()?;
+    let bad = |what: String| Ok(Err(format!("{id} (Gymnasium): env.unwrapped.P{what}")));
+    let mut p = Vec::with_capacity(rows.len());
+    for (s, row) in rows.into_iter().enumerate() {
+        let mut outs_of_s = Vec::with_capacity(row.len());
+        for (a, outs) in row.into_iter().enumerate() {
+            let total: f64 = outs.iter().map(|o| o.0).sum();
+            if outs.is_empty() || (total - 1.0).abs() > 1e-6 {
+                return bad(format!("[{s}][{a}]'s probabilities sum to {total}, not 1"));
+            }
+            let mut list = Vec::with_capacity(outs.len());
+            for (prob, next, reward, terminated) in outs {
+                if next < 0 || next as usize >= *n_states || !prob.is_finite() || prob < 0.0 {
+                    return bad(format!(
+                        "[{s}][{a}] has the outcome ({prob}, {next}, ...): a probability must be \
+                         in [0, 1] and a next state in 0..{n_states}"
+                    ));
+                }
+                list.push(Outcome {
+                    prob,
+                    next: next as usize,
+                    reward,
+                    terminated,
+                });
+            }
+            outs_of_s.push(list);
+        }
+        p.push(outs_of_s);
+    }
+    let Some(initial) = initial else {
+        return bad(" comes without `initial_state_distrib`, the start-state distribution".into());
+    };
+    let total: f64 = initial.iter().sum();
+    if initial.len() != *n_states || (total - 1.0).abs() > 1e-6 {
+        return bad(format!(
+            " comes with a start distribution of {} entries summing to {total}, not {n_states} \
+             summing to 1",
+            initial.len()
+        ));
+    }
+    Ok(Ok(TabularModel {
+        n_states: *n_states,
+        n_actions: *n_actions,
+        p,
+        initial,
+    }))
 }
 
 impl GymEnv {

@@ -206,7 +206,7 @@ def namespace_registered(env_id, registry):
 def make(env_id, native_ids):
     """Make a Gymnasium environment.
 
-    Returns ("ok", env, observation space, action space, max_episode_steps) or
+    Returns ("ok", env, observation space, action space, max_episode_steps, tabular model) or
     ("error", kind, detail) for the failures the tutor explains itself. Anything else raises.
     """
     with _IMPORT_LOCK:
@@ -243,10 +243,52 @@ def _make(env_id, native_ids):
         quiet_mujoco()
 
     max_steps = env.spec.max_episode_steps if env.spec is not None else None
+    try:
+        model = tabular_model(env)
+    except (ValueError, TypeError, KeyError) as error:
+        model = f"env.unwrapped.P is not a usable model: {error}"
     return (
         "ok",
         env,
         describe_space(env.observation_space),
         describe_space(env.action_space),
         max_steps,
+        model,
     )
+
+
+def tabular_model(env):
+    """The whole model of a finite MDP, for planning: Gymnasium's toy-text environments
+    (FrozenLake, CliffWalking, Taxi) keep it in `env.unwrapped.P`, a dict of dicts with
+    P[s][a] = [(probability, next state, reward, terminated), ...], and their start-state
+    distribution in `initial_state_distrib`.
+
+    Returns None when there is no such model (both spaces must be Discrete and P a dict), else
+    (rows, initial) with rows[s][a] a list of (float, int, float, bool) counted from the spaces'
+    `start`, and initial a list of floats or None. A P that does not cover every state and action
+    raises ValueError naming what is missing (make() passes its message on instead of a model).
+    """
+    import gymnasium
+
+    obs_space, act_space = env.observation_space, env.action_space
+    if not (isinstance(obs_space, gymnasium.spaces.Discrete)
+            and isinstance(act_space, gymnasium.spaces.Discrete)):
+        return None
+    table = getattr(env.unwrapped, "P", None)
+    if not isinstance(table, dict):
+        return None
+    s0, a0 = int(obs_space.start), int(act_space.start)
+    rows = []
+    for s in range(s0, s0 + int(obs_space.n)):
+        if s not in table:
+            raise ValueError(f"env.unwrapped.P has no entry for state {s}")
+        row = []
+        for a in range(a0, a0 + int(act_space.n)):
+            if a not in table[s]:
+                raise ValueError(f"env.unwrapped.P[{s}] has no entry for action {a}")
+            row.append([(float(p), int(s2) - s0, float(r), bool(d)) for p, s2, r, d in table[s][a]])
+        rows.append(row)
+    initial = getattr(env.unwrapped, "initial_state_distrib", None)
+    if initial is not None:
+        initial = [float(x) for x in initial]
+    return rows, initial

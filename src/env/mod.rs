@@ -101,10 +101,19 @@ pub trait Env: Send {
     /// The time limit of an episode, as in Gymnasium's registration.
     fn max_episode_steps(&self) -> Option<usize>;
     /// The grid world behind this environment, with its whole model `P`, when it is one of the
-    /// native grid worlds (planning algorithms and value maps need it); `None` for the others,
-    /// including Gymnasium's own grid worlds, whose model stays in Python.
+    /// native grid worlds (value maps and grid renderings need it); `None` for the others,
+    /// including Gymnasium's own grid worlds.
     fn grid_world(&self) -> Option<&native::grid::GridWorld> {
         None
+    }
+    /// The whole model `P` of a finite MDP, for planning algorithms (value and policy
+    /// iteration): a native grid world's, or a Gymnasium toy-text environment's
+    /// `env.unwrapped.P` read through the bridge. `Err` says why there is none.
+    fn tabular_model(&self) -> Result<&native::grid::TabularModel, String> {
+        match self.grid_world() {
+            Some(g) => Ok(g.model()),
+            None => Err(format!("{} exposes no model P", self.id())),
+        }
     }
 }
 
@@ -185,6 +194,9 @@ impl Env for OneHot {
     }
     fn grid_world(&self) -> Option<&native::grid::GridWorld> {
         self.inner.grid_world()
+    }
+    fn tabular_model(&self) -> Result<&native::grid::TabularModel, String> {
+        self.inner.tabular_model()
     }
 }
 

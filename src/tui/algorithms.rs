@@ -61,7 +61,7 @@ impl Info {
             Policy::Off => "off-policy",
         };
         let mut kind = match a.observations {
-            Observations::Model => "planning on the model P of a grid world".to_string(),
+            Observations::Model => "planning on the model P of a finite MDP".to_string(),
             Observations::Discrete => format!("{policy}, tabular (Discrete observations)"),
             Observations::Box | Observations::BoxOrOneHot => policy.to_string(),
         };

@@ -8,6 +8,7 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+use super::series::{Axes, PERFORMANCE};
 use crate::plot::{
     build_figure, find_run_dirs, read_exp_name, read_progress, Curve, Estimator, Figure, Progress,
     Run,
@@ -100,11 +101,17 @@ pub fn scan_dir(data_dir: &Path) -> Scan {
     scan
 }
 
-/// `epochs` of a run's `config.json`.
+/// `epochs` of a run's `config.json`. The planners' `max_sweeps` and `max_iters` are only
+/// caps (they stop when converged, and keep no checkpoint to resume), so a planning run with
+/// fewer rows is finished, not interrupted.
 fn config_epochs(dir: &Path) -> Option<usize> {
     let text = std::fs::read_to_string(dir.join("config.json")).ok()?;
     let config: serde_json::Value = serde_json::from_str(&text).ok()?;
-    Some(super::jobs::planned_epochs(&config)).filter(|&n| n > 0)
+    config
+        .get("epochs")
+        .and_then(serde_json::Value::as_u64)
+        .map(|n| n as usize)
+        .filter(|&n| n > 0)
 }
 
 /// A row of the past-runs list.
@@ -250,13 +257,42 @@ impl History {
         }
     }
 
+    /// What the comparison of the chosen runs plots: the learning curve, or for runs of value
+    /// or policy iteration (a MaxResidual per Sweep or Iteration, no env steps) the residual on
+    /// a log scale, as in the Runs tab. `Err` when the choice mixes the two kinds.
+    pub fn axes(&self) -> Result<Axes, String> {
+        let mut kinds = self.chosen().into_iter().filter_map(|i| {
+            let p = &self.runs.get(i)?.progress;
+            let first = p.rows.first()?;
+            let row: super::series::Row = p
+                .columns
+                .iter()
+                .cloned()
+                .zip(first.iter().copied())
+                .collect();
+            Some(Axes::for_row(&row))
+        });
+        let Some(axes) = kinds.next() else {
+            return Ok(PERFORMANCE);
+        };
+        if kinds.any(|k| k != axes) {
+            return Err("the selected runs mix planning (value or policy iteration: the residual per sweep) \
+                 and learning (the return per env step), which share no axes: select runs of one kind \
+                 (Space toggles a run)"
+                .to_string());
+        }
+        Ok(axes)
+    }
+
     /// The comparison figure of the chosen runs: one line per experiment name, mean over its
-    /// seeds with a ±1 std band. `Err` explains why there is nothing to draw.
+    /// seeds with a ±1 std band, on [`History::axes`]. `Err` explains why there is nothing to
+    /// draw.
     pub fn figure(&self) -> Result<Figure, String> {
         let chosen = self.chosen();
         if chosen.is_empty() {
             return Err("no runs yet: start one in the New tab".to_string());
         }
+        let axes = self.axes()?;
         let runs: Vec<Run> = chosen
             .iter()
             .enumerate()
@@ -271,15 +307,15 @@ impl History {
                 })
             })
             .collect();
-        build_figure(
-            &runs,
-            super::series::X_AXIS,
-            crate::plot::PERFORMANCE,
-            1,
-            false,
-            Estimator::Mean,
-        )
-        .map_err(|e| format!("{e:#}"))
+        let value = if axes == PERFORMANCE {
+            crate::plot::PERFORMANCE
+        } else {
+            axes.y
+        };
+        let mut fig = build_figure(&runs, axes.x, value, 1, false, Estimator::Mean)
+            .map_err(|e| format!("{e:#}"))?;
+        fig.log_y = axes.log_y;
+        Ok(fig)
     }
 
     /// Curves of [`History::figure`], or none.
@@ -337,6 +373,38 @@ mod tests {
         h.scan(tmp.path());
         assert_eq!(h.selected.len(), 3);
         assert_eq!(h.label(0, tmp.path()), "a_s0");
+    }
+
+    #[test]
+    fn planning_runs_compare_their_residual_on_a_log_scale() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = tmp.path().join("vi").join("vi_s0");
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(
+            d.join("progress.txt"),
+            "Sweep\tMaxResidual\tMeanV\tAverageEpRet\n1\t1\t0.1\tnan\n2\t0.01\t0.2\tnan\n3\t0.0001\t0.2\t0.74\n",
+        )
+        .unwrap();
+        std::fs::write(d.join("config.json"), "{\"exp_name\": \"vi\"}").unwrap();
+        let mut h = History::default();
+        h.scan(tmp.path());
+        let axes = h.axes().unwrap();
+        assert_eq!((axes.x, axes.y, axes.log_y), ("Sweep", "MaxResidual", true));
+        let fig = h.figure().unwrap();
+        assert!(fig.log_y);
+        assert_eq!(
+            fig.curves[0].points,
+            vec![(1.0, 1.0), (2.0, 0.01), (3.0, 0.0001)]
+        );
+        // With a learning run selected too there are no common axes, and the note says so.
+        write_run(tmp.path(), "ppo", 0, &[1.0, 2.0]);
+        h.scan(tmp.path());
+        h.toggle();
+        h.move_by(2);
+        h.toggle();
+        assert_eq!(h.selected.len(), 2);
+        let err = h.figure().unwrap_err();
+        assert!(err.contains("select runs of one kind"), "{err}");
     }
 
     #[test]

@@ -269,6 +269,7 @@ impl Experiment {
             xaxis: axes.x.to_string(),
             value: axes.y.to_string(),
             curves,
+            log_y: axes.log_y,
         }
     }
 

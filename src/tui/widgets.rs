@@ -9,7 +9,7 @@ use ratatui::Frame;
 
 use super::series::{Axes, PERFORMANCE};
 use super::theme::Theme;
-use crate::plot::Curve;
+use crate::plot::{log10_curves, log_ticks, Curve};
 
 pub use crate::text::{pad, truncate};
 
@@ -265,68 +265,6 @@ fn legend_line(curves: &[Curve], width: usize, theme: &Theme) -> Line<'static> {
         used += need;
     }
     Line::from(spans)
-}
-
-/// The curves with each y replaced by its base-10 logarithm; values that are not positive
-/// (a residual of exactly 0) go a decade below the smallest positive one.
-fn log10_curves(curves: &[Curve]) -> Vec<Curve> {
-    let smallest = curves
-        .iter()
-        .flat_map(|c| c.points.iter().chain(&c.lower).chain(&c.upper))
-        .map(|p| p.1)
-        .filter(|y| *y > 0.0 && y.is_finite())
-        .fold(f64::INFINITY, f64::min);
-    let floor = if smallest.is_finite() {
-        smallest.log10().floor() - 1.0
-    } else {
-        -12.0
-    };
-    let log = |ps: &[(f64, f64)]| -> Vec<(f64, f64)> {
-        ps.iter()
-            .map(|&(x, y)| (x, if y > 0.0 { y.log10() } else { floor }))
-            .collect()
-    };
-    curves
-        .iter()
-        .map(|c| Curve {
-            label: c.label.clone(),
-            points: log(&c.points),
-            lower: log(&c.lower),
-            upper: log(&c.upper),
-        })
-        .collect()
-}
-
-/// The y bounds of a log-scale chart, in powers of ten, and its tick labels: whole decades
-/// that hold every value, widened so that the (at most 5) ticks fall on whole decades.
-pub fn log_ticks(curves: &[Curve]) -> ((f64, f64), Vec<String>) {
-    let ys = curves
-        .iter()
-        .flat_map(|c| c.points.iter().chain(&c.lower).chain(&c.upper))
-        .map(|p| p.1)
-        .filter(|y| y.is_finite());
-    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-        (a.min(y), b.max(y))
-    });
-    let (mut lo, hi) = if lo <= hi {
-        (lo.floor(), hi.ceil())
-    } else {
-        (0.0, 1.0)
-    };
-    if hi <= lo {
-        lo = hi - 1.0;
-    }
-    // Ticks every `step` decades, at most 5 of them.
-    let span = (hi - lo) as i64;
-    let step = (span + 3) / 4;
-    let lo = hi - (step * ((span + step - 1) / step)) as f64;
-    let n = ((hi - lo) as i64 / step) as usize + 1;
-    let label = |k: i64| match k {
-        -2..=3 => crate::logx::format_g(10f64.powi(k as i32)),
-        _ => format!("1e{k}"),
-    };
-    let labels = (0..n).map(|i| label(lo as i64 + step * i as i64)).collect();
-    ((lo, hi), labels)
 }
 
 /// The ratatui chart of learning curves: braille lines in the plot palette, bands as dark

@@ -200,7 +200,8 @@ pub(super) fn draw_past(e: &Experiments, frame: &mut Frame<'_>, area: Rect, ctx:
     } else {
         "Comparison: mean ± std over seeds"
     };
-    widgets::chart(frame, chart_area, &curves, title, &note, theme);
+    let axes = h.axes().unwrap_or(crate::tui::series::PERFORMANCE);
+    widgets::chart_on(frame, chart_area, &curves, &axes, title, &note, theme);
 }
 
 pub(super) fn past_key(e: &mut Experiments, key: KeyEvent, ctx: &mut Ctx<'_>) -> Action {
