@@ -251,3 +251,115 @@ fn a_bad_simd_value_is_a_clear_error() {
     );
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// A run made with `--deterministic`, killed partway and resumed without the flag, continues in
+/// deterministic mode (its config.json says so) on another SIMD path, and ends with the same
+/// parameters as the uninterrupted run; asking for `--deterministic` when resuming a run made
+/// without it is refused.
+#[test]
+fn a_deterministic_run_resumes_deterministically_on_another_path() {
+    use std::time::{Duration, Instant};
+    let tmp = tempfile::tempdir().unwrap();
+    let paths = SimdPath::available();
+    let (first, last) = (paths[0], *paths.last().unwrap());
+    let args: Vec<&str> = [
+        "ppo",
+        "--env",
+        "CartPole-v1",
+        "--epochs",
+        "5",
+        "--steps_per_epoch",
+        "800",
+        "--hid",
+        "[32,32]",
+        "--seed",
+        "0",
+    ]
+    .to_vec();
+    let straight = run(tmp.path(), "det", last, true, &args);
+
+    // The same run on the other path, killed once two epochs are written.
+    let data = tmp.path().join("killed");
+    let mut all: Vec<String> = ["run"].iter().chain(&args).map(|s| s.to_string()).collect();
+    all.extend(["--exp_name", "det", "--deterministic", "--data_dir"].map(String::from));
+    all.push(data.display().to_string());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
+        .args(&all)
+        .env("SPINUP_SIMD", first.name())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let dir = data.join("det").join("det_s0");
+    let rows = || {
+        std::fs::read_to_string(dir.join("progress.txt"))
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    let t = Instant::now();
+    while rows() < 2 && t.elapsed() < Duration::from_secs(600) {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it could be killed"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!((2..5).contains(&rows()), "killed after {} epochs", rows());
+
+    // Resumed on the other path, without the flag: deterministic all the same.
+    let resume = |extra: &[&str], path: SimdPath| {
+        Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
+            .args(["run", "ppo", "--resume"])
+            .arg(&dir)
+            .args(extra)
+            .env("SPINUP_SIMD", path.name())
+            .output()
+            .unwrap()
+    };
+    let out = resume(&[], last);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        saved_hash(&dir),
+        saved_hash(&straight),
+        "the resumed deterministic run ended elsewhere than the uninterrupted one"
+    );
+
+    // A run made without --deterministic cannot be resumed with it.
+    let plain = tmp.path().join("plain");
+    let mut all: Vec<String> = ["run"].iter().chain(&args).map(|s| s.to_string()).collect();
+    all.extend(["--exp_name", "det", "--data_dir"].map(String::from));
+    all.push(plain.display().to_string());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
+        .args(&all)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let pdir = plain.join("det").join("det_s0");
+    let t = Instant::now();
+    while std::fs::read_to_string(pdir.join("progress.txt"))
+        .map(|t| t.lines().count() < 3)
+        .unwrap_or(true)
+        && t.elapsed() < Duration::from_secs(600)
+    {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it could be killed"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
+        .args(["run", "ppo", "--deterministic", "--resume"])
+        .arg(&pdir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("made without it"), "{err}");
+}

@@ -163,6 +163,15 @@ pub fn resume_info(dir: &Path) -> Result<ResumeInfo> {
     })
 }
 
+/// Whether the run in `dir` was made with `--deterministic` (its `config.json` records it).
+pub fn run_was_deterministic(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("config.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Json>(&t).ok())
+        .and_then(|c| c.get("deterministic").and_then(Json::as_bool))
+        .unwrap_or(false)
+}
+
 /// Continue the interrupted run in `dir` from its last checkpoint, as it was configured (same
 /// algorithm, environment, hyperparameters and number of workers). `opts` gives the screen
 /// output, hooks and stop flag; its `output_dir` and `exp_name` are replaced by the run's.
@@ -332,6 +341,19 @@ pub fn run_command(cmd: &RunCommand) -> Result<()> {
             None => None,
         };
         let info = check_resume_command(cmd, dir, workers)?;
+        // A run made with --deterministic continues so (its config.json says), with the flag
+        // or without; one made without it cannot switch mid-run.
+        let made_deterministic = run_was_deterministic(dir);
+        if cmd.deterministic && !made_deterministic {
+            return Err(usage(format!(
+                "cannot resume {} with --deterministic: it was made without it, and switching the \
+                 arithmetic mid-run would make its numbers neither kind; leave out --deterministic",
+                dir.display()
+            )));
+        }
+        if made_deterministic {
+            crate::nn::set_deterministic(true);
+        }
         if rank0 {
             println!(
                 "\n=== resuming {} at epoch {} of {} -> {}",
