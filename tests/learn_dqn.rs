@@ -1,8 +1,9 @@
-//! Learning checks for DQN on native CartPole-v1 with its defaults: 10 epochs of 10000 steps
-//! (100k environment steps), seeds 0-4. The measure is each seed's mean AverageTestEpRet (10
-//! greedy episodes per epoch) over the last 5 epochs; the median over the seeds must reach 450
-//! for DQN (CartPole-v1's episodes end at 500; issue #18's bar, still open), and 200 for double
-//! DQN over seeds 0-2. The seeds' results are in the README's benchmark page.
+//! Learning checks for DQN on native CartPole-v1 with its defaults: 25 epochs of 4000 steps
+//! (100k environment steps). The measure is each seed's mean AverageTestEpRet (10 greedy
+//! episodes per epoch) over the last 5 epochs (the last 20k steps). Issue #18's bar: the median
+//! over seeds 0-4 reaches 450 (CartPole-v1's episodes end at 500); as one seed's luck matters,
+//! the median over seeds 0-9 must reach it too. Double DQN: a median of 200 over seeds 0-2. The
+//! seeds' results, and the 20-seed sweep behind the defaults, are in the README's benchmark page.
 
 use spinup::algos::dqn::{dqn, DqnConfig};
 use spinup::algos::{Exec, RunOptions};
@@ -38,27 +39,38 @@ fn last5_by_seed(name: &str, cfg: &DqnConfig, seeds: &[u64]) -> (Vec<f64>, f64) 
     }
     let mut sorted = res.clone();
     sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
+    let n = sorted.len();
+    let median = if n % 2 == 1 {
+        sorted[n / 2]
+    } else {
+        (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0
+    };
     eprintln!("{name}: last-5-epoch means {res:.1?}, median {median:.1}");
     (res, median)
 }
 
-/// Issue #18's bar. Not met yet with any settings tried (README, Benchmarks: DQN): the runs
-/// reach 500 and then fall back, so the last five epochs' mean stays below 450 for some seeds.
-/// Run it with `cargo test --release --test learn_dqn -- --ignored`.
+/// Issue #18's bar, over seeds 0-4 and, so that it does not rest on five draws, over 0-9.
 #[test]
-#[ignore = "open: issue #18's bar (median >= 450) is not met yet; see the README's DQN benchmark"]
-fn dqn_cartpole_learns_over_five_seeds() {
+fn dqn_cartpole_learns_over_ten_seeds() {
     let cfg = DqnConfig::default();
     assert_eq!(
         cfg.steps_per_epoch * cfg.epochs,
         100_000,
         "within 100k env steps"
     );
-    let (_, median) = last5_by_seed("dqn", &cfg, &[0, 1, 2, 3, 4]);
+    let seeds: Vec<u64> = (0..10).collect();
+    let (res, median10) = last5_by_seed("dqn", &cfg, &seeds);
+    let mut first5 = res[..5].to_vec();
+    first5.sort_by(f64::total_cmp);
+    let median5 = first5[2];
     assert!(
-        median >= 450.0,
-        "dqn: median last-5-epoch AverageTestEpRet {median:.1} < 450"
+        median5 >= 450.0,
+        "dqn: median last-5-epoch AverageTestEpRet over seeds 0-4 {median5:.1} < 450 ({res:.1?})"
+    );
+    // An even count: the mean of the middle two.
+    assert!(
+        median10 >= 450.0,
+        "dqn: median over seeds 0-9 {median10:.1} < 450 ({res:.1?})"
     );
 }
 

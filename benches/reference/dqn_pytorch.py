@@ -5,7 +5,7 @@
 # target network, one Adam, a numpy replay buffer, epsilon-greedy with a linear schedule, one
 # gradient step every `update_every` env steps, polyak-averaged (or hard-copied) targets, one
 # thread) and with the settings of `cargo bench --bench dqn_cartpole` (the defaults of `spinup-tutor run dqn`):
-# Gymnasium CartPole-v1, 10 epochs x 10000 steps, seed 0, greedy test episodes each epoch.
+# Gymnasium CartPole-v1, 25 epochs x 4000 steps, seed 0, greedy test episodes each epoch.
 # It is a timing reference only, not part of the tutor.
 #
 # Run (needs torch and gymnasium in a Python environment):
@@ -26,18 +26,20 @@ torch.set_num_threads(1)
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--epochs", type=int, default=10)
-    p.add_argument("--steps_per_epoch", type=int, default=10000)
-    p.add_argument("--replay_size", type=int, default=50000)
+    p.add_argument("--epochs", type=int, default=25)
+    p.add_argument("--steps_per_epoch", type=int, default=4000)
+    p.add_argument("--replay_size", type=int, default=100000)
     p.add_argument("--gamma", type=float, default=0.99)
     p.add_argument("--q_lr", type=float, default=1e-3)
-    p.add_argument("--batch_size", type=int, default=64)
+    p.add_argument("--q_lr_end", type=lambda s: None if s == "null" else float(s), default=0.0,
+                   help="learning rate at the last step, linear from q_lr at start_steps (null: q_lr throughout)")
+    p.add_argument("--batch_size", type=int, default=128)
     p.add_argument("--start_steps", type=int, default=1000)
     p.add_argument("--update_every", type=int, default=2)
     p.add_argument("--target_update_every", type=int, default=500)
-    p.add_argument("--polyak", type=float, default=0.995)
+    p.add_argument("--polyak", type=float, default=0.0)
     p.add_argument("--epsilon_start", type=float, default=1.0)
-    p.add_argument("--epsilon_end", type=float, default=0.05)
+    p.add_argument("--epsilon_end", type=float, default=0.01)
     p.add_argument("--epsilon_decay_frac", type=float, default=0.1)
     p.add_argument("--loss", choices=["huber", "mse"], default="huber")
     p.add_argument("--hid", type=str, default="120,84")
@@ -116,6 +118,11 @@ def main():
             ep_len = 0
         if t >= args.start_steps:
             if t % args.update_every == 0:
+                if args.q_lr_end is not None:
+                    # linear from q_lr at start_steps to q_lr_end at the last step
+                    frac = min((t - args.start_steps) / max(total - args.start_steps, 1), 1.0)
+                    for g in opt.param_groups:
+                        g["lr"] = args.q_lr + frac * (args.q_lr_end - args.q_lr)
                 update(rng.integers(0, n, size=args.batch_size))
                 n_upd += 1
                 if args.polyak > 0:

@@ -56,11 +56,13 @@ pub enum DqnLoss {
     Mse,
 }
 
-/// Hyperparameters. The defaults are tuned for CartPole-v1 in 100k steps, starting from
-/// CleanRL's DQN settings (q_lr 2.5e-4, replay 10000, batch 128, start 10000, update every 10,
-/// hard target copies every 500, epsilon decay over half the run), which learn too slowly in
-/// 100k steps: here q_lr 1e-3, replay 50000, batch 64, learning from step 1000, an update every
-/// 2 steps, polyak 0.995 targets and epsilon decay over the first 10% (README, Benchmarks).
+/// Hyperparameters. The defaults are tuned for CartPole-v1 in 100k steps (25 epochs of 4000,
+/// Spinning Up's epoch), starting from CleanRL's DQN settings (q_lr 2.5e-4, replay 10000, batch
+/// 128, start 10000, update every 10, hard target copies every 500, epsilon to 0.05 over half
+/// the run), which learn too slowly in 100k steps: here q_lr 1e-3 falling linearly to 0, a
+/// replay buffer holding the whole run, batch 128, learning from step 1000, an update every 2
+/// steps, hard target copies every 500 steps and epsilon to 0.01 over the first 10% (README,
+/// Benchmarks: a sweep over 20 seeds per setting).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct DqnConfig {
@@ -74,7 +76,7 @@ pub struct DqnConfig {
     pub gamma: f64,
     /// Q-network learning rate (Adam) when learning starts.
     pub q_lr: f64,
-    /// Learning rate at the last step, reached linearly from q_lr (null: q_lr throughout).
+    /// Learning rate at the last step, reached linearly from q_lr (null or None: q_lr throughout).
     pub q_lr_end: Option<f64>,
     /// Minibatch size: transitions sampled from the replay buffer per gradient step.
     pub batch_size: usize,
@@ -119,20 +121,20 @@ pub struct DqnConfig {
 impl Default for DqnConfig {
     fn default() -> Self {
         DqnConfig {
-            steps_per_epoch: 10000,
-            epochs: 10,
-            replay_size: 50000,
+            steps_per_epoch: 4000,
+            epochs: 25,
+            replay_size: 100_000,
             gamma: 0.99,
             q_lr: 1e-3,
-            q_lr_end: None,
-            batch_size: 64,
+            q_lr_end: Some(0.0),
+            batch_size: 128,
             gradient_steps: 1,
             start_steps: 1000,
             update_every: 2,
             target_update_every: 500,
-            polyak: 0.995,
+            polyak: 0.0,
             epsilon_start: 1.0,
-            epsilon_end: 0.05,
+            epsilon_end: 0.01,
             epsilon_decay_frac: 0.1,
             loss: DqnLoss::Huber,
             double: false,

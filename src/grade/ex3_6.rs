@@ -614,8 +614,16 @@ pub fn config(seed: u64) -> DqnConfig {
         seed,
         epochs: EPOCHS,
         steps_per_epoch: STEPS_PER_EPOCH,
+        // Spelled out, so that tuning dqn's defaults for its 100k-step CartPole runs leaves
+        // this short stage (and the bar calibrated on it) as it is.
+        replay_size: 50_000,
+        q_lr: 1e-3,
+        q_lr_end: None,
+        batch_size: 64,
         start_steps: 1000,
         update_every: 1,
+        polyak: 0.995,
+        epsilon_end: 0.05,
         epsilon_decay_frac: 0.3,
         num_test_episodes: TEST_EPISODES,
         ac_kwargs: AcKwargs {

@@ -77,6 +77,9 @@ impl Value {
             Value::Float(f) => serde_json::Number::from_f64(*f)
                 .map(serde_json::Value::Number)
                 .unwrap_or(serde_json::Value::Null),
+            // Python's None (Spinning Up's command line evaluates it) or JSON's null: an
+            // optional hyperparameter switched off, e.g. `--q_lr_end null`.
+            Value::Str(s) if s == "None" || s == "null" => serde_json::Value::Null,
             Value::Str(s) => s.clone().into(),
             Value::List(v) => serde_json::Value::Array(v.iter().map(Value::to_json).collect()),
         }
@@ -325,6 +328,16 @@ mod tests {
                 "_h300_ac-acttanh"
             ]
         );
+    }
+
+    #[test]
+    fn none_and_null_switch_an_optional_hyperparameter_off() {
+        for t in ["None", "null"] {
+            assert_eq!(Value::parse(t).to_json(), serde_json::Value::Null, "{t}");
+        }
+        assert_eq!(Value::parse("none").to_json(), serde_json::json!("none"));
+        let json = variant_to_json(&vec![("q_lr_end".into(), Value::parse("null"))]);
+        assert_eq!(json, serde_json::json!({"q_lr_end": null}));
     }
 
     #[test]
