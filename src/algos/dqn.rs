@@ -76,7 +76,7 @@ pub struct DqnConfig {
     pub gamma: f64,
     /// Q-network learning rate (Adam) when learning starts.
     pub q_lr: f64,
-    /// Learning rate at the last step, reached linearly from q_lr (null or None: q_lr throughout).
+    /// Learning rate at the last step, reached linearly from q_lr (null: q_lr throughout).
     pub q_lr_end: Option<f64>,
     /// Minibatch size: transitions sampled from the replay buffer per gradient step.
     pub batch_size: usize,
