@@ -154,6 +154,24 @@ def run_dir(data_dir, side, case, seed):
     return os.path.join(data_dir, side, case, f"{case}_s{seed}")
 
 
+def side_dir(args, side, case, env, seed):
+    """Where one side's run of CASE with SEED goes (ours under ours_name)."""
+    if side == "ours":
+        name = ours_name(case, args.ours_env_map.get(case, env))
+        return os.path.join(args.data_dir, "ours", name, f"{name}_s{seed}")
+    return run_dir(args.data_dir, side, case, seed)
+
+
+def ours_name(case, env):
+    """Our side's experiment name: the case, or for another env than the case's own (see
+    --ours-env) the case with that env, so that runs on different envs never count as each
+    other's."""
+    case_env = next(c[2] for c in CASES if c[0] == case)
+    if env == case_env:
+        return case
+    return f"{case}__{env.replace(':', '-').replace('/', '-')}"
+
+
 def complete_curve(rdir, algo, epochs, spe, seed, test_start_seed=None):
     """The run's learning curve if it finished all epochs with these settings, else None."""
     try:
@@ -202,7 +220,7 @@ def expected_test_seed(args, side, algo):
 def ours_command(args, case, algo, env, epochs, spe, seed):
     cmd = [args.bin, "run", algo, "--env", env, "--epochs", str(epochs),
            "--steps_per_epoch", str(spe), "--seed", str(seed),
-           "--data_dir", os.path.join(args.data_dir, "ours"), "--exp_name", case]
+           "--data_dir", os.path.join(args.data_dir, "ours"), "--exp_name", ours_name(case, env)]
     if algo in OFF_POLICY and ours_supports_test_seed(args.bin, algo):
         cmd += ["--test_start_seed", str(TEST_START_SEED)]
     return cmd
@@ -337,7 +355,7 @@ def report(args, cases, results, notes):
           show([sys.executable] + sys.argv)]
     for case, algo, env, epochs, spe in cases:
         if args.side in ("ours", "both"):
-            L.append(show(ours_command(args, case, algo, env, epochs, spe, "SEED")))
+            L.append(show(ours_command(args, case, algo, args.ours_env_map.get(case, env), epochs, spe, "SEED")))
         if args.side in ("ref", "both"):
             L.append(show(ref_command(args, case, algo, env, epochs, spe, "SEED")))
     L += ["```"]
@@ -387,6 +405,14 @@ def parse_args(argv):
         if not eq or case not in names or not env:
             p.error(f"--ours-env wants CASE=ENV with CASE one of {', '.join(names)}, got {item!r}")
         a.ours_env_map[case] = env
+    # Off-policy agents are tested from fixed start states, reset(seed=1000000 + j). A native
+    # environment draws its start state from its own generator, so the same seed gives another
+    # state than Gymnasium's: our side runs Gymnasium's env through the bridge (gym:ID) so that
+    # both sides are tested from the very same states. (On native Pendulum-v1 our TD3 scores
+    # about -190 on its ten fixed states, on Gymnasium's ten -143, like the reference.)
+    for case, algo, env, *_ in CASES:
+        if algo in OFF_POLICY:
+            a.ours_env_map.setdefault(case, "gym:" + env)
     a.data_dir = os.path.abspath(a.data_dir)
     a.bin = os.path.abspath(a.bin)
     if not a.no_run and a.side in ("ours", "both") and not os.access(a.bin, os.X_OK):
@@ -421,6 +447,12 @@ def main(argv):
                 notes.append(f"{case}: our side's test start states are NOT fixed (`run {algo} "
                              "--help` has no test_start_seed yet): its test env is seeded once "
                              "with seed + 10000, so test-state luck is not ruled out on our side.")
+    for case, algo, env, *_ in cases:
+        ours_env = args.ours_env_map.get(case, env)
+        if ours_env != env and "ours" in sides:
+            why = (" (Gymnasium's own, so that the fixed test start states are the reference's)"
+                   if ours_env == "gym:" + env else "")
+            notes.append(f"{case}: our side runs {ours_env}{why}.")
     for n in notes:
         say("note: " + n)
 
@@ -428,7 +460,7 @@ def main(argv):
     for case, algo, env, epochs, spe in cases:
         for side in sides:
             for seed in args.seeds:
-                rdir = run_dir(args.data_dir, side, case, seed)
+                rdir = side_dir(args, side, case, env, seed)
                 tss = expected_test_seed(args, side, algo)
                 if complete_curve(rdir, algo, epochs, spe, seed, tss) is not None:
                     continue
@@ -462,7 +494,7 @@ def main(argv):
         for side in ("ours", "ref"):
             curves[side] = []
             for seed in args.seeds:
-                c = complete_curve(run_dir(args.data_dir, side, case, seed), algo, epochs, spe,
+                c = complete_curve(side_dir(args, side, case, env, seed), algo, epochs, spe,
                                    seed, expected_test_seed(args, side, algo))
                 if c is not None:
                     curves[side].append(c)

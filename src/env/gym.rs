@@ -917,6 +917,10 @@ impl Env for GymEnv {
     }
 }
 
+/// One outcome of `P[s][a]` as the bridge hands it over: (probability, next state, reward,
+/// terminated).
+type PyOutcome = (f64, i64, f64, bool);
+
 /// The model `gym_bridge.tabular_model` read (None, a reason it is unusable, or
 /// `(rows, initial)`), checked: every state and action has outcomes whose probabilities sum to 1,
 /// every next state exists, and the start distribution covers the states and sums to 1.
@@ -938,8 +942,7 @@ fn read_model(
     let (Space::Discrete(n_states), Space::Discrete(n_actions)) = (obs, act) else {
         return Ok(Err(format!("{id} (Gymnasium) has no Discrete spaces")));
     };
-    let (rows, initial): (Vec<Vec<Vec<(f64, i64, f64, bool)>>>, Option<Vec<f64>>) =
-        item.extract()?;
+    let (rows, initial): (Vec<Vec<Vec<PyOutcome>>>, Option<Vec<f64>>) = item.extract()?;
     let bad = |what: String| Ok(Err(format!("{id} (Gymnasium): env.unwrapped.P{what}")));
     let mut p = Vec::with_capacity(rows.len());
     for (s, row) in rows.into_iter().enumerate() {
