@@ -374,33 +374,44 @@ for name, shape in [('Echo-v0', (3,)), ('EchoGrid-v0', (2, 2))]:
         if !gymnasium_or_skip() {
             return;
         }
-        // Gymnasium's lake has the same model as the native one: every P[s][a] outcome with its
-        // probability, reward and ending, and the same start distribution.
-        let lake = env::make("gym:FrozenLake-v1").expect("gym:FrozenLake-v1");
-        let theirs = lake.tabular_model().expect("FrozenLake's P").clone();
-        let native = env::make("FrozenLake-v1").unwrap();
-        let ours = native.tabular_model().unwrap();
-        assert_eq!((theirs.n_states, theirs.n_actions), (16, 4));
-        assert_eq!(theirs.initial, ours.initial);
-        for s in 0..16 {
-            for a in 0..4 {
-                let total =
-                    |m: &spinup::env::native::grid::TabularModel, next: usize| -> (f64, f64) {
-                        let outs = m.p[s][a].iter().filter(|o| o.next == next);
-                        outs.fold((0.0, 0.0), |(p, r), o| (p + o.prob, r + o.prob * o.reward))
-                    };
-                for next in 0..16 {
-                    let (pt, rt) = total(&theirs, next);
-                    let (po, ro) = total(ours, next);
-                    assert!(
-                        (pt - po).abs() < 1e-12 && (rt - ro).abs() < 1e-12,
-                        "P[{s}][{a}] -> {next}"
-                    );
+        // Gymnasium's grid worlds have the same models as the native ones: every P[s][a]
+        // outcome with its probability, reward and ending, and the same start distribution.
+        for id in ["FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1"] {
+            let theirs = env::make(&format!("gym:{id}")).expect("Gymnasium's grid world");
+            let theirs = theirs.tabular_model().expect("its P").clone();
+            let native = env::make(id).unwrap();
+            let ours = native.tabular_model().unwrap();
+            assert_eq!(
+                (theirs.n_states, theirs.n_actions),
+                (ours.n_states, 4),
+                "{id}"
+            );
+            assert_eq!(theirs.initial, ours.initial, "{id}");
+            // (probability, expected reward, probability of ending) of reaching `next`.
+            let to =
+                |m: &spinup::env::native::grid::TabularModel, s: usize, a: usize, next: usize| {
+                    let outs = m.p[s][a].iter().filter(|o| o.next == next);
+                    outs.fold((0.0, 0.0, 0.0), |(p, r, d), o| {
+                        (
+                            p + o.prob,
+                            r + o.prob * o.reward,
+                            d + o.prob * f64::from(u8::from(o.terminated)),
+                        )
+                    })
+                };
+            for s in 0..ours.n_states {
+                for a in 0..4 {
+                    for next in 0..ours.n_states {
+                        let (pt, rt, dt) = to(&theirs, s, a, next);
+                        let (po, ro, d_o) = to(ours, s, a, next);
+                        assert!(
+                            (pt - po).abs() < 1e-12 && (rt - ro).abs() < 1e-9 && (dt - d_o).abs() < 1e-12,
+                            "{id}: P[{s}][{a}] -> {next}: Gymnasium ({pt}, {rt}, {dt}), ours ({po}, {ro}, {d_o})"
+                        );
+                    }
                 }
             }
         }
-        let cliff = env::make("gym:CliffWalking-v1").expect("gym:CliffWalking-v1");
-        assert_eq!(cliff.tabular_model().expect("the cliff's P").n_states, 48);
 
         // Value iteration plans on it and its greedy policy, played in Python, reaches the
         // native optimum's success rate (0.74 on the slippery 4 x 4 lake with gamma 0.99).
