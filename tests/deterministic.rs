@@ -252,40 +252,19 @@ fn a_bad_simd_value_is_a_clear_error() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
-/// A run made with `--deterministic`, killed partway and resumed without the flag, continues in
-/// deterministic mode (its config.json says so) on another SIMD path, and ends with the same
-/// parameters as the uninterrupted run; asking for `--deterministic` when resuming a run made
-/// without it is refused.
-#[test]
-fn a_deterministic_run_resumes_deterministically_on_another_path() {
+/// Start `spinup-tutor run ARGS` (exp_name det, in `data`) on SIMD `path`, kill it once two
+/// epochs are written and before its last, and return its run directory.
+fn run_and_kill(data: &Path, args: &[&str], deterministic: bool, path: SimdPath) -> PathBuf {
     use std::time::{Duration, Instant};
-    let tmp = tempfile::tempdir().unwrap();
-    let paths = SimdPath::available();
-    let (first, last) = (paths[0], *paths.last().unwrap());
-    let args: Vec<&str> = [
-        "ppo",
-        "--env",
-        "CartPole-v1",
-        "--epochs",
-        "5",
-        "--steps_per_epoch",
-        "800",
-        "--hid",
-        "[32,32]",
-        "--seed",
-        "0",
-    ]
-    .to_vec();
-    let straight = run(tmp.path(), "det", last, true, &args);
-
-    // The same run on the other path, killed once two epochs are written.
-    let data = tmp.path().join("killed");
-    let mut all: Vec<String> = ["run"].iter().chain(&args).map(|s| s.to_string()).collect();
-    all.extend(["--exp_name", "det", "--deterministic", "--data_dir"].map(String::from));
+    let mut all: Vec<String> = ["run"].iter().chain(args).map(|s| s.to_string()).collect();
+    all.extend(["--exp_name", "det", "--data_dir"].map(String::from));
     all.push(data.display().to_string());
+    if deterministic {
+        all.push("--deterministic".into());
+    }
     let mut child = Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
         .args(&all)
-        .env("SPINUP_SIMD", first.name())
+        .env("SPINUP_SIMD", path.name())
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
@@ -306,7 +285,36 @@ fn a_deterministic_run_resumes_deterministically_on_another_path() {
     child.kill().unwrap();
     child.wait().unwrap();
     assert!((2..5).contains(&rows()), "killed after {} epochs", rows());
+    dir
+}
 
+/// A run made with `--deterministic`, killed partway and resumed without the flag, continues in
+/// deterministic mode (its config.json says so) on another SIMD path, and ends with the same
+/// parameters as the uninterrupted run; asking for `--deterministic` when resuming a run made
+/// without it is refused.
+#[test]
+fn a_deterministic_run_resumes_deterministically_on_another_path() {
+    let tmp = tempfile::tempdir().unwrap();
+    let paths = SimdPath::available();
+    let (first, last) = (paths[0], *paths.last().unwrap());
+    let args: Vec<&str> = [
+        "ppo",
+        "--env",
+        "CartPole-v1",
+        "--epochs",
+        "5",
+        "--steps_per_epoch",
+        "800",
+        "--hid",
+        "[32,32]",
+        "--seed",
+        "0",
+    ]
+    .to_vec();
+    let straight = run(tmp.path(), "det", last, true, &args);
+
+    // The same run on the other path, killed once two epochs are written.
+    let dir = run_and_kill(&tmp.path().join("killed"), &args, true, first);
     // Resumed on the other path, without the flag: deterministic all the same.
     let resume = |extra: &[&str], path: SimdPath| {
         Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
@@ -330,30 +338,7 @@ fn a_deterministic_run_resumes_deterministically_on_another_path() {
     );
 
     // A run made without --deterministic cannot be resumed with it.
-    let plain = tmp.path().join("plain");
-    let mut all: Vec<String> = ["run"].iter().chain(&args).map(|s| s.to_string()).collect();
-    all.extend(["--exp_name", "det", "--data_dir"].map(String::from));
-    all.push(plain.display().to_string());
-    let mut child = Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
-        .args(&all)
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let pdir = plain.join("det").join("det_s0");
-    let t = Instant::now();
-    while std::fs::read_to_string(pdir.join("progress.txt"))
-        .map(|t| t.lines().count() < 3)
-        .unwrap_or(true)
-        && t.elapsed() < Duration::from_secs(600)
-    {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before it could be killed"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    let pdir = run_and_kill(&tmp.path().join("plain"), &args, false, first);
     let out = Command::new(env!("CARGO_BIN_EXE_spinup-tutor"))
         .args(["run", "ppo", "--deterministic", "--resume"])
         .arg(&pdir)
