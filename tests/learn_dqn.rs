@@ -1,5 +1,6 @@
 //! Learning checks for DQN on native CartPole-v1 with its defaults: 25 epochs of 4000 steps
-//! (100k environment steps). The measure is each seed's mean AverageTestEpRet (10 greedy
+//! (100k environment steps), in deterministic mode so that every x86-64 machine gives the same
+//! numbers. The measure is each seed's mean AverageTestEpRet (10 greedy
 //! episodes per epoch) over the last 5 epochs (the last 20k steps). Issue #18's bar: the median
 //! over seeds 0-4 reaches 450 (CartPole-v1's episodes end at 500); as one seed's luck matters,
 //! the median over seeds 0-9 must reach it too. Double DQN: a median of 200 over seeds 0-2. The
@@ -12,31 +13,50 @@ fn cartpole() -> anyhow::Result<Box<dyn spinup::env::Env>> {
     Ok(spinup::env::make("CartPole-v1")?)
 }
 
-/// Each seed's last-5-epoch mean AverageTestEpRet, and their median.
+/// One seed's last-5-epoch mean AverageTestEpRet.
+fn last5(name: &str, cfg: &DqnConfig, seed: u64) -> f64 {
+    let t = std::time::Instant::now();
+    let cfg = DqnConfig {
+        seed,
+        ..cfg.clone()
+    };
+    let run = dqn(
+        &cartpole,
+        &cfg,
+        RunOptions::quiet(None, name),
+        &Exec::default(),
+        &Default::default(),
+    )
+    .unwrap();
+    let test_ret = run.column("AverageTestEpRet");
+    assert_eq!(test_ret.len(), cfg.epochs, "{name}: one row per epoch");
+    eprintln!(
+        "{name} seed {seed}: AverageTestEpRet by epoch {test_ret:.0?} in {:.1}s",
+        t.elapsed().as_secs_f64()
+    );
+    run.last_mean("AverageTestEpRet", 5)
+}
+
+/// Each seed's last-5-epoch mean AverageTestEpRet, and their median, in deterministic mode
+/// (`--deterministic`): the bar has little room over seeds (in the 20-seed sweep behind the
+/// defaults 12 of 20 seeds reach 450), so the test pins the numbers every x86-64 machine gives
+/// instead of the ones this machine's vector unit happens to give. The seeds run two at a time.
 fn last5_by_seed(name: &str, cfg: &DqnConfig, seeds: &[u64]) -> (Vec<f64>, f64) {
-    let mut res = Vec::new();
-    for &seed in seeds {
-        let t = std::time::Instant::now();
-        let cfg = DqnConfig {
-            seed,
-            ..cfg.clone()
-        };
-        let run = dqn(
-            &cartpole,
-            &cfg,
-            RunOptions::quiet(None, name),
-            &Exec::default(),
-            &Default::default(),
-        )
-        .unwrap();
-        let test_ret = run.column("AverageTestEpRet");
-        assert_eq!(test_ret.len(), cfg.epochs, "{name}: one row per epoch");
-        eprintln!(
-            "{name} seed {seed}: AverageTestEpRet by epoch {test_ret:.0?} in {:.1}s",
-            t.elapsed().as_secs_f64()
-        );
-        res.push(run.last_mean("AverageTestEpRet", 5));
-    }
+    spinup::nn::set_deterministic(true);
+    let half = seeds.len().div_ceil(2);
+    let res: Vec<f64> = std::thread::scope(|s| {
+        let lanes: Vec<_> = seeds
+            .chunks(half.max(1))
+            .map(|lane| {
+                s.spawn(move || {
+                    lane.iter()
+                        .map(|&seed| last5(name, cfg, seed))
+                        .collect::<Vec<f64>>()
+                })
+            })
+            .collect();
+        lanes.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
     let mut sorted = res.clone();
     sorted.sort_by(f64::total_cmp);
     let n = sorted.len();
