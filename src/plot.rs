@@ -1049,8 +1049,26 @@ impl ImageFormat {
     }
 }
 
-/// Write a figure as PNG or SVG, chosen by the file name's extension.
-pub fn write_figure(path: &Path, fig: &Figure) -> Result<()> {
+/// Something drawn on a plotters backend: a learning-curve figure or a value map.
+pub(crate) trait Drawing {
+    fn draw<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<()>;
+}
+
+impl Drawing for Figure {
+    fn draw<DB: plotters::prelude::DrawingBackend>(
+        &self,
+        root: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<()> {
+        draw_figure(root, self)
+    }
+}
+
+/// Write `drawing` as PNG or SVG, chosen by the file name's extension; a missing directory or
+/// another extension is refused by name.
+pub(crate) fn write_image(path: &Path, drawing: &impl Drawing) -> Result<()> {
     use plotters::prelude::{BitMapBackend, IntoDrawingArea, SVGBackend};
     let format = ImageFormat::from_path(path)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -1070,13 +1088,16 @@ pub fn write_figure(path: &Path, fig: &Figure) -> Result<()> {
                 .map_err(|_| {
                 anyhow!("the embedded font assets/fonts/DejaVuSans.ttf is invalid")
             })?;
-            draw_figure(&backend.into_drawing_area(), fig)
+            drawing.draw(&backend.into_drawing_area())
         }
-        ImageFormat::Svg => {
-            draw_figure(&SVGBackend::new(path, IMAGE_SIZE).into_drawing_area(), fig)
-        }
+        ImageFormat::Svg => drawing.draw(&SVGBackend::new(path, IMAGE_SIZE).into_drawing_area()),
     };
     result.with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Write a figure as PNG or SVG, chosen by the file name's extension.
+pub fn write_figure(path: &Path, fig: &Figure) -> Result<()> {
+    write_image(path, fig)
 }
 
 /// Where the figure of `value` goes: `-o FILE` as given for a single value, `FILE` with

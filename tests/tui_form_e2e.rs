@@ -8,11 +8,10 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Duration;
 
 #[path = "common/tmux.rs"]
 mod tmux;
-use tmux::{sh, Tmux};
+use tmux::{start_tutor, tmux_or_skip, Tmux};
 
 /// The form's row of a field (`│ Epochs   -1█  ✗ ...`), if on screen.
 fn row<'a>(screen: &'a str, label: &str) -> Option<&'a str> {
@@ -28,54 +27,12 @@ fn s_has(screen: &str, needle: &str) -> bool {
 /// The tutor in an 80x24 tmux pane, everything in `tmp`; `None` (skipped with a note) without
 /// tmux, except under `CI`, where a missing tmux is a failure.
 fn start(tmp: &Path, session: &'static str) -> Option<Tmux> {
-    let have_tmux = Command::new("tmux")
-        .arg("-V")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !have_tmux {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "tmux is needed for the TUI end-to-end tests (apt-get install -y tmux)"
-        );
-        eprintln!("SKIPPED tui_form_e2e: tmux is not installed (apt-get install -y tmux)");
+    if !tmux_or_skip("tui_form_e2e") {
         return None;
     }
-    let (home, tutor_home, work) = (tmp.join("home"), tmp.join("tutor"), tmp.join("work"));
-    for d in [&home, &tutor_home, &work] {
-        std::fs::create_dir_all(d).expect("create a folder");
-    }
     let bin = PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
-    let lessons = Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
-    let tmux = Tmux {
-        session,
-        key_delay: Duration::from_millis(80),
-        socket: format!("spinup-form-e2e-{}-{session}", std::process::id()),
-    };
-    // The tutor itself in an 80x24 pane, with a bare environment.
-    let command = format!(
-        "cd {} && env -i PATH=\"$PATH\" HOME={} TERM=xterm-256color SPINUP_TUTOR_HOME={} \
-         SPINUP_LESSONS_DIR={} {}",
-        sh(&work),
-        sh(&home),
-        sh(&tutor_home),
-        sh(&lessons),
-        sh(&bin)
-    );
-    let out = tmux.cmd(&[
-        "-f",
-        "/dev/null",
-        "new-session",
-        "-d",
-        "-s",
-        session,
-        "-x",
-        "80",
-        "-y",
-        "24",
-        &command,
-    ]);
-    assert!(out.status.success(), "tmux new-session: {out:?}");
-    tmux.wait_for("the course map", 20, |s| s.contains("course map"));
+    let socket = format!("spinup-form-e2e-{}-{session}", std::process::id());
+    let tmux = start_tutor(tmp, &bin, session, socket);
     tmux.keys(&["e"]);
     tmux.wait_for("the form", 10, |s| s.contains("New experiment: ppo"));
     Some(tmux)

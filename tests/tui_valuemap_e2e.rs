@@ -5,68 +5,21 @@
 //! residual per sweep). Everything happens in a temporary folder (HOME, SPINUP_TUTOR_HOME, the
 //! data directory). Without tmux the test is skipped with a note, except under `CI`.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::time::Duration;
+use std::path::PathBuf;
 
 #[path = "common/tmux.rs"]
 mod tmux;
-use tmux::{sh, Tmux};
+use tmux::{start_tutor, tmux_or_skip};
 
 #[test]
 fn v_in_the_runs_tab_shows_the_value_map_of_a_value_iteration_run() {
-    let have_tmux = Command::new("tmux")
-        .arg("-V")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !have_tmux {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "tmux is needed for the TUI end-to-end tests (apt-get install -y tmux)"
-        );
-        eprintln!("SKIPPED tui_valuemap_e2e: tmux is not installed (apt-get install -y tmux)");
+    if !tmux_or_skip("tui_valuemap_e2e") {
         return;
     }
     let tmp = tempfile::tempdir().expect("a temporary folder");
-    let (home, tutor_home, work) = (
-        tmp.path().join("home"),
-        tmp.path().join("tutor"),
-        tmp.path().join("work"),
-    );
-    for d in [&home, &tutor_home, &work] {
-        std::fs::create_dir_all(d).expect("create a folder");
-    }
     let bin = PathBuf::from(env!("CARGO_BIN_EXE_spinup-tutor"));
-    let lessons = Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
-    let tmux = Tmux {
-        session: "vmap",
-        key_delay: Duration::from_millis(80),
-        socket: format!("spinup-valuemap-e2e-{}", std::process::id()),
-    };
-    let command = format!(
-        "cd {} && env -i PATH=\"$PATH\" HOME={} TERM=xterm-256color SPINUP_TUTOR_HOME={} \
-         SPINUP_LESSONS_DIR={} {}",
-        sh(&work),
-        sh(&home),
-        sh(&tutor_home),
-        sh(&lessons),
-        sh(&bin)
-    );
-    let out = tmux.cmd(&[
-        "-f",
-        "/dev/null",
-        "new-session",
-        "-d",
-        "-s",
-        "vmap",
-        "-x",
-        "80",
-        "-y",
-        "24",
-        &command,
-    ]);
-    assert!(out.status.success(), "tmux new-session: {out:?}");
-    tmux.wait_text("course map", 20);
+    let socket = format!("spinup-valuemap-e2e-{}", std::process::id());
+    let tmux = start_tutor(tmp.path(), &bin, "vmap", socket);
 
     // The form, its Algorithm field moved on (→) until it is value_iteration: the
     // environment becomes FrozenLake-v1, the algorithm's default.

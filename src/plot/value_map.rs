@@ -10,14 +10,14 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, bail, Result};
 use plotters::coord::Shift;
 use plotters::prelude::{DrawingArea, DrawingBackend, PathElement, Polygon, Rectangle, Text};
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{Color as _, IntoFont as _, RGBColor, TextStyle};
 use serde::Deserialize;
 
-use super::{ensure_font, glyphs, ImageFormat, FONT, FONT_BYTES, IMAGE_SIZE};
+use super::{FONT, IMAGE_SIZE};
 
 /// The name of the file in a run directory.
 pub const FILE: &str = "value_map.jsonl";
@@ -403,31 +403,15 @@ fn draw_map<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, m: &ValueMap) -> 
     Ok(())
 }
 
+impl super::Drawing for ValueMap {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        draw_map(root, self)
+    }
+}
+
 /// Write `m` as a PNG or SVG figure (by the file name's extension).
 pub fn write_value_map(path: &Path, m: &ValueMap) -> Result<()> {
-    use plotters::prelude::{BitMapBackend, IntoDrawingArea, SVGBackend};
-    let format = ImageFormat::from_path(path)?;
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !dir.is_dir() {
-            bail!(
-                "cannot write {}: no directory {}",
-                path.display(),
-                dir.display()
-            );
-        }
-    }
-    ensure_font()?;
-    let result = match format {
-        ImageFormat::Png => {
-            let backend = glyphs::GlyphFix::new(BitMapBackend::new(path, IMAGE_SIZE), FONT_BYTES)
-                .map_err(|_| {
-                anyhow!("the embedded font assets/fonts/DejaVuSans.ttf is invalid")
-            })?;
-            draw_map(&backend.into_drawing_area(), m)
-        }
-        ImageFormat::Svg => draw_map(&SVGBackend::new(path, IMAGE_SIZE).into_drawing_area(), m),
-    };
-    result.with_context(|| format!("cannot write {}", path.display()))
+    super::write_image(path, m)
 }
 
 /// The map of `run_dir`'s `value_map.jsonl` after sweep or epoch `epoch` (its last line for

@@ -80,3 +80,61 @@ impl Drop for Tmux {
 pub fn sh(p: &Path) -> String {
     format!("'{}'", p.display().to_string().replace('\'', "'\\''"))
 }
+
+/// Whether tmux runs here. Without it the calling test is to return early: a note says it was
+/// skipped, and under `CI` (where tmux must be installed) this fails instead.
+pub fn tmux_or_skip(test: &str) -> bool {
+    let have_tmux = Command::new("tmux")
+        .arg("-V")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have_tmux {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "tmux is needed for the TUI end-to-end tests (apt-get install -y tmux)"
+        );
+        eprintln!("SKIPPED {test}: tmux is not installed (apt-get install -y tmux)");
+    }
+    have_tmux
+}
+
+/// The tutor (`bin`, on the project's lessons) in a new 80x24 tmux pane with a bare
+/// environment: HOME, SPINUP_TUTOR_HOME and the working folder (where `data/` goes) are
+/// `home`, `tutor` and `work` under `tmp`. Returns once the course map is drawn.
+pub fn start_tutor(tmp: &Path, bin: &Path, session: &'static str, socket: String) -> Tmux {
+    let (home, tutor_home, work) = (tmp.join("home"), tmp.join("tutor"), tmp.join("work"));
+    for d in [&home, &tutor_home, &work] {
+        std::fs::create_dir_all(d).expect("create a folder");
+    }
+    let lessons = Path::new(env!("CARGO_MANIFEST_DIR")).join("lessons");
+    let tmux = Tmux {
+        session,
+        key_delay: Duration::from_millis(80),
+        socket,
+    };
+    let command = format!(
+        "cd {} && env -i PATH=\"$PATH\" HOME={} TERM=xterm-256color SPINUP_TUTOR_HOME={} \
+         SPINUP_LESSONS_DIR={} {}",
+        sh(&work),
+        sh(&home),
+        sh(&tutor_home),
+        sh(&lessons),
+        sh(bin)
+    );
+    let out = tmux.cmd(&[
+        "-f",
+        "/dev/null",
+        "new-session",
+        "-d",
+        "-s",
+        session,
+        "-x",
+        "80",
+        "-y",
+        "24",
+        &command,
+    ]);
+    assert!(out.status.success(), "tmux new-session: {out:?}");
+    tmux.wait_text("course map", 20);
+    tmux
+}
